@@ -1,0 +1,660 @@
+//! The one config tree: every tunable value of a run, loaded from YAML with
+//! `deny_unknown_fields`, overridden by `--set key=value`, validated, and written
+//! into every run folder so a run can be rebuilt from its folder alone.
+//!
+//! Defaults are the `Default` impls below; `configs/default.yaml` holds the best
+//! known settings and `configs/paper.yaml` the paper's values (SPEC §6).
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A config problem the user can fix: names the file or key and the allowed values.
+/// The binary maps it to exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+fn bad(msg: impl Into<String>) -> ConfigError {
+    ConfigError(msg.into())
+}
+
+/// Whole run configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Run seed: every environment stream, the replay sampler, ε-greedy and the
+    /// network initialisation derive from it.
+    pub seed: u64,
+    pub env: EnvConfig,
+    pub maneuvers: ManeuverConfig,
+    pub reward: RewardConfig,
+    pub observation: ObservationConfig,
+    pub agent: AgentConfig,
+    pub replay: ReplayConfig,
+    pub training: TrainingConfig,
+    pub logging: LoggingConfig,
+    pub eval: EvalConfig,
+}
+
+/// Flight area, episode limits and integration (SPEC §1, §3, §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Environments stepped in lockstep (1 = the paper's sequential loop).
+    pub num_envs: usize,
+    /// Side of the square flight area centred on the target, m.
+    pub area_size: f64,
+    /// Success radius D_min, m.
+    pub d_min: f64,
+    /// Decisions per episode before a time-out.
+    pub max_steps: u32,
+    /// Decision period Ts, s.
+    pub dt: f64,
+    /// RK4 substeps per decision.
+    pub substeps: u32,
+    /// `auto`: closed-form arcs for level maneuvers, RK4 otherwise; `rk4`: always RK4.
+    pub integrator: Integrator,
+    /// Initial (and, for level maneuvers, constant) speed v0, m/s.
+    pub v0: f64,
+    /// Gravity, m/s².
+    pub g: f64,
+}
+
+/// How the flight model is advanced over one decision period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    Auto,
+    Rk4,
+}
+
+/// The maneuver library (SPEC §2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ManeuverConfig {
+    /// Maximum normal load Ny_max of the hard turns, g.
+    pub ny_max: f64,
+    /// Explicit library; absent = the corrected Table I built from `ny_max`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub list: Option<Vec<ManeuverSpec>>,
+}
+
+/// One named maneuver as constant controls (Nx, Ny, γ).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManeuverSpec {
+    pub name: String,
+    /// Tangential load Nx, g.
+    pub nx: f64,
+    /// Normal load Ny, g.
+    pub ny: f64,
+    /// Bank angle γ, degrees; > 0 turns right.
+    pub gamma_deg: f64,
+}
+
+/// Reward (paper eq. 8–9, SPEC §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    pub shaping: Shaping,
+    /// Reward of the step that reaches D_min.
+    pub success: f64,
+    /// Reward of the step that leaves the area (and of a time-out when
+    /// `agent.time_limit_bootstrap` is false).
+    pub failure: f64,
+    /// v_max of eq. 8, m/s: normalises the per-step distance change.
+    pub v_max: f64,
+}
+
+/// Per-step shaping of eq. 8.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shaping {
+    /// `((D_k − D_k+1)/(v_max·Ts) + 1)/2` in [0, 1], as in the paper.
+    Paper,
+    /// `(D_k − D_k+1)/(v_max·Ts)` in [−1, 1]: telescopes, no delay incentive.
+    Centered,
+}
+
+/// Observation encoding (paper eq. 4–5, SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationConfig {
+    pub encoding: Encoding,
+}
+
+/// How raw `(D_T, ψ_T, ψ)` becomes the critic's 3 inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// `[D_T/D_max, ψ_T/2π, ψ/2π]`.
+    Paper,
+    /// `[D_T/D_max, sin Δψ, cos Δψ]`.
+    Relative,
+}
+
+/// Critic, learner and exploration (SPEC §6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// Hidden layer widths (Table IV: 20, 40, 40, 40).
+    pub hidden: Vec<usize>,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Adam learning rate η.
+    pub lr: f64,
+    /// Minibatch k.
+    pub batch_size: usize,
+    /// One gradient step every K environment steps (summed over the batch).
+    pub train_every: usize,
+    /// Environment steps before the first gradient step.
+    pub warmup_steps: usize,
+    /// Hard target copy every C gradient steps (used when `tau` is absent).
+    pub target_update_every: usize,
+    /// Soft target update θ⁻ ← τθ + (1−τ)θ⁻ after each gradient step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau: Option<f64>,
+    pub loss: Loss,
+    /// Clip the gradient's global norm to this value.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grad_clip: Option<f64>,
+    /// Bootstrap the TD target through time-outs (they are not true terminals).
+    pub time_limit_bootstrap: bool,
+    /// ε-greedy: linear from `eps_start` to `eps_end` over `eps_decay_steps` env steps.
+    pub eps_start: f64,
+    pub eps_end: f64,
+    pub eps_decay_steps: usize,
+    /// `cpu` or `cuda`.
+    pub device: String,
+    /// torch intra-op threads (set deliberately: tiny ops are slower on many threads).
+    pub threads: usize,
+}
+
+/// TD loss.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loss {
+    /// Importance-weighted squared TD error (paper eq. 21).
+    Mse,
+    /// Importance-weighted Huber (δ = 1).
+    Huber,
+}
+
+/// Replay memory (SPEC §6, paper eq. 12–16, Table V).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayConfig {
+    pub kind: ReplayKind,
+    /// Transitions kept; the oldest are overwritten.
+    pub capacity: usize,
+    /// Prioritisation exponent α.
+    pub alpha: f64,
+    /// Initial IS exponent β0.
+    pub beta0: f64,
+    /// β increment per sampled batch.
+    pub beta_inc: f64,
+    /// ε of eq. 13: p = |δ| + ε keeps every transition sampleable.
+    pub priority_eps: f64,
+}
+
+/// Sampling rule of the memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplayKind {
+    /// PER-DDQN.
+    Prioritized,
+    /// UER-DDQN (paper Fig. 8 baseline).
+    Uniform,
+}
+
+/// Training budget, checkpoints and evaluation during training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Stop after this many finished episodes (paper: 3000).
+    pub episodes: usize,
+    /// Also stop after this many environment steps (absent = no limit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_env_steps: Option<u64>,
+    /// Write `checkpoint.pt` every N finished episodes (and always at the end).
+    pub checkpoint_every: usize,
+    /// Greedy evaluation on the held-out set every N episodes (0 = never).
+    pub eval_every: usize,
+    /// Episodes in the held-out set.
+    pub eval_episodes: usize,
+    /// Seed of the held-out set (kept apart from training and the final eval).
+    pub eval_seed: u64,
+}
+
+/// Output folders and logging cadence (SPEC §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoggingConfig {
+    /// Parent folder of run folders.
+    pub runs_dir: String,
+    /// Learner scalars are averaged over this many gradient steps.
+    pub learner_every: usize,
+    /// Window of the rolling success rate (paper: the last 100 episodes).
+    pub rolling_window: usize,
+}
+
+/// Final evaluation protocol (SPEC §9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    pub episodes: usize,
+    /// Evaluation seed; no training stream is derived from the same domain.
+    pub seed: u64,
+    /// Environments evaluated in lockstep.
+    pub num_envs: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            seed: 1,
+            env: EnvConfig::default(),
+            maneuvers: ManeuverConfig::default(),
+            reward: RewardConfig::default(),
+            observation: ObservationConfig::default(),
+            agent: AgentConfig::default(),
+            replay: ReplayConfig::default(),
+            training: TrainingConfig::default(),
+            logging: LoggingConfig::default(),
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            num_envs: 16,
+            area_size: 50_000.0,
+            d_min: 1000.0,
+            max_steps: 1000,
+            dt: 1.0,
+            substeps: 10,
+            integrator: Integrator::Auto,
+            v0: 200.0,
+            g: 9.81,
+        }
+    }
+}
+
+impl Default for ManeuverConfig {
+    fn default() -> Self {
+        ManeuverConfig {
+            ny_max: 3.0,
+            list: None,
+        }
+    }
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            shaping: Shaping::Centered,
+            success: 1.0,
+            failure: 0.0,
+            v_max: 200.0,
+        }
+    }
+}
+
+impl Default for ObservationConfig {
+    fn default() -> Self {
+        ObservationConfig {
+            encoding: Encoding::Relative,
+        }
+    }
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        AgentConfig {
+            hidden: vec![20, 40, 40, 40],
+            gamma: 0.99,
+            lr: 1e-3,
+            batch_size: 64,
+            train_every: 4,
+            warmup_steps: 2000,
+            target_update_every: 500,
+            tau: None,
+            loss: Loss::Mse,
+            grad_clip: Some(10.0),
+            time_limit_bootstrap: true,
+            eps_start: 1.0,
+            eps_end: 0.02,
+            eps_decay_steps: 50_000,
+            device: "cpu".into(),
+            threads: 1,
+        }
+    }
+}
+
+impl Default for ReplayConfig {
+    fn default() -> Self {
+        ReplayConfig {
+            kind: ReplayKind::Prioritized,
+            capacity: 10_000,
+            alpha: 0.6,
+            beta0: 0.4,
+            beta_inc: 1e-4,
+            priority_eps: 1e-3,
+        }
+    }
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        TrainingConfig {
+            episodes: 3000,
+            max_env_steps: None,
+            checkpoint_every: 500,
+            eval_every: 250,
+            eval_episodes: 500,
+            eval_seed: 777,
+        }
+    }
+}
+
+impl Default for LoggingConfig {
+    fn default() -> Self {
+        LoggingConfig {
+            runs_dir: "runs".into(),
+            learner_every: 100,
+            rolling_window: 100,
+        }
+    }
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            episodes: 5000,
+            seed: 20_240_607,
+            num_envs: 1000,
+        }
+    }
+}
+
+impl Config {
+    /// Reads `path`, applies `overrides` (`key.path=value`, value parsed as YAML),
+    /// and validates the result.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            bad(format!(
+                "cannot read config file '{}': {e} (give an existing YAML file, e.g. configs/default.yaml)",
+                path.display()
+            ))
+        })?;
+        Self::from_yaml(&text, overrides).map_err(|e| bad(format!("{}: {}", path.display(), e.0)))
+    }
+
+    /// Parses YAML text (empty = all defaults), applies overrides, validates.
+    pub fn from_yaml(text: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut doc: serde_yaml::Value = serde_yaml::from_str(text)
+            .map_err(|e| bad(format!("not valid YAML: {e}")))?;
+        if doc.is_null() {
+            doc = serde_yaml::Value::Mapping(Default::default());
+        }
+        for o in overrides {
+            apply_override(&mut doc, o)?;
+        }
+        let cfg: Config = serde_path_to_error::deserialize(doc).map_err(|e| {
+            bad(format!(
+                "key '{}': {} (see configs/default.yaml for every key with its default)",
+                e.path(),
+                e.inner()
+            ))
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The config as YAML, as written into run folders.
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(self).expect("config serialises")
+    }
+
+    /// Ranges, finiteness and consistency of every value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let e = &self.env;
+        positive("env.num_envs", e.num_envs as f64)?;
+        positive("env.area_size", e.area_size)?;
+        positive("env.d_min", e.d_min)?;
+        if e.d_min * 2.0 >= e.area_size {
+            return Err(bad(format!(
+                "env.d_min = {} must be less than half of env.area_size = {} (the success disk must fit in the area)",
+                e.d_min, e.area_size
+            )));
+        }
+        positive("env.max_steps", e.max_steps as f64)?;
+        positive("env.dt", e.dt)?;
+        positive("env.substeps", e.substeps as f64)?;
+        positive("env.v0", e.v0)?;
+        positive("env.g", e.g)?;
+        let m = &self.maneuvers;
+        if !(m.ny_max.is_finite() && m.ny_max > 1.0) {
+            return Err(bad(format!(
+                "maneuvers.ny_max = {} must be a finite number > 1 (a level turn needs Ny > 1 g)",
+                m.ny_max
+            )));
+        }
+        if let Some(list) = &m.list {
+            if list.is_empty() {
+                return Err(bad(
+                    "maneuvers.list is empty: give at least one maneuver, or remove the key for the default table",
+                ));
+            }
+            for (i, s) in list.iter().enumerate() {
+                for (k, v) in [("nx", s.nx), ("ny", s.ny), ("gamma_deg", s.gamma_deg)] {
+                    finite(&format!("maneuvers.list[{i}].{k}"), v)?;
+                }
+            }
+        }
+        let r = &self.reward;
+        finite("reward.success", r.success)?;
+        finite("reward.failure", r.failure)?;
+        positive("reward.v_max", r.v_max)?;
+        self.validate_agent()?;
+        let p = &self.replay;
+        positive("replay.capacity", p.capacity as f64)?;
+        unit_interval("replay.alpha", p.alpha)?;
+        unit_interval("replay.beta0", p.beta0)?;
+        unit_interval("replay.beta_inc", p.beta_inc)?;
+        positive("replay.priority_eps", p.priority_eps)?;
+        if p.capacity < self.agent.batch_size {
+            return Err(bad(format!(
+                "replay.capacity = {} is smaller than agent.batch_size = {}",
+                p.capacity, self.agent.batch_size
+            )));
+        }
+        let t = &self.training;
+        positive("training.episodes", t.episodes as f64)?;
+        positive("training.checkpoint_every", t.checkpoint_every as f64)?;
+        if t.eval_every > 0 {
+            positive("training.eval_episodes", t.eval_episodes as f64)?;
+        }
+        positive("logging.learner_every", self.logging.learner_every as f64)?;
+        positive("logging.rolling_window", self.logging.rolling_window as f64)?;
+        if self.logging.runs_dir.is_empty() {
+            return Err(bad("logging.runs_dir is empty: give a folder such as 'runs'"));
+        }
+        positive("eval.episodes", self.eval.episodes as f64)?;
+        positive("eval.num_envs", self.eval.num_envs as f64)?;
+        Ok(())
+    }
+
+    fn validate_agent(&self) -> Result<(), ConfigError> {
+        let a = &self.agent;
+        for (i, &h) in a.hidden.iter().enumerate() {
+            positive(&format!("agent.hidden[{i}]"), h as f64)?;
+        }
+        unit_interval("agent.gamma", a.gamma)?;
+        positive("agent.lr", a.lr)?;
+        positive("agent.batch_size", a.batch_size as f64)?;
+        positive("agent.train_every", a.train_every as f64)?;
+        positive("agent.target_update_every", a.target_update_every as f64)?;
+        if let Some(tau) = a.tau {
+            if !(tau > 0.0 && tau <= 1.0) {
+                return Err(bad(format!("agent.tau = {tau} must be in (0, 1]")));
+            }
+        }
+        if let Some(c) = a.grad_clip {
+            positive("agent.grad_clip", c)?;
+        }
+        unit_interval("agent.eps_start", a.eps_start)?;
+        unit_interval("agent.eps_end", a.eps_end)?;
+        if a.device != "cpu" && a.device != "cuda" {
+            return Err(bad(format!(
+                "agent.device = '{}' is not one of: cpu, cuda",
+                a.device
+            )));
+        }
+        positive("agent.threads", a.threads as f64)?;
+        Ok(())
+    }
+}
+
+fn finite(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(bad(format!("{key} = {v} must be a finite number")))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(format!("{key} = {v} must be a finite number > 0")))
+    }
+}
+
+fn unit_interval(key: &str, v: f64) -> Result<(), ConfigError> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(bad(format!("{key} = {v} must be in [0, 1]")))
+    }
+}
+
+/// Applies one `a.b.c=value` override to the YAML document; the value is parsed as YAML
+/// so `0.7`, `true`, `[32, 32]` and `~` work; the deserialiser then checks key and type.
+fn apply_override(doc: &mut serde_yaml::Value, o: &str) -> Result<(), ConfigError> {
+    let (key, value) = o.split_once('=').ok_or_else(|| {
+        bad(format!(
+            "override '{o}' is not key=value (e.g. --set replay.alpha=0.7)"
+        ))
+    })?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(str::is_empty) {
+        return Err(bad(format!(
+            "override '{o}' has an empty key part (e.g. --set env.num_envs=16)"
+        )));
+    }
+    let value: serde_yaml::Value = serde_yaml::from_str(value)
+        .map_err(|e| bad(format!("override '{o}': value is not valid YAML: {e}")))?;
+    let mut node = doc;
+    for part in key.split('.') {
+        let map = node.as_mapping_mut().ok_or_else(|| {
+            bad(format!(
+                "override '{o}': '{part}' is inside a value that is not a section"
+            ))
+        })?;
+        let k = serde_yaml::Value::String(part.to_string());
+        if !map.contains_key(&k) {
+            map.insert(k.clone(), serde_yaml::Value::Mapping(Default::default()));
+        }
+        node = map.get_mut(&k).expect("just inserted");
+    }
+    *node = value;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str, overrides: &[&str]) -> String {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Config::from_yaml(text, &o).unwrap_err().0
+    }
+
+    #[test]
+    fn empty_document_is_all_defaults() {
+        assert_eq!(Config::from_yaml("", &[]).unwrap(), Config::default());
+    }
+
+    #[test]
+    fn yaml_round_trip_is_identity() {
+        let c = Config::default();
+        assert_eq!(Config::from_yaml(&c.to_yaml(), &[]).unwrap(), c);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = err("replay:\n  alpah: 0.5\n", &[]);
+        assert!(e.contains("alpah"), "{e}");
+        assert!(e.contains("alpha"), "lists the allowed keys: {e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let e = err("env:\n  num_envs: many\n", &[]);
+        assert!(e.contains("key 'env.num_envs'"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        assert!(err("replay:\n  alpha: 1.5\n", &[]).contains("replay.alpha"));
+        assert!(err("maneuvers:\n  ny_max: 1.0\n", &[]).contains("maneuvers.ny_max"));
+        assert!(err("env:\n  d_min: 30000\n", &[]).contains("env.d_min"));
+        assert!(err("agent:\n  lr: .nan\n", &[]).contains("agent.lr"));
+        assert!(err("env:\n  v0: .inf\n", &[]).contains("env.v0"));
+        assert!(err("maneuvers:\n  list: []\n", &[]).contains("maneuvers.list"));
+        assert!(err("agent:\n  device: tpu\n", &[]).contains("cpu, cuda"));
+    }
+
+    #[test]
+    fn negative_capacity_is_a_type_error() {
+        let e = err("replay:\n  capacity: -5\n", &[]);
+        assert!(e.contains("key 'replay.capacity'"), "{e}");
+    }
+
+    #[test]
+    fn overrides_set_nested_keys_and_are_validated() {
+        let o = ["replay.alpha=0.7".to_string(), "env.num_envs=4".to_string()];
+        let c = Config::from_yaml("", &o).unwrap();
+        assert_eq!(c.replay.alpha, 0.7);
+        assert_eq!(c.env.num_envs, 4);
+        let c = Config::from_yaml("", &["agent.hidden=[8, 8]".to_string()]).unwrap();
+        assert_eq!(c.agent.hidden, vec![8, 8]);
+        assert!(err("", &["replay.alpha=2"]).contains("replay.alpha"));
+        assert!(err("", &["replay.alhpa=0.2"]).contains("alhpa"));
+    }
+
+    #[test]
+    fn bad_override_syntax_is_explained() {
+        assert!(err("", &["replay.alpha"]).contains("key=value"));
+        assert!(err("", &["replay..alpha=1"]).contains("empty key"));
+        assert!(err("seed: 3\n", &["seed.x=1"]).contains("not a section"));
+        assert!(err("", &["seed.x=1"]).contains("key 'seed'"));
+    }
+
+    #[test]
+    fn missing_file_is_named() {
+        let e = Config::load(Path::new("/nonexistent/x.yaml"), &[])
+            .unwrap_err()
+            .0;
+        assert!(e.contains("/nonexistent/x.yaml"), "{e}");
+    }
+
+    #[test]
+    fn unreadable_yaml_is_reported() {
+        assert!(err("env: [unclosed", &[]).contains("YAML"));
+    }
+}

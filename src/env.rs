@@ -1,0 +1,687 @@
+//! The route-guidance task (SPEC §3–5) and its vectorised batch (SPEC §7).
+//!
+//! A batch of `n` environments is a struct of arrays stepped in lockstep. Each env
+//! draws its starts from its own RNG stream (or from a fixed list, for evaluation),
+//! resets itself when its episode ends, and reports the final observation of the
+//! finished episode apart from the first observation of the next one, with
+//! termination and time-limit truncation kept apart.
+
+use crate::config::{Config, Encoding, Integrator, Shaping};
+use crate::flight::{self, arc_displacement, Controls, FlightState};
+use crate::maneuvers::ManeuverLibrary;
+use crate::seeding::{stream_rng, Domain};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{PI, TAU};
+
+/// Width of an observation, raw `(D_T, ψ_T, ψ)` or encoded.
+pub const OBS_DIM: usize = 3;
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Reached D_min.
+    Success,
+    /// Left the square flight area (terminal failure).
+    LeftArea,
+    /// Left the domain of eq. 3 (v ≤ 0 or |θ| ≥ 90°): only custom libraries with climbs
+    /// or dives can do this; a terminal failure.
+    LeftEnvelope,
+    /// `max_steps` decisions without success (a failure, but a time limit for learning).
+    Timeout,
+}
+
+impl Outcome {
+    /// All outcomes, in report order.
+    pub const ALL: [Outcome; 4] = [
+        Outcome::Success,
+        Outcome::LeftArea,
+        Outcome::LeftEnvelope,
+        Outcome::Timeout,
+    ];
+
+    /// Name used in logs and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::LeftArea => "left_area",
+            Outcome::LeftEnvelope => "left_envelope",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Start of an episode: horizontal position (North, East) and heading; θ = 0, v = v0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    pub x: f64,
+    pub z: f64,
+    pub psi: f64,
+}
+
+/// Everything about the task that the config fixes, precomputed for the hot loop.
+#[derive(Debug, Clone)]
+pub struct Task {
+    pub half: f64,
+    pub d_min: f64,
+    /// Area diagonal: the D_T normaliser (SPEC §4).
+    pub d_max: f64,
+    pub max_steps: u32,
+    pub dt: f64,
+    pub substeps: u32,
+    pub integrator: Integrator,
+    pub v0: f64,
+    pub g: f64,
+    pub shaping: Shaping,
+    pub r_success: f64,
+    pub r_failure: f64,
+    /// `v_max·Ts` of eq. 8.
+    pub step_scale: f64,
+    pub encoding: Encoding,
+    pub maneuvers: ManeuverLibrary,
+}
+
+impl Task {
+    /// Derives the task from a validated config.
+    pub fn from_config(cfg: &Config) -> Task {
+        let e = &cfg.env;
+        Task {
+            half: e.area_size / 2.0,
+            d_min: e.d_min,
+            d_max: e.area_size * std::f64::consts::SQRT_2,
+            max_steps: e.max_steps,
+            dt: e.dt,
+            substeps: e.substeps,
+            integrator: e.integrator,
+            v0: e.v0,
+            g: e.g,
+            shaping: cfg.reward.shaping,
+            r_success: cfg.reward.success,
+            r_failure: cfg.reward.failure,
+            step_scale: cfg.reward.v_max * e.dt,
+            encoding: cfg.observation.encoding,
+            maneuvers: ManeuverLibrary::from_config(&cfg.maneuvers, e.g),
+        }
+    }
+
+    /// Uniform start in the area outside the D_min disk, uniform heading (SPEC §3).
+    pub fn sample_start(&self, rng: &mut ChaCha8Rng) -> Start {
+        loop {
+            let x = rng.gen_range(-self.half..self.half);
+            let z = rng.gen_range(-self.half..self.half);
+            let psi = rng.gen_range(0.0..TAU);
+            if x.hypot(z) > self.d_min {
+                return Start { x, z, psi };
+            }
+        }
+    }
+
+    /// Shaping reward of one non-terminal step (paper eq. 8, SPEC §5).
+    pub fn shaping_reward(&self, d_prev: f64, d_next: f64) -> f64 {
+        let progress = (d_prev - d_next) / self.step_scale;
+        match self.shaping {
+            Shaping::Paper => (progress + 1.0) / 2.0,
+            Shaping::Centered => progress,
+        }
+    }
+
+    /// Encodes raw `(D_T, ψ_T, ψ)` for the critic (SPEC §4).
+    pub fn encode(&self, raw: [f64; OBS_DIM]) -> [f32; OBS_DIM] {
+        encode(self.encoding, self.d_max, raw)
+    }
+}
+
+/// Target azimuth ψ_T ∈ [0, 2π) of the line of sight UAV→target at the origin, in the
+/// heading convention (`atan2(−Δz, Δx)`; eq. 5's arccos would lose the side).
+pub fn target_azimuth(x: f64, z: f64) -> f64 {
+    wrap_2pi((z).atan2(-x))
+}
+
+/// Angle wrapped to [0, 2π).
+pub fn wrap_2pi(a: f64) -> f64 {
+    let w = a.rem_euclid(TAU);
+    if w >= TAU {
+        0.0
+    } else {
+        w
+    }
+}
+
+/// Angle wrapped to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = PI - (PI - a).rem_euclid(TAU);
+    if w <= -PI {
+        w + TAU
+    } else {
+        w
+    }
+}
+
+/// Relative bearing Δψ = wrap(ψ_T − ψ) ∈ (−π, π]; > 0 means the target is to the left.
+pub fn bearing(psi_t: f64, psi: f64) -> f64 {
+    wrap_pi(psi_t - psi)
+}
+
+/// Raw observation `(D_T, ψ_T, ψ)` of a UAV at (x, z) with heading ψ (eq. 4).
+pub fn observe(x: f64, z: f64, psi: f64) -> [f64; OBS_DIM] {
+    [x.hypot(z), target_azimuth(x, z), wrap_2pi(psi)]
+}
+
+/// The two encodings of SPEC §4.
+pub fn encode(enc: Encoding, d_max: f64, raw: [f64; OBS_DIM]) -> [f32; OBS_DIM] {
+    let d = (raw[0] / d_max) as f32;
+    match enc {
+        Encoding::Paper => [d, (raw[1] / TAU) as f32, (raw[2] / TAU) as f32],
+        Encoding::Relative => {
+            let (s, c) = (raw[1] - raw[2]).sin_cos();
+            [d, s as f32, c as f32]
+        }
+    }
+}
+
+/// Where a batch's episodes start.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum Starts {
+    /// Env i draws every start from its own stream (training).
+    Streams(Vec<ChaCha8Rng>),
+    /// Episodes take the next start of a fixed list; envs go idle when it runs out
+    /// (evaluation: the same episodes whatever the batch size).
+    List { starts: Vec<Start>, next: usize },
+}
+
+/// How one episode ended, as reported by [`EnvBatch::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeEnd {
+    pub env: usize,
+    pub outcome: Outcome,
+    pub ret: f64,
+    pub steps: u32,
+    /// Index of the start in a [`Starts::List`], else the env's episode counter.
+    pub episode: usize,
+}
+
+/// Per-env results of one lockstep step. Rows of idle envs are left untouched
+/// and flagged in `valid`.
+#[derive(Debug, Clone, Default)]
+pub struct StepOut {
+    pub valid: Vec<bool>,
+    pub reward: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    /// Encoded observation reached by the step (before any reset), `[n, OBS_DIM]`.
+    pub next_obs: Vec<f32>,
+    pub finished: Vec<EpisodeEnd>,
+}
+
+/// Mutable state of the batch: struct of arrays, one slot per env.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BatchState {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub v: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub psi: Vec<f64>,
+    pub dist: Vec<f64>,
+    pub steps: Vec<u32>,
+    pub ret: Vec<f64>,
+    pub active: Vec<bool>,
+    pub episode: Vec<usize>,
+    pub starts: Starts,
+}
+
+/// `n` environments stepped in lockstep.
+#[derive(Debug, Clone)]
+pub struct EnvBatch {
+    pub task: Task,
+    pub state: BatchState,
+    /// Raw observations `[n, OBS_DIM]` (D_T m, ψ_T rad, ψ rad), for baselines and export.
+    pub obs_raw: Vec<f32>,
+    /// Encoded observations `[n, OBS_DIM]`, the critic's input.
+    pub obs: Vec<f32>,
+}
+
+impl EnvBatch {
+    /// A training batch: env i draws from stream i of the run seed.
+    pub fn with_streams(task: Task, n: usize, seed: u64) -> EnvBatch {
+        let rngs = (0..n)
+            .map(|i| stream_rng(seed, Domain::TrainEnvs, i as u64))
+            .collect();
+        Self::new(task, n, Starts::Streams(rngs))
+    }
+
+    /// An evaluation batch over a fixed list of starts.
+    pub fn with_starts(task: Task, n: usize, starts: Vec<Start>) -> EnvBatch {
+        Self::new(task, n, Starts::List { starts, next: 0 })
+    }
+
+    fn new(task: Task, n: usize, starts: Starts) -> EnvBatch {
+        let z = || vec![0.0; n];
+        let state = BatchState {
+            x: z(),
+            y: z(),
+            z: z(),
+            v: z(),
+            theta: z(),
+            psi: z(),
+            dist: z(),
+            steps: vec![0; n],
+            ret: z(),
+            active: vec![false; n],
+            episode: vec![0; n],
+            starts,
+        };
+        let mut b = EnvBatch {
+            task,
+            state,
+            obs_raw: vec![0.0; n * OBS_DIM],
+            obs: vec![0.0; n * OBS_DIM],
+        };
+        for i in 0..n {
+            b.reset(i);
+        }
+        b
+    }
+
+    /// Restores a batch from saved state (checkpoint resume).
+    pub fn from_state(task: Task, state: BatchState) -> EnvBatch {
+        let n = state.x.len();
+        let mut b = EnvBatch {
+            task,
+            state,
+            obs_raw: vec![0.0; n * OBS_DIM],
+            obs: vec![0.0; n * OBS_DIM],
+        };
+        for i in 0..n {
+            b.write_obs(i);
+        }
+        b
+    }
+
+    /// Number of envs.
+    pub fn len(&self) -> usize {
+        self.state.x.len()
+    }
+
+    /// True for a batch of zero envs.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// True while any env still has an episode to run.
+    pub fn any_active(&self) -> bool {
+        self.state.active.iter().any(|&a| a)
+    }
+
+    /// Current flight state of env i.
+    pub fn flight_state(&self, i: usize) -> FlightState {
+        let s = &self.state;
+        FlightState {
+            x: s.x[i],
+            y: s.y[i],
+            z: s.z[i],
+            v: s.v[i],
+            theta: s.theta[i],
+            psi: s.psi[i],
+        }
+    }
+
+    fn set_flight_state(&mut self, i: usize, f: &FlightState) {
+        let s = &mut self.state;
+        s.x[i] = f.x;
+        s.y[i] = f.y;
+        s.z[i] = f.z;
+        s.v[i] = f.v;
+        s.theta[i] = f.theta;
+        s.psi[i] = wrap_2pi(f.psi);
+    }
+
+    /// Starts env i's next episode, or idles it when a start list is exhausted.
+    fn reset(&mut self, i: usize) {
+        let next = match &mut self.state.starts {
+            Starts::Streams(rngs) => {
+                let s = self.task.sample_start(&mut rngs[i]);
+                self.state.episode[i] += usize::from(self.state.active[i]);
+                Some(s)
+            }
+            Starts::List { starts, next } => {
+                let s = starts.get(*next).copied();
+                self.state.episode[i] = *next;
+                *next += 1;
+                s
+            }
+        };
+        let Some(start) = next else {
+            self.state.active[i] = false;
+            return;
+        };
+        let f = FlightState {
+            x: start.x,
+            y: 0.0,
+            z: start.z,
+            v: self.task.v0,
+            theta: 0.0,
+            psi: start.psi,
+        };
+        self.set_flight_state(i, &f);
+        let s = &mut self.state;
+        s.dist[i] = start.x.hypot(start.z);
+        s.steps[i] = 0;
+        s.ret[i] = 0.0;
+        s.active[i] = true;
+        self.write_obs(i);
+    }
+
+    fn write_obs(&mut self, i: usize) {
+        let s = &self.state;
+        let raw = observe(s.x[i], s.z[i], s.psi[i]);
+        let enc = self.task.encode(raw);
+        for k in 0..OBS_DIM {
+            self.obs_raw[i * OBS_DIM + k] = raw[k] as f32;
+            self.obs[i * OBS_DIM + k] = enc[k];
+        }
+    }
+
+    /// Advances env i's flight by one decision under maneuver `a`; false if the state
+    /// left the model's domain.
+    fn fly(&mut self, i: usize, a: usize) -> bool {
+        let t = &self.task;
+        let m = &t.maneuvers.maneuvers[a];
+        let s = &mut self.state;
+        if m.level && s.theta[i] == 0.0 && t.integrator == Integrator::Auto {
+            let omega = m.turn_accel / s.v[i];
+            let h0 = s.psi[i].sin_cos();
+            let psi1 = s.psi[i] + omega * t.dt;
+            let h1 = psi1.sin_cos();
+            let (dx, dz) = arc_displacement(s.v[i], omega, t.dt, h0, h1);
+            s.x[i] += dx;
+            s.z[i] += dz;
+            s.psi[i] = wrap_2pi(psi1);
+            return true;
+        }
+        let c: Controls = m.controls;
+        match flight::rk4(&self.flight_state(i), &c, t.g, t.dt, t.substeps) {
+            Ok(f) => {
+                self.set_flight_state(i, &f);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// One lockstep step: env i flies `actions[i]`; finished envs reset themselves.
+    /// `out` is resized to the batch and overwritten.
+    pub fn step(&mut self, actions: &[usize], out: &mut StepOut) {
+        let n = self.len();
+        assert_eq!(actions.len(), n, "one action per env");
+        out.valid.resize(n, false);
+        out.reward.resize(n, 0.0);
+        out.terminated.resize(n, false);
+        out.truncated.resize(n, false);
+        out.next_obs.resize(n * OBS_DIM, 0.0);
+        out.finished.clear();
+        for i in 0..n {
+            out.valid[i] = self.state.active[i];
+            if self.state.active[i] {
+                self.step_one(i, actions[i], out);
+            }
+        }
+    }
+
+    fn step_one(&mut self, i: usize, a: usize, out: &mut StepOut) {
+        let in_envelope = self.fly(i, a);
+        let t = &self.task;
+        let s = &mut self.state;
+        let d_prev = s.dist[i];
+        let d = s.x[i].hypot(s.z[i]);
+        s.dist[i] = d;
+        s.steps[i] += 1;
+        let outcome = if !in_envelope {
+            Some(Outcome::LeftEnvelope)
+        } else if d <= t.d_min {
+            Some(Outcome::Success)
+        } else if s.x[i].abs() > t.half || s.z[i].abs() > t.half {
+            Some(Outcome::LeftArea)
+        } else if s.steps[i] >= t.max_steps {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        };
+        let r = match outcome {
+            Some(Outcome::Success) => t.r_success,
+            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => t.r_failure,
+            _ => t.shaping_reward(d_prev, d),
+        };
+        s.ret[i] += r;
+        out.reward[i] = r as f32;
+        out.terminated[i] = matches!(outcome, Some(o) if o != Outcome::Timeout);
+        out.truncated[i] = outcome == Some(Outcome::Timeout);
+        self.write_obs(i);
+        out.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM]
+            .copy_from_slice(&self.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+        if let Some(outcome) = outcome {
+            out.finished.push(EpisodeEnd {
+                env: i,
+                outcome,
+                ret: self.state.ret[i],
+                steps: self.state.steps[i],
+                episode: self.state.episode[i],
+            });
+            self.reset(i);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task() -> Task {
+        Task::from_config(&Config::default())
+    }
+
+    #[test]
+    fn azimuth_points_at_the_target_in_heading_convention() {
+        // The target is at the origin; the UAV sits on the opposite side.
+        let north = target_azimuth(-5000.0, 0.0); // target due North of the UAV
+        let west = target_azimuth(0.0, 5000.0); // UAV East of target: target due West
+        let south = target_azimuth(5000.0, 0.0);
+        let east = target_azimuth(0.0, -5000.0);
+        assert!(north.abs() < 1e-12);
+        assert!((west - PI / 2.0).abs() < 1e-12);
+        assert!((south - PI).abs() < 1e-12);
+        assert!((east - 3.0 * PI / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bearing_wraps_and_is_positive_to_the_left() {
+        // Heading North, target due West: target is to the left.
+        assert!((bearing(PI / 2.0, 0.0) - PI / 2.0).abs() < 1e-12);
+        // Heading North, target due East (ψ_T = 3π/2): to the right.
+        assert!((bearing(3.0 * PI / 2.0, 0.0) + PI / 2.0).abs() < 1e-12);
+        // Across the 0/2π seam.
+        assert!((bearing(0.1, TAU - 0.1) - 0.2).abs() < 1e-12);
+        assert!((bearing(TAU - 0.1, 0.1) + 0.2).abs() < 1e-12);
+        // Dead astern is +π, never −π.
+        assert!((bearing(PI, 0.0) - PI).abs() < 1e-12);
+        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rewards_on_hand_computed_geometry() {
+        let mut t = task();
+        // 200 m closer in one 1 s step at v_max 200 m/s: progress 1.
+        assert!((t.shaping_reward(10_000.0, 9_800.0) - 1.0).abs() < 1e-12);
+        assert!((t.shaping_reward(10_000.0, 10_100.0) + 0.5).abs() < 1e-12);
+        t.shaping = Shaping::Paper;
+        assert!((t.shaping_reward(10_000.0, 9_800.0) - 1.0).abs() < 1e-12);
+        assert!((t.shaping_reward(10_000.0, 10_000.0) - 0.5).abs() < 1e-12);
+        assert!(t.shaping_reward(10_000.0, 10_200.0).abs() < 1e-12);
+    }
+
+    fn batch_at(x: f64, z: f64, psi: f64) -> EnvBatch {
+        EnvBatch::with_starts(task(), 1, vec![Start { x, z, psi }])
+    }
+
+    #[test]
+    fn flying_at_the_target_succeeds_with_the_success_reward() {
+        // 1.5 km South of the target, heading North: success after 3 steps (D ≤ 1000 m).
+        let mut b = batch_at(-1500.0, 0.0, 0.0);
+        let mut out = StepOut::default();
+        b.step(&[0], &mut out);
+        assert!((out.reward[0] - 1.0).abs() < 1e-6 && !out.terminated[0]);
+        b.step(&[0], &mut out);
+        b.step(&[0], &mut out);
+        assert_eq!(out.finished.len(), 1);
+        assert_eq!(out.finished[0].outcome, Outcome::Success);
+        assert_eq!(out.finished[0].steps, 3);
+        assert!(out.terminated[0] && !out.truncated[0]);
+        assert_eq!(out.reward[0], 1.0);
+        assert!(!b.any_active(), "the one-start list is exhausted");
+    }
+
+    #[test]
+    fn leaving_the_area_is_a_terminal_failure() {
+        // 100 m inside the North edge, heading North.
+        let mut b = batch_at(24_900.0, 0.0, 0.0);
+        let mut out = StepOut::default();
+        b.step(&[0], &mut out);
+        assert_eq!(out.finished[0].outcome, Outcome::LeftArea);
+        assert!(out.terminated[0] && !out.truncated[0]);
+        assert_eq!(out.reward[0], 0.0);
+    }
+
+    #[test]
+    fn time_limit_is_truncation_not_termination() {
+        let mut cfg = Config::default();
+        cfg.env.max_steps = 5;
+        let t = Task::from_config(&cfg);
+        // Heading East from 10 km South: never arrives in 5 steps.
+        let mut b = EnvBatch::with_starts(t, 1, vec![Start { x: -10_000.0, z: 0.0, psi: 1.5 * PI }]);
+        let mut out = StepOut::default();
+        for _ in 0..5 {
+            b.step(&[0], &mut out);
+        }
+        assert_eq!(out.finished[0].outcome, Outcome::Timeout);
+        assert!(out.truncated[0] && !out.terminated[0]);
+        let r = out.reward[0];
+        assert!(r < 0.0 && r > -0.1, "time-out keeps the shaping reward: {r}");
+    }
+
+    #[test]
+    fn starts_avoid_the_success_disk_and_fill_the_area() {
+        let t = task();
+        let mut rng = stream_rng(3, Domain::TrainEnvs, 0);
+        for _ in 0..10_000 {
+            let s = t.sample_start(&mut rng);
+            assert!(s.x.hypot(s.z) > t.d_min);
+            assert!(s.x.abs() <= t.half && s.z.abs() <= t.half);
+            assert!((0.0..TAU).contains(&s.psi));
+        }
+    }
+
+    fn run(b: &mut EnvBatch, steps: usize) -> Vec<(usize, Outcome, u32, u64)> {
+        let n = b.len();
+        let mut out = StepOut::default();
+        let mut ends = vec![];
+        for k in 0..steps {
+            let actions: Vec<usize> = (0..n).map(|i| (k / 7 + i) % 5).collect();
+            b.step(&actions, &mut out);
+            for e in &out.finished {
+                ends.push((e.env, e.outcome, e.steps, e.ret.to_bits()));
+            }
+        }
+        ends
+    }
+
+    #[test]
+    fn same_seed_same_episodes_different_seed_different() {
+        let a = run(&mut EnvBatch::with_streams(task(), 4, 9), 3000);
+        let b = run(&mut EnvBatch::with_streams(task(), 4, 9), 3000);
+        let c = run(&mut EnvBatch::with_streams(task(), 4, 10), 3000);
+        assert!(!a.is_empty());
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn batch_of_n_equals_n_single_envs() {
+        let mut cfg = Config::default();
+        cfg.env.max_steps = 200;
+        let t = Task::from_config(&cfg);
+        let n = 5;
+        let mut batch = EnvBatch::with_streams(t.clone(), n, 4);
+        let mut out = StepOut::default();
+        let mut singles: Vec<EnvBatch> = (0..n)
+            .map(|i| {
+                let mut s = EnvBatch::with_streams(t.clone(), n, 4);
+                // Keep only env i: a one-env batch on stream i.
+                s.state = slice_state(&s.state, i);
+                EnvBatch::from_state(t.clone(), s.state)
+            })
+            .collect();
+        let mut single_out = StepOut::default();
+        for k in 0..1500 {
+            let actions: Vec<usize> = (0..n).map(|i| (k * 3 + i * 11) % 5).collect();
+            batch.step(&actions, &mut out);
+            for (i, s) in singles.iter_mut().enumerate() {
+                s.step(&[actions[i]], &mut single_out);
+                assert_eq!(s.obs[..], batch.obs[i * 3..i * 3 + 3]);
+                assert_eq!(single_out.reward[0], out.reward[i]);
+                assert_eq!(single_out.terminated[0], out.terminated[i]);
+            }
+        }
+    }
+
+    fn slice_state(s: &BatchState, i: usize) -> BatchState {
+        let Starts::Streams(rngs) = &s.starts else {
+            unreachable!()
+        };
+        BatchState {
+            x: vec![s.x[i]],
+            y: vec![s.y[i]],
+            z: vec![s.z[i]],
+            v: vec![s.v[i]],
+            theta: vec![s.theta[i]],
+            psi: vec![s.psi[i]],
+            dist: vec![s.dist[i]],
+            steps: vec![s.steps[i]],
+            ret: vec![s.ret[i]],
+            active: vec![s.active[i]],
+            episode: vec![s.episode[i]],
+            starts: Starts::Streams(vec![rngs[i].clone()]),
+        }
+    }
+
+    #[test]
+    fn closed_form_and_rk4_batches_agree() {
+        let mut cfg = Config::default();
+        let mut a = EnvBatch::with_streams(Task::from_config(&cfg), 3, 5);
+        cfg.env.integrator = Integrator::Rk4;
+        let mut b = EnvBatch::with_streams(Task::from_config(&cfg), 3, 5);
+        let (mut oa, mut ob) = (StepOut::default(), StepOut::default());
+        for k in 0..100 {
+            let act = [k % 5, (k / 3) % 5, 2];
+            a.step(&act, &mut oa);
+            b.step(&act, &mut ob);
+        }
+        for i in 0..3 {
+            assert!((a.state.x[i] - b.state.x[i]).abs() < 0.05);
+            assert!((a.state.z[i] - b.state.z[i]).abs() < 0.05);
+        }
+    }
+
+    #[test]
+    fn encodings_match_spec() {
+        let raw = [10_000.0, PI / 2.0, PI];
+        let t = task();
+        let rel = encode(Encoding::Relative, t.d_max, raw);
+        assert!((rel[0] as f64 - 10_000.0 / t.d_max).abs() < 1e-7);
+        assert!((rel[1] as f64 - (-PI / 2.0).sin()).abs() < 1e-7);
+        assert!((rel[2] as f64 - (-PI / 2.0).cos()).abs() < 1e-7);
+        let p = encode(Encoding::Paper, t.d_max, raw);
+        assert!((p[1] - 0.25).abs() < 1e-7 && (p[2] - 0.5).abs() < 1e-7);
+    }
+}

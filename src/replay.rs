@@ -1,0 +1,391 @@
+//! Experience replay (SPEC §6): proportional prioritized replay on a sum-tree
+//! (paper eq. 12–16) or uniform replay, behind one type.
+//!
+//! Transitions live once in flat arrays, a ring of `capacity` slots; a sampled batch
+//! is copied into reusable flat buffers that become one tensor per field.
+
+use crate::config::{ReplayConfig, ReplayKind};
+use crate::env::OBS_DIM;
+use crate::seeding::{stream_rng, Domain};
+use crate::sumtree::SumTree;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A priority update the memory cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    #[error("TD error {value} for transition {index} is not finite: the learner diverged")]
+    NonFiniteTd { index: usize, value: f32 },
+    #[error("index {index} is not a stored transition (memory holds {len})")]
+    BadIndex { index: usize, len: usize },
+}
+
+/// The stored transitions, flat, one row per slot.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Transitions {
+    /// Encoded observations `[capacity, OBS_DIM]`.
+    pub obs: Vec<f32>,
+    pub action: Vec<i64>,
+    pub reward: Vec<f32>,
+    /// Encoded next observations `[capacity, OBS_DIM]`.
+    pub next_obs: Vec<f32>,
+    /// 1.0 where the episode truly terminated (success or failure).
+    pub terminated: Vec<f32>,
+    /// 1.0 where the episode hit the time limit (bootstrapped unless configured not to).
+    pub truncated: Vec<f32>,
+}
+
+/// Scalar state of the memory besides its arrays (saved in checkpoints).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayMeta {
+    pub len: usize,
+    pub pos: usize,
+    /// Largest `|δ| + ε` seen so far: new transitions enter with it.
+    pub max_priority: f64,
+    pub beta: f64,
+    pub rng: ChaCha8Rng,
+}
+
+/// One sampled minibatch, flat, reused between samples.
+#[derive(Debug, Clone, Default)]
+pub struct Batch {
+    pub index: Vec<usize>,
+    pub obs: Vec<f32>,
+    pub action: Vec<i64>,
+    pub reward: Vec<f32>,
+    pub next_obs: Vec<f32>,
+    pub terminated: Vec<f32>,
+    pub truncated: Vec<f32>,
+    /// Normalised importance-sampling weights (all 1 for uniform replay).
+    pub weight: Vec<f32>,
+}
+
+/// The replay memory.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    pub cfg: ReplayConfig,
+    pub data: Transitions,
+    pub meta: ReplayMeta,
+    /// Leaves hold `p_i^α`, `p_i = |δ_i| + ε` (eq. 12–13); `None` for uniform replay.
+    tree: Option<SumTree>,
+}
+
+impl Replay {
+    /// An empty memory; its sampler draws from the run seed's agent domain.
+    pub fn new(cfg: &ReplayConfig, seed: u64) -> Replay {
+        let c = cfg.capacity;
+        let data = Transitions {
+            obs: vec![0.0; c * OBS_DIM],
+            action: vec![0; c],
+            reward: vec![0.0; c],
+            next_obs: vec![0.0; c * OBS_DIM],
+            terminated: vec![0.0; c],
+            truncated: vec![0.0; c],
+        };
+        let meta = ReplayMeta {
+            len: 0,
+            pos: 0,
+            max_priority: 1.0,
+            beta: cfg.beta0,
+            rng: stream_rng(seed, Domain::Agent, 1),
+        };
+        let tree = (cfg.kind == ReplayKind::Prioritized).then(|| SumTree::new(c));
+        Replay {
+            cfg: cfg.clone(),
+            data,
+            meta,
+            tree,
+        }
+    }
+
+    /// Rebuilds a memory from saved arrays, leaf priorities and meta.
+    pub fn from_parts(
+        cfg: &ReplayConfig,
+        data: Transitions,
+        leaves: &[f64],
+        meta: ReplayMeta,
+    ) -> Replay {
+        let mut r = Replay {
+            cfg: cfg.clone(),
+            data,
+            meta,
+            tree: None,
+        };
+        if cfg.kind == ReplayKind::Prioritized {
+            let mut t = SumTree::new(cfg.capacity);
+            for (i, &p) in leaves.iter().enumerate() {
+                t.set(i, p);
+            }
+            r.tree = Some(t);
+        }
+        r
+    }
+
+    /// Leaf priorities `p_i^α` of the stored slots (empty for uniform replay).
+    pub fn leaves(&self) -> Vec<f64> {
+        match &self.tree {
+            Some(t) => (0..self.meta.len).map(|i| t.get(i)).collect(),
+            None => vec![],
+        }
+    }
+
+    /// Transitions stored.
+    pub fn len(&self) -> usize {
+        self.meta.len
+    }
+
+    /// True before the first push.
+    pub fn is_empty(&self) -> bool {
+        self.meta.len == 0
+    }
+
+    /// Stores one transition over the oldest slot, at the maximum priority so far.
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: usize,
+        reward: f32,
+        next_obs: &[f32],
+        terminated: bool,
+        truncated: bool,
+    ) {
+        let i = self.meta.pos;
+        let d = &mut self.data;
+        d.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(obs);
+        d.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(next_obs);
+        d.action[i] = action as i64;
+        d.reward[i] = reward;
+        d.terminated[i] = f32::from(u8::from(terminated));
+        d.truncated[i] = f32::from(u8::from(truncated));
+        if let Some(t) = &mut self.tree {
+            t.set(i, self.meta.max_priority.powf(self.cfg.alpha));
+        }
+        self.meta.pos = (i + 1) % self.cfg.capacity;
+        self.meta.len = (self.meta.len + 1).min(self.cfg.capacity);
+    }
+
+    /// Samples `k` transitions into `batch`: stratified over `k` equal segments of the
+    /// priority mass with IS weights `(min_j P(j) / P(i))^β` (eq. 14–16), then anneals
+    /// β by `β_inc`; or uniformly with weight 1.
+    pub fn sample(&mut self, k: usize, batch: &mut Batch) {
+        assert!(self.meta.len > 0, "sample from an empty memory");
+        batch.index.clear();
+        batch.weight.clear();
+        match &self.tree {
+            Some(t) => {
+                let total = t.total();
+                let seg = total / k as f64;
+                let min_p = t.min();
+                for j in 0..k {
+                    let u = (j as f64 + self.meta.rng.gen::<f64>()) * seg;
+                    let i = t.find(u.min(total));
+                    batch.index.push(i);
+                    batch.weight.push((min_p / t.get(i)).powf(self.meta.beta) as f32);
+                }
+                self.meta.beta = (self.meta.beta + self.cfg.beta_inc).min(1.0);
+            }
+            None => {
+                for _ in 0..k {
+                    batch.index.push(self.meta.rng.gen_range(0..self.meta.len));
+                    batch.weight.push(1.0);
+                }
+            }
+        }
+        self.gather(batch);
+    }
+
+    fn gather(&self, b: &mut Batch) {
+        let d = &self.data;
+        b.obs.clear();
+        b.next_obs.clear();
+        b.action.clear();
+        b.reward.clear();
+        b.terminated.clear();
+        b.truncated.clear();
+        for &i in &b.index {
+            b.obs.extend_from_slice(&d.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            b.next_obs
+                .extend_from_slice(&d.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            b.action.push(d.action[i]);
+            b.reward.push(d.reward[i]);
+            b.terminated.push(d.terminated[i]);
+            b.truncated.push(d.truncated[i]);
+        }
+    }
+
+    /// Sets `p_i = |δ_i| + ε` for the sampled transitions (no-op for uniform replay).
+    /// A non-finite δ is refused: it would poison every later sample.
+    pub fn update_priorities(&mut self, index: &[usize], td_abs: &[f32]) -> Result<(), ReplayError> {
+        let Some(t) = &mut self.tree else {
+            return Ok(());
+        };
+        for (&i, &d) in index.iter().zip(td_abs) {
+            if !d.is_finite() {
+                return Err(ReplayError::NonFiniteTd { index: i, value: d });
+            }
+            if i >= self.meta.len {
+                return Err(ReplayError::BadIndex {
+                    index: i,
+                    len: self.meta.len,
+                });
+            }
+            let p = d.abs() as f64 + self.cfg.priority_eps;
+            self.meta.max_priority = self.meta.max_priority.max(p);
+            t.set(i, p.powf(self.cfg.alpha));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(kind: ReplayKind, capacity: usize) -> ReplayConfig {
+        ReplayConfig {
+            kind,
+            capacity,
+            ..ReplayConfig::default()
+        }
+    }
+
+    fn fill(r: &mut Replay, n: usize) {
+        for i in 0..n {
+            let o = [i as f32, 0.0, 0.0];
+            r.push(&o, i % 5, i as f32, &o, i % 7 == 0, i % 11 == 0);
+        }
+    }
+
+    #[test]
+    fn wraps_around_at_capacity() {
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 8), 1);
+        fill(&mut r, 13);
+        assert_eq!(r.len(), 8);
+        assert_eq!(r.meta.pos, 5);
+        // Slots 0..5 hold transitions 8..13, slots 5..8 hold 5..8.
+        let rewards: Vec<f32> = r.data.reward.clone();
+        assert_eq!(rewards, [8.0, 9.0, 10.0, 11.0, 12.0, 5.0, 6.0, 7.0]);
+        assert_eq!(r.data.obs[3 * 3], 11.0);
+    }
+
+    #[test]
+    fn sampling_distribution_matches_priorities_chi_square() {
+        let n = 20;
+        let mut c = cfg(ReplayKind::Prioritized, n);
+        c.beta_inc = 0.0;
+        let mut r = Replay::new(&c, 3);
+        fill(&mut r, n);
+        let td: Vec<f32> = (0..n).map(|i| (i as f32 + 1.0) * 0.3).collect();
+        let idx: Vec<usize> = (0..n).collect();
+        r.update_priorities(&idx, &td).unwrap();
+        let p: Vec<f64> = td
+            .iter()
+            .map(|&d| (d as f64 + c.priority_eps).powf(c.alpha))
+            .collect();
+        let total: f64 = p.iter().sum();
+        let mut counts = vec![0usize; n];
+        let mut b = Batch::default();
+        let draws = 4000;
+        for _ in 0..draws {
+            r.sample(32, &mut b);
+            for &i in &b.index {
+                counts[i] += 1;
+            }
+        }
+        let m = (draws * 32) as f64;
+        let chi2: f64 = (0..n)
+            .map(|i| {
+                let e = m * p[i] / total;
+                (counts[i] as f64 - e).powi(2) / e
+            })
+            .sum();
+        // 19 degrees of freedom: the 99.9% quantile is 43.8. Stratification only
+        // lowers the statistic, so a wrong distribution is what fails this.
+        assert!(chi2 < 43.8, "chi2 = {chi2}, counts = {counts:?}");
+    }
+
+    #[test]
+    fn is_weights_equal_brute_force_and_beta_anneals() {
+        let n = 10;
+        let mut c = cfg(ReplayKind::Prioritized, n);
+        c.beta0 = 0.4;
+        c.beta_inc = 0.1;
+        let mut r = Replay::new(&c, 5);
+        fill(&mut r, n);
+        let td: Vec<f32> = (0..n).map(|i| 0.1 + i as f32).collect();
+        r.update_priorities(&(0..n).collect::<Vec<_>>(), &td).unwrap();
+        let mut b = Batch::default();
+        r.sample(5, &mut b);
+        let pa: Vec<f64> = td
+            .iter()
+            .map(|&d| (d as f64 + c.priority_eps).powf(c.alpha))
+            .collect();
+        let total: f64 = pa.iter().sum();
+        let prob: Vec<f64> = pa.iter().map(|p| p / total).collect();
+        let n_f = n as f64;
+        let max_w = prob.iter().map(|&q| (n_f * q).powf(-0.4)).fold(0.0, f64::max);
+        for (k, &i) in b.index.iter().enumerate() {
+            let w = (n_f * prob[i]).powf(-0.4) / max_w;
+            assert!((b.weight[k] as f64 - w).abs() < 1e-6, "{} vs {w}", b.weight[k]);
+        }
+        assert!((r.meta.beta - 0.5).abs() < 1e-12);
+        for _ in 0..10 {
+            r.sample(5, &mut b);
+        }
+        assert_eq!(r.meta.beta, 1.0);
+    }
+
+    #[test]
+    fn new_transitions_enter_at_the_max_priority() {
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 1);
+        fill(&mut r, 2);
+        r.update_priorities(&[0], &[5.0]).unwrap();
+        fill(&mut r, 1);
+        let leaves = r.leaves();
+        assert_eq!(leaves[2], leaves[0]);
+        assert!(leaves[2] > leaves[1]);
+    }
+
+    #[test]
+    fn non_finite_td_is_refused_and_zero_stays_sampleable() {
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 1);
+        fill(&mut r, 4);
+        let e = r.update_priorities(&[1], &[f32::NAN]).unwrap_err();
+        assert!(e.to_string().contains("not finite"));
+        assert!(r.update_priorities(&[9], &[1.0]).is_err());
+        r.update_priorities(&[0, 1, 2, 3], &[0.0; 4]).unwrap();
+        assert!(r.leaves().iter().all(|&p| p > 0.0 && p.is_finite()));
+    }
+
+    #[test]
+    fn uniform_replay_has_unit_weights_and_covers_the_memory() {
+        let mut r = Replay::new(&cfg(ReplayKind::Uniform, 16), 2);
+        fill(&mut r, 16);
+        let mut b = Batch::default();
+        let mut seen = [false; 16];
+        for _ in 0..50 {
+            r.sample(8, &mut b);
+            assert!(b.weight.iter().all(|&w| w == 1.0));
+            for &i in &b.index {
+                seen[i] = true;
+                assert_eq!(b.reward[b.index.iter().position(|&j| j == i).unwrap()], i as f32);
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+
+    #[test]
+    fn batch_fields_follow_the_index() {
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 32), 4);
+        fill(&mut r, 32);
+        let mut b = Batch::default();
+        r.sample(16, &mut b);
+        for (k, &i) in b.index.iter().enumerate() {
+            assert_eq!(b.obs[k * 3], i as f32);
+            assert_eq!(b.action[k], (i % 5) as i64);
+            assert_eq!(b.terminated[k], f32::from(u8::from(i % 7 == 0)));
+            assert_eq!(b.truncated[k], f32::from(u8::from(i % 11 == 0)));
+        }
+    }
+}
