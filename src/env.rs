@@ -200,6 +200,10 @@ pub struct EpisodeEnd {
     pub steps: u32,
     /// Index of the start in a [`Starts::List`], else the env's episode counter.
     pub episode: usize,
+    /// Final position (North, East, m) and heading (rad) before the reset.
+    pub north: f64,
+    pub east: f64,
+    pub psi: f64,
 }
 
 /// Per-env results of one lockstep step. Rows of idle envs are left untouched
@@ -468,6 +472,9 @@ impl EnvBatch {
                 ret: self.state.ret[i],
                 steps: self.state.steps[i],
                 episode: self.state.episode[i],
+                north: self.state.x[i],
+                east: self.state.z[i],
+                psi: self.state.psi[i],
             });
             self.reset(i);
         }

@@ -4,14 +4,21 @@
 //! agent ([`critic`], [`replay`], [`learner`]) → [`train`] (logging, checkpoints) →
 //! [`eval`] / [`export`].
 
+pub mod checkpoint;
+pub mod cli;
 pub mod config;
+pub mod critic;
 pub mod env;
 pub mod flight;
+pub mod learner;
+pub mod logging;
 pub mod maneuvers;
 pub mod policy;
 pub mod replay;
+pub mod rollout;
 pub mod seeding;
 pub mod sumtree;
+pub mod train;
 
 pub use config::{Config, ConfigError};
 pub use env::{EnvBatch, Outcome, StepOut, Task};

@@ -1,1 +1,16 @@
-fn main(){}
+//! Thin binary: parse, run, print the whole error chain, map to an exit code
+//! (2 for usage and config errors, 1 for everything else).
+
+fn main() {
+    let code = match uavroute::cli::run() {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            uavroute::cli::exit_code(&e)
+        }
+    };
+    std::process::exit(code);
+}

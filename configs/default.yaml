@@ -1,0 +1,71 @@
+# uavroute default config: the best known settings. Every key is listed with its
+# value; a key left out takes the built-in default (src/config.rs documents each).
+seed: 1
+
+env:
+  num_envs: 16          # environments stepped in lockstep (1 = the paper's loop)
+  area_size: 50000.0    # side of the square area centred on the target, m
+  d_min: 1000.0         # success radius, m
+  max_steps: 1000       # decisions before a time-out
+  dt: 1.0               # decision period Ts, s
+  substeps: 10          # RK4 substeps per decision (non-level maneuvers)
+  integrator: auto      # auto: exact arcs for level maneuvers | rk4: always RK4
+  v0: 200.0             # speed, m/s
+  g: 9.81
+
+maneuvers:
+  ny_max: 3.0           # hard-turn load; the default library is SPEC §2's corrected Table I
+  # list:               # or an explicit library:
+  #   - {name: level, nx: 0.0, ny: 1.0, gamma_deg: 0.0}
+
+reward:
+  shaping: centered     # paper: ((D_k - D_k+1)/(v_max Ts) + 1)/2 | centered: (D_k - D_k+1)/(v_max Ts)
+  success: 1.0
+  failure: 0.0
+  v_max: 200.0          # m/s
+
+observation:
+  encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
+
+agent:
+  hidden: [20, 40, 40, 40]   # paper Table IV
+  gamma: 0.99
+  lr: 0.001
+  batch_size: 64        # k
+  train_every: 4        # K: one gradient step per K env steps
+  warmup_steps: 2000
+  target_update_every: 500   # C, gradient steps between hard target copies
+  # tau: 0.005          # soft target updates instead of hard copies
+  loss: mse             # mse (paper eq. 21) | huber
+  grad_clip: 10.0       # max global gradient norm (remove the key for none)
+  time_limit_bootstrap: true
+  eps_start: 1.0
+  eps_end: 0.02
+  eps_decay_steps: 50000
+  device: cpu           # cpu | cuda
+  threads: 1            # torch intra-op threads
+
+replay:
+  kind: prioritized     # prioritized (PER-DDQN) | uniform (UER-DDQN)
+  capacity: 10000
+  alpha: 0.6
+  beta0: 0.4
+  beta_inc: 0.0001
+  priority_eps: 0.001
+
+training:
+  episodes: 3000
+  checkpoint_every: 500
+  eval_every: 250       # greedy held-out evaluation every N episodes (0 = never)
+  eval_episodes: 500
+  eval_seed: 777
+
+logging:
+  runs_dir: runs
+  learner_every: 100
+  rolling_window: 100
+
+eval:
+  episodes: 5000
+  seed: 20240607
+  num_envs: 1000

@@ -1,0 +1,62 @@
+//! The command line: one file per subcommand, clap derive, `--set key=value` overrides.
+
+mod simulate;
+mod train;
+
+use crate::config::{Config, ConfigError};
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Route guidance for a fixed-wing UAV by PER-DDQN on libtorch.
+#[derive(Debug, Parser)]
+#[command(name = "uavroute", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Train a PER-DDQN policy (or resume a run).
+    Train(train::TrainArgs),
+    /// Fly one episode with a baseline or a trained policy and write its trajectory.
+    Simulate(simulate::SimulateArgs),
+}
+
+/// Config file plus overrides, shared by the subcommands.
+#[derive(Debug, Clone, Args)]
+pub struct ConfigArgs {
+    /// YAML config file.
+    #[arg(long, short, default_value = "configs/default.yaml")]
+    pub config: PathBuf,
+    /// Override one key, e.g. `--set replay.alpha=0.7 --set env.num_envs=16`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ConfigArgs {
+    /// Loads and validates the effective config.
+    pub fn load(&self) -> Result<Config, ConfigError> {
+        Config::load(&self.config, &self.set)
+    }
+}
+
+/// Parses the process arguments and runs the subcommand.
+pub fn run() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Train(a) => train::run(a),
+        Command::Simulate(a) => simulate::run(a),
+    }
+}
+
+/// 2 when the error chain holds a [`ConfigError`] (the user can fix the input), else 1.
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    if e.chain().any(|c| c.downcast_ref::<ConfigError>().is_some()) {
+        2
+    } else {
+        1
+    }
+}

@@ -1,0 +1,116 @@
+//! Running a policy on a fixed list of episodes, batched across envs: the core of
+//! `eval`, of the held-out evaluation during training and of `simulate`.
+
+use crate::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
+use crate::policy::Policy;
+use crate::seeding::{stream_rng, Domain};
+use anyhow::Result;
+use std::collections::HashMap;
+
+/// Episode `j`'s start comes from stream `j` of `(seed, domain)`, so the list is the
+/// same whatever the batch size and whichever policy runs on it.
+pub fn episode_starts(task: &Task, seed: u64, domain: Domain, n: usize) -> Vec<Start> {
+    (0..n)
+        .map(|j| task.sample_start(&mut stream_rng(seed, domain, j as u64)))
+        .collect()
+}
+
+/// One recorded step of a trajectory: position, heading, the maneuver flown into it
+/// and the reward it earned.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TrajPoint {
+    pub north: f64,
+    pub east: f64,
+    pub psi: f64,
+    pub action: usize,
+    pub reward: f32,
+}
+
+/// Results of a rollout: one end per episode in list order, and the trajectories of
+/// the episodes asked for.
+pub struct Rollout {
+    pub ends: Vec<EpisodeEnd>,
+    pub trajectories: HashMap<usize, Vec<TrajPoint>>,
+}
+
+/// Runs `policy` on every start, `num_envs` at a time; records the trajectories of
+/// the episodes in `record` (their first point is the start, with action `usize::MAX`).
+pub fn run(
+    task: &Task,
+    policy: &mut dyn Policy,
+    starts: Vec<Start>,
+    num_envs: usize,
+    record: &[usize],
+) -> Result<Rollout> {
+    let n_eps = starts.len();
+    let n = num_envs.min(n_eps).max(1);
+    let mut batch = EnvBatch::with_starts(task.clone(), n, starts);
+    let mut actions = vec![0usize; n];
+    let mut out = StepOut::default();
+    let mut ends = Vec::with_capacity(n_eps);
+    let mut traj: HashMap<usize, Vec<TrajPoint>> = HashMap::new();
+    let note_starts = |b: &EnvBatch, traj: &mut HashMap<usize, Vec<TrajPoint>>| {
+        for i in 0..b.len() {
+            let ep = b.state.episode[i];
+            if b.state.active[i] && record.contains(&ep) && !traj.contains_key(&ep) {
+                traj.insert(ep, vec![point(b, i, usize::MAX, 0.0)]);
+            }
+        }
+    };
+    note_starts(&batch, &mut traj);
+    while batch.any_active() {
+        policy.act(&batch, &mut actions)?;
+        let before: Vec<usize> = batch.state.episode.clone();
+        batch.step(&actions, &mut out);
+        if !record.is_empty() {
+            record_steps(&batch, &out, &before, &actions, &mut traj);
+        }
+        ends.extend_from_slice(&out.finished);
+        note_starts(&batch, &mut traj);
+    }
+    ends.sort_by_key(|e| e.episode);
+    Ok(Rollout {
+        ends,
+        trajectories: traj,
+    })
+}
+
+fn point(b: &EnvBatch, i: usize, action: usize, reward: f32) -> TrajPoint {
+    TrajPoint {
+        north: b.state.x[i],
+        east: b.state.z[i],
+        psi: b.state.psi[i],
+        action,
+        reward,
+    }
+}
+
+/// Appends the step just taken to the recorded trajectories. An env that finished
+/// has already reset, so its end point comes from the episode's end record.
+fn record_steps(
+    b: &EnvBatch,
+    out: &StepOut,
+    before: &[usize],
+    actions: &[usize],
+    traj: &mut HashMap<usize, Vec<TrajPoint>>,
+) {
+    for i in 0..b.len() {
+        if !out.valid[i] {
+            continue;
+        }
+        let Some(t) = traj.get_mut(&before[i]) else {
+            continue;
+        };
+        let p = match out.finished.iter().find(|e| e.env == i) {
+            Some(e) => TrajPoint {
+                north: e.north,
+                east: e.east,
+                psi: e.psi,
+                action: actions[i],
+                reward: out.reward[i],
+            },
+            None => point(b, i, actions[i], out.reward[i]),
+        };
+        t.push(p);
+    }
+}

@@ -1,0 +1,374 @@
+//! `train`: the PER-DDQN training loop of paper Table II, vectorised (SPEC §6–8).
+//!
+//! One story, top to bottom: every env's action from one batched forward pass,
+//! one lockstep env step, every transition into the one memory, a gradient step
+//! every K env steps, per-episode logs, checkpoints, held-out evaluations.
+
+use crate::checkpoint::{self, Meta, Progress};
+use crate::config::{Config, ConfigError};
+use crate::critic::GreedyPolicy;
+use crate::env::{EnvBatch, Outcome, StepOut, Task, OBS_DIM};
+use crate::learner::{LearnStats, Learner};
+use crate::logging::{self, Recorder};
+use crate::replay::{Batch, Replay};
+use crate::rollout::{self, episode_starts};
+use crate::seeding::Domain;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Set by SIGINT/SIGTERM: the loop finishes its step, checkpoints and returns.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT/SIGTERM handler once per process.
+pub fn install_signal_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    });
+}
+
+/// Where and how to train.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub out: PathBuf,
+    /// Continue the run in `out` from its `checkpoint.pt`.
+    pub resume: bool,
+    /// Overwrite a folder that already holds another run.
+    pub force: bool,
+    pub progress: bool,
+}
+
+/// What a finished (or stopped) run reports, also written as `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    pub episodes: usize,
+    pub env_steps: u64,
+    pub grad_steps: u64,
+    pub wall_s: f64,
+    pub env_steps_per_s: f64,
+    pub grad_steps_per_s: f64,
+    /// Success rate over the last `rolling_window` training episodes.
+    pub rolling_success: f64,
+    /// First episode at which the rolling success reached 90% over a full window.
+    pub episodes_to_90: Option<usize>,
+    pub best_heldout: Option<(f64, usize)>,
+    pub interrupted: bool,
+}
+
+/// Prepares the run folder: refuses to mix two runs unless told to.
+fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
+    let dir = &opts.out;
+    let occupied = dir.is_dir() && std::fs::read_dir(dir)?.next().is_some();
+    if occupied && !opts.resume {
+        if !opts.force {
+            return Err(ConfigError(format!(
+                "output folder '{}' already holds a run; continue it with --resume, overwrite it with --force, or choose another with --out",
+                dir.display()
+            ))
+            .into());
+        }
+        std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear '{}'", dir.display()))?;
+    }
+    if opts.resume && !dir.join("checkpoint.pt").is_file() {
+        return Err(ConfigError(format!(
+            "cannot resume: '{}' holds no checkpoint.pt (start the run without --resume)",
+            dir.display()
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder '{}'", dir.display()))?;
+    write_atomic(&dir.join("config.yaml"), cfg.to_yaml().as_bytes())
+        .with_context(|| format!("output folder '{}' is not writable", dir.display()))
+}
+
+/// Writes a file atomically (temp file, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// The mutable pieces of a run.
+struct Run {
+    cfg: Config,
+    envs: EnvBatch,
+    replay: Replay,
+    learner: Learner,
+    progress: Progress,
+    recent: VecDeque<u8>,
+}
+
+impl Run {
+    fn fresh(cfg: &Config) -> Result<Run> {
+        let task = Task::from_config(cfg);
+        let n_actions = task.maneuvers.len();
+        Ok(Run {
+            envs: EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed),
+            replay: Replay::new(&cfg.replay, cfg.seed),
+            learner: Learner::new(cfg, n_actions)?,
+            progress: Progress {
+                episodes: 0,
+                env_steps: 0,
+                grad_steps: 0,
+                train_credit: 0,
+                recent: vec![],
+                best_heldout: None,
+            },
+            recent: VecDeque::new(),
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// Restores a run from its full checkpoint; Adam restarts with fresh moments
+    /// (tch cannot save torch's optimiser state; see docs/checkpoints.md).
+    fn resume(cfg: &Config, path: &Path) -> Result<Run> {
+        let ck = checkpoint::load(path)?;
+        if !ck.has_replay() {
+            anyhow::bail!("'{}' is a policy checkpoint without training state; resume needs a run's checkpoint.pt", path.display());
+        }
+        let mut run = Run::fresh(cfg)?;
+        ck.restore_critic("online", &mut run.learner.online)?;
+        ck.restore_critic("target", &mut run.learner.target)?;
+        run.learner.reset_optimizer();
+        run.replay = ck.restore_replay(&cfg.replay)?;
+        let envs = ck.meta.envs.clone().context("checkpoint holds no env state")?;
+        if envs.x.len() != cfg.env.num_envs {
+            anyhow::bail!("checkpoint has {} envs but env.num_envs = {}; resume with the run's own num_envs", envs.x.len(), cfg.env.num_envs);
+        }
+        run.envs = EnvBatch::from_state(Task::from_config(cfg), envs);
+        run.learner.rng = ck.meta.learner_rng.clone().context("checkpoint holds no learner RNG")?;
+        run.progress = ck.meta.progress.clone();
+        run.learner.grad_steps = run.progress.grad_steps;
+        run.recent = run.progress.recent.iter().copied().collect();
+        Ok(run)
+    }
+
+    fn meta(&mut self, full: bool) -> Meta {
+        self.progress.recent = self.recent.iter().copied().collect();
+        self.progress.grad_steps = self.learner.grad_steps;
+        Meta {
+            version: checkpoint::VERSION,
+            config: self.cfg.to_yaml(),
+            progress: self.progress.clone(),
+            learner_rng: full.then(|| self.learner.rng.clone()),
+            replay: full.then(|| self.replay.meta.clone()),
+            envs: full.then(|| self.envs.state.clone()),
+        }
+    }
+
+    fn save(&mut self, dir: &Path) -> Result<()> {
+        let meta = self.meta(true);
+        checkpoint::save_full(&dir.join("checkpoint.pt"), &self.learner.online, &self.learner.target, &self.replay, &meta)
+    }
+
+    fn rolling_success(&self) -> f64 {
+        if self.recent.is_empty() {
+            return 0.0;
+        }
+        self.recent.iter().map(|&s| s as f64).sum::<f64>() / self.recent.len() as f64
+    }
+
+    /// Greedy success rate and mean episode length on the held-out set.
+    fn heldout(&self, starts: &[crate::env::Start]) -> Result<(f64, f64)> {
+        let mut p = GreedyPolicy { critic: &self.learner.online };
+        let r = rollout::run(&self.envs.task, &mut p, starts.to_vec(), self.cfg.eval.num_envs, &[])?;
+        let wins = r.ends.iter().filter(|e| e.outcome == Outcome::Success).count();
+        let steps = r.ends.iter().map(|e| e.steps as f64).sum::<f64>() / r.ends.len() as f64;
+        Ok((wins as f64 / r.ends.len() as f64, steps))
+    }
+}
+
+/// Running sums of learner scalars between two log lines.
+#[derive(Default)]
+struct LearnAcc {
+    n: u32,
+    loss: f64,
+    td: f64,
+    q: f64,
+}
+
+impl LearnAcc {
+    fn add(&mut self, s: LearnStats) {
+        self.n += 1;
+        self.loss += s.loss as f64;
+        self.td += s.mean_abs_td as f64;
+        self.q += s.mean_q as f64;
+    }
+}
+
+fn progress_bar(total: usize, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(total as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes | {msg} | ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb
+}
+
+/// Trains per `cfg` into `opts.out` (or resumes it) and returns the summary.
+pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
+    install_signal_handler();
+    STOP.store(false, Ordering::SeqCst);
+    prepare_dir(cfg, opts)?;
+    let dir = &opts.out;
+    let mut run = if opts.resume {
+        let r = Run::resume(cfg, &dir.join("checkpoint.pt"))?;
+        logging::truncate_csv(&dir.join("episodes.csv"), r.progress.episodes as u64)?;
+        logging::truncate_csv(&dir.join("learner.csv"), r.progress.grad_steps)?;
+        logging::truncate_csv(&dir.join("heldout.csv"), r.progress.episodes as u64)?;
+        r
+    } else {
+        Run::fresh(cfg)?
+    };
+    let mut rec = Recorder::open(dir)?;
+    let t = &cfg.training;
+    let heldout_starts = episode_starts(&run.envs.task, t.eval_seed, Domain::HeldOut, t.eval_episodes);
+    let n = cfg.env.num_envs;
+    let a = &cfg.agent;
+    let mut prev_obs = vec![0f32; n * OBS_DIM];
+    let mut actions = vec![0usize; n];
+    let mut out = StepOut::default();
+    let mut batch = Batch::default();
+    let mut td = Vec::with_capacity(a.batch_size);
+    let mut acc = LearnAcc::default();
+    let mut episodes_to_90 = None;
+    let pb = progress_bar(t.episodes, opts.progress);
+    pb.set_position(run.progress.episodes as u64);
+    let start = Instant::now();
+    let (steps0, grads0) = (run.progress.env_steps, run.learner.grad_steps);
+    let mut last_log = Instant::now();
+    let mut last_log_steps = (run.progress.env_steps, run.learner.grad_steps);
+
+    while run.progress.episodes < t.episodes
+        && t.max_env_steps.is_none_or(|m| run.progress.env_steps < m)
+        && !STOP.load(Ordering::SeqCst)
+    {
+        let eps = run.learner.epsilon(run.progress.env_steps);
+        prev_obs.copy_from_slice(&run.envs.obs);
+        run.learner.act(&run.envs.obs, n, eps, &mut actions);
+        run.envs.step(&actions, &mut out);
+        for i in 0..n {
+            let o = i * OBS_DIM..(i + 1) * OBS_DIM;
+            run.replay.push(&prev_obs[o.clone()], actions[i], out.reward[i], &out.next_obs[o], out.terminated[i], out.truncated[i]);
+        }
+        run.progress.env_steps += n as u64;
+
+        if run.progress.env_steps >= a.warmup_steps as u64 && run.replay.len() >= a.batch_size {
+            run.progress.train_credit += n;
+            while run.progress.train_credit >= a.train_every {
+                run.progress.train_credit -= a.train_every;
+                run.replay.sample(a.batch_size, &mut batch);
+                let stats = match run.learner.learn(&batch, &mut td) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        rec.flush()?;
+                        return Err(anyhow::Error::new(e).context(format!(
+                            "training stopped; the last good checkpoint is '{}'",
+                            dir.join("checkpoint.pt").display()
+                        )));
+                    }
+                };
+                run.replay.update_priorities(&batch.index, &td)?;
+                acc.add(stats);
+                if acc.n as usize >= cfg.logging.learner_every {
+                    let dt = last_log.elapsed().as_secs_f64().max(1e-9);
+                    let env_sps = (run.progress.env_steps - last_log_steps.0) as f64 / dt;
+                    let grad_sps = (run.learner.grad_steps - last_log_steps.1) as f64 / dt;
+                    let k = acc.n as f64;
+                    rec.learner(run.learner.grad_steps, run.progress.env_steps, acc.loss / k, acc.td / k, acc.q / k, run.replay.meta.beta, env_sps, grad_sps)?;
+                    rec.scalar("learner/epsilon", eps, run.learner.grad_steps);
+                    acc = LearnAcc::default();
+                    last_log = Instant::now();
+                    last_log_steps = (run.progress.env_steps, run.learner.grad_steps);
+                }
+            }
+        }
+
+        let (mut want_ckpt, mut want_eval) = (false, false);
+        for e in &out.finished {
+            if run.progress.episodes >= t.episodes {
+                break;
+            }
+            run.progress.episodes += 1;
+            let ep = run.progress.episodes;
+            run.recent.push_back(u8::from(e.outcome == Outcome::Success));
+            if run.recent.len() > cfg.logging.rolling_window {
+                run.recent.pop_front();
+            }
+            let rolling = run.rolling_success();
+            if episodes_to_90.is_none() && run.recent.len() == cfg.logging.rolling_window && rolling >= 0.9 {
+                episodes_to_90 = Some(ep);
+            }
+            let code = Outcome::ALL.iter().position(|&o| o == e.outcome).unwrap_or(0);
+            rec.episode(ep as u64, run.progress.env_steps, e.outcome.name(), code, e.ret, e.steps, rolling, eps)?;
+            want_ckpt |= ep % t.checkpoint_every == 0;
+            want_eval |= t.eval_every > 0 && ep % t.eval_every == 0;
+            pb.set_position(ep as u64);
+        }
+        if !out.finished.is_empty() {
+            let sps = (run.progress.env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            pb.set_message(format!("rolling success {:5.1}% | {:.0} env steps/s", 100.0 * run.rolling_success(), sps));
+        }
+        if want_eval {
+            heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
+        }
+        if want_ckpt {
+            rec.flush()?;
+            run.save(dir)?;
+        }
+    }
+    let interrupted = STOP.load(Ordering::SeqCst);
+    if !interrupted && t.eval_every > 0 && t.episodes % t.eval_every != 0 {
+        heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
+    }
+    if t.eval_every == 0 {
+        let meta = run.meta(false);
+        checkpoint::save_policy(&dir.join("best.pt"), &run.learner.online, &meta)?;
+    }
+    rec.flush()?;
+    run.save(dir)?;
+    pb.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let summary = TrainSummary {
+        episodes: run.progress.episodes,
+        env_steps: run.progress.env_steps,
+        grad_steps: run.learner.grad_steps,
+        wall_s: wall,
+        env_steps_per_s: (run.progress.env_steps - steps0) as f64 / wall.max(1e-9),
+        grad_steps_per_s: (run.learner.grad_steps - grads0) as f64 / wall.max(1e-9),
+        rolling_success: run.rolling_success(),
+        episodes_to_90,
+        best_heldout: run.progress.best_heldout,
+        interrupted,
+    };
+    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    Ok(summary)
+}
+
+/// Greedy evaluation on the held-out set; keeps the best network as `best.pt`.
+fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[crate::env::Start], dir: &Path) -> Result<()> {
+    let (success, steps) = run.heldout(starts)?;
+    let ep = run.progress.episodes;
+    rec.heldout(ep as u64, run.progress.env_steps, success, steps)?;
+    if run.progress.best_heldout.is_none_or(|(b, _)| success > b) {
+        run.progress.best_heldout = Some((success, ep));
+        let meta = run.meta(false);
+        checkpoint::save_policy(&dir.join("best.pt"), &run.learner.online, &meta)?;
+    }
+    Ok(())
+}
