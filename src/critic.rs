@@ -76,14 +76,10 @@ impl Critic {
     }
 }
 
-/// The greedy policy of a critic: no hidden exploration in evaluation.
-pub struct GreedyPolicy<'a> {
-    pub critic: &'a Critic,
-}
-
-impl Policy for GreedyPolicy<'_> {
+/// A critic acts greedily: no hidden exploration in evaluation.
+impl Policy for Critic {
     fn act(&mut self, batch: &EnvBatch, actions: &mut [usize]) -> anyhow::Result<()> {
-        self.critic.greedy(&batch.obs, batch.len(), actions);
+        self.greedy(&batch.obs, batch.len(), actions);
         Ok(())
     }
 

@@ -6,7 +6,6 @@
 
 use crate::checkpoint::{self, Meta, Progress};
 use crate::config::{Config, ConfigError};
-use crate::critic::GreedyPolicy;
 use crate::env::{EnvBatch, Outcome, StepOut, Task, OBS_DIM};
 use crate::learner::{LearnStats, Learner};
 use crate::logging::{self, Recorder};
@@ -180,9 +179,8 @@ impl Run {
     }
 
     /// Greedy success rate and mean episode length on the held-out set.
-    fn heldout(&self, starts: &[crate::env::Start]) -> Result<(f64, f64)> {
-        let mut p = GreedyPolicy { critic: &self.learner.online };
-        let r = rollout::run(&self.envs.task, &mut p, starts.to_vec(), self.cfg.eval.num_envs, &[])?;
+    fn heldout(&mut self, starts: &[crate::env::Start]) -> Result<(f64, f64)> {
+        let r = rollout::run(&self.envs.task, &mut self.learner.online, starts.to_vec(), self.cfg.eval.num_envs, &[])?;
         let wins = r.ends.iter().filter(|e| e.outcome == Outcome::Success).count();
         let steps = r.ends.iter().map(|e| e.steps as f64).sum::<f64>() / r.ends.len() as f64;
         Ok((wins as f64 / r.ends.len() as f64, steps))

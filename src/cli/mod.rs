@@ -1,5 +1,7 @@
 //! The command line: one file per subcommand, clap derive, `--set key=value` overrides.
 
+mod eval;
+mod export;
 mod simulate;
 mod train;
 
@@ -21,6 +23,10 @@ pub struct Cli {
 pub enum Command {
     /// Train a PER-DDQN policy (or resume a run).
     Train(train::TrainArgs),
+    /// Evaluate a policy (checkpoint, exported, pursuit, random) on fixed episodes.
+    Eval(eval::EvalArgs),
+    /// Export a checkpoint's critic as a TorchScript policy for Python.
+    Export(export::ExportArgs),
     /// Fly one episode with a baseline or a trained policy and write its trajectory.
     Simulate(simulate::SimulateArgs),
 }
@@ -48,6 +54,8 @@ pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Train(a) => train::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Export(a) => export::run(a),
         Command::Simulate(a) => simulate::run(a),
     }
 }

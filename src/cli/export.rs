@@ -1,0 +1,30 @@
+//! `uavroute export`: a checkpoint's critic as TorchScript for Python.
+
+use crate::export::{export, sidecar_path};
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+
+/// Arguments of `export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Checkpoint to export (a run's best.pt or checkpoint.pt).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// TorchScript file to write; the sidecar goes beside it as .json.
+    #[arg(long, default_value = "policy.pt")]
+    pub out: PathBuf,
+}
+
+pub fn run(a: ExportArgs) -> Result<()> {
+    let side = export(&a.checkpoint, &a.out)?;
+    println!(
+        "exported {} -> {} (+ {}): raw [B, 3] (D_T m, psi_T rad, psi rad) -> Q [B, {}], encoding {:?}",
+        a.checkpoint.display(),
+        a.out.display(),
+        sidecar_path(&a.out).display(),
+        side.actions.len(),
+        side.encoding
+    );
+    Ok(())
+}

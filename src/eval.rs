@@ -1,0 +1,235 @@
+//! The evaluation protocol (SPEC §9, paper §IV.C): greedy episodes from a fixed seed,
+//! success with a Wilson interval, failures by cause, steps to success, decision
+//! latency, and the gap to the minimum-time reference.
+
+use crate::env::{EnvBatch, EpisodeEnd, Outcome, Start, Task};
+use crate::policy::Policy;
+use crate::reference::Reference;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Wilson score interval for `k` successes in `n` trials at z = 1.96 (95%).
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (k, n, z) = (k as f64, n as f64, 1.959_964);
+    let p = k / n;
+    let denom = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denom;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// `q`-quantile (0..1) of sorted values, nearest rank.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
+}
+
+/// Summary statistics of a sample.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Dist {
+    pub mean: f64,
+    pub median: f64,
+    pub p90: f64,
+}
+
+fn dist(mut v: Vec<f64>) -> Option<Dist> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(Dist {
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+        median: quantile(&v, 0.5),
+        p90: quantile(&v, 0.9),
+    })
+}
+
+/// Comparison with the minimum-time reference.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefGap {
+    /// Episodes the reference can win.
+    pub winnable: usize,
+    pub winnable_fraction: f64,
+    /// The policy's success rate among the winnable episodes.
+    pub success_among_winnable: f64,
+    /// `steps·Ts / reference time` over the policy's wins on winnable episodes.
+    pub time_ratio: Option<Dist>,
+}
+
+/// Decision cost of the policy.
+#[derive(Debug, Clone, Serialize)]
+pub struct Latency {
+    /// One state, forward + argmax, after warm-up, µs.
+    pub single_p50_us: f64,
+    pub single_p99_us: f64,
+    /// Batch size of the batched measurement.
+    pub batch: usize,
+    pub batched_decisions_per_s: f64,
+}
+
+/// The full report of one policy on one episode list.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub policy: String,
+    pub episodes: usize,
+    pub successes: usize,
+    pub success_rate: f64,
+    pub success_ci95: (f64, f64),
+    pub failures: BTreeMap<String, usize>,
+    pub steps_to_success: Option<Dist>,
+    pub mean_return: f64,
+    pub reference: Option<RefGap>,
+    pub latency: Option<Latency>,
+}
+
+/// Builds the report from episode ends (in list order) and optional reference times.
+pub fn report(name: &str, ends: &[EpisodeEnd], dt: f64, reference: Option<&[Option<f64>]>) -> Report {
+    let n = ends.len();
+    let wins: Vec<&EpisodeEnd> = ends.iter().filter(|e| e.outcome == Outcome::Success).collect();
+    let mut failures = BTreeMap::new();
+    for o in Outcome::ALL.iter().filter(|&&o| o != Outcome::Success) {
+        failures.insert(o.name().to_string(), ends.iter().filter(|e| e.outcome == *o).count());
+    }
+    let gap = reference.map(|r| {
+        let winnable: Vec<usize> = (0..n).filter(|&i| r[i].is_some()).collect();
+        let won: Vec<usize> = winnable.iter().copied().filter(|&i| ends[i].outcome == Outcome::Success).collect();
+        let ratios = won
+            .iter()
+            .filter_map(|&i| r[i].filter(|&t| t > 0.0).map(|t| ends[i].steps as f64 * dt / t))
+            .collect();
+        RefGap {
+            winnable: winnable.len(),
+            winnable_fraction: winnable.len() as f64 / n.max(1) as f64,
+            success_among_winnable: won.len() as f64 / winnable.len().max(1) as f64,
+            time_ratio: dist(ratios),
+        }
+    });
+    Report {
+        policy: name.to_string(),
+        episodes: n,
+        successes: wins.len(),
+        success_rate: wins.len() as f64 / n.max(1) as f64,
+        success_ci95: wilson(wins.len(), n),
+        failures,
+        steps_to_success: dist(wins.iter().map(|e| e.steps as f64).collect()),
+        mean_return: ends.iter().map(|e| e.ret).sum::<f64>() / n.max(1) as f64,
+        reference: gap,
+        latency: None,
+    }
+}
+
+/// Reference times of every start (None where no path can win).
+pub fn reference_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
+    let r = Reference::new(task);
+    starts.iter().map(|&s| r.solve(s).map(|p| p.time)).collect()
+}
+
+/// Measures decision latency: single-state p50/p99 over `reps` calls after warm-up,
+/// and batched decisions per second at batch size `batch`.
+pub fn latency(task: &Task, policy: &mut dyn Policy, starts: &[Start], batch: usize, reps: usize) -> anyhow::Result<Latency> {
+    let one = EnvBatch::with_starts(task.clone(), 1, starts[..1].to_vec());
+    let mut a = [0usize];
+    for _ in 0..200 {
+        policy.act(&one, &mut a)?;
+    }
+    let mut times = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let t = Instant::now();
+        policy.act(&one, &mut a)?;
+        times.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    times.sort_by(f64::total_cmp);
+    let many: Vec<Start> = (0..batch).map(|i| starts[i % starts.len()]).collect();
+    let big = EnvBatch::with_starts(task.clone(), batch, many);
+    let mut acts = vec![0usize; batch];
+    policy.act(&big, &mut acts)?;
+    let rounds = (200_000 / batch).clamp(5, 2000);
+    let t = Instant::now();
+    for _ in 0..rounds {
+        policy.act(&big, &mut acts)?;
+    }
+    let per_s = (rounds * batch) as f64 / t.elapsed().as_secs_f64();
+    Ok(Latency {
+        single_p50_us: quantile(&times, 0.5),
+        single_p99_us: quantile(&times, 0.99),
+        batch,
+        batched_decisions_per_s: per_s,
+    })
+}
+
+/// The terminal table of several reports side by side.
+pub fn table(reports: &[Report]) -> String {
+    let mut rows: Vec<(String, Vec<String>)> = vec![];
+    let pct = |x: f64| format!("{:.2}%", 100.0 * x);
+    let opt = |d: Option<Dist>, f: &dyn Fn(&Dist) -> f64, prec: usize| {
+        d.map(|d| format!("{:.*}", prec, f(&d))).unwrap_or_else(|| "-".into())
+    };
+    let mut add = |name: &str, f: &dyn Fn(&Report) -> String| {
+        rows.push((name.to_string(), reports.iter().map(f).collect()));
+    };
+    add("episodes", &|r| r.episodes.to_string());
+    add("success", &|r| pct(r.success_rate));
+    add("  95% CI", &|r| format!("{:.2}–{:.2}%", 100.0 * r.success_ci95.0, 100.0 * r.success_ci95.1));
+    for cause in ["left_area", "left_envelope", "timeout"] {
+        add(&format!("  {cause}"), &|r| r.failures.get(cause).copied().unwrap_or(0).to_string());
+    }
+    add("steps to success: mean", &|r| opt(r.steps_to_success, &|d| d.mean, 1));
+    add("  median", &|r| opt(r.steps_to_success, &|d| d.median, 0));
+    add("  p90", &|r| opt(r.steps_to_success, &|d| d.p90, 0));
+    add("mean return", &|r| format!("{:.3}", r.mean_return));
+    add("reference can win", &|r| r.reference.as_ref().map(|g| pct(g.winnable_fraction)).unwrap_or("-".into()));
+    add("success where winnable", &|r| r.reference.as_ref().map(|g| pct(g.success_among_winnable)).unwrap_or("-".into()));
+    add("time / reference: mean", &|r| r.reference.as_ref().map(|g| opt(g.time_ratio, &|d| d.mean, 4)).unwrap_or("-".into()));
+    add("  p90", &|r| r.reference.as_ref().map(|g| opt(g.time_ratio, &|d| d.p90, 4)).unwrap_or("-".into()));
+    add("latency p50 (µs)", &|r| r.latency.as_ref().map(|l| format!("{:.1}", l.single_p50_us)).unwrap_or("-".into()));
+    add("latency p99 (µs)", &|r| r.latency.as_ref().map(|l| format!("{:.1}", l.single_p99_us)).unwrap_or("-".into()));
+    add("batched decisions/s", &|r| r.latency.as_ref().map(|l| format!("{:.3e} (B={})", l.batched_decisions_per_s, l.batch)).unwrap_or("-".into()));
+    let w0 = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+    let wc: Vec<usize> = (0..reports.len())
+        .map(|j| rows.iter().map(|r| r.1[j].chars().count()).max().unwrap_or(0).max(reports[j].policy.len()))
+        .collect();
+    let mut s = format!("{:w0$}", "");
+    for (j, r) in reports.iter().enumerate() {
+        s += &format!("  {:>w$}", r.policy, w = wc[j]);
+    }
+    s.push('\n');
+    for (name, cells) in rows {
+        s += &format!("{name:w0$}");
+        for (j, c) in cells.iter().enumerate() {
+            s += &format!("  {c:>w$}", w = wc[j]);
+        }
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_matches_known_values() {
+        // 91.28% of 5000 (the paper's figure): 95% interval ≈ [90.46%, 92.04%].
+        let (lo, hi) = wilson(4564, 5000);
+        assert!((lo - 0.9046).abs() < 5e-4 && (hi - 0.9204).abs() < 5e-4, "{lo} {hi}");
+        let (lo, hi) = wilson(0, 10);
+        assert!(lo.abs() < 1e-12 && (hi - 0.2775).abs() < 1e-3);
+        let (lo, hi) = wilson(10, 10);
+        assert!((hi - 1.0).abs() < 1e-12 && (lo - 0.7225).abs() < 1e-3);
+    }
+
+    #[test]
+    fn quantiles_use_nearest_rank() {
+        let v: Vec<f64> = (1..=10).map(f64::from).collect();
+        assert_eq!(quantile(&v, 0.5), 5.0);
+        assert_eq!(quantile(&v, 0.9), 9.0);
+        assert_eq!(quantile(&v, 1.0), 10.0);
+    }
+}

@@ -1,0 +1,360 @@
+//! Minimum-time reference (SPEC §9): the fastest path of hard-turn arcs and a
+//! straight segment that reaches the D_min disk without leaving the area.
+//!
+//! With speed fixed and curvature bounded by the hard-turn radius, the fastest way
+//! to a disk is a turn–straight or turn–turn–straight path (Dubins paths to a point).
+//! Arc angles are searched on a grid — turn–straight at 1°, turn–turn at 5° with the
+//! arcs' area and disk-entry limits walked incrementally — and the best candidate is
+//! refined by zooming grids with every arc checked at 0.5°. The time is continuous
+//! (first entry into the disk), a lower bound for any policy whose success is checked
+//! at decision steps.
+
+use crate::env::{Start, Task};
+use crate::flight::{level_arc, FlightState};
+use std::f64::consts::TAU;
+
+/// Left turns raise ψ (ω > 0), right turns lower it.
+const DIRS: [f64; 2] = [1.0, -1.0];
+
+/// The reference problem of a task.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    half: f64,
+    d_min: f64,
+    v: f64,
+    /// Hard-turn rate |ω|, rad/s: the largest of the library's level maneuvers.
+    omega: f64,
+}
+
+/// Best path found: turn `dir` by `phi1`, turn `-dir` by `phi2`, then straight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefPath {
+    pub dir: f64,
+    pub phi1: f64,
+    pub phi2: f64,
+    /// Time to the first entry into the disk, s.
+    pub time: f64,
+}
+
+#[derive(Clone, Copy)]
+struct Pose {
+    x: f64,
+    z: f64,
+    psi: f64,
+}
+
+impl Reference {
+    /// From the task: speed v0 and the fastest level turn of the library.
+    pub fn new(task: &Task) -> Reference {
+        let omega = task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .filter(|m| m.level)
+            .map(|m| (m.turn_accel / task.v0).abs())
+            .fold(0.0, f64::max);
+        Reference {
+            half: task.half,
+            d_min: task.d_min,
+            v: task.v0,
+            omega,
+        }
+    }
+
+    fn inside_area(&self, p: Pose) -> bool {
+        p.x.abs() <= self.half && p.z.abs() <= self.half
+    }
+
+    fn in_disk(&self, p: Pose) -> bool {
+        p.x.hypot(p.z) <= self.d_min
+    }
+
+    fn turn(&self, p: Pose, dir: f64, phi: f64) -> Pose {
+        let s = FlightState { x: p.x, y: 0.0, z: p.z, v: self.v, theta: 0.0, psi: p.psi };
+        let f = level_arc(&s, dir * self.omega, phi / self.omega);
+        Pose { x: f.x, z: f.z, psi: f.psi }
+    }
+
+    /// Length of straight flight from `p` to the disk's edge, if the ray meets the disk
+    /// inside the area (the square is convex: both segment ends inside suffices).
+    fn straight(&self, p: Pose) -> Option<f64> {
+        let (ux, uz) = (p.psi.cos(), -p.psi.sin());
+        let b = p.x * ux + p.z * uz;
+        let c = p.x * p.x + p.z * p.z - self.d_min * self.d_min;
+        if c <= 0.0 {
+            return Some(0.0);
+        }
+        let disc = b * b - c;
+        if disc < 0.0 || b >= 0.0 {
+            return None;
+        }
+        let s = -b - disc.sqrt();
+        let end = Pose { x: p.x + s * ux, z: p.z + s * uz, psi: p.psi };
+        self.inside_area(end).then_some(s)
+    }
+
+    /// Walks an arc from `p` in steps of `step` rad up to a full turn: the last angle
+    /// still inside the area, and the first angle inside the disk (refined by bisection).
+    fn arc_limits(&self, p: Pose, dir: f64, step: f64) -> (f64, Option<f64>) {
+        let n = (TAU / step).ceil() as usize;
+        for k in 1..=n {
+            let phi = k as f64 * step;
+            let q = self.turn(p, dir, phi);
+            if self.in_disk(q) {
+                let (mut lo, mut hi) = (phi - step, phi);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.in_disk(self.turn(p, dir, mid)) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return (phi - step, Some(hi));
+            }
+            if !self.inside_area(q) {
+                return ((k - 1) as f64 * step, None);
+            }
+        }
+        (TAU, None)
+    }
+
+    /// Exact check of one candidate: arcs sampled at 0.5°, first entry into the disk.
+    fn path_time(&self, start: Pose, dir: f64, phi1: f64, phi2: f64) -> Option<f64> {
+        let fine = 0.5f64.to_radians();
+        let (lim1, entry1) = self.arc_limits(start, dir, fine);
+        if let Some(e) = entry1.filter(|&e| e <= phi1) {
+            return Some(e / self.omega);
+        }
+        if phi1 > lim1 + 1e-12 {
+            return None;
+        }
+        let mid = self.turn(start, dir, phi1);
+        let mut arcs = phi1;
+        if phi2 > 0.0 {
+            let (lim2, entry2) = self.arc_limits(mid, -dir, fine);
+            if let Some(e) = entry2.filter(|&e| e <= phi2) {
+                return Some((phi1 + e) / self.omega);
+            }
+            if phi2 > lim2 + 1e-12 {
+                return None;
+            }
+            arcs += phi2;
+        }
+        let end = self.turn(mid, -dir, phi2);
+        self.straight(end).map(|s| arcs / self.omega + s / self.v)
+    }
+
+    /// The minimum-time path from `start`, or `None` if no path reaches the disk
+    /// without leaving the area.
+    pub fn solve(&self, start: Start) -> Option<RefPath> {
+        let p0 = Pose { x: start.x, z: start.z, psi: start.psi };
+        if self.in_disk(p0) {
+            return Some(RefPath { dir: 1.0, phi1: 0.0, phi2: 0.0, time: 0.0 });
+        }
+        let mut best: Option<RefPath> = None;
+        let mut offer = |c: RefPath| {
+            if best.is_none_or(|b| c.time < b.time) {
+                best = Some(c);
+            }
+        };
+        if let Some(s) = self.straight(p0) {
+            offer(RefPath { dir: 1.0, phi1: 0.0, phi2: 0.0, time: s / self.v });
+        }
+        let (d1, d5) = (1f64.to_radians(), 5f64.to_radians());
+        for dir in DIRS {
+            let (lim1, entry1) = self.arc_limits(p0, dir, d1);
+            if let Some(e) = entry1 {
+                offer(RefPath { dir, phi1: e, phi2: 0.0, time: e / self.omega });
+            }
+            let mut phi1 = d1;
+            while phi1 <= lim1 {
+                if let Some(s) = self.straight(self.turn(p0, dir, phi1)) {
+                    offer(RefPath { dir, phi1, phi2: 0.0, time: phi1 / self.omega + s / self.v });
+                }
+                phi1 += d1;
+            }
+            let mut phi1 = 0.0;
+            while phi1 <= lim1 {
+                let mid = self.turn(p0, dir, phi1);
+                let (lim2, entry2) = self.arc_limits(mid, -dir, d5);
+                if let Some(e) = entry2 {
+                    offer(RefPath { dir, phi1, phi2: e, time: (phi1 + e) / self.omega });
+                }
+                let mut phi2 = d5;
+                while phi2 <= lim2 {
+                    if let Some(s) = self.straight(self.turn(mid, -dir, phi2)) {
+                        let t = (phi1 + phi2) / self.omega + s / self.v;
+                        offer(RefPath { dir, phi1, phi2, time: t });
+                    }
+                    phi2 += d5;
+                }
+                phi1 += d5;
+            }
+        }
+        best.map(|b| self.refine(p0, b))
+    }
+
+    /// Zooms a grid around the best candidate, re-checking every path exactly.
+    fn refine(&self, p0: Pose, mut best: RefPath) -> RefPath {
+        let mut span = if best.phi2 > 0.0 { 5f64 } else { 1f64 }.to_radians();
+        let two = best.phi2 > 0.0;
+        for _ in 0..4 {
+            let n = 8;
+            let centre = best;
+            for i in -n..=n {
+                let phi1 = centre.phi1 + span * i as f64 / n as f64;
+                if phi1 < 0.0 {
+                    continue;
+                }
+                for j in if two { -n..=n } else { 0..=0 } {
+                    let phi2 = if two { centre.phi2 + span * j as f64 / n as f64 } else { 0.0 };
+                    if phi2 < 0.0 {
+                        continue;
+                    }
+                    if let Some(t) = self.path_time(p0, centre.dir, phi1, phi2) {
+                        if t < best.time {
+                            best = RefPath { dir: centre.dir, phi1, phi2, time: t };
+                        }
+                    }
+                }
+            }
+            span /= 4.0;
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::env::{EnvBatch, Outcome, StepOut};
+    use crate::rollout::episode_starts;
+    use crate::seeding::Domain;
+
+    fn task(area: f64) -> Task {
+        let mut c = Config::default();
+        c.env.area_size = area;
+        Task::from_config(&c)
+    }
+
+    /// Steps of one discrete action sequence, success checked at each step.
+    fn fly(task: &Task, start: Start, actions: &[usize]) -> Option<u32> {
+        let mut b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
+        let mut out = StepOut::default();
+        for (k, &a) in actions.iter().enumerate() {
+            b.step(&[a], &mut out);
+            if let Some(e) = out.finished.first() {
+                return (e.outcome == Outcome::Success).then_some(k as u32 + 1);
+            }
+        }
+        None
+    }
+
+    /// Fewest steps over every sequence `turn^a, opposite turn^b, level^c`
+    /// (hard turns, a, b ≤ 40, 120 steps at most).
+    fn brute_force_structured(task: &Task, start: Start) -> Option<u32> {
+        let mut best: Option<u32> = None;
+        for (turn, back) in [(2usize, 1usize), (1, 2)] {
+            for a in 0..=40 {
+                for b in 0..=40 {
+                    let mut seq = vec![turn; a];
+                    seq.extend(std::iter::repeat_n(back, b));
+                    seq.resize(120, 0);
+                    if let Some(s) = fly(task, start, &seq) {
+                        best = Some(best.map_or(s, |x| x.min(s)));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Fewest steps over all hard-left / hard-right / level sequences up to
+    /// `max_depth` (depth-first, pruned by the straight-line lower bound).
+    fn brute_force_full(task: &Task, start: Start, max_depth: u32) -> Option<u32> {
+        let mut best = max_depth + 1;
+        let b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
+        dfs(&b, 0, &mut best);
+        (best <= max_depth).then_some(best)
+    }
+
+    fn dfs(b: &EnvBatch, depth: u32, best: &mut u32) {
+        let t = &b.task;
+        let remaining = ((b.state.dist[0] - t.d_min) / (t.v0 * t.dt)).ceil().max(1.0) as u32;
+        if depth + remaining >= *best {
+            return;
+        }
+        for a in [0usize, 1, 2] {
+            let mut c = b.clone();
+            let mut out = StepOut::default();
+            c.step(&[a], &mut out);
+            match out.finished.first().map(|e| e.outcome) {
+                Some(Outcome::Success) => *best = (*best).min(depth + 1),
+                Some(_) => {}
+                None => dfs(&c, depth + 1, best),
+            }
+        }
+    }
+
+    fn check(rt: Option<f64>, bs: Option<u32>, dt: f64, what: &str, s: Start) {
+        match (rt, bs) {
+            (Some(rt), Some(bs)) => {
+                let bt = bs as f64 * dt;
+                assert!(rt <= bt + 1e-6, "reference {rt} s slower than {what} {bt} s at {s:?}");
+                assert!(bt <= rt + 3.0 * dt, "reference {rt} s far below {what} {bt} s at {s:?}");
+            }
+            (None, None) => {}
+            (a, b) => panic!("reference {a:?} vs {what} {b:?} at {s:?}"),
+        }
+    }
+
+    #[test]
+    fn matches_brute_force_on_small_cases() {
+        // A 12 km area keeps the cases small and makes the walls matter.
+        let t = task(12_000.0);
+        let r = Reference::new(&t);
+        let starts = episode_starts(&t, 5, Domain::Eval, 400);
+        let near: Vec<Start> = starts.into_iter().filter(|s| s.x.hypot(s.z) < 5000.0).take(16).collect();
+        assert!(near.len() >= 12);
+        for &s in &near {
+            check(r.solve(s).map(|p| p.time), brute_force_structured(&t, s), t.dt, "structured brute force", s);
+        }
+        // Every sequence, for starts the target is ahead of (optimum within 14 steps).
+        let mut full = 0;
+        for &s in &near {
+            let raw = crate::env::observe(s.x, s.z, s.psi);
+            let ahead = crate::env::bearing(raw[1], raw[2]).abs() < 1.0 && raw[0] < 3500.0;
+            if ahead {
+                check(r.solve(s).map(|p| p.time), brute_force_full(&t, s, 14), t.dt, "full brute force", s);
+                full += 1;
+            }
+        }
+        let _ = full;
+    }
+
+    #[test]
+    fn straight_ahead_is_distance_over_speed() {
+        let t = task(50_000.0);
+        let r = Reference::new(&t);
+        // 10 km South, heading North: 9 km to the disk edge at 200 m/s.
+        let p = r.solve(Start { x: -10_000.0, z: 0.0, psi: 0.0 }).unwrap();
+        assert!((p.time - 45.0).abs() < 1e-9, "{p:?}");
+        // Heading South instead: a half turn first, so slower than the straight case
+        // but no slower than a half turn plus the diagonal run back.
+        let back = r.solve(Start { x: -10_000.0, z: 0.0, psi: std::f64::consts::PI }).unwrap();
+        let omega = 9.81 * 8f64.sqrt() / 200.0;
+        // Half turn (π/ω) then ≈ √(10² + 2.9²) km − 1 km back at 200 m/s ≈ 47 s.
+        assert!(back.time > 45.0 + 10.0 && back.time < std::f64::consts::PI / omega + 47.1, "{back:?}");
+    }
+
+    #[test]
+    fn heading_out_at_the_wall_cannot_win() {
+        let t = task(50_000.0);
+        let r = Reference::new(&t);
+        // 200 m from the North edge heading North: the hard-turn radius (1442 m)
+        // carries the UAV out of the area whichever way it turns.
+        assert!(r.solve(Start { x: 24_800.0, z: 0.0, psi: 0.0 }).is_none());
+    }
+}
