@@ -30,9 +30,49 @@ pub struct Sidecar {
     pub encoding: Encoding,
     /// D_T normaliser (area diagonal), m.
     pub d_max: f64,
+    /// The task's constants, so a caller can simulate without parsing the config.
+    pub task: TaskInfo,
     /// FNV-1a hash of the config YAML, to match a policy with its run.
     pub config_hash: String,
     pub config: String,
+    /// Raw observations and the Rust critic's Q-values on them: a check that any
+    /// loader of the module reproduces the critic.
+    pub probe: Probe,
+}
+
+/// Task constants recorded in the sidecar.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TaskInfo {
+    pub v0: f64,
+    pub g: f64,
+    pub dt: f64,
+    pub d_min: f64,
+    pub area_size: f64,
+    pub max_steps: u32,
+}
+
+/// Fixed raw inputs and the Q-values the Rust critic gives them.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Probe {
+    pub raw: Vec<[f32; OBS_DIM]>,
+    pub q: Vec<Vec<f32>>,
+}
+
+/// Q-values of the critic on raw observations through the Rust-side encoding.
+fn probe(critic: &Critic, task: &Task) -> Probe {
+    let raw: Vec<[f32; OBS_DIM]> = (0..16)
+        .map(|i| {
+            let f = i as f32;
+            [1500.0 + 2300.0 * f, (0.4 * f) % 6.28, (1.7 * f + 0.3) % 6.28]
+        })
+        .collect();
+    let enc: Vec<f32> = raw
+        .iter()
+        .flat_map(|r| task.encode([r[0] as f64, r[1] as f64, r[2] as f64]))
+        .collect();
+    let a = critic.n_actions;
+    let q = critic.q_values(&enc).chunks(a).map(<[f32]>::to_vec).collect();
+    Probe { raw, q }
 }
 
 /// Path of the sidecar of an exported policy: `policy.pt` → `policy.json`.
@@ -105,8 +145,17 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         maneuvers: cfg.maneuvers.list.clone().unwrap_or_else(|| default_table(cfg.maneuvers.ny_max)),
         encoding: enc,
         d_max,
+        task: TaskInfo {
+            v0: cfg.env.v0,
+            g: cfg.env.g,
+            dt: cfg.env.dt,
+            d_min: cfg.env.d_min,
+            area_size: cfg.env.area_size,
+            max_steps: cfg.env.max_steps,
+        },
         config_hash: fnv1a(yaml.as_bytes()),
         config: yaml,
+        probe: probe(&critic, &task),
     };
     crate::train::write_atomic(&sidecar_path(out), serde_json::to_string_pretty(&side)?.as_bytes())?;
     Ok(side)

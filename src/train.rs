@@ -87,6 +87,9 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
 
 /// Writes a file atomically (temp file, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create '{}'", dir.display()))?;
+    }
     let tmp = path.with_extension("tmp");
     {
         use std::io::Write;

@@ -1,0 +1,33 @@
+"""Shared fixtures: a tiny training run made by the release binary, and its export."""
+import pathlib
+import subprocess
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+BIN = ROOT / "target" / "release" / "uavroute"
+
+
+def uavroute(*args, check=True):
+    """Runs the binary; returns the CompletedProcess."""
+    return subprocess.run([str(BIN), *map(str, args)], cwd=ROOT, capture_output=True, text=True, check=check)
+
+
+@pytest.fixture(scope="session")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "tiny"
+    uavroute(
+        "train", "--quiet", "--out", out,
+        "--set", "training.episodes=40", "--set", "training.eval_every=20",
+        "--set", "training.eval_episodes=20", "--set", "training.checkpoint_every=20",
+        "--set", "agent.warmup_steps=300", "--set", "env.max_steps=300",
+        "--set", "logging.learner_every=10",
+    )
+    return out
+
+
+@pytest.fixture(scope="session")
+def exported(run_dir):
+    policy = run_dir / "policy.pt"
+    uavroute("export", "--checkpoint", run_dir / "best.pt", "--out", policy)
+    return policy
