@@ -57,10 +57,15 @@ pub struct Loaded {
 
 /// Writes named tensors atomically to `path`.
 pub fn save_atomic(named: &[(String, Tensor)], path: &Path) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let tmp = dir.join(format!(
         ".{}.tmp",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
+        path.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("checkpoint")
     ));
     Tensor::save_multi(named, &tmp).with_context(|| format!("cannot write '{}'", tmp.display()))?;
     std::fs::File::open(&tmp)
@@ -80,12 +85,11 @@ fn meta_tensor(meta: &Meta) -> Tensor {
 }
 
 fn critic_tensors(prefix: &str, c: &Critic) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> = c
-        .vs
-        .variables()
-        .into_iter()
-        .map(|(n, t)| (format!("{prefix}.{n}"), t.detach().to_device(Device::Cpu)))
-        .collect();
+    let mut v: Vec<(String, Tensor)> =
+        c.vs.variables()
+            .into_iter()
+            .map(|(n, t)| (format!("{prefix}.{n}"), t.detach().to_device(Device::Cpu)))
+            .collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
     v
 }
@@ -98,7 +102,13 @@ pub fn save_policy(path: &Path, online: &Critic, meta: &Meta) -> Result<()> {
 }
 
 /// Saves a full training checkpoint.
-pub fn save_full(path: &Path, online: &Critic, target: &Critic, replay: &Replay, meta: &Meta) -> Result<()> {
+pub fn save_full(
+    path: &Path,
+    online: &Critic,
+    target: &Critic,
+    replay: &Replay,
+    meta: &Meta,
+) -> Result<()> {
     let mut named = critic_tensors("online", online);
     named.extend(critic_tensors("target", target));
     let d = &replay.data;
@@ -131,9 +141,12 @@ pub fn load(path: &Path) -> Result<Loaded> {
         )
     })?;
     let tensors: HashMap<String, Tensor> = list.into_iter().collect();
-    let meta_t = tensors
-        .get("meta")
-        .with_context(|| format!("'{}' holds no uavroute meta: not a uavroute checkpoint", path.display()))?;
+    let meta_t = tensors.get("meta").with_context(|| {
+        format!(
+            "'{}' holds no uavroute meta: not a uavroute checkpoint",
+            path.display()
+        )
+    })?;
     let bytes: Vec<u8> = Vec::try_from(meta_t).context("meta tensor is not bytes")?;
     let meta: Meta = serde_json::from_slice(&bytes)
         .with_context(|| format!("'{}': corrupt meta", path.display()))?;
@@ -144,8 +157,13 @@ pub fn load(path: &Path) -> Result<Loaded> {
             meta.version
         );
     }
-    let config = Config::from_yaml(&meta.config, &[])
-        .map_err(|e| anyhow::anyhow!("checkpoint '{}': its config is invalid: {}", path.display(), e.0))?;
+    let config = Config::from_yaml(&meta.config, &[]).map_err(|e| {
+        anyhow::anyhow!(
+            "checkpoint '{}': its config is invalid: {}",
+            path.display(),
+            e.0
+        )
+    })?;
     Ok(Loaded {
         meta,
         config,
@@ -188,9 +206,16 @@ impl Loaded {
 
     /// Rebuilds the replay memory of a full checkpoint.
     pub fn restore_replay(&self, cfg: &ReplayConfig) -> Result<Replay> {
-        let meta = self.meta.replay.clone().context("checkpoint holds no replay state")?;
+        let meta = self
+            .meta
+            .replay
+            .clone()
+            .context("checkpoint holds no replay state")?;
         let f = |k: &str| -> Result<Vec<f32>> {
-            let t = self.tensors.get(k).with_context(|| format!("checkpoint lacks '{k}'"))?;
+            let t = self
+                .tensors
+                .get(k)
+                .with_context(|| format!("checkpoint lacks '{k}'"))?;
             Ok(Vec::try_from(t.to_kind(Kind::Float))?)
         };
         let c = cfg.capacity;
@@ -198,7 +223,10 @@ impl Loaded {
             v.resize(c * w, 0.0);
             v
         };
-        let action_t = self.tensors.get("replay.action").context("checkpoint lacks 'replay.action'")?;
+        let action_t = self
+            .tensors
+            .get("replay.action")
+            .context("checkpoint lacks 'replay.action'")?;
         let mut action: Vec<i64> = Vec::try_from(action_t)?;
         action.resize(c, 0);
         let data = Transitions {
@@ -209,10 +237,16 @@ impl Loaded {
             terminated: pad(f("replay.terminated")?, 1),
             truncated: pad(f("replay.truncated")?, 1),
         };
-        let leaves_t = self.tensors.get("replay.leaves").context("checkpoint lacks 'replay.leaves'")?;
+        let leaves_t = self
+            .tensors
+            .get("replay.leaves")
+            .context("checkpoint lacks 'replay.leaves'")?;
         let leaves: Vec<f64> = Vec::try_from(leaves_t)?;
         if meta.len > c {
-            bail!("checkpoint holds {} transitions, more than replay.capacity = {c}", meta.len);
+            bail!(
+                "checkpoint holds {} transitions, more than replay.capacity = {c}",
+                meta.len
+            );
         }
         Ok(Replay::from_parts(cfg, data, &leaves, meta))
     }

@@ -394,8 +394,8 @@ impl Config {
 
     /// Parses YAML text (empty = all defaults), applies overrides, validates.
     pub fn from_yaml(text: &str, overrides: &[String]) -> Result<Config, ConfigError> {
-        let mut doc: serde_yaml::Value = serde_yaml::from_str(text)
-            .map_err(|e| bad(format!("not valid YAML: {e}")))?;
+        let mut doc: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| bad(format!("not valid YAML: {e}")))?;
         if doc.is_null() {
             doc = serde_yaml::Value::Mapping(Default::default());
         }
@@ -480,7 +480,9 @@ impl Config {
         positive("logging.learner_every", self.logging.learner_every as f64)?;
         positive("logging.rolling_window", self.logging.rolling_window as f64)?;
         if self.logging.runs_dir.is_empty() {
-            return Err(bad("logging.runs_dir is empty: give a folder such as 'runs'"));
+            return Err(bad(
+                "logging.runs_dir is empty: give a folder such as 'runs'",
+            ));
         }
         positive("eval.episodes", self.eval.episodes as f64)?;
         positive("eval.num_envs", self.eval.num_envs as f64)?;

@@ -426,10 +426,10 @@ impl EnvBatch {
         out.truncated.resize(n, false);
         out.next_obs.resize(n * OBS_DIM, 0.0);
         out.finished.clear();
-        for i in 0..n {
+        for (i, &a) in actions.iter().enumerate() {
             out.valid[i] = self.state.active[i];
             if self.state.active[i] {
-                self.step_one(i, actions[i], out);
+                self.step_one(i, a, out);
             }
         }
     }
@@ -566,7 +566,15 @@ mod tests {
         cfg.env.max_steps = 5;
         let t = Task::from_config(&cfg);
         // Heading East from 10 km South: never arrives in 5 steps.
-        let mut b = EnvBatch::with_starts(t, 1, vec![Start { x: -10_000.0, z: 0.0, psi: 1.5 * PI }]);
+        let mut b = EnvBatch::with_starts(
+            t,
+            1,
+            vec![Start {
+                x: -10_000.0,
+                z: 0.0,
+                psi: 1.5 * PI,
+            }],
+        );
         let mut out = StepOut::default();
         for _ in 0..5 {
             b.step(&[0], &mut out);
@@ -574,7 +582,10 @@ mod tests {
         assert_eq!(out.finished[0].outcome, Outcome::Timeout);
         assert!(out.truncated[0] && !out.terminated[0]);
         let r = out.reward[0];
-        assert!(r < 0.0 && r > -0.1, "time-out keeps the shaping reward: {r}");
+        assert!(
+            r < 0.0 && r > -0.1,
+            "time-out keeps the shaping reward: {r}"
+        );
     }
 
     #[test]

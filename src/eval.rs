@@ -90,19 +90,37 @@ pub struct Report {
 }
 
 /// Builds the report from episode ends (in list order) and optional reference times.
-pub fn report(name: &str, ends: &[EpisodeEnd], dt: f64, reference: Option<&[Option<f64>]>) -> Report {
+pub fn report(
+    name: &str,
+    ends: &[EpisodeEnd],
+    dt: f64,
+    reference: Option<&[Option<f64>]>,
+) -> Report {
     let n = ends.len();
-    let wins: Vec<&EpisodeEnd> = ends.iter().filter(|e| e.outcome == Outcome::Success).collect();
+    let wins: Vec<&EpisodeEnd> = ends
+        .iter()
+        .filter(|e| e.outcome == Outcome::Success)
+        .collect();
     let mut failures = BTreeMap::new();
     for o in Outcome::ALL.iter().filter(|&&o| o != Outcome::Success) {
-        failures.insert(o.name().to_string(), ends.iter().filter(|e| e.outcome == *o).count());
+        failures.insert(
+            o.name().to_string(),
+            ends.iter().filter(|e| e.outcome == *o).count(),
+        );
     }
     let gap = reference.map(|r| {
         let winnable: Vec<usize> = (0..n).filter(|&i| r[i].is_some()).collect();
-        let won: Vec<usize> = winnable.iter().copied().filter(|&i| ends[i].outcome == Outcome::Success).collect();
+        let won: Vec<usize> = winnable
+            .iter()
+            .copied()
+            .filter(|&i| ends[i].outcome == Outcome::Success)
+            .collect();
         let ratios = won
             .iter()
-            .filter_map(|&i| r[i].filter(|&t| t > 0.0).map(|t| ends[i].steps as f64 * dt / t))
+            .filter_map(|&i| {
+                r[i].filter(|&t| t > 0.0)
+                    .map(|t| ends[i].steps as f64 * dt / t)
+            })
             .collect();
         RefGap {
             winnable: winnable.len(),
@@ -133,7 +151,13 @@ pub fn reference_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
 
 /// Measures decision latency: single-state p50/p99 over `reps` calls after warm-up,
 /// and batched decisions per second at batch size `batch`.
-pub fn latency(task: &Task, policy: &mut dyn Policy, starts: &[Start], batch: usize, reps: usize) -> anyhow::Result<Latency> {
+pub fn latency(
+    task: &Task,
+    policy: &mut dyn Policy,
+    starts: &[Start],
+    batch: usize,
+    reps: usize,
+) -> anyhow::Result<Latency> {
     let one = EnvBatch::with_starts(task.clone(), 1, starts[..1].to_vec());
     let mut a = [0usize];
     for _ in 0..200 {
@@ -169,31 +193,83 @@ pub fn table(reports: &[Report]) -> String {
     let mut rows: Vec<(String, Vec<String>)> = vec![];
     let pct = |x: f64| format!("{:.2}%", 100.0 * x);
     let opt = |d: Option<Dist>, f: &dyn Fn(&Dist) -> f64, prec: usize| {
-        d.map(|d| format!("{:.*}", prec, f(&d))).unwrap_or_else(|| "-".into())
+        d.map(|d| format!("{:.*}", prec, f(&d)))
+            .unwrap_or_else(|| "-".into())
     };
     let mut add = |name: &str, f: &dyn Fn(&Report) -> String| {
         rows.push((name.to_string(), reports.iter().map(f).collect()));
     };
     add("episodes", &|r| r.episodes.to_string());
     add("success", &|r| pct(r.success_rate));
-    add("  95% CI", &|r| format!("{:.2}–{:.2}%", 100.0 * r.success_ci95.0, 100.0 * r.success_ci95.1));
+    add("  95% CI", &|r| {
+        format!(
+            "{:.2}–{:.2}%",
+            100.0 * r.success_ci95.0,
+            100.0 * r.success_ci95.1
+        )
+    });
     for cause in ["left_area", "left_envelope", "timeout"] {
-        add(&format!("  {cause}"), &|r| r.failures.get(cause).copied().unwrap_or(0).to_string());
+        add(&format!("  {cause}"), &|r| {
+            r.failures.get(cause).copied().unwrap_or(0).to_string()
+        });
     }
-    add("steps to success: mean", &|r| opt(r.steps_to_success, &|d| d.mean, 1));
+    add("steps to success: mean", &|r| {
+        opt(r.steps_to_success, &|d| d.mean, 1)
+    });
     add("  median", &|r| opt(r.steps_to_success, &|d| d.median, 0));
     add("  p90", &|r| opt(r.steps_to_success, &|d| d.p90, 0));
     add("mean return", &|r| format!("{:.3}", r.mean_return));
-    add("reference can win", &|r| r.reference.as_ref().map(|g| pct(g.winnable_fraction)).unwrap_or("-".into()));
-    add("success where winnable", &|r| r.reference.as_ref().map(|g| pct(g.success_among_winnable)).unwrap_or("-".into()));
-    add("time / reference: mean", &|r| r.reference.as_ref().map(|g| opt(g.time_ratio, &|d| d.mean, 4)).unwrap_or("-".into()));
-    add("  p90", &|r| r.reference.as_ref().map(|g| opt(g.time_ratio, &|d| d.p90, 4)).unwrap_or("-".into()));
-    add("latency p50 (µs)", &|r| r.latency.as_ref().map(|l| format!("{:.1}", l.single_p50_us)).unwrap_or("-".into()));
-    add("latency p99 (µs)", &|r| r.latency.as_ref().map(|l| format!("{:.1}", l.single_p99_us)).unwrap_or("-".into()));
-    add("batched decisions/s", &|r| r.latency.as_ref().map(|l| format!("{:.3e} (B={})", l.batched_decisions_per_s, l.batch)).unwrap_or("-".into()));
+    add("reference can win", &|r| {
+        r.reference
+            .as_ref()
+            .map(|g| pct(g.winnable_fraction))
+            .unwrap_or("-".into())
+    });
+    add("success where winnable", &|r| {
+        r.reference
+            .as_ref()
+            .map(|g| pct(g.success_among_winnable))
+            .unwrap_or("-".into())
+    });
+    add("time / reference: mean", &|r| {
+        r.reference
+            .as_ref()
+            .map(|g| opt(g.time_ratio, &|d| d.mean, 4))
+            .unwrap_or("-".into())
+    });
+    add("  p90", &|r| {
+        r.reference
+            .as_ref()
+            .map(|g| opt(g.time_ratio, &|d| d.p90, 4))
+            .unwrap_or("-".into())
+    });
+    add("latency p50 (µs)", &|r| {
+        r.latency
+            .as_ref()
+            .map(|l| format!("{:.1}", l.single_p50_us))
+            .unwrap_or("-".into())
+    });
+    add("latency p99 (µs)", &|r| {
+        r.latency
+            .as_ref()
+            .map(|l| format!("{:.1}", l.single_p99_us))
+            .unwrap_or("-".into())
+    });
+    add("batched decisions/s", &|r| {
+        r.latency
+            .as_ref()
+            .map(|l| format!("{:.3e} (B={})", l.batched_decisions_per_s, l.batch))
+            .unwrap_or("-".into())
+    });
     let w0 = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
     let wc: Vec<usize> = (0..reports.len())
-        .map(|j| rows.iter().map(|r| r.1[j].chars().count()).max().unwrap_or(0).max(reports[j].policy.len()))
+        .map(|j| {
+            rows.iter()
+                .map(|r| r.1[j].chars().count())
+                .max()
+                .unwrap_or(0)
+                .max(reports[j].policy.len())
+        })
         .collect();
     let mut s = format!("{:w0$}", "");
     for (j, r) in reports.iter().enumerate() {
@@ -218,7 +294,10 @@ mod tests {
     fn wilson_interval_matches_known_values() {
         // 91.28% of 5000 (the paper's figure): 95% interval ≈ [90.46%, 92.04%].
         let (lo, hi) = wilson(4564, 5000);
-        assert!((lo - 0.9046).abs() < 5e-4 && (hi - 0.9204).abs() < 5e-4, "{lo} {hi}");
+        assert!(
+            (lo - 0.9046).abs() < 5e-4 && (hi - 0.9204).abs() < 5e-4,
+            "{lo} {hi}"
+        );
         let (lo, hi) = wilson(0, 10);
         assert!(lo.abs() < 1e-12 && (hi - 0.2775).abs() < 1e-3);
         let (lo, hi) = wilson(10, 10);

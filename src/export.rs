@@ -63,7 +63,11 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
     let raw: Vec<[f32; OBS_DIM]> = (0..16)
         .map(|i| {
             let f = i as f32;
-            [1500.0 + 2300.0 * f, (0.4 * f) % 6.28, (1.7 * f + 0.3) % 6.28]
+            [
+                1500.0 + 2300.0 * f,
+                (0.4 * f) % std::f32::consts::TAU,
+                (1.7 * f + 0.3) % std::f32::consts::TAU,
+            ]
         })
         .collect();
     let enc: Vec<f32> = raw
@@ -71,7 +75,11 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
         .flat_map(|r| task.encode([r[0] as f64, r[1] as f64, r[2] as f64]))
         .collect();
     let a = critic.n_actions;
-    let q = critic.q_values(&enc).chunks(a).map(<[f32]>::to_vec).collect();
+    let q = critic
+        .q_values(&enc)
+        .chunks(a)
+        .map(<[f32]>::to_vec)
+        .collect();
     Probe { raw, q }
 }
 
@@ -130,10 +138,13 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     })
     .context("tracing the critic failed")?;
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create '{}'", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create '{}'", dir.display()))?;
     }
     let tmp = out.with_extension("pt.tmp");
-    module.save(&tmp).with_context(|| format!("cannot write '{}'", tmp.display()))?;
+    module
+        .save(&tmp)
+        .with_context(|| format!("cannot write '{}'", tmp.display()))?;
     std::fs::rename(&tmp, out)?;
     let yaml = cfg.to_yaml();
     let side = Sidecar {
@@ -142,7 +153,11 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         input: "float32 [B, 3] = (D_T m, psi_T rad, psi rad); psi from North, positive West".into(),
         output: "float32 [B, A] Q-values; act with argmax over dim 1".into(),
         actions: task.maneuvers.names(),
-        maneuvers: cfg.maneuvers.list.clone().unwrap_or_else(|| default_table(cfg.maneuvers.ny_max)),
+        maneuvers: cfg
+            .maneuvers
+            .list
+            .clone()
+            .unwrap_or_else(|| default_table(cfg.maneuvers.ny_max)),
         encoding: enc,
         d_max,
         task: TaskInfo {
@@ -157,7 +172,10 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         config: yaml,
         probe: probe(&critic, &task),
     };
-    crate::train::write_atomic(&sidecar_path(out), serde_json::to_string_pretty(&side)?.as_bytes())?;
+    crate::train::write_atomic(
+        &sidecar_path(out),
+        serde_json::to_string_pretty(&side)?.as_bytes(),
+    )?;
     Ok(side)
 }
 
@@ -172,18 +190,41 @@ impl ScriptPolicy {
     /// `[1, actions]`.
     pub fn load(path: &Path) -> Result<ScriptPolicy> {
         let sp = sidecar_path(path);
-        let text = std::fs::read_to_string(&sp)
-            .with_context(|| format!("exported policy '{}' needs its sidecar '{}' (written by `uavroute export`)", path.display(), sp.display()))?;
-        let sidecar: Sidecar = serde_json::from_str(&text).with_context(|| format!("'{}' is not a uavroute policy sidecar", sp.display()))?;
+        let text = std::fs::read_to_string(&sp).with_context(|| {
+            format!(
+                "exported policy '{}' needs its sidecar '{}' (written by `uavroute export`)",
+                path.display(),
+                sp.display()
+            )
+        })?;
+        let sidecar: Sidecar = serde_json::from_str(&text)
+            .with_context(|| format!("'{}' is not a uavroute policy sidecar", sp.display()))?;
         if sidecar.format != FORMAT {
-            bail!("'{}' has format '{}', expected '{FORMAT}'", sp.display(), sidecar.format);
+            bail!(
+                "'{}' has format '{}', expected '{FORMAT}'",
+                sp.display(),
+                sidecar.format
+            );
         }
-        let module = CModule::load_on_device(path, Device::Cpu)
-            .map_err(|e| anyhow::anyhow!("'{}' is not a TorchScript module: {}", path.display(), e.to_string().lines().next().unwrap_or("")))?;
+        let module = CModule::load_on_device(path, Device::Cpu).map_err(|e| {
+            anyhow::anyhow!(
+                "'{}' is not a TorchScript module: {}",
+                path.display(),
+                e.to_string().lines().next().unwrap_or("")
+            )
+        })?;
         let p = ScriptPolicy { module, sidecar };
         let q = p
-            .q_values(&Tensor::zeros([1, OBS_DIM as i64], (Kind::Float, Device::Cpu)))
-            .map_err(|e| ConfigError(format!("policy '{}' does not take [B, 3] raw observations: {e}", path.display())))?;
+            .q_values(&Tensor::zeros(
+                [1, OBS_DIM as i64],
+                (Kind::Float, Device::Cpu),
+            ))
+            .map_err(|e| {
+                ConfigError(format!(
+                    "policy '{}' does not take [B, 3] raw observations: {e}",
+                    path.display()
+                ))
+            })?;
         let want = [1, p.sidecar.actions.len() as i64];
         if q.size() != want {
             bail!(ConfigError(format!(
@@ -198,7 +239,8 @@ impl ScriptPolicy {
 
     /// The config the policy was trained with.
     pub fn config(&self) -> Result<Config> {
-        Config::from_yaml(&self.sidecar.config, &[]).map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)).into())
+        Config::from_yaml(&self.sidecar.config, &[])
+            .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)).into())
     }
 
     /// Q-values of raw observations `[B, 3]`.

@@ -228,7 +228,10 @@ mod tests {
             let s1 = rk4(&start(0.0), &c, G, t, 200).unwrap();
             let rate = (s1.psi - 0.0).abs() / t;
             let expect = G * (n * n - 1.0).sqrt() / 200.0;
-            assert!((rate / expect - 1.0).abs() < 0.005, "n={n}: {rate} vs {expect}");
+            assert!(
+                (rate / expect - 1.0).abs() < 0.005,
+                "n={n}: {rate} vs {expect}"
+            );
             // Radius from the chord: chord = 2R sin(Δψ/2).
             let chord = ((s1.x - 100.0).powi(2) + (s1.z + 50.0).powi(2)).sqrt();
             let r = chord / (2.0 * (rate * t / 2.0).sin());
@@ -260,12 +263,21 @@ mod tests {
         let c = hard(3.0, true);
         let mut s = start(0.0);
         s.v = 0.0;
-        assert!(matches!(rk4(&s, &c, G, 1.0, 10), Err(InvalidState::NonPositiveSpeed(_))));
+        assert!(matches!(
+            rk4(&s, &c, G, 1.0, 10),
+            Err(InvalidState::NonPositiveSpeed(_))
+        ));
         let mut s = start(0.0);
         s.theta = PI / 2.0;
-        assert!(matches!(rk4(&s, &c, G, 1.0, 10), Err(InvalidState::Vertical(_))));
+        assert!(matches!(
+            rk4(&s, &c, G, 1.0, 10),
+            Err(InvalidState::Vertical(_))
+        ));
         let mut s = start(0.0);
         s.x = f64::NAN;
-        assert!(matches!(rk4(&s, &c, G, 1.0, 10), Err(InvalidState::NonFinite(_))));
+        assert!(matches!(
+            rk4(&s, &c, G, 1.0, 10),
+            Err(InvalidState::NonFinite(_))
+        ));
     }
 }

@@ -11,6 +11,9 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Reduction, Tensor};
 
+/// Serialises seeding and initialisation of torch's global generator.
+static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Training stopped on a number that is not finite.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("non-finite {what} ({value}) at gradient step {step}: the learner diverged; lower agent.lr, set agent.grad_clip or agent.loss: huber")]
@@ -77,9 +80,16 @@ impl Learner {
         let a = &cfg.agent;
         let dev = device(a)?;
         tch::set_num_threads(a.threads as i32);
-        tch::manual_seed(derived_seed(cfg.seed, Domain::Agent));
-        let online = Critic::new(&a.hidden, n_actions, dev);
-        let mut target = Critic::new(&a.hidden, n_actions, dev);
+        // torch's generator is global: hold a lock from seeding to the last draw so
+        // learners built on other threads cannot interleave (reproducible init).
+        let (online, mut target) = {
+            let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+            tch::manual_seed(derived_seed(cfg.seed, Domain::Agent));
+            (
+                Critic::new(&a.hidden, n_actions, dev),
+                Critic::new(&a.hidden, n_actions, dev),
+            )
+        };
         target.vs.copy(&online.vs).expect("same shapes");
         target.vs.freeze();
         let opt = nn::Adam::default()
@@ -143,7 +153,13 @@ impl Learner {
         let y = tch::no_grad(|| {
             let next = states.narrow(0, k as i64, k as i64);
             let q_next_online = q_all.narrow(0, k as i64, k as i64).detach();
-            ddqn_target(&q_next_online, &self.target.forward(&next), &reward, &done, self.cfg.gamma)
+            ddqn_target(
+                &q_next_online,
+                &self.target.forward(&next),
+                &reward,
+                &done,
+                self.cfg.gamma,
+            )
         });
         let td = &y - &q_sa;
         let per_sample = match self.cfg.loss {
@@ -163,7 +179,11 @@ impl Learner {
 
         let out = tch::no_grad(|| {
             Tensor::cat(
-                &[td.detach().abs(), loss.detach().view([1]), q_sa.detach().mean(Kind::Float).view([1])],
+                &[
+                    td.detach().abs(),
+                    loss.detach().view([1]),
+                    q_sa.detach().mean(Kind::Float).view([1]),
+                ],
                 0,
             )
             .to_device(Device::Cpu)
@@ -200,12 +220,14 @@ impl Learner {
         self.scalars.clear();
         self.scalars.extend_from_slice(&b.reward);
         let bootstrap = self.cfg.time_limit_bootstrap;
-        self.scalars.extend(
-            b.terminated
-                .iter()
-                .zip(&b.truncated)
-                .map(|(&t, &tr)| if bootstrap { t } else { t.max(tr) }),
-        );
+        self.scalars
+            .extend(b.terminated.iter().zip(&b.truncated).map(|(&t, &tr)| {
+                if bootstrap {
+                    t
+                } else {
+                    t.max(tr)
+                }
+            }));
         self.scalars.extend_from_slice(&b.weight);
     }
 
@@ -220,7 +242,10 @@ impl Learner {
                 }
             }),
             None => {
-                if self.grad_steps % self.cfg.target_update_every as u64 == 0 {
+                if self
+                    .grad_steps
+                    .is_multiple_of(self.cfg.target_update_every as u64)
+                {
                     self.sync_target();
                 }
             }
@@ -257,7 +282,10 @@ mod tests {
         let r = Tensor::from_slice(&[0.5f32, 1.0]);
         let d = Tensor::from_slice(&[0.0f32, 1.0]);
         let y: Vec<f32> = Vec::try_from(ddqn_target(&qo, &qt, &r, &d, 0.9)).unwrap();
-        assert!((y[0] - 18.5).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6, "{y:?}");
+        assert!(
+            (y[0] - 18.5).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
+            "{y:?}"
+        );
     }
 
     fn cfg() -> Config {

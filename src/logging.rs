@@ -10,7 +10,8 @@ use tensorboard_rs::summary_writer::SummaryWriter;
 /// Header of `episodes.csv`.
 pub const EPISODE_HEADER: &str = "episode,env_steps,outcome,return,length,rolling_success,epsilon";
 /// Header of `learner.csv`.
-pub const LEARNER_HEADER: &str = "grad_step,env_steps,loss,mean_abs_td,mean_q,beta,env_steps_per_s,grad_steps_per_s";
+pub const LEARNER_HEADER: &str =
+    "grad_step,env_steps,loss,mean_abs_td,mean_q,beta,env_steps_per_s,grad_steps_per_s";
 /// Header of `heldout.csv`.
 pub const HELDOUT_HEADER: &str = "episode,env_steps,success_rate,mean_steps";
 
@@ -47,7 +48,11 @@ pub fn truncate_csv(path: &Path, keep_upto: u64) -> Result<()> {
     for (i, line) in reader.lines().enumerate() {
         let line = line?;
         let first = line.split(',').next().unwrap_or("");
-        let keep = i == 0 || first.parse::<u64>().map(|v| v <= keep_upto).unwrap_or(false);
+        let keep = i == 0
+            || first
+                .parse::<u64>()
+                .map(|v| v <= keep_upto)
+                .unwrap_or(false);
         if keep {
             kept.push_str(&line);
             kept.push('\n');
@@ -95,7 +100,11 @@ impl Recorder {
         self.scalar("episode/return", ret, episode);
         self.scalar("episode/length", length as f64, episode);
         self.scalar("episode/outcome", outcome_code as f64, episode);
-        self.scalar("episode/success", f64::from(u8::from(outcome == "success")), episode);
+        self.scalar(
+            "episode/success",
+            f64::from(u8::from(outcome == "success")),
+            episode,
+        );
         self.scalar("episode/rolling_success", rolling_success, episode);
         self.scalar("episode/epsilon", epsilon, episode);
         writeln!(
@@ -132,10 +141,19 @@ impl Recorder {
     }
 
     /// A greedy evaluation on the held-out set.
-    pub fn heldout(&mut self, episode: u64, env_steps: u64, success: f64, mean_steps: f64) -> Result<()> {
+    pub fn heldout(
+        &mut self,
+        episode: u64,
+        env_steps: u64,
+        success: f64,
+        mean_steps: f64,
+    ) -> Result<()> {
         self.scalar("heldout/success_rate", success, episode);
         self.scalar("heldout/mean_steps", mean_steps, episode);
-        writeln!(self.heldout, "{episode},{env_steps},{success:.5},{mean_steps:.2}")?;
+        writeln!(
+            self.heldout,
+            "{episode},{env_steps},{success:.5},{mean_steps:.2}"
+        )?;
         Ok(())
     }
 

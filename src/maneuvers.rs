@@ -110,7 +110,10 @@ mod tests {
     #[test]
     fn default_table_is_five_level_maneuvers() {
         let l = lib();
-        assert_eq!(l.names(), ["level", "right", "left", "slight_right", "slight_left"]);
+        assert_eq!(
+            l.names(),
+            ["level", "right", "left", "slight_right", "slight_left"]
+        );
         assert!(l.maneuvers.iter().all(|m| m.level));
         assert!((l.maneuvers[1].controls.gamma.to_degrees() - 70.528_779).abs() < 1e-5);
     }
@@ -121,7 +124,10 @@ mod tests {
         let m = &l.maneuvers;
         assert!((m[3].turn_accel / m[1].turn_accel - 0.5).abs() < 1e-12);
         assert!((m[4].turn_accel / m[2].turn_accel - 0.5).abs() < 1e-12);
-        assert!(m[1].turn_accel < 0.0 && m[2].turn_accel > 0.0, "right turns lower ψ");
+        assert!(
+            m[1].turn_accel < 0.0 && m[2].turn_accel > 0.0,
+            "right turns lower ψ"
+        );
         assert_eq!(m[0].turn_accel, 0.0);
     }
 

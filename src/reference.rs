@@ -70,9 +70,20 @@ impl Reference {
     }
 
     fn turn(&self, p: Pose, dir: f64, phi: f64) -> Pose {
-        let s = FlightState { x: p.x, y: 0.0, z: p.z, v: self.v, theta: 0.0, psi: p.psi };
+        let s = FlightState {
+            x: p.x,
+            y: 0.0,
+            z: p.z,
+            v: self.v,
+            theta: 0.0,
+            psi: p.psi,
+        };
         let f = level_arc(&s, dir * self.omega, phi / self.omega);
-        Pose { x: f.x, z: f.z, psi: f.psi }
+        Pose {
+            x: f.x,
+            z: f.z,
+            psi: f.psi,
+        }
     }
 
     /// Length of straight flight from `p` to the disk's edge, if the ray meets the disk
@@ -89,7 +100,11 @@ impl Reference {
             return None;
         }
         let s = -b - disc.sqrt();
-        let end = Pose { x: p.x + s * ux, z: p.z + s * uz, psi: p.psi };
+        let end = Pose {
+            x: p.x + s * ux,
+            z: p.z + s * uz,
+            psi: p.psi,
+        };
         self.inside_area(end).then_some(s)
     }
 
@@ -148,9 +163,18 @@ impl Reference {
     /// The minimum-time path from `start`, or `None` if no path reaches the disk
     /// without leaving the area.
     pub fn solve(&self, start: Start) -> Option<RefPath> {
-        let p0 = Pose { x: start.x, z: start.z, psi: start.psi };
+        let p0 = Pose {
+            x: start.x,
+            z: start.z,
+            psi: start.psi,
+        };
         if self.in_disk(p0) {
-            return Some(RefPath { dir: 1.0, phi1: 0.0, phi2: 0.0, time: 0.0 });
+            return Some(RefPath {
+                dir: 1.0,
+                phi1: 0.0,
+                phi2: 0.0,
+                time: 0.0,
+            });
         }
         let mut best: Option<RefPath> = None;
         let mut offer = |c: RefPath| {
@@ -159,18 +183,33 @@ impl Reference {
             }
         };
         if let Some(s) = self.straight(p0) {
-            offer(RefPath { dir: 1.0, phi1: 0.0, phi2: 0.0, time: s / self.v });
+            offer(RefPath {
+                dir: 1.0,
+                phi1: 0.0,
+                phi2: 0.0,
+                time: s / self.v,
+            });
         }
         let (d1, d5) = (1f64.to_radians(), 5f64.to_radians());
         for dir in DIRS {
             let (lim1, entry1) = self.arc_limits(p0, dir, d1);
             if let Some(e) = entry1 {
-                offer(RefPath { dir, phi1: e, phi2: 0.0, time: e / self.omega });
+                offer(RefPath {
+                    dir,
+                    phi1: e,
+                    phi2: 0.0,
+                    time: e / self.omega,
+                });
             }
             let mut phi1 = d1;
             while phi1 <= lim1 {
                 if let Some(s) = self.straight(self.turn(p0, dir, phi1)) {
-                    offer(RefPath { dir, phi1, phi2: 0.0, time: phi1 / self.omega + s / self.v });
+                    offer(RefPath {
+                        dir,
+                        phi1,
+                        phi2: 0.0,
+                        time: phi1 / self.omega + s / self.v,
+                    });
                 }
                 phi1 += d1;
             }
@@ -179,13 +218,23 @@ impl Reference {
                 let mid = self.turn(p0, dir, phi1);
                 let (lim2, entry2) = self.arc_limits(mid, -dir, d5);
                 if let Some(e) = entry2 {
-                    offer(RefPath { dir, phi1, phi2: e, time: (phi1 + e) / self.omega });
+                    offer(RefPath {
+                        dir,
+                        phi1,
+                        phi2: e,
+                        time: (phi1 + e) / self.omega,
+                    });
                 }
                 let mut phi2 = d5;
                 while phi2 <= lim2 {
                     if let Some(s) = self.straight(self.turn(mid, -dir, phi2)) {
                         let t = (phi1 + phi2) / self.omega + s / self.v;
-                        offer(RefPath { dir, phi1, phi2, time: t });
+                        offer(RefPath {
+                            dir,
+                            phi1,
+                            phi2,
+                            time: t,
+                        });
                     }
                     phi2 += d5;
                 }
@@ -208,13 +257,22 @@ impl Reference {
                     continue;
                 }
                 for j in if two { -n..=n } else { 0..=0 } {
-                    let phi2 = if two { centre.phi2 + span * j as f64 / n as f64 } else { 0.0 };
+                    let phi2 = if two {
+                        centre.phi2 + span * j as f64 / n as f64
+                    } else {
+                        0.0
+                    };
                     if phi2 < 0.0 {
                         continue;
                     }
                     if let Some(t) = self.path_time(p0, centre.dir, phi1, phi2) {
                         if t < best.time {
-                            best = RefPath { dir: centre.dir, phi1, phi2, time: t };
+                            best = RefPath {
+                                dir: centre.dir,
+                                phi1,
+                                phi2,
+                                time: t,
+                            };
                         }
                     }
                 }
@@ -282,7 +340,9 @@ mod tests {
 
     fn dfs(b: &EnvBatch, depth: u32, best: &mut u32) {
         let t = &b.task;
-        let remaining = ((b.state.dist[0] - t.d_min) / (t.v0 * t.dt)).ceil().max(1.0) as u32;
+        let remaining = ((b.state.dist[0] - t.d_min) / (t.v0 * t.dt))
+            .ceil()
+            .max(1.0) as u32;
         if depth + remaining >= *best {
             return;
         }
@@ -302,8 +362,14 @@ mod tests {
         match (rt, bs) {
             (Some(rt), Some(bs)) => {
                 let bt = bs as f64 * dt;
-                assert!(rt <= bt + 1e-6, "reference {rt} s slower than {what} {bt} s at {s:?}");
-                assert!(bt <= rt + 3.0 * dt, "reference {rt} s far below {what} {bt} s at {s:?}");
+                assert!(
+                    rt <= bt + 1e-6,
+                    "reference {rt} s slower than {what} {bt} s at {s:?}"
+                );
+                assert!(
+                    bt <= rt + 3.0 * dt,
+                    "reference {rt} s far below {what} {bt} s at {s:?}"
+                );
             }
             (None, None) => {}
             (a, b) => panic!("reference {a:?} vs {what} {b:?} at {s:?}"),
@@ -316,10 +382,20 @@ mod tests {
         let t = task(12_000.0);
         let r = Reference::new(&t);
         let starts = episode_starts(&t, 5, Domain::Eval, 400);
-        let near: Vec<Start> = starts.into_iter().filter(|s| s.x.hypot(s.z) < 5000.0).take(16).collect();
+        let near: Vec<Start> = starts
+            .into_iter()
+            .filter(|s| s.x.hypot(s.z) < 5000.0)
+            .take(16)
+            .collect();
         assert!(near.len() >= 12);
         for &s in &near {
-            check(r.solve(s).map(|p| p.time), brute_force_structured(&t, s), t.dt, "structured brute force", s);
+            check(
+                r.solve(s).map(|p| p.time),
+                brute_force_structured(&t, s),
+                t.dt,
+                "structured brute force",
+                s,
+            );
         }
         // Every sequence, for starts the target is ahead of (optimum within 14 steps).
         let mut full = 0;
@@ -327,7 +403,13 @@ mod tests {
             let raw = crate::env::observe(s.x, s.z, s.psi);
             let ahead = crate::env::bearing(raw[1], raw[2]).abs() < 1.0 && raw[0] < 3500.0;
             if ahead {
-                check(r.solve(s).map(|p| p.time), brute_force_full(&t, s, 14), t.dt, "full brute force", s);
+                check(
+                    r.solve(s).map(|p| p.time),
+                    brute_force_full(&t, s, 14),
+                    t.dt,
+                    "full brute force",
+                    s,
+                );
                 full += 1;
             }
         }
@@ -339,14 +421,29 @@ mod tests {
         let t = task(50_000.0);
         let r = Reference::new(&t);
         // 10 km South, heading North: 9 km to the disk edge at 200 m/s.
-        let p = r.solve(Start { x: -10_000.0, z: 0.0, psi: 0.0 }).unwrap();
+        let p = r
+            .solve(Start {
+                x: -10_000.0,
+                z: 0.0,
+                psi: 0.0,
+            })
+            .unwrap();
         assert!((p.time - 45.0).abs() < 1e-9, "{p:?}");
         // Heading South instead: a half turn first, so slower than the straight case
         // but no slower than a half turn plus the diagonal run back.
-        let back = r.solve(Start { x: -10_000.0, z: 0.0, psi: std::f64::consts::PI }).unwrap();
+        let back = r
+            .solve(Start {
+                x: -10_000.0,
+                z: 0.0,
+                psi: std::f64::consts::PI,
+            })
+            .unwrap();
         let omega = 9.81 * 8f64.sqrt() / 200.0;
         // Half turn (π/ω) then ≈ √(10² + 2.9²) km − 1 km back at 200 m/s ≈ 47 s.
-        assert!(back.time > 45.0 + 10.0 && back.time < std::f64::consts::PI / omega + 47.1, "{back:?}");
+        assert!(
+            back.time > 45.0 + 10.0 && back.time < std::f64::consts::PI / omega + 47.1,
+            "{back:?}"
+        );
     }
 
     #[test]
@@ -355,6 +452,12 @@ mod tests {
         let r = Reference::new(&t);
         // 200 m from the North edge heading North: the hard-turn radius (1442 m)
         // carries the UAV out of the area whichever way it turns.
-        assert!(r.solve(Start { x: 24_800.0, z: 0.0, psi: 0.0 }).is_none());
+        assert!(r
+            .solve(Start {
+                x: 24_800.0,
+                z: 0.0,
+                psi: 0.0
+            })
+            .is_none());
     }
 }

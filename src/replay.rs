@@ -181,7 +181,9 @@ impl Replay {
                     let u = (j as f64 + self.meta.rng.gen::<f64>()) * seg;
                     let i = t.find(u.min(total));
                     batch.index.push(i);
-                    batch.weight.push((min_p / t.get(i)).powf(self.meta.beta) as f32);
+                    batch
+                        .weight
+                        .push((min_p / t.get(i)).powf(self.meta.beta) as f32);
                 }
                 self.meta.beta = (self.meta.beta + self.cfg.beta_inc).min(1.0);
             }
@@ -204,7 +206,8 @@ impl Replay {
         b.terminated.clear();
         b.truncated.clear();
         for &i in &b.index {
-            b.obs.extend_from_slice(&d.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            b.obs
+                .extend_from_slice(&d.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
             b.next_obs
                 .extend_from_slice(&d.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
             b.action.push(d.action[i]);
@@ -216,7 +219,11 @@ impl Replay {
 
     /// Sets `p_i = |δ_i| + ε` for the sampled transitions (no-op for uniform replay).
     /// A non-finite δ is refused: it would poison every later sample.
-    pub fn update_priorities(&mut self, index: &[usize], td_abs: &[f32]) -> Result<(), ReplayError> {
+    pub fn update_priorities(
+        &mut self,
+        index: &[usize],
+        td_abs: &[f32],
+    ) -> Result<(), ReplayError> {
         let Some(t) = &mut self.tree else {
             return Ok(());
         };
@@ -314,7 +321,8 @@ mod tests {
         let mut r = Replay::new(&c, 5);
         fill(&mut r, n);
         let td: Vec<f32> = (0..n).map(|i| 0.1 + i as f32).collect();
-        r.update_priorities(&(0..n).collect::<Vec<_>>(), &td).unwrap();
+        r.update_priorities(&(0..n).collect::<Vec<_>>(), &td)
+            .unwrap();
         let mut b = Batch::default();
         r.sample(5, &mut b);
         let pa: Vec<f64> = td
@@ -324,10 +332,17 @@ mod tests {
         let total: f64 = pa.iter().sum();
         let prob: Vec<f64> = pa.iter().map(|p| p / total).collect();
         let n_f = n as f64;
-        let max_w = prob.iter().map(|&q| (n_f * q).powf(-0.4)).fold(0.0, f64::max);
+        let max_w = prob
+            .iter()
+            .map(|&q| (n_f * q).powf(-0.4))
+            .fold(0.0, f64::max);
         for (k, &i) in b.index.iter().enumerate() {
             let w = (n_f * prob[i]).powf(-0.4) / max_w;
-            assert!((b.weight[k] as f64 - w).abs() < 1e-6, "{} vs {w}", b.weight[k]);
+            assert!(
+                (b.weight[k] as f64 - w).abs() < 1e-6,
+                "{} vs {w}",
+                b.weight[k]
+            );
         }
         assert!((r.meta.beta - 0.5).abs() < 1e-12);
         for _ in 0..10 {
@@ -369,7 +384,10 @@ mod tests {
             assert!(b.weight.iter().all(|&w| w == 1.0));
             for &i in &b.index {
                 seen[i] = true;
-                assert_eq!(b.reward[b.index.iter().position(|&j| j == i).unwrap()], i as f32);
+                assert_eq!(
+                    b.reward[b.index.iter().position(|&j| j == i).unwrap()],
+                    i as f32
+                );
             }
         }
         assert!(seen.iter().all(|&s| s));

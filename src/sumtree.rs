@@ -98,7 +98,11 @@ mod tests {
         }
         let s: f64 = brute.iter().sum();
         assert!((t.total() - s).abs() <= 1e-9 * s, "{} vs {s}", t.total());
-        let m = brute.iter().copied().filter(|&p| p > 0.0).fold(f64::INFINITY, f64::min);
+        let m = brute
+            .iter()
+            .copied()
+            .filter(|&p| p > 0.0)
+            .fold(f64::INFINITY, f64::min);
         assert_eq!(t.min(), m);
         for (i, &p) in brute.iter().enumerate() {
             assert_eq!(t.get(i), p);
@@ -108,7 +112,9 @@ mod tests {
     #[test]
     fn find_matches_a_linear_scan() {
         let mut t = SumTree::new(13);
-        let ps = [0.5, 0.0, 2.0, 1.0, 0.0, 0.0, 3.0, 0.25, 1.0, 0.0, 0.0, 4.0, 0.0];
+        let ps = [
+            0.5, 0.0, 2.0, 1.0, 0.0, 0.0, 3.0, 0.25, 1.0, 0.0, 0.0, 4.0, 0.0,
+        ];
         for (i, &p) in ps.iter().enumerate() {
             t.set(i, p);
         }

@@ -71,7 +71,8 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
             ))
             .into());
         }
-        std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear '{}'", dir.display()))?;
+        std::fs::remove_dir_all(dir)
+            .with_context(|| format!("cannot clear '{}'", dir.display()))?;
     }
     if opts.resume && !dir.join("checkpoint.pt").is_file() {
         return Err(ConfigError(format!(
@@ -80,7 +81,8 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
         ))
         .into());
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder '{}'", dir.display()))?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output folder '{}'", dir.display()))?;
     write_atomic(&dir.join("config.yaml"), cfg.to_yaml().as_bytes())
         .with_context(|| format!("output folder '{}' is not writable", dir.display()))
 }
@@ -88,7 +90,8 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
 /// Writes a file atomically (temp file, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create '{}'", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create '{}'", dir.display()))?;
     }
     let tmp = path.with_extension("tmp");
     {
@@ -144,12 +147,24 @@ impl Run {
         ck.restore_critic("target", &mut run.learner.target)?;
         run.learner.reset_optimizer();
         run.replay = ck.restore_replay(&cfg.replay)?;
-        let envs = ck.meta.envs.clone().context("checkpoint holds no env state")?;
+        let envs = ck
+            .meta
+            .envs
+            .clone()
+            .context("checkpoint holds no env state")?;
         if envs.x.len() != cfg.env.num_envs {
-            anyhow::bail!("checkpoint has {} envs but env.num_envs = {}; resume with the run's own num_envs", envs.x.len(), cfg.env.num_envs);
+            anyhow::bail!(
+                "checkpoint has {} envs but env.num_envs = {}; resume with the run's own num_envs",
+                envs.x.len(),
+                cfg.env.num_envs
+            );
         }
         run.envs = EnvBatch::from_state(Task::from_config(cfg), envs);
-        run.learner.rng = ck.meta.learner_rng.clone().context("checkpoint holds no learner RNG")?;
+        run.learner.rng = ck
+            .meta
+            .learner_rng
+            .clone()
+            .context("checkpoint holds no learner RNG")?;
         run.progress = ck.meta.progress.clone();
         run.learner.grad_steps = run.progress.grad_steps;
         run.recent = run.progress.recent.iter().copied().collect();
@@ -171,7 +186,13 @@ impl Run {
 
     fn save(&mut self, dir: &Path) -> Result<()> {
         let meta = self.meta(true);
-        checkpoint::save_full(&dir.join("checkpoint.pt"), &self.learner.online, &self.learner.target, &self.replay, &meta)
+        checkpoint::save_full(
+            &dir.join("checkpoint.pt"),
+            &self.learner.online,
+            &self.learner.target,
+            &self.replay,
+            &meta,
+        )
     }
 
     fn rolling_success(&self) -> f64 {
@@ -183,8 +204,18 @@ impl Run {
 
     /// Greedy success rate and mean episode length on the held-out set.
     fn heldout(&mut self, starts: &[crate::env::Start]) -> Result<(f64, f64)> {
-        let r = rollout::run(&self.envs.task, &mut self.learner.online, starts.to_vec(), self.cfg.eval.num_envs, &[])?;
-        let wins = r.ends.iter().filter(|e| e.outcome == Outcome::Success).count();
+        let r = rollout::run(
+            &self.envs.task,
+            &mut self.learner.online,
+            starts.to_vec(),
+            self.cfg.eval.num_envs,
+            &[],
+        )?;
+        let wins = r
+            .ends
+            .iter()
+            .filter(|e| e.outcome == Outcome::Success)
+            .count();
         let steps = r.ends.iter().map(|e| e.steps as f64).sum::<f64>() / r.ends.len() as f64;
         Ok((wins as f64 / r.ends.len() as f64, steps))
     }
@@ -214,9 +245,11 @@ fn progress_bar(total: usize, show: bool) -> ProgressBar {
     }
     let pb = ProgressBar::new(total as u64);
     pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes | {msg} | ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} episodes | {msg} | ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     pb
 }
@@ -238,7 +271,12 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     };
     let mut rec = Recorder::open(dir)?;
     let t = &cfg.training;
-    let heldout_starts = episode_starts(&run.envs.task, t.eval_seed, Domain::HeldOut, t.eval_episodes);
+    let heldout_starts = episode_starts(
+        &run.envs.task,
+        t.eval_seed,
+        Domain::HeldOut,
+        t.eval_episodes,
+    );
     let n = cfg.env.num_envs;
     let a = &cfg.agent;
     let mut prev_obs = vec![0f32; n * OBS_DIM];
@@ -263,9 +301,16 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         prev_obs.copy_from_slice(&run.envs.obs);
         run.learner.act(&run.envs.obs, n, eps, &mut actions);
         run.envs.step(&actions, &mut out);
-        for i in 0..n {
+        for (i, &action) in actions.iter().enumerate() {
             let o = i * OBS_DIM..(i + 1) * OBS_DIM;
-            run.replay.push(&prev_obs[o.clone()], actions[i], out.reward[i], &out.next_obs[o], out.terminated[i], out.truncated[i]);
+            run.replay.push(
+                &prev_obs[o.clone()],
+                action,
+                out.reward[i],
+                &out.next_obs[o],
+                out.terminated[i],
+                out.truncated[i],
+            );
         }
         run.progress.env_steps += n as u64;
 
@@ -291,7 +336,16 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                     let env_sps = (run.progress.env_steps - last_log_steps.0) as f64 / dt;
                     let grad_sps = (run.learner.grad_steps - last_log_steps.1) as f64 / dt;
                     let k = acc.n as f64;
-                    rec.learner(run.learner.grad_steps, run.progress.env_steps, acc.loss / k, acc.td / k, acc.q / k, run.replay.meta.beta, env_sps, grad_sps)?;
+                    rec.learner(
+                        run.learner.grad_steps,
+                        run.progress.env_steps,
+                        acc.loss / k,
+                        acc.td / k,
+                        acc.q / k,
+                        run.replay.meta.beta,
+                        env_sps,
+                        grad_sps,
+                    )?;
                     rec.scalar("learner/epsilon", eps, run.learner.grad_steps);
                     acc = LearnAcc::default();
                     last_log = Instant::now();
@@ -307,23 +361,44 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
             }
             run.progress.episodes += 1;
             let ep = run.progress.episodes;
-            run.recent.push_back(u8::from(e.outcome == Outcome::Success));
+            run.recent
+                .push_back(u8::from(e.outcome == Outcome::Success));
             if run.recent.len() > cfg.logging.rolling_window {
                 run.recent.pop_front();
             }
             let rolling = run.rolling_success();
-            if episodes_to_90.is_none() && run.recent.len() == cfg.logging.rolling_window && rolling >= 0.9 {
+            if episodes_to_90.is_none()
+                && run.recent.len() == cfg.logging.rolling_window
+                && rolling >= 0.9
+            {
                 episodes_to_90 = Some(ep);
             }
-            let code = Outcome::ALL.iter().position(|&o| o == e.outcome).unwrap_or(0);
-            rec.episode(ep as u64, run.progress.env_steps, e.outcome.name(), code, e.ret, e.steps, rolling, eps)?;
-            want_ckpt |= ep % t.checkpoint_every == 0;
-            want_eval |= t.eval_every > 0 && ep % t.eval_every == 0;
+            let code = Outcome::ALL
+                .iter()
+                .position(|&o| o == e.outcome)
+                .unwrap_or(0);
+            rec.episode(
+                ep as u64,
+                run.progress.env_steps,
+                e.outcome.name(),
+                code,
+                e.ret,
+                e.steps,
+                rolling,
+                eps,
+            )?;
+            want_ckpt |= ep.is_multiple_of(t.checkpoint_every);
+            want_eval |= t.eval_every > 0 && ep.is_multiple_of(t.eval_every);
             pb.set_position(ep as u64);
         }
         if !out.finished.is_empty() {
-            let sps = (run.progress.env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            pb.set_message(format!("rolling success {:5.1}% | {:.0} env steps/s", 100.0 * run.rolling_success(), sps));
+            let sps =
+                (run.progress.env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            pb.set_message(format!(
+                "rolling success {:5.1}% | {:.0} env steps/s",
+                100.0 * run.rolling_success(),
+                sps
+            ));
         }
         if want_eval {
             heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
@@ -334,7 +409,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         }
     }
     let interrupted = STOP.load(Ordering::SeqCst);
-    if !interrupted && t.eval_every > 0 && t.episodes % t.eval_every != 0 {
+    if !interrupted && t.eval_every > 0 && !t.episodes.is_multiple_of(t.eval_every) {
         heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
     }
     if t.eval_every == 0 {
@@ -357,12 +432,20 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         best_heldout: run.progress.best_heldout,
         interrupted,
     };
-    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
     Ok(summary)
 }
 
 /// Greedy evaluation on the held-out set; keeps the best network as `best.pt`.
-fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[crate::env::Start], dir: &Path) -> Result<()> {
+fn heldout_eval(
+    run: &mut Run,
+    rec: &mut Recorder,
+    starts: &[crate::env::Start],
+    dir: &Path,
+) -> Result<()> {
     let (success, steps) = run.heldout(starts)?;
     let ep = run.progress.episodes;
     rec.heldout(ep as u64, run.progress.env_steps, success, steps)?;

@@ -46,9 +46,8 @@ pub struct EvalArgs {
 
 /// A policy and the config of the task it was made for.
 fn resolve(spec: &str, cfg_args: &ConfigArgs) -> Result<(Box<dyn Policy>, Config)> {
-    let with_overrides = |c: Config| -> Result<Config> {
-        Ok(Config::from_yaml(&c.to_yaml(), &cfg_args.set)?)
-    };
+    let with_overrides =
+        |c: Config| -> Result<Config> { Ok(Config::from_yaml(&c.to_yaml(), &cfg_args.set)?) };
     match spec {
         "pursuit" | "random" => {
             let cfg = cfg_args.load()?;
@@ -96,7 +95,13 @@ fn evaluate(
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
     let mut rep = eval::report(&policy.name(), &r.ends, task.dt, refs);
     tch::set_num_threads(1);
-    rep.latency = Some(eval::latency(task, policy, starts, 1024.min(starts.len().max(1)), 5000)?);
+    rep.latency = Some(eval::latency(
+        task,
+        policy,
+        starts,
+        1024.min(starts.len().max(1)),
+        5000,
+    )?);
     Ok((rep, r))
 }
 
@@ -114,7 +119,14 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let refs = (!a.no_reference).then(|| reference_with_progress(&task, &starts));
     let record: Vec<usize> = (0..a.trajectories.min(starts.len())).collect();
     let mut reports = vec![];
-    let (rep, roll) = evaluate(policy.as_mut(), &task, &starts, refs.as_deref(), &cfg, &record)?;
+    let (rep, roll) = evaluate(
+        policy.as_mut(),
+        &task,
+        &starts,
+        refs.as_deref(),
+        &cfg,
+        &record,
+    )?;
     reports.push(rep);
     if a.baselines {
         let mut pursuit = PursuitPolicy::new(&task);
@@ -155,8 +167,15 @@ pub fn run(a: EvalArgs) -> Result<()> {
 }
 
 fn reference_with_progress(task: &Task, starts: &[crate::env::Start]) -> Vec<Option<f64>> {
-    let pb = if std::io::stderr().is_terminal() { ProgressBar::new(starts.len() as u64) } else { ProgressBar::hidden() };
-    pb.set_style(ProgressStyle::with_template("minimum-time reference [{bar:30}] {pos}/{len} ETA {eta}").expect("template"));
+    let pb = if std::io::stderr().is_terminal() {
+        ProgressBar::new(starts.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template("minimum-time reference [{bar:30}] {pos}/{len} ETA {eta}")
+            .expect("template"),
+    );
     let mut out = Vec::with_capacity(starts.len());
     for chunk in starts.chunks(100) {
         out.extend(eval::reference_times(task, chunk));

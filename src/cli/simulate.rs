@@ -30,13 +30,25 @@ pub struct SimulateArgs {
 }
 
 fn parse_start(s: &str) -> Result<Start> {
-    let v: Vec<f64> = s.split(',').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| {
-        crate::config::ConfigError(format!("--start '{s}' must be three numbers north_m,east_m,heading_deg"))
-    })?;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            crate::config::ConfigError(format!(
+                "--start '{s}' must be three numbers north_m,east_m,heading_deg"
+            ))
+        })?;
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-        bail!(crate::config::ConfigError(format!("--start '{s}' must be three finite numbers north_m,east_m,heading_deg")));
+        bail!(crate::config::ConfigError(format!(
+            "--start '{s}' must be three finite numbers north_m,east_m,heading_deg"
+        )));
     }
-    Ok(Start { x: v[0], z: v[1], psi: v[2].to_radians() })
+    Ok(Start {
+        x: v[0],
+        z: v[1],
+        psi: v[2].to_radians(),
+    })
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
@@ -49,7 +61,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let mut policy: Box<dyn Policy> = match a.policy.as_str() {
         "pursuit" => Box::new(PursuitPolicy::new(&task)),
         "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), a.seed)),
-        p => bail!(crate::config::ConfigError(format!("--policy '{p}' is not one of: pursuit, random"))),
+        p => bail!(crate::config::ConfigError(format!(
+            "--policy '{p}' is not one of: pursuit, random"
+        ))),
     };
     let r = rollout::run(&task, policy.as_mut(), vec![start], 1, &[0])?;
     let end = r.ends[0];
@@ -58,7 +72,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     writeln!(f, "step,north_m,east_m,psi_rad,action,reward")?;
     for (k, p) in r.trajectories[&0].iter().enumerate() {
         let act = names.get(p.action).map(String::as_str).unwrap_or("start");
-        writeln!(f, "{k},{:.3},{:.3},{:.6},{act},{:.6}", p.north, p.east, p.psi, p.reward)?;
+        writeln!(
+            f,
+            "{k},{:.3},{:.3},{:.6},{act},{:.6}",
+            p.north, p.east, p.psi, p.reward
+        )?;
     }
     f.flush()?;
     println!(

@@ -30,10 +30,16 @@ pub struct TrainArgs {
 
 pub fn run(a: TrainArgs) -> Result<()> {
     let (cfg, out) = match &a.resume {
-        Some(dir) => (Config::load(&dir.join("config.yaml"), &a.cfg.set)?, dir.clone()),
+        Some(dir) => (
+            Config::load(&dir.join("config.yaml"), &a.cfg.set)?,
+            dir.clone(),
+        ),
         None => {
             let cfg = a.cfg.load()?;
-            let out = a.out.clone().unwrap_or_else(|| default_out(&cfg, &a.cfg.config));
+            let out = a
+                .out
+                .clone()
+                .unwrap_or_else(|| default_out(&cfg, &a.cfg.config));
             (cfg, out)
         }
     };
@@ -44,23 +50,37 @@ pub fn run(a: TrainArgs) -> Result<()> {
         progress: !a.quiet && std::io::stderr().is_terminal(),
     };
     let s = train(&cfg, &opts)?;
-    let verb = if s.interrupted { "interrupted; checkpoint written" } else { "done" };
+    let verb = if s.interrupted {
+        "interrupted; checkpoint written"
+    } else {
+        "done"
+    };
     println!("train {verb}: {}", out.display());
     println!(
         "  episodes {} | env steps {} | gradient steps {} | {:.1} s | {:.0} env steps/s | {:.0} grad steps/s",
         s.episodes, s.env_steps, s.grad_steps, s.wall_s, s.env_steps_per_s, s.grad_steps_per_s
     );
-    println!("  rolling success (last {} episodes): {:.1}%", cfg.logging.rolling_window, 100.0 * s.rolling_success);
+    println!(
+        "  rolling success (last {} episodes): {:.1}%",
+        cfg.logging.rolling_window,
+        100.0 * s.rolling_success
+    );
     if let Some(e) = s.episodes_to_90 {
         println!("  reached 90% rolling success at episode {e}");
     }
     if let Some((b, e)) = s.best_heldout {
-        println!("  best held-out greedy success {:.1}% at episode {e} -> best.pt", 100.0 * b);
+        println!(
+            "  best held-out greedy success {:.1}% at episode {e} -> best.pt",
+            100.0 * b
+        );
     }
     Ok(())
 }
 
 fn default_out(cfg: &Config, config_path: &std::path::Path) -> PathBuf {
-    let stem = config_path.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let stem = config_path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run");
     PathBuf::from(&cfg.logging.runs_dir).join(format!("{stem}-seed{}", cfg.seed))
 }
