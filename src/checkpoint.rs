@@ -85,13 +85,10 @@ fn meta_tensor(meta: &Meta) -> Tensor {
 }
 
 fn critic_tensors(prefix: &str, c: &Critic) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> =
-        c.vs.variables()
-            .into_iter()
-            .map(|(n, t)| (format!("{prefix}.{n}"), t.detach().to_device(Device::Cpu)))
-            .collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
+    c.named_params()
+        .into_iter()
+        .map(|(n, t)| (format!("{prefix}.{n}"), t.detach().to_device(Device::Cpu).contiguous()))
+        .collect()
 }
 
 /// Saves a policy checkpoint: the online critic and the meta.
@@ -180,7 +177,7 @@ impl Loaded {
     /// checking that every variable is there with its shape.
     pub fn restore_critic(&self, prefix: &str, critic: &mut Critic) -> Result<()> {
         tch::no_grad(|| -> Result<()> {
-            for (name, mut var) in critic.vs.variables() {
+            for (name, mut var) in critic.named_params() {
                 let key = format!("{prefix}.{name}");
                 let t = self
                     .tensors

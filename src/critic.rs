@@ -1,36 +1,102 @@
 //! The critic Q(s, ·; θ): an MLP on the encoded observation (paper Fig. 6, Table IV:
 //! 3 → 20 → 40 → 40 → 40 → 5, ReLU), hidden widths from config.
+//!
+//! All weights and biases live in one flat parameter tensor, and each layer's weight
+//! and bias are fixed views into it. At these sizes per-op dispatch, not arithmetic,
+//! is the cost: with one parameter, torch's Adam, gradient clipping and target copies
+//! are a handful of ops instead of a handful per tensor.
 
 use crate::env::{EnvBatch, OBS_DIM};
 use crate::policy::Policy;
-use tch::{nn, nn::Module, Device, Kind, Tensor};
+use tch::{nn, Device, Kind, Tensor};
 
-/// An MLP critic with stable variable names `l0.weight`, `l0.bias`, … `lN.bias`.
+/// One linear layer as views into the flat parameter.
+#[derive(Debug)]
+struct Layer {
+    weight: Tensor,
+    bias: Tensor,
+}
+
+/// Weight `[out, in]` and bias `[out]` views of every layer, in order. Views made
+/// with gradients on carry them into the flat parameter.
+fn views(flat: &Tensor, shapes: &[(i64, i64)]) -> Vec<Layer> {
+    let mut off = 0;
+    shapes
+        .iter()
+        .map(|&(i, o)| {
+            let l = Layer {
+                weight: flat.narrow(0, off, i * o).view([o, i]),
+                bias: flat.narrow(0, off + i * o, o),
+            };
+            off += i * o + o;
+            l
+        })
+        .collect()
+}
+
+/// An MLP critic whose parameters are one flat tensor `flat` in its VarStore.
 #[derive(Debug)]
 pub struct Critic {
     pub vs: nn::VarStore,
-    layers: Vec<nn::Linear>,
+    flat: Tensor,
+    layers: Vec<Layer>,
+    /// `(in, out)` of every layer, in order.
+    shapes: Vec<(i64, i64)>,
     /// Output width: the number of maneuvers.
     pub n_actions: usize,
 }
 
 impl Critic {
-    /// A freshly initialised critic (torch's default Linear init from the global seed).
+    /// A freshly initialised critic: torch's default Linear init
+    /// (weights and biases uniform in ±1/√fan_in) from torch's global generator.
     pub fn new(hidden: &[usize], n_actions: usize, device: Device) -> Critic {
         let vs = nn::VarStore::new(device);
-        let root = vs.root();
-        let mut layers = vec![];
+        let mut shapes = vec![];
         let mut width = OBS_DIM as i64;
-        for (i, &h) in hidden.iter().chain([n_actions].iter()).enumerate() {
-            let l = nn::linear(&root / format!("l{i}"), width, h as i64, Default::default());
-            layers.push(l);
+        for &h in hidden.iter().chain([n_actions].iter()) {
+            shapes.push((width, h as i64));
             width = h as i64;
         }
+        let total: i64 = shapes.iter().map(|(i, o)| i * o + o).sum();
+        let flat = vs.root().var("flat", &[total], nn::Init::Const(0.0));
+        tch::no_grad(|| {
+            for (l, &(i, _)) in views(&flat, &shapes).iter_mut().zip(&shapes) {
+                let bound = 1.0 / (i as f64).sqrt();
+                let _ = l.weight.uniform_(-bound, bound);
+                let _ = l.bias.uniform_(-bound, bound);
+            }
+        });
+        let layers = views(&flat, &shapes);
         Critic {
             vs,
+            flat,
             layers,
+            shapes,
             n_actions,
         }
+    }
+
+    /// Named views of every weight and bias (`l0.weight`, `l0.bias`, …): the names in
+    /// checkpoints and in Python's `state_dict()`.
+    pub fn named_params(&self) -> Vec<(String, Tensor)> {
+        let mut v = vec![];
+        for (k, l) in self.layers.iter().enumerate() {
+            v.push((format!("l{k}.weight"), l.weight.shallow_clone()));
+            v.push((format!("l{k}.bias"), l.bias.shallow_clone()));
+        }
+        v
+    }
+
+    /// `(in, out)` of every layer.
+    pub fn shapes(&self) -> &[(i64, i64)] {
+        &self.shapes
+    }
+
+    /// Stops gradients (for tracing an export, and for the target network); the
+    /// layer views are rebuilt so they no longer carry a gradient function.
+    pub fn freeze(&mut self) {
+        self.vs.freeze();
+        self.layers = views(&self.flat, &self.shapes);
     }
 
     /// Q-values of a batch.
@@ -41,7 +107,7 @@ impl Critic {
         let last = self.layers.len() - 1;
         let mut x = obs.shallow_clone();
         for (i, l) in self.layers.iter().enumerate() {
-            x = l.forward(&x);
+            x = x.linear(&l.weight, Some(&l.bias));
             if i < last {
                 x = x.relu();
             }
@@ -98,12 +164,17 @@ mod tests {
         let c = Critic::new(&[20, 40, 40, 40], 5, Device::Cpu);
         let q = c.forward(&Tensor::zeros([7, 3], (Kind::Float, Device::Cpu)));
         assert_eq!(q.size(), [7, 5]);
-        let mut names: Vec<String> = c.vs.variables().into_keys().collect();
-        names.sort();
-        assert_eq!(names.len(), 10);
-        assert_eq!(names[0], "l0.bias");
-        assert_eq!(c.vs.variables()["l0.weight"].size(), [20, 3]);
-        assert_eq!(c.vs.variables()["l4.weight"].size(), [5, 40]);
+        let p = c.named_params();
+        assert_eq!(p.len(), 10);
+        assert_eq!(p[0].0, "l0.weight");
+        assert_eq!(p[0].1.size(), [20, 3]);
+        assert_eq!(p[9].0, "l4.bias");
+        assert_eq!(p[8].1.size(), [5, 40]);
+        let total: i64 = p.iter().map(|(_, t)| t.numel() as i64).sum();
+        assert_eq!(c.vs.variables()["flat"].size(), [total]);
+        // Default Linear init: first layer within ±1/√3, last within ±1/√40.
+        let w0: f64 = p[0].1.abs().max().double_value(&[]);
+        assert!(w0 <= 1.0 / 3f64.sqrt() && w0 > 0.3);
     }
 
     #[test]

@@ -129,7 +129,7 @@ pub fn critic_from_checkpoint(path: &Path) -> Result<(Critic, Config)> {
 /// Exports the checkpoint's online critic to `out` (TorchScript) plus its sidecar.
 pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     let (mut critic, cfg) = critic_from_checkpoint(checkpoint)?;
-    critic.vs.freeze();
+    critic.freeze();
     let task = Task::from_config(&cfg);
     let (enc, d_max) = (task.encoding, task.d_max);
     let example = Tensor::zeros([2, OBS_DIM as i64], (Kind::Float, Device::Cpu));

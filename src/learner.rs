@@ -91,7 +91,7 @@ impl Learner {
             )
         };
         target.vs.copy(&online.vs).expect("same shapes");
-        target.vs.freeze();
+        target.freeze();
         let opt = nn::Adam::default()
             .build(&online.vs, a.lr)
             .map_err(|e| ConfigError(format!("cannot build Adam: {e}")))?;
@@ -146,20 +146,14 @@ impl Learner {
         let (reward, done, weight) = (scalars.get(0), scalars.get(1), scalars.get(2));
         let action = Tensor::from_slice(&b.action).to_device(dev).unsqueeze(1);
 
-        // One forward of the online net over s and s' (s' only for the argmax).
-        let q_all = self.online.forward(&states);
-        let q = q_all.narrow(0, 0, k as i64);
-        let q_sa = q.gather(1, &action, false).squeeze_dim(1);
+        // The online net sees s with gradients; s' only without (Double DQN's argmax),
+        // so the backward pass runs over k rows, not 2k.
+        let obs = states.narrow(0, 0, k as i64);
+        let next = states.narrow(0, k as i64, k as i64);
+        let q_sa = self.online.forward(&obs).gather(1, &action, false).squeeze_dim(1);
         let y = tch::no_grad(|| {
-            let next = states.narrow(0, k as i64, k as i64);
-            let q_next_online = q_all.narrow(0, k as i64, k as i64).detach();
-            ddqn_target(
-                &q_next_online,
-                &self.target.forward(&next),
-                &reward,
-                &done,
-                self.cfg.gamma,
-            )
+            let q_next_online = self.online.forward(&next);
+            ddqn_target(&q_next_online, &self.target.forward(&next), &reward, &done, self.cfg.gamma)
         });
         let td = &y - &q_sa;
         let per_sample = match self.cfg.loss {

@@ -1,0 +1,81 @@
+//! Agent hot paths (`cargo bench --bench agent`): decision latency and batched greedy
+//! inference of the critic, replay insert/sample/update, and one learner step.
+//! torch runs on one thread, as in training.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::time::Duration;
+use uavroute::config::Config;
+use uavroute::critic::Critic;
+use uavroute::learner::Learner;
+use uavroute::replay::{Batch, Replay};
+
+fn quick<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    g
+}
+
+fn inference(c: &mut Criterion) {
+    tch::set_num_threads(1);
+    let critic = Critic::new(&[20, 40, 40, 40], 5, tch::Device::Cpu);
+    let mut g = quick(c, "critic_greedy");
+    for b in [1usize, 64, 1024, 16384] {
+        let obs: Vec<f32> = (0..b * 3).map(|i| (i as f32 * 0.013).sin()).collect();
+        let mut actions = vec![0usize; b];
+        g.throughput(Throughput::Elements(b as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(b), &b, |bench, &b| {
+            bench.iter(|| critic.greedy(&obs, b, &mut actions))
+        });
+    }
+    g.finish();
+}
+
+fn full_replay(capacity: usize) -> Replay {
+    let mut cfg = Config::default().replay;
+    cfg.capacity = capacity;
+    let mut r = Replay::new(&cfg, 1);
+    for i in 0..capacity {
+        let o = [(i % 97) as f32, 0.5, 0.5];
+        r.push(&o, i % 5, 0.1, &o, false, false);
+    }
+    r
+}
+
+fn replay(c: &mut Criterion) {
+    let mut g = quick(c, "replay");
+    for cap in [10_000usize, 1_000_000] {
+        let mut r = full_replay(cap);
+        let o = [0.1f32, 0.2, 0.3];
+        g.bench_with_input(BenchmarkId::new("insert", cap), &cap, |b, _| b.iter(|| r.push(&o, 1, 0.5, &o, false, false)));
+        let mut batch = Batch::default();
+        g.bench_with_input(BenchmarkId::new("sample_k64", cap), &cap, |b, _| b.iter(|| r.sample(64, &mut batch)));
+        r.sample(64, &mut batch);
+        let td: Vec<f32> = (0..64).map(|i| i as f32 * 0.01).collect();
+        let idx = batch.index.clone();
+        g.bench_with_input(BenchmarkId::new("update_k64", cap), &cap, |b, _| b.iter(|| r.update_priorities(&idx, &td).unwrap()));
+    }
+    g.finish();
+}
+
+fn learner(c: &mut Criterion) {
+    let mut g = quick(c, "learner_step");
+    for k in [64usize, 256] {
+        let mut cfg = Config::default();
+        cfg.agent.batch_size = k;
+        let mut l = Learner::new(&cfg, 5).unwrap();
+        let mut r = full_replay(10_000);
+        let mut batch = Batch::default();
+        let mut td = vec![];
+        g.bench_with_input(BenchmarkId::new("sample_learn_update", k), &k, |b, &k| {
+            b.iter(|| {
+                r.sample(k, &mut batch);
+                l.learn(&batch, &mut td).unwrap();
+                r.update_priorities(&batch.index, &td).unwrap();
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, inference, replay, learner);
+criterion_main!(benches);
