@@ -116,7 +116,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
     cfg.validate()?;
     let task = Task::from_config(&cfg);
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
-    let refs = (!a.no_reference).then(|| reference_with_progress(&task, &starts));
+    let refs = if a.no_reference {
+        None
+    } else {
+        Some(cached_reference(&cfg, &task, &starts)?)
+    };
     let record: Vec<usize> = (0..a.trajectories.min(starts.len())).collect();
     let mut reports = vec![];
     let (rep, roll) = evaluate(
@@ -164,6 +168,30 @@ pub fn run(a: EvalArgs) -> Result<()> {
         println!("trajectories: {}", path.display());
     }
     Ok(())
+}
+
+/// Reference times depend only on the task and the episode list: they are cached in
+/// `<logging.runs_dir>/.reference-cache/` under a hash of both.
+fn cached_reference(cfg: &Config, task: &Task, starts: &[crate::env::Start]) -> Result<Vec<Option<f64>>> {
+    let key = format!(
+        "{}|{}|{}|{}",
+        serde_yaml::to_string(&cfg.env)?,
+        serde_yaml::to_string(&cfg.maneuvers)?,
+        cfg.eval.seed,
+        starts.len()
+    );
+    let path = Path::new(&cfg.logging.runs_dir)
+        .join(".reference-cache")
+        .join(format!("{}.json", export::fnv1a(key.as_bytes())));
+    if let Some(v) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok()) {
+        if v.len() == starts.len() {
+            return Ok(v);
+        }
+    }
+    let v = reference_with_progress(task, starts);
+    // The cache is an optimisation: a read-only runs folder must not fail the eval.
+    let _ = crate::train::write_atomic(&path, serde_json::to_string(&v)?.as_bytes());
+    Ok(v)
 }
 
 fn reference_with_progress(task: &Task, starts: &[crate::env::Start]) -> Vec<Option<f64>> {
