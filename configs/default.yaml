@@ -28,7 +28,7 @@ observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
 
 agent:
-  hidden: [20, 40, 40, 40]   # paper Table IV
+  hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]
   gamma: 0.99
   lr: 0.001
   batch_size: 64        # k
