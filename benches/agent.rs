@@ -15,17 +15,22 @@ fn quick<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, 
     g
 }
 
+/// The paper's critic (Table IV) and the default config's.
+const NETS: [(&str, &[usize]); 2] = [("paper_20x40x40x40", &[20, 40, 40, 40]), ("default_64x64", &[64, 64])];
+
 fn inference(c: &mut Criterion) {
     tch::set_num_threads(1);
-    let critic = Critic::new(&[20, 40, 40, 40], 5, tch::Device::Cpu);
     let mut g = quick(c, "critic_greedy");
-    for b in [1usize, 64, 1024, 16384] {
-        let obs: Vec<f32> = (0..b * 3).map(|i| (i as f32 * 0.013).sin()).collect();
-        let mut actions = vec![0usize; b];
-        g.throughput(Throughput::Elements(b as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(b), &b, |bench, &b| {
-            bench.iter(|| critic.greedy(&obs, b, &mut actions))
-        });
+    for (net, hidden) in NETS {
+        let critic = Critic::new(hidden, 5, tch::Device::Cpu);
+        for b in [1usize, 64, 1024, 16384] {
+            let obs: Vec<f32> = (0..b * 3).map(|i| (i as f32 * 0.013).sin()).collect();
+            let mut actions = vec![0usize; b];
+            g.throughput(Throughput::Elements(b as u64));
+            g.bench_with_input(BenchmarkId::new(net, b), &b, |bench, &b| {
+                bench.iter(|| critic.greedy(&obs, b, &mut actions))
+            });
+        }
     }
     g.finish();
 }
@@ -59,20 +64,23 @@ fn replay(c: &mut Criterion) {
 
 fn learner(c: &mut Criterion) {
     let mut g = quick(c, "learner_step");
-    for k in [64usize, 256] {
-        let mut cfg = Config::default();
-        cfg.agent.batch_size = k;
-        let mut l = Learner::new(&cfg, 5).unwrap();
-        let mut r = full_replay(10_000);
-        let mut batch = Batch::default();
-        let mut td = vec![];
-        g.bench_with_input(BenchmarkId::new("sample_learn_update", k), &k, |b, &k| {
-            b.iter(|| {
-                r.sample(k, &mut batch);
-                l.learn(&batch, &mut td).unwrap();
-                r.update_priorities(&batch.index, &td).unwrap();
-            })
-        });
+    for (net, hidden) in NETS {
+        for k in [64usize, 256] {
+            let mut cfg = Config::default();
+            cfg.agent.batch_size = k;
+            cfg.agent.hidden = hidden.to_vec();
+            let mut l = Learner::new(&cfg, 5).unwrap();
+            let mut r = full_replay(10_000);
+            let mut batch = Batch::default();
+            let mut td = vec![];
+            g.bench_with_input(BenchmarkId::new(net, k), &k, |b, &k| {
+                b.iter(|| {
+                    r.sample(k, &mut batch);
+                    l.learn(&batch, &mut td).unwrap();
+                    r.update_priorities(&batch.index, &td).unwrap();
+                })
+            });
+        }
     }
     g.finish();
 }

@@ -34,7 +34,7 @@ def groups(args):
     out = []
     for i, spec in enumerate(args.runs):
         if "=" in spec:
-            label, dirs = spec.split("=", 1)
+            label, dirs = spec.rsplit("=", 1)
             dirs = dirs.split(",")
         else:
             label = args.labels[i] if args.labels and i < len(args.labels) else pathlib.Path(spec).name

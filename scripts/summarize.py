@@ -74,9 +74,11 @@ def baseline_rows(root):
         g = r.get("reference") or {}
         steps = (r["steps_to_success"] or {}).get("mean")
         tr = (g.get("time_ratio") or {}).get("mean")
-        out.append(f"| {b} (baseline) | – | {100 * r['success_rate']:.2f}% | {r['failures'].get('left_area', 0)} | "
-                   f"{r['failures'].get('timeout', 0)} | {steps:.1f} | {100 * g.get('success_among_winnable', 0):.2f}% | "
-                   f"{tr if tr is None else f'{tr:.3f}'} | – | – | – | – |" if steps else f"| {b} | – | {100 * r['success_rate']:.2f}% |")
+        cells = [f"{b} (baseline)", "–", f"{100 * r['success_rate']:.2f}%", str(r["failures"].get("left_area", 0)),
+                 str(r["failures"].get("timeout", 0)), "–" if steps is None else f"{steps:.1f}",
+                 f"{100 * g.get('success_among_winnable', 0):.2f}%", "–" if tr is None else f"{tr:.3f}",
+                 "–", "–", "–", "–"]
+        out.append("| " + " | ".join(cells) + " |")
     return out
 
 

@@ -87,11 +87,6 @@ impl Critic {
         v
     }
 
-    /// `(in, out)` of every layer.
-    pub fn shapes(&self) -> &[(i64, i64)] {
-        &self.shapes
-    }
-
     /// Stops gradients (for tracing an export, and for the target network); the
     /// layer views are rebuilt so they no longer carry a gradient function.
     pub fn freeze(&mut self) {

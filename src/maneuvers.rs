@@ -5,7 +5,7 @@
 //! left, slight right, slight left, with the slight turns at half the hard rate.
 
 use crate::config::{ManeuverConfig, ManeuverSpec};
-use crate::flight::Controls;
+use crate::flight::{level_turn_rate, Controls};
 
 /// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level.
 const LEVEL_TOL: f64 = 1e-9;
@@ -35,7 +35,8 @@ impl Maneuver {
             name: name.to_string(),
             controls,
             level,
-            turn_accel: -controls.ny * g * controls.gamma.sin(),
+            // The level turn rate at unit speed is rate × v, constant for the maneuver.
+            turn_accel: level_turn_rate(&controls, 1.0, g),
         }
     }
 }
