@@ -9,14 +9,21 @@ use uavroute::critic::Critic;
 use uavroute::learner::Learner;
 use uavroute::replay::{Batch, Replay};
 
-fn quick<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
+fn quick<'a>(
+    c: &'a mut Criterion,
+    name: &str,
+) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
     let mut g = c.benchmark_group(name);
-    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    g.measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
     g
 }
 
 /// The paper's critic (Table IV) and the default config's.
-const NETS: [(&str, &[usize]); 2] = [("paper_20x40x40x40", &[20, 40, 40, 40]), ("default_64x64", &[64, 64])];
+const NETS: [(&str, &[usize]); 2] = [
+    ("paper_20x40x40x40", &[20, 40, 40, 40]),
+    ("default_64x64", &[64, 64]),
+];
 
 fn inference(c: &mut Criterion) {
     tch::set_num_threads(1);
@@ -51,13 +58,19 @@ fn replay(c: &mut Criterion) {
     for cap in [10_000usize, 1_000_000] {
         let mut r = full_replay(cap);
         let o = [0.1f32, 0.2, 0.3];
-        g.bench_with_input(BenchmarkId::new("insert", cap), &cap, |b, _| b.iter(|| r.push(&o, 1, 0.5, &o, false, false)));
+        g.bench_with_input(BenchmarkId::new("insert", cap), &cap, |b, _| {
+            b.iter(|| r.push(&o, 1, 0.5, &o, false, false))
+        });
         let mut batch = Batch::default();
-        g.bench_with_input(BenchmarkId::new("sample_k64", cap), &cap, |b, _| b.iter(|| r.sample(64, &mut batch)));
+        g.bench_with_input(BenchmarkId::new("sample_k64", cap), &cap, |b, _| {
+            b.iter(|| r.sample(64, &mut batch))
+        });
         r.sample(64, &mut batch);
         let td: Vec<f32> = (0..64).map(|i| i as f32 * 0.01).collect();
         let idx = batch.index.clone();
-        g.bench_with_input(BenchmarkId::new("update_k64", cap), &cap, |b, _| b.iter(|| r.update_priorities(&idx, &td).unwrap()));
+        g.bench_with_input(BenchmarkId::new("update_k64", cap), &cap, |b, _| {
+            b.iter(|| r.update_priorities(&idx, &td).unwrap())
+        });
     }
     g.finish();
 }

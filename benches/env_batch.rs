@@ -8,17 +8,24 @@ use uavroute::{EnvBatch, StepOut, Task};
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("env_batch_step");
-    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    g.measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
     for integrator in [Integrator::Auto, Integrator::Rk4] {
         for n in [1usize, 64, 1024] {
             let mut cfg = Config::default();
             cfg.env.integrator = integrator;
             let mut batch = EnvBatch::with_streams(Task::from_config(&cfg), n, 1);
-            let actions: Vec<Vec<usize>> = (0..16).map(|k| (0..n).map(|i| (i * 7 + k) % 5).collect()).collect();
+            let actions: Vec<Vec<usize>> = (0..16)
+                .map(|k| (0..n).map(|i| (i * 7 + k) % 5).collect())
+                .collect();
             let mut out = StepOut::default();
             let mut k = 0;
             g.throughput(Throughput::Elements(n as u64));
-            let name = if integrator == Integrator::Auto { "closed_form" } else { "rk4" };
+            let name = if integrator == Integrator::Auto {
+                "closed_form"
+            } else {
+                "rk4"
+            };
             g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
                 b.iter(|| {
                     batch.step(&actions[k % 16], &mut out);

@@ -87,7 +87,12 @@ fn meta_tensor(meta: &Meta) -> Tensor {
 fn critic_tensors(prefix: &str, c: &Critic) -> Vec<(String, Tensor)> {
     c.named_params()
         .into_iter()
-        .map(|(n, t)| (format!("{prefix}.{n}"), t.detach().to_device(Device::Cpu).contiguous()))
+        .map(|(n, t)| {
+            (
+                format!("{prefix}.{n}"),
+                t.detach().to_device(Device::Cpu).contiguous(),
+            )
+        })
         .collect()
 }
 

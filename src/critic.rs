@@ -1,10 +1,12 @@
 //! The critic Q(s, ·; θ): an MLP on the encoded observation (paper Fig. 6, Table IV:
 //! 3 → 20 → 40 → 40 → 40 → 5, ReLU), hidden widths from config.
 //!
-//! All weights and biases live in one flat parameter tensor, and each layer's weight
-//! and bias are fixed views into it. At these sizes per-op dispatch, not arithmetic,
-//! is the cost: with one parameter, torch's Adam, gradient clipping and target copies
-//! are a handful of ops instead of a handful per tensor.
+//! All weights and biases live in one flat parameter tensor. At these sizes per-op
+//! dispatch, not arithmetic, is the cost: with one parameter, torch's Adam, gradient
+//! clipping and target copies are a handful of ops instead of a handful per tensor.
+//! Weights are stored `[in, out]`, so a layer is one `addmm` with no transpose; the
+//! training forward splits the flat tensor once (one backward node that concatenates
+//! the gradients), inference uses fixed views.
 
 use crate::env::{EnvBatch, OBS_DIM};
 use crate::policy::Policy;
@@ -17,21 +19,31 @@ struct Layer {
     bias: Tensor,
 }
 
-/// Weight `[out, in]` and bias `[out]` views of every layer, in order. Views made
-/// with gradients on carry them into the flat parameter.
+/// Weight `[in, out]` and bias `[out]` views of every layer, in order.
 fn views(flat: &Tensor, shapes: &[(i64, i64)]) -> Vec<Layer> {
-    let mut off = 0;
+    let sizes: Vec<i64> = shapes.iter().flat_map(|&(i, o)| [i * o, o]).collect();
+    let parts = flat.split_with_sizes(&sizes, 0);
     shapes
         .iter()
-        .map(|&(i, o)| {
-            let l = Layer {
-                weight: flat.narrow(0, off, i * o).view([o, i]),
-                bias: flat.narrow(0, off + i * o, o),
-            };
-            off += i * o + o;
-            l
+        .zip(parts.chunks(2))
+        .map(|(&(i, o), p)| Layer {
+            weight: p[0].view([i, o]),
+            bias: p[1].shallow_clone(),
         })
         .collect()
+}
+
+/// `relu(x·W + b)` through the layers, without the activation after the last.
+fn mlp(obs: &Tensor, layers: &[Layer]) -> Tensor {
+    let last = layers.len() - 1;
+    let mut x = obs.shallow_clone();
+    for (i, l) in layers.iter().enumerate() {
+        x = l.bias.addmm(&x, &l.weight);
+        if i < last {
+            x = x.relu();
+        }
+    }
+    x
 }
 
 /// An MLP critic whose parameters are one flat tensor `flat` in its VarStore.
@@ -66,7 +78,7 @@ impl Critic {
                 let _ = l.bias.uniform_(-bound, bound);
             }
         });
-        let layers = views(&flat, &shapes);
+        let layers = tch::no_grad(|| views(&flat, &shapes));
         Critic {
             vs,
             flat,
@@ -76,38 +88,40 @@ impl Critic {
         }
     }
 
-    /// Named views of every weight and bias (`l0.weight`, `l0.bias`, …): the names in
-    /// checkpoints and in Python's `state_dict()`.
+    /// Named views of every weight and bias (`l0.weight`, `l0.bias`, …), weights in
+    /// torch's `[out, in]` Linear layout: the names and shapes in checkpoints and in
+    /// Python's `state_dict()`. Copying into them writes the parameters.
     pub fn named_params(&self) -> Vec<(String, Tensor)> {
-        let mut v = vec![];
-        for (k, l) in self.layers.iter().enumerate() {
-            v.push((format!("l{k}.weight"), l.weight.shallow_clone()));
-            v.push((format!("l{k}.bias"), l.bias.shallow_clone()));
-        }
-        v
+        tch::no_grad(|| {
+            let mut v = vec![];
+            for (k, l) in self.layers.iter().enumerate() {
+                v.push((format!("l{k}.weight"), l.weight.tr()));
+                v.push((format!("l{k}.bias"), l.bias.shallow_clone()));
+            }
+            v
+        })
     }
 
-    /// Stops gradients (for tracing an export, and for the target network); the
-    /// layer views are rebuilt so they no longer carry a gradient function.
+    /// Stops gradients (for tracing an export, and for the target network).
     pub fn freeze(&mut self) {
         self.vs.freeze();
-        self.layers = views(&self.flat, &self.shapes);
     }
 
-    /// Q-values of a batch.
+    /// Q-values of a batch, without gradients (acting, targets, export).
     ///
     /// # Shapes
     /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.
     pub fn forward(&self, obs: &Tensor) -> Tensor {
-        let last = self.layers.len() - 1;
-        let mut x = obs.shallow_clone();
-        for (i, l) in self.layers.iter().enumerate() {
-            x = x.linear(&l.weight, Some(&l.bias));
-            if i < last {
-                x = x.relu();
-            }
-        }
-        x
+        // The fixed views were made without gradients; they are used only so.
+        tch::no_grad(|| mlp(obs, &self.layers))
+    }
+
+    /// Q-values of a batch with gradients into the flat parameter (learning).
+    ///
+    /// # Shapes
+    /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.
+    pub fn forward_train(&self, obs: &Tensor) -> Tensor {
+        mlp(obs, &views(&self.flat, &self.shapes))
     }
 
     /// Greedy actions for `n` encoded observations in a flat slice, one forward pass.

@@ -150,18 +150,31 @@ impl Learner {
         // so the backward pass runs over k rows, not 2k.
         let obs = states.narrow(0, 0, k as i64);
         let next = states.narrow(0, k as i64, k as i64);
-        let q_sa = self.online.forward(&obs).gather(1, &action, false).squeeze_dim(1);
+        let q_sa = self
+            .online
+            .forward_train(&obs)
+            .gather(1, &action, false)
+            .squeeze_dim(1);
         let y = tch::no_grad(|| {
             let q_next_online = self.online.forward(&next);
-            ddqn_target(&q_next_online, &self.target.forward(&next), &reward, &done, self.cfg.gamma)
+            ddqn_target(
+                &q_next_online,
+                &self.target.forward(&next),
+                &reward,
+                &done,
+                self.cfg.gamma,
+            )
         });
-        let td = &y - &q_sa;
-        let per_sample = match self.cfg.loss {
-            Loss::Mse => td.square(),
-            Loss::Huber => q_sa.huber_loss(&y, Reduction::None, 1.0),
+        let td = tch::no_grad(|| &y - &q_sa);
+        // IS weight times the per-sample loss, then the mean (eq. 21): never w². For the
+        // squared error, mean(w·(y − q)²) = mse(√w·q, √w·y): two autograd nodes.
+        let loss = match self.cfg.loss {
+            Loss::Mse => {
+                let sw = weight.sqrt();
+                (&q_sa * &sw).mse_loss(&(&y * &sw), Reduction::Mean)
+            }
+            Loss::Huber => (q_sa.huber_loss(&y, Reduction::None, 1.0) * &weight).mean(Kind::Float),
         };
-        // IS weight times the per-sample loss, then the mean (eq. 21): never w².
-        let loss = (per_sample * &weight).mean(Kind::Float);
         self.opt.zero_grad();
         loss.backward();
         if let Some(c) = self.cfg.grad_clip {

@@ -5,10 +5,42 @@ use proptest::prelude::*;
 use uavroute::Config;
 
 const KEYS: &[&str] = &[
-    "seed", "env", "num_envs", "area_size", "d_min", "max_steps", "dt", "substeps", "integrator", "v0",
-    "maneuvers", "ny_max", "list", "reward", "shaping", "success", "failure", "observation", "encoding",
-    "agent", "hidden", "gamma", "lr", "batch_size", "tau", "grad_clip", "replay", "capacity", "alpha",
-    "beta0", "kind", "training", "episodes", "eval", "logging", "bogus",
+    "seed",
+    "env",
+    "num_envs",
+    "area_size",
+    "d_min",
+    "max_steps",
+    "dt",
+    "substeps",
+    "integrator",
+    "v0",
+    "maneuvers",
+    "ny_max",
+    "list",
+    "reward",
+    "shaping",
+    "success",
+    "failure",
+    "observation",
+    "encoding",
+    "agent",
+    "hidden",
+    "gamma",
+    "lr",
+    "batch_size",
+    "tau",
+    "grad_clip",
+    "replay",
+    "capacity",
+    "alpha",
+    "beta0",
+    "kind",
+    "training",
+    "episodes",
+    "eval",
+    "logging",
+    "bogus",
 ];
 
 fn scalar() -> impl Strategy<Value = String> {
@@ -26,13 +58,14 @@ fn scalar() -> impl Strategy<Value = String> {
 }
 
 fn document() -> impl Strategy<Value = String> {
-    let line = (0..KEYS.len(), 0..KEYS.len(), scalar(), any::<bool>()).prop_map(|(a, b, v, nested)| {
-        if nested {
-            format!("{}:\n  {}: {}\n", KEYS[a], KEYS[b], v)
-        } else {
-            format!("{}: {}\n", KEYS[a], v)
-        }
-    });
+    let line =
+        (0..KEYS.len(), 0..KEYS.len(), scalar(), any::<bool>()).prop_map(|(a, b, v, nested)| {
+            if nested {
+                format!("{}:\n  {}: {}\n", KEYS[a], KEYS[b], v)
+            } else {
+                format!("{}: {}\n", KEYS[a], v)
+            }
+        });
     prop::collection::vec(line, 0..6).prop_map(|l| l.concat())
 }
 

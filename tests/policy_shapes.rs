@@ -11,7 +11,16 @@ fn trained(dir: &std::path::Path) -> std::path::PathBuf {
     let mut cfg = tiny_config();
     cfg.training.episodes = 5;
     let out = dir.join("run");
-    train(&cfg, &TrainOptions { out: out.clone(), resume: false, force: false, progress: false }).unwrap();
+    train(
+        &cfg,
+        &TrainOptions {
+            out: out.clone(),
+            resume: false,
+            force: false,
+            progress: false,
+        },
+    )
+    .unwrap();
     out
 }
 
@@ -29,7 +38,13 @@ fn exported_policy_with_the_wrong_action_count_is_refused() {
     std::fs::write(&side, v.to_string()).unwrap();
     let e = ScriptPolicy::load(&policy).err().unwrap().to_string();
     assert!(e.contains("wrong action count"), "{e}");
-    let o = uavroute(&["eval", "--policy", policy.to_str().unwrap(), "--episodes", "5"]);
+    let o = uavroute(&[
+        "eval",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--episodes",
+        "5",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     std::fs::remove_file(&side).unwrap();
     let e = ScriptPolicy::load(&policy).err().unwrap().to_string();
@@ -44,7 +59,10 @@ fn weights_that_do_not_fit_the_config_are_named() {
     let other = Critic::new(&[8, 8], 5, tch::Device::Cpu);
     let bad = d.path().join("bad.pt");
     checkpoint::save_policy(&bad, &other, &ck.meta).unwrap();
-    let e = uavroute::export::critic_from_checkpoint(&bad).err().unwrap().to_string();
+    let e = uavroute::export::critic_from_checkpoint(&bad)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("online.l0.weight") && e.contains("shape"), "{e}");
 }
 
@@ -54,19 +72,51 @@ fn divergence_stops_with_the_step_and_keeps_the_checkpoint() {
     let out = d.path().join("run");
     // Terminal rewards of ±1e38 square to infinity in the loss at the first terminal sampled.
     let o = uavroute(&[
-        "train", "--quiet", "--out", out.to_str().unwrap(),
-        "--set", "reward.success=1e38", "--set", "reward.failure=-1e38",
-        "--set", "env.area_size=5000", "--set", "env.d_min=400", "--set", "env.num_envs=4",
-        "--set", "agent.warmup_steps=64", "--set", "training.checkpoint_every=1",
-        "--set", "training.eval_every=0", "--set", "training.episodes=100000",
+        "train",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "reward.success=1e38",
+        "--set",
+        "reward.failure=-1e38",
+        "--set",
+        "env.area_size=5000",
+        "--set",
+        "env.d_min=400",
+        "--set",
+        "env.num_envs=4",
+        "--set",
+        "agent.warmup_steps=64",
+        "--set",
+        "training.checkpoint_every=1",
+        "--set",
+        "training.eval_every=0",
+        "--set",
+        "training.episodes=100000",
     ]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("non-finite") && e.contains("gradient step"), "{e}");
+    assert!(
+        e.contains("non-finite") && e.contains("gradient step"),
+        "{e}"
+    );
     assert!(e.contains("checkpoint.pt"), "{e}");
     if out.join("checkpoint.pt").exists() {
         let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
-        let step: u64 = e.split("gradient step ").nth(1).unwrap().split(':').next().unwrap().trim().parse().unwrap();
-        assert!(ck.meta.progress.grad_steps < step, "checkpoint predates the divergence");
+        let step: u64 = e
+            .split("gradient step ")
+            .nth(1)
+            .unwrap()
+            .split(':')
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        assert!(
+            ck.meta.progress.grad_steps < step,
+            "checkpoint predates the divergence"
+        );
     }
 }

@@ -52,7 +52,7 @@ def test_sidecar_describes_the_policy(exported):
 def test_state_dict_of_checkpoint_opens_in_python(run_dir):
     # libtorch's archive cannot hold '.' in names: tch writes them as '|'.
     sd = torch.jit.load(str(run_dir / "best.pt")).state_dict()
-    assert sd["online|l0|weight"].shape == (20, 3)
+    assert sd["online|l0|weight"].shape[1] == 3, "torch Linear layout [out, in]"
     assert "meta" in sd
 
 

@@ -172,7 +172,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
 
 /// Reference times depend only on the task and the episode list: they are cached in
 /// `<logging.runs_dir>/.reference-cache/` under a hash of both.
-fn cached_reference(cfg: &Config, task: &Task, starts: &[crate::env::Start]) -> Result<Vec<Option<f64>>> {
+fn cached_reference(
+    cfg: &Config,
+    task: &Task,
+    starts: &[crate::env::Start],
+) -> Result<Vec<Option<f64>>> {
     let key = format!(
         "{}|{}|{}|{}",
         serde_yaml::to_string(&cfg.env)?,
@@ -183,7 +187,10 @@ fn cached_reference(cfg: &Config, task: &Task, starts: &[crate::env::Start]) -> 
     let path = Path::new(&cfg.logging.runs_dir)
         .join(".reference-cache")
         .join(format!("{}.json", export::fnv1a(key.as_bytes())));
-    if let Some(v) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok()) {
+    if let Some(v) = std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok())
+    {
         if v.len() == starts.len() {
             return Ok(v);
         }
