@@ -1,4 +1,4 @@
-seed: 1
+seed: 3
 env:
   num_envs: 16
   area_size: 50000.0
