@@ -85,3 +85,41 @@ fn simulate_writes_a_trajectory() {
     assert!(lines[1].starts_with("0,-8000.000,3000.000"));
     assert!(lines.len() > 30);
 }
+
+#[test]
+fn the_shipped_policy_evaluates_without_training() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("eval.json");
+    let o = uavroute(&[
+        "eval",
+        "--policy",
+        "models/default/best.pt",
+        "--episodes",
+        "300",
+        "--no-reference",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let rate = v["reports"][0]["success_rate"].as_f64().unwrap();
+    assert!(rate > 0.95, "shipped policy wins {rate}");
+    let exported = uavroute(&[
+        "eval",
+        "--policy",
+        "models/default/policy.pt",
+        "--episodes",
+        "300",
+        "--no-reference",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", stderr(&exported));
+    let v2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        v2["reports"][0]["successes"], v["reports"][0]["successes"],
+        "export acts like the checkpoint"
+    );
+}
