@@ -2,6 +2,12 @@
 //! (2 for usage and config errors, 1 for everything else).
 
 fn main() {
+    // Behave like other command-line tools when the reader of stdout goes away
+    // (`uavroute eval ... | head`): end quietly instead of panicking on a write.
+    // SAFETY: restoring the default disposition of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let code = match uavroute::cli::run() {
         Ok(()) => 0,
         Err(e) => {

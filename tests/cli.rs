@@ -123,3 +123,41 @@ fn the_shipped_policy_evaluates_without_training() {
         "export acts like the checkpoint"
     );
 }
+
+#[test]
+fn rerunning_the_default_train_command_starts_a_new_folder() {
+    let d = tempfile::tempdir().unwrap();
+    let runs = format!("logging.runs_dir={}", d.path().display());
+    let args = [
+        "train",
+        "--quiet",
+        "--set",
+        &runs,
+        "--set",
+        "training.episodes=2",
+        "--set",
+        "training.eval_every=0",
+        "--set",
+        "env.max_steps=50",
+    ];
+    for _ in 0..2 {
+        let o = uavroute(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert!(d.path().join("default-seed1/checkpoint.pt").is_file());
+    assert!(d.path().join("default-seed1-2/checkpoint.pt").is_file());
+    let first = d.path().join("default-seed1");
+    let o = uavroute(&[
+        "train",
+        "--quiet",
+        "--out",
+        first.to_str().unwrap(),
+        "--set",
+        "training.episodes=2",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "an explicit --out that holds a run is refused"
+    );
+}

@@ -13,7 +13,8 @@ use std::path::PathBuf;
 pub struct TrainArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
-    /// Run folder (default: `<logging.runs_dir>/<config name>-seed<seed>`).
+    /// Run folder (default: `<logging.runs_dir>/<config name>-seed<seed>`, or the first
+    /// free `…-2`, `…-3` when that one already holds a run).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the run in this folder from its checkpoint.pt; its config.yaml plus
@@ -77,10 +78,24 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// The default run folder; re-running the same command starts a new folder instead of
+/// refusing (an explicit `--out` that holds a run is refused).
 fn default_out(cfg: &Config, config_path: &std::path::Path) -> PathBuf {
     let stem = config_path
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("run");
-    PathBuf::from(&cfg.logging.runs_dir).join(format!("{stem}-seed{}", cfg.seed))
+    let base = PathBuf::from(&cfg.logging.runs_dir).join(format!("{stem}-seed{}", cfg.seed));
+    let occupied = |p: &PathBuf| {
+        std::fs::read_dir(p)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false)
+    };
+    if !occupied(&base) {
+        return base;
+    }
+    (2..)
+        .map(|k| PathBuf::from(format!("{}-{k}", base.display())))
+        .find(|p| !occupied(p))
+        .expect("a free folder name exists")
 }
