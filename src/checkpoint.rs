@@ -57,26 +57,7 @@ pub struct Loaded {
 
 /// Writes named tensors atomically to `path`.
 pub fn save_atomic(named: &[(String, Tensor)], path: &Path) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        path.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("checkpoint")
-    ));
-    Tensor::save_multi(named, &tmp).with_context(|| format!("cannot write '{}'", tmp.display()))?;
-    std::fs::File::open(&tmp)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("cannot fsync '{}'", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename '{}' to '{}'", tmp.display(), path.display()))?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    crate::atomic::write_with(path, |tmp| Ok(Tensor::save_multi(named, tmp)?))
 }
 
 fn meta_tensor(meta: &Meta) -> Tensor {

@@ -137,15 +137,7 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         vec![critic.forward(&encode_tensor(&inputs[0], enc, d_max))]
     })
     .context("tracing the critic failed")?;
-    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create '{}'", dir.display()))?;
-    }
-    let tmp = out.with_extension("pt.tmp");
-    module
-        .save(&tmp)
-        .with_context(|| format!("cannot write '{}'", tmp.display()))?;
-    std::fs::rename(&tmp, out)?;
+    crate::atomic::write_with(out, |tmp| Ok(module.save(tmp)?))?;
     let yaml = cfg.to_yaml();
     let side = Sidecar {
         format: FORMAT.into(),
@@ -172,7 +164,7 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         config: yaml,
         probe: probe(&critic, &task),
     };
-    crate::train::write_atomic(
+    crate::atomic::write(
         &sidecar_path(out),
         serde_json::to_string_pretty(&side)?.as_bytes(),
     )?;

@@ -4,6 +4,7 @@
 //! agent ([`critic`], [`replay`], [`learner`]) → [`train`] (logging, checkpoints) →
 //! [`eval`] / [`export`].
 
+pub mod atomic;
 pub mod checkpoint;
 pub mod cli;
 pub mod config;

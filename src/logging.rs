@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use tensorboard_rs::summary_writer::SummaryWriter;
 
 /// Header of `episodes.csv`.
@@ -58,10 +58,7 @@ pub fn truncate_csv(path: &Path, keep_upto: u64) -> Result<()> {
             kept.push('\n');
         }
     }
-    let tmp: PathBuf = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, kept)?;
-    std::fs::rename(&tmp, path)?;
-    Ok(())
+    crate::atomic::write(path, kept.as_bytes())
 }
 
 impl Recorder {

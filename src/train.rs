@@ -83,25 +83,8 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
     }
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder '{}'", dir.display()))?;
-    write_atomic(&dir.join("config.yaml"), cfg.to_yaml().as_bytes())
+    crate::atomic::write(&dir.join("config.yaml"), cfg.to_yaml().as_bytes())
         .with_context(|| format!("output folder '{}' is not writable", dir.display()))
-}
-
-/// Writes a file atomically (temp file, fsync, rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create '{}'", dir.display()))?;
-    }
-    let tmp = path.with_extension("tmp");
-    {
-        use std::io::Write;
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)?;
-    Ok(())
 }
 
 /// The mutable pieces of a run.
@@ -432,7 +415,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         best_heldout: run.progress.best_heldout,
         interrupted,
     };
-    write_atomic(
+    crate::atomic::write(
         &dir.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;

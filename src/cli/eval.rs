@@ -147,7 +147,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         "config_hash": export::fnv1a(cfg.to_yaml().as_bytes()),
         "reports": reports,
     });
-    crate::train::write_atomic(&a.out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    crate::atomic::write(&a.out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     println!("report: {}", a.out.display());
     if a.trajectories > 0 {
         let path = a.out.with_file_name("trajectories.json");
@@ -164,7 +164,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             })
             .collect();
         let doc = serde_json::json!({"actions": names, "d_min": task.d_min, "half": task.half, "dt": task.dt, "episodes": eps});
-        crate::train::write_atomic(&path, serde_json::to_string(&doc)?.as_bytes())?;
+        crate::atomic::write(&path, serde_json::to_string(&doc)?.as_bytes())?;
         println!("trajectories: {}", path.display());
     }
     Ok(())
@@ -197,7 +197,7 @@ fn cached_reference(
     }
     let v = reference_with_progress(task, starts);
     // The cache is an optimisation: a read-only runs folder must not fail the eval.
-    let _ = crate::train::write_atomic(&path, serde_json::to_string(&v)?.as_bytes());
+    let _ = crate::atomic::write(&path, serde_json::to_string(&v)?.as_bytes());
     Ok(v)
 }
 
