@@ -6,7 +6,8 @@
 //! clipping and target copies are a handful of ops instead of a handful per tensor.
 //! Weights are stored `[in, out]`, so a layer is one `addmm` with no transpose; the
 //! training forward splits the flat tensor once (one backward node that concatenates
-//! the gradients), inference uses fixed views.
+//! the gradients), inference uses fixed views. [`Twin`] evaluates the online and the
+//! target critic as one batched pass (the Double-DQN target needs both on `s'`).
 
 use crate::env::{EnvBatch, OBS_DIM};
 use crate::policy::Policy;
@@ -39,6 +40,20 @@ fn mlp(obs: &Tensor, layers: &[Layer]) -> Tensor {
     let mut x = obs.shallow_clone();
     for (i, l) in layers.iter().enumerate() {
         x = l.bias.addmm(&x, &l.weight);
+        if i < last {
+            x = x.relu();
+        }
+    }
+    x
+}
+
+/// `relu(x·W + b)` for a stack of networks at once: `x: [N, B, in]`, `W: [N, in, out]`,
+/// `b: [N, 1, out]`, one `baddbmm` per layer.
+fn mlp_stacked(x: &Tensor, layers: &[Layer]) -> Tensor {
+    let last = layers.len() - 1;
+    let mut x = x.shallow_clone();
+    for (i, l) in layers.iter().enumerate() {
+        x = l.bias.baddbmm(&x, &l.weight, 1.0, 1.0);
         if i < last {
             x = x.relu();
         }
@@ -124,6 +139,24 @@ impl Critic {
         mlp(obs, &views(&self.flat, &self.shapes))
     }
 
+    /// The gradient of the flat parameter (defined after a backward pass).
+    pub fn grad(&self) -> Tensor {
+        self.flat.grad()
+    }
+
+    /// Scales the gradient to L2 norm `max` when it is longer (torch's
+    /// `clip_grad_norm_`, one parameter: one norm instead of one per tensor).
+    pub fn clip_grad_norm(&self, max: f64) {
+        tch::no_grad(|| {
+            let mut g = self.flat.grad();
+            let norm = g.norm().double_value(&[]);
+            let coef = max / (norm + 1e-6);
+            if coef < 1.0 {
+                let _ = g.g_mul_scalar_(coef);
+            }
+        })
+    }
+
     /// Greedy actions for `n` encoded observations in a flat slice, one forward pass.
     pub fn greedy(&self, obs: &[f32], n: usize, actions: &mut [usize]) {
         let q = tch::no_grad(|| {
@@ -148,6 +181,49 @@ impl Critic {
             self.forward(&x).to_kind(Kind::Float).to_device(Device::Cpu)
         });
         Vec::try_from(q.flatten(0, -1)).expect("float tensor")
+    }
+}
+
+/// Copies of the online and target parameters stacked `[2, P]`, so that both
+/// critics run on the same states as one batched pass without gradients: half the
+/// ops of two forwards, which at minibatch sizes is half the time.
+#[derive(Debug)]
+pub struct Twin {
+    flat: Tensor,
+    layers: Vec<Layer>,
+}
+
+impl Twin {
+    /// An (unfilled) stack shaped like `critic`.
+    pub fn like(critic: &Critic) -> Twin {
+        tch::no_grad(|| {
+            let total = critic.flat.size()[0];
+            let flat = Tensor::zeros([2, total], (Kind::Float, critic.vs.device()));
+            let mut offset = 0;
+            let mut layers = vec![];
+            for &(i, o) in &critic.shapes {
+                let w = flat.narrow(1, offset, i * o).view([2, i, o]);
+                let b = flat.narrow(1, offset + i * o, o).view([2, 1, o]);
+                offset += i * o + o;
+                layers.push(Layer { weight: w, bias: b });
+            }
+            Twin { flat, layers }
+        })
+    }
+
+    /// Loads the current parameters of both critics (one copy op).
+    pub fn load(&mut self, online: &Critic, target: &Critic) {
+        tch::no_grad(|| {
+            let _ = Tensor::stack_out(&self.flat, &[&online.flat, &target.flat], 0);
+        });
+    }
+
+    /// Q-values of both critics on the same states, without gradients.
+    ///
+    /// # Shapes
+    /// `obs: [2, B, 3]` (the states twice) → `[2, B, n_actions]`: online, then target.
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| mlp_stacked(obs, &self.layers))
     }
 }
 
@@ -184,6 +260,23 @@ mod tests {
         // Default Linear init: first layer within ±1/√3, last within ±1/√40.
         let w0: f64 = p[0].1.abs().max().double_value(&[]);
         assert!(w0 <= 1.0 / 3f64.sqrt() && w0 > 0.3);
+    }
+
+    #[test]
+    fn twin_matches_both_critics() {
+        tch::manual_seed(2);
+        let online = Critic::new(&[20, 40], 5, Device::Cpu);
+        let target = Critic::new(&[20, 40], 5, Device::Cpu);
+        let mut twin = Twin::like(&online);
+        twin.load(&online, &target);
+        let obs: Vec<f32> = (0..12).map(|i| (i as f32 * 0.7).sin()).collect();
+        let x = Tensor::from_slice(&obs).view([4, 3]);
+        let q = twin.forward(&x.unsqueeze(0).expand([2, 4, 3], false));
+        let pairs = [(0, online.forward(&x)), (1, target.forward(&x))];
+        for (row, want) in pairs {
+            let diff = (q.get(row) - want).abs().max().double_value(&[]);
+            assert!(diff < 1e-6, "row {row}: {diff}");
+        }
     }
 
     #[test]

@@ -3,13 +3,13 @@
 //! target-network updates and ε-greedy action selection.
 
 use crate::config::{AgentConfig, Config, ConfigError, Loss};
-use crate::critic::Critic;
+use crate::critic::{Critic, Twin};
 use crate::env::OBS_DIM;
 use crate::replay::Batch;
 use crate::seeding::{derived_seed, stream_rng, Domain};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use tch::{nn, nn::OptimizerConfig, Device, Kind, Reduction, Tensor};
+use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
 /// Serialises seeding and initialisation of torch's global generator.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -20,6 +20,7 @@ static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub struct Diverged {
     pub what: &'static str,
     pub value: f32,
+    /// The gradient step that would have used it (1-based; not taken).
     pub step: u64,
 }
 
@@ -35,15 +36,31 @@ pub struct LearnStats {
 pub struct Learner {
     pub online: Critic,
     pub target: Critic,
+    /// Both critics stacked for the batched target pass; reloaded every step.
+    twin: Twin,
     opt: nn::Optimizer,
     cfg: AgentConfig,
     /// Gradient steps taken so far (drives the hard target-copy schedule).
     pub grad_steps: u64,
     /// ε-greedy draws.
     pub rng: ChaCha8Rng,
-    /// Flat staging buffers reused between steps: `[2k, 3]` states and `[3, k]` scalars.
+    /// Reused per-step buffers (no allocation in the hot loop).
+    buf: Buffers,
+}
+
+/// Flat host-side buffers of one gradient step.
+#[derive(Default)]
+struct Buffers {
+    /// `[s; s'; s']`: the online net's input, then `s'` once per critic of the twin.
     states: Vec<f32>,
-    scalars: Vec<f32>,
+    /// `[2, k, A]` Q-values on `s'`: online, then target.
+    q_next: Vec<f32>,
+    /// `[k, A]` Q-values of the online net on `s`.
+    q: Vec<f32>,
+    /// `[k, A]` ∂loss/∂Q, non-zero only at the taken actions.
+    dq: Vec<f32>,
+    /// Per-env exploration draws of one `act` call.
+    explore: Vec<bool>,
 }
 
 /// Resolves `agent.device`, failing clearly when CUDA is asked for and absent.
@@ -57,21 +74,32 @@ pub fn device(cfg: &AgentConfig) -> Result<Device, ConfigError> {
     }
 }
 
-/// Double-DQN target (SPEC §6, eq. 19–20):
-/// `y = r + γ·(1 − done)·Q(s', argmax_a Q(s', a; θ); θ⁻)`.
-///
-/// # Shapes
-/// `q_next_online, q_next_target: [k, A]`, `reward, done: [k]` → `[k]`.
+/// Double-DQN target of one transition (SPEC §6, eq. 19–20):
+/// `y = r + γ·(1 − done)·Q(s', argmax_a Q(s', a; θ); θ⁻)`, with `discount = γ·(1 − done)`.
+/// The online net picks the action, the target net values it; ties go to the first.
 pub fn ddqn_target(
-    q_next_online: &Tensor,
-    q_next_target: &Tensor,
-    reward: &Tensor,
-    done: &Tensor,
-    gamma: f64,
-) -> Tensor {
-    let a_star = q_next_online.argmax(1, true);
-    let q_next = q_next_target.gather(1, &a_star, false).squeeze_dim(1);
-    reward + (1.0 - done) * q_next * gamma
+    q_next_online: &[f32],
+    q_next_target: &[f32],
+    reward: f32,
+    discount: f32,
+) -> f32 {
+    let mut best = 0;
+    for (a, &q) in q_next_online.iter().enumerate() {
+        if q > q_next_online[best] {
+            best = a;
+        }
+    }
+    reward + discount * q_next_target[best]
+}
+
+/// Per-sample loss `ℓ(δ)` and its derivative `ℓ'(δ)` for `δ = q − y`: the squared
+/// error (eq. 21) or the Huber loss with threshold 1.
+fn loss_and_slope(loss: Loss, d: f32) -> (f32, f32) {
+    match loss {
+        Loss::Mse => (d * d, 2.0 * d),
+        Loss::Huber if d.abs() <= 1.0 => (0.5 * d * d, d),
+        Loss::Huber => (d.abs() - 0.5, d.signum()),
+    }
 }
 
 impl Learner {
@@ -80,6 +108,7 @@ impl Learner {
         let a = &cfg.agent;
         let dev = device(a)?;
         tch::set_num_threads(a.threads as i32);
+        flush_denormals();
         // torch's generator is global: hold a lock from seeding to the last draw so
         // learners built on other threads cannot interleave (reproducible init).
         let (online, mut target) = {
@@ -96,14 +125,14 @@ impl Learner {
             .build(&online.vs, a.lr)
             .map_err(|e| ConfigError(format!("cannot build Adam: {e}")))?;
         Ok(Learner {
+            twin: Twin::like(&online),
             online,
             target,
             opt,
             cfg: a.clone(),
             grad_steps: 0,
             rng: stream_rng(cfg.seed, Domain::Agent, 0),
-            states: vec![],
-            scalars: vec![],
+            buf: Buffers::default(),
         })
     }
 
@@ -120,11 +149,13 @@ impl Learner {
     /// ε-greedy actions for `n` encoded observations: one batched forward pass,
     /// skipped when every env explores.
     pub fn act(&mut self, obs: &[f32], n: usize, eps: f64, actions: &mut [usize]) {
-        let explore: Vec<bool> = (0..n).map(|_| self.rng.gen::<f64>() < eps).collect();
+        let explore = &mut self.buf.explore;
+        explore.clear();
+        explore.extend((0..n).map(|_| self.rng.gen::<f64>() < eps));
         if explore.iter().any(|&e| !e) {
             self.online.greedy(obs, n, actions);
         }
-        for (a, &e) in actions.iter_mut().zip(&explore) {
+        for (a, &e) in actions.iter_mut().zip(explore.iter()) {
             if e {
                 *a = self.rng.gen_range(0..self.online.n_actions);
             }
@@ -133,109 +164,106 @@ impl Learner {
 
     /// One gradient step on a sampled batch; writes `|δ|` per sample into `td_abs`
     /// for the priority update.
+    ///
+    /// At minibatch sizes every torch op costs microseconds of dispatch, whatever its
+    /// size, so the step is built from as few ops as possible: the targets, TD errors
+    /// and ∂loss/∂Q (eq. 19–21) are computed on the host from two small copies, and
+    /// autograd back-propagates that ∂loss/∂Q through the critic, via
+    /// `sum(Q ⊙ ∂loss/∂Q)` whose gradient is the loss's. A non-finite Q-value or TD
+    /// error stops before the weights are touched.
     pub fn learn(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
         let k = b.index.len();
+        let n_a = self.online.n_actions;
         let dev = self.online.vs.device();
+        let (k64, d) = (k as i64, OBS_DIM as i64);
         self.stage(b);
-        let states = Tensor::from_slice(&self.states)
-            .view([2 * k as i64, OBS_DIM as i64])
-            .to_device(dev);
-        let scalars = Tensor::from_slice(&self.scalars)
-            .view([3, k as i64])
-            .to_device(dev);
-        let (reward, done, weight) = (scalars.get(0), scalars.get(1), scalars.get(2));
-        let action = Tensor::from_slice(&b.action).to_device(dev).unsqueeze(1);
+        let states = Tensor::from_slice(&self.buf.states).to_device(dev);
+        let obs = states.narrow(0, 0, k64 * d).view([k64, d]);
+        let next = states.narrow(0, k64 * d, 2 * k64 * d).view([2, k64, d]);
 
-        // The online net sees s with gradients; s' only without (Double DQN's argmax),
-        // so the backward pass runs over k rows, not 2k.
-        let obs = states.narrow(0, 0, k as i64);
-        let next = states.narrow(0, k as i64, k as i64);
-        let q_sa = self
-            .online
-            .forward_train(&obs)
-            .gather(1, &action, false)
-            .squeeze_dim(1);
-        let y = tch::no_grad(|| {
-            let q_next_online = self.online.forward(&next);
-            ddqn_target(
-                &q_next_online,
-                &self.target.forward(&next),
-                &reward,
-                &done,
-                self.cfg.gamma,
-            )
-        });
-        let td = tch::no_grad(|| &y - &q_sa);
-        // IS weight times the per-sample loss, then the mean (eq. 21): never w². For the
-        // squared error, mean(w·(y − q)²) = mse(√w·q, √w·y): two autograd nodes.
-        let loss = match self.cfg.loss {
-            Loss::Mse => {
-                let sw = weight.sqrt();
-                (&q_sa * &sw).mse_loss(&(&y * &sw), Reduction::Mean)
-            }
-            Loss::Huber => (q_sa.huber_loss(&y, Reduction::None, 1.0) * &weight).mean(Kind::Float),
-        };
+        self.twin.load(&self.online, &self.target);
+        let q_next = self.twin.forward(&next);
+        copy_out(&q_next, &mut self.buf.q_next);
+        let q = self.online.forward_train(&obs);
+        copy_out(&q.detach(), &mut self.buf.q);
+
+        let stats = self.td_and_slopes(b, td_abs)?;
+        let dq = Tensor::from_slice(&self.buf.dq)
+            .view([k64, n_a as i64])
+            .to_device(dev);
         self.opt.zero_grad();
-        loss.backward();
+        (&q * &dq).sum(Kind::Float).backward();
         if let Some(c) = self.cfg.grad_clip {
-            self.opt.clip_grad_norm(c);
+            self.online.clip_grad_norm(c);
         }
         self.opt.step();
         self.grad_steps += 1;
         self.update_target();
+        Ok(stats)
+    }
 
-        let out = tch::no_grad(|| {
-            Tensor::cat(
-                &[
-                    td.detach().abs(),
-                    loss.detach().view([1]),
-                    q_sa.detach().mean(Kind::Float).view([1]),
-                ],
-                0,
-            )
-            .to_device(Device::Cpu)
-        });
-        let v: Vec<f32> = Vec::try_from(&out).expect("float tensor");
+    /// Targets, TD errors `δ = y − Q(s, a)`, the IS-weighted loss `mean(w·ℓ(δ))`
+    /// (eq. 21: the weight multiplies the per-sample loss, never w²) and its
+    /// derivative with respect to every Q-value into `buf.dq`.
+    fn td_and_slopes(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
+        let k = b.index.len();
+        let n_a = self.online.n_actions;
+        let (gamma, bootstrap) = (self.cfg.gamma as f32, self.cfg.time_limit_bootstrap);
+        let Buffers { q_next, q, dq, .. } = &mut self.buf;
+        let (online_next, target_next) = q_next.split_at(k * n_a);
+        dq.clear();
+        dq.resize(k * n_a, 0.0);
         td_abs.clear();
-        td_abs.extend_from_slice(&v[..k]);
-        let stats = LearnStats {
-            loss: v[k],
-            mean_abs_td: td_abs.iter().sum::<f32>() / k as f32,
-            mean_q: v[k + 1],
-        };
-        if !stats.loss.is_finite() || !stats.mean_q.is_finite() {
-            let (what, value) = if stats.loss.is_finite() {
-                ("Q-value", stats.mean_q)
+        let (mut loss, mut sum_q, mut sum_td) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..k {
+            let row = i * n_a..(i + 1) * n_a;
+            let done = if bootstrap {
+                b.terminated[i]
             } else {
+                b.terminated[i].max(b.truncated[i])
+            };
+            let y = ddqn_target(
+                &online_next[row.clone()],
+                &target_next[row],
+                b.reward[i],
+                gamma * (1.0 - done),
+            );
+            let at = i * n_a + b.action[i] as usize;
+            let td = y - q[at];
+            let (l, slope) = loss_and_slope(self.cfg.loss, -td);
+            dq[at] = b.weight[i] * slope / k as f32;
+            loss += (b.weight[i] * l) as f64;
+            sum_q += q[at] as f64;
+            sum_td += td.abs() as f64;
+            td_abs.push(td.abs());
+        }
+        let stats = LearnStats {
+            loss: (loss / k as f64) as f32,
+            mean_abs_td: (sum_td / k as f64) as f32,
+            mean_q: (sum_q / k as f64) as f32,
+        };
+        if !stats.mean_q.is_finite() || !stats.loss.is_finite() {
+            let (what, value) = if stats.mean_q.is_finite() {
                 ("loss", stats.loss)
+            } else {
+                ("Q-value", stats.mean_q)
             };
             return Err(Diverged {
                 what,
                 value,
-                step: self.grad_steps,
+                step: self.grad_steps + 1,
             });
         }
         Ok(stats)
     }
 
-    /// Copies the batch into the staging buffers: states `[s; s']`, scalars
-    /// `[r; done; w]`, where done folds in time-outs only without bootstrapping.
+    /// Copies the batch's states into the staging buffer as `[s; s'; s']`.
     fn stage(&mut self, b: &Batch) {
-        self.states.clear();
-        self.states.extend_from_slice(&b.obs);
-        self.states.extend_from_slice(&b.next_obs);
-        self.scalars.clear();
-        self.scalars.extend_from_slice(&b.reward);
-        let bootstrap = self.cfg.time_limit_bootstrap;
-        self.scalars
-            .extend(b.terminated.iter().zip(&b.truncated).map(|(&t, &tr)| {
-                if bootstrap {
-                    t
-                } else {
-                    t.max(tr)
-                }
-            }));
-        self.scalars.extend_from_slice(&b.weight);
+        let s = &mut self.buf.states;
+        s.clear();
+        s.extend_from_slice(&b.obs);
+        s.extend_from_slice(&b.next_obs);
+        s.extend_from_slice(&b.next_obs);
     }
 
     /// Hard copy every C gradient steps, or a soft τ-update after every step.
@@ -273,6 +301,31 @@ impl Learner {
     }
 }
 
+/// Sets flush-to-zero and denormals-are-zero for this thread's float unit (what
+/// `torch.set_flush_denormal(True)` does; tch does not expose it). Adam's second
+/// moment of a weight whose gradient is zero (a dead ReLU unit) decays by β₂ per
+/// step through the subnormal range for thousands of steps, and every op that
+/// touches a subnormal is many times slower: the optimiser step was a fifth of the
+/// learner's time before this.
+pub fn flush_denormals() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: reads and writes this thread's MXCSR register only; FTZ (bit 15) and
+    // DAZ (bit 6) change how subnormal floats round, nothing else.
+    unsafe {
+        let mut csr: u32 = 0;
+        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
+        csr |= (1 << 15) | (1 << 6);
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack));
+    }
+}
+
+/// Copies a float tensor's values into a reused host buffer.
+fn copy_out(t: &Tensor, dst: &mut Vec<f32>) {
+    let n = t.numel();
+    dst.resize(n, 0.0);
+    t.to_device(Device::Cpu).copy_data(dst, n);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -284,15 +337,89 @@ mod tests {
         //   a = qo.argmax(1, keepdim=True)            # [[1], [2]]
         //   y = r + 0.9 * (1 - d) * qt.gather(1, a).squeeze(1)
         //   r = [0.5, 1.0], d = [0., 1.]  ->  y = [0.5 + 0.9*20, 1.0] = [18.5, 1.0]
-        let qo = Tensor::from_slice(&[1.0f32, 3.0, 2.0, 0.0, -1.0, 5.0]).view([2, 3]);
-        let qt = Tensor::from_slice(&[10.0f32, 20.0, 30.0, 4.0, 5.0, 6.0]).view([2, 3]);
-        let r = Tensor::from_slice(&[0.5f32, 1.0]);
-        let d = Tensor::from_slice(&[0.0f32, 1.0]);
-        let y: Vec<f32> = Vec::try_from(ddqn_target(&qo, &qt, &r, &d, 0.9)).unwrap();
+        let y0 = ddqn_target(&[1.0, 3.0, 2.0], &[10.0, 20.0, 30.0], 0.5, 0.9);
+        let y1 = ddqn_target(&[0.0, -1.0, 5.0], &[4.0, 5.0, 6.0], 1.0, 0.0);
         assert!(
-            (y[0] - 18.5).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
-            "{y:?}"
+            (y0 - 18.5).abs() < 1e-6 && (y1 - 1.0).abs() < 1e-6,
+            "{y0} {y1}"
         );
+    }
+
+    /// A batch with varied states, actions, rewards, terminations and weights.
+    fn varied_batch(k: usize) -> Batch {
+        let f = |i: usize, s: f32| ((i as f32 + 1.0) * s).sin();
+        Batch {
+            index: (0..k).collect(),
+            obs: (0..k * 3).map(|i| f(i, 0.37)).collect(),
+            action: (0..k).map(|i| (i * 7 % 5) as i64).collect(),
+            reward: (0..k).map(|i| f(i, 1.3) * 2.0).collect(),
+            next_obs: (0..k * 3).map(|i| f(i, 0.91)).collect(),
+            terminated: (0..k).map(|i| (i % 4 == 0) as u8 as f32).collect(),
+            truncated: (0..k).map(|i| (i % 5 == 1) as u8 as f32).collect(),
+            weight: (0..k).map(|i| 0.2 + (i % 3) as f32 * 0.4).collect(),
+        }
+    }
+
+    /// The loss of eq. 21 written directly as tensor ops, differentiated by autograd.
+    fn reference_grad(l: &Learner, b: &Batch) -> Tensor {
+        let k = b.index.len() as i64;
+        let t = |v: &[f32]| Tensor::from_slice(v);
+        let (obs, next) = (t(&b.obs).view([k, 3]), t(&b.next_obs).view([k, 3]));
+        let a_star = l.online.forward(&next).argmax(1, true);
+        let q_next = l
+            .target
+            .forward(&next)
+            .gather(1, &a_star, false)
+            .squeeze_dim(1);
+        let done = if l.cfg.time_limit_bootstrap {
+            t(&b.terminated)
+        } else {
+            t(&b.terminated).maximum(&t(&b.truncated))
+        };
+        let y = t(&b.reward) + (1.0 - done) * q_next * l.cfg.gamma;
+        let action = Tensor::from_slice(&b.action).unsqueeze(1);
+        let q = l
+            .online
+            .forward_train(&obs)
+            .gather(1, &action, false)
+            .squeeze_dim(1);
+        let per_sample = match l.cfg.loss {
+            Loss::Mse => (&q - &y).square(),
+            Loss::Huber => q.huber_loss(&y, tch::Reduction::None, 1.0),
+        };
+        let loss = (per_sample * t(&b.weight)).mean(Kind::Float);
+        let flat = &l.online.vs.trainable_variables()[0];
+        Tensor::run_backward(&[loss], &[flat], false, false).remove(0)
+    }
+
+    #[test]
+    fn gradient_equals_autograd_of_the_written_out_loss() {
+        for (loss, bootstrap) in [(Loss::Mse, true), (Loss::Huber, false)] {
+            let mut c = cfg();
+            c.agent.lr = 0.0; // Adam moves nothing: the gradient is of these weights
+            c.agent.grad_clip = None;
+            c.agent.loss = loss;
+            c.agent.time_limit_bootstrap = bootstrap;
+            c.agent.target_update_every = 1000;
+            let mut l = Learner::new(&c, 5).unwrap();
+            // Make the target differ from the online net.
+            tch::no_grad(|| {
+                let mut v = l.target.vs.variables();
+                let t = v.get_mut("flat").unwrap();
+                let _ = t.g_mul_scalar_(-0.7);
+            });
+            let b = varied_batch(32);
+            let want = reference_grad(&l, &b);
+            let mut td = vec![];
+            l.learn(&b, &mut td).unwrap();
+            let got = l.online.grad();
+            let err = (&got - &want).abs().max().double_value(&[]);
+            let scale = want.abs().max().double_value(&[]);
+            assert!(
+                scale > 1e-3 && err < 1e-5 * scale.max(1.0),
+                "{loss:?}: {err} of {scale}"
+            );
+        }
     }
 
     fn cfg() -> Config {
