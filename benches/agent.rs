@@ -1,6 +1,6 @@
 //! Agent hot paths (`cargo bench --bench agent`): decision latency and batched greedy
 //! inference of the critic, replay insert/sample/update, and one learner step.
-//! torch runs on one thread, as in training.
+//! torch runs on one thread and allocates through mimalloc, as in the binary.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::time::Duration;
@@ -8,6 +8,9 @@ use uavroute::config::Config;
 use uavroute::critic::Critic;
 use uavroute::learner::Learner;
 use uavroute::replay::{Batch, Replay};
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn quick<'a>(
     c: &'a mut Criterion,

@@ -9,12 +9,14 @@ cargo build --release --quiet
 echo "== criterion (medians in target/criterion/*/new/estimates.json)"
 cargo bench --bench env_batch 2>/dev/null | grep -E "^env_batch_step|thrpt:" || true
 cargo bench --bench agent 2>/dev/null | grep -E "^(critic_greedy|replay|learner_step)|time:|thrpt:" || true
-echo "== train throughput (100k env steps after a 2000-step warm-up; held-out evaluation off)"
+echo "== train throughput (100k env steps after a 2000-step warm-up; held-out evaluation off; median of ${REPEATS:=3} runs)"
 out=$(mktemp -d)
 for n in 1 8 64; do
-  target/release/uavroute train --quiet --force --out "$out/n$n" \
-    --set env.num_envs=$n --set training.max_env_steps=100000 --set training.episodes=1000000 \
-    --set training.eval_every=0 --set training.checkpoint_every=1000000 | sed -n 2p | sed "s/^/num_envs=$n: /"
+  for r in $(seq "$REPEATS"); do
+    target/release/uavroute train --quiet --force --out "$out/n$n" \
+      --set env.num_envs=$n --set training.max_env_steps=100000 --set training.episodes=1000000 \
+      --set training.eval_every=0 --set training.checkpoint_every=1000000 | sed -n 2p
+  done | sort -t'|' -k5 -n | sed -n "$(( (REPEATS + 1) / 2 ))p" | sed "s/^/num_envs=$n: /"
 done
 rm -rf "$out"
 echo "== decision latency and batched inference through eval (best.pt of the shipped model)"

@@ -1,6 +1,12 @@
 //! Thin binary: parse, run, print the whole error chain, map to an exit code
 //! (2 for usage and config errors, 1 for everything else).
 
+/// mimalloc, built with `override`, also replaces the C `malloc` that libtorch calls:
+/// every small-tensor op allocates and frees, and at minibatch sizes glibc's allocator
+/// was ~8 % of a training run (docs/performance.md).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     // Behave like other command-line tools when the reader of stdout goes away
     // (`uavroute eval ... | head`): end quietly instead of panicking on a write.

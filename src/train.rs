@@ -55,6 +55,8 @@ pub struct TrainSummary {
     pub rolling_success: f64,
     /// First episode at which the rolling success reached 90% over a full window.
     pub episodes_to_90: Option<usize>,
+    /// Wall-clock seconds of this process until then (held-out evaluations included).
+    pub seconds_to_90: Option<f64>,
     pub best_heldout: Option<(f64, usize)>,
     pub interrupted: bool,
 }
@@ -269,6 +271,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     let mut td = Vec::with_capacity(a.batch_size);
     let mut acc = LearnAcc::default();
     let mut episodes_to_90 = None;
+    let mut seconds_to_90 = None;
     let pb = progress_bar(t.episodes, opts.progress);
     pb.set_position(run.progress.episodes as u64);
     let start = Instant::now();
@@ -355,6 +358,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                 && rolling >= 0.9
             {
                 episodes_to_90 = Some(ep);
+                seconds_to_90 = Some(start.elapsed().as_secs_f64());
             }
             let code = Outcome::ALL
                 .iter()
@@ -412,6 +416,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         grad_steps_per_s: (run.learner.grad_steps - grads0) as f64 / wall.max(1e-9),
         rolling_success: run.rolling_success(),
         episodes_to_90,
+        seconds_to_90,
         best_heldout: run.progress.best_heldout,
         interrupted,
     };

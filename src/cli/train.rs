@@ -66,8 +66,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         cfg.logging.rolling_window,
         100.0 * s.rolling_success
     );
-    if let Some(e) = s.episodes_to_90 {
-        println!("  reached 90% rolling success at episode {e}");
+    if let (Some(e), Some(t)) = (s.episodes_to_90, s.seconds_to_90) {
+        println!("  reached 90% rolling success at episode {e} after {t:.1} s");
     }
     if let Some((b, e)) = s.best_heldout {
         println!(
