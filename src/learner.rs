@@ -305,8 +305,8 @@ impl Learner {
 /// `torch.set_flush_denormal(True)` does; tch does not expose it). Adam's second
 /// moment of a weight whose gradient is zero (a dead ReLU unit) decays by β₂ per
 /// step through the subnormal range for thousands of steps, and every op that
-/// touches a subnormal is many times slower: the optimiser step was a fifth of the
-/// learner's time before this.
+/// touches a subnormal is many times slower: Adam's `mul` and `addcdiv` kernels were
+/// 9.5 % of a training run's profile before this and under 1 % after.
 pub fn flush_denormals() {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: reads and writes this thread's MXCSR register only; FTZ (bit 15) and
