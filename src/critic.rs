@@ -139,11 +139,6 @@ impl Critic {
         mlp(obs, &views(&self.flat, &self.shapes))
     }
 
-    /// The gradient of the flat parameter (defined after a backward pass).
-    pub fn grad(&self) -> Tensor {
-        self.flat.grad()
-    }
-
     /// Scales the gradient to L2 norm `max` when it is longer (torch's
     /// `clip_grad_norm_`, one parameter: one norm instead of one per tensor).
     pub fn clip_grad_norm(&self, max: f64) {

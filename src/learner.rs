@@ -185,7 +185,7 @@ impl Learner {
         let q_next = self.twin.forward(&next);
         copy_out(&q_next, &mut self.buf.q_next);
         let q = self.online.forward_train(&obs);
-        copy_out(&q.detach(), &mut self.buf.q);
+        copy_out(&q, &mut self.buf.q);
 
         let stats = self.td_and_slopes(b, td_abs)?;
         let dq = Tensor::from_slice(&self.buf.dq)
@@ -319,7 +319,8 @@ pub fn flush_denormals() {
     }
 }
 
-/// Copies a float tensor's values into a reused host buffer.
+/// Copies a float tensor's values into a reused host buffer (a read: no autograd node,
+/// even for a tensor that requires grad).
 fn copy_out(t: &Tensor, dst: &mut Vec<f32>) {
     let n = t.numel();
     dst.resize(n, 0.0);
@@ -412,7 +413,7 @@ mod tests {
             let want = reference_grad(&l, &b);
             let mut td = vec![];
             l.learn(&b, &mut td).unwrap();
-            let got = l.online.grad();
+            let got = l.online.vs.trainable_variables()[0].grad();
             let err = (&got - &want).abs().max().double_value(&[]);
             let scale = want.abs().max().double_value(&[]);
             assert!(
