@@ -4,10 +4,10 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::time::Duration;
+use uavroute::agent::critic::Critic;
+use uavroute::agent::learner::Learner;
+use uavroute::agent::replay::{Batch, Replay};
 use uavroute::config::Config;
-use uavroute::critic::Critic;
-use uavroute::learner::Learner;
-use uavroute::replay::{Batch, Replay};
 
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

@@ -3,12 +3,12 @@
 //! Q-values `[B, A]`; a sidecar JSON records actions, maneuvers, encoding and config.
 //! Loading an exported policy back (for `eval`) checks its shape against the sidecar.
 
-use crate::checkpoint;
+use crate::agent::critic::Critic;
 use crate::config::{Config, ConfigError, Encoding, ManeuverSpec};
-use crate::critic::Critic;
-use crate::env::{EnvBatch, Task, OBS_DIM};
-use crate::maneuvers::default_table;
-use crate::policy::Policy;
+use crate::evaluate::policy::Policy;
+use crate::sim::env::{EnvBatch, Task, OBS_DIM};
+use crate::sim::maneuvers::default_table;
+use crate::training::checkpoint;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;

@@ -1,30 +1,21 @@
 //! uavroute: route guidance for a fixed-wing UAV by PER-DDQN on libtorch.
 //!
-//! Data flows one way: [`config`] → [`flight`] & [`maneuvers`] → [`env`] →
-//! agent ([`critic`], [`replay`], [`learner`]) → [`train`] (logging, checkpoints) →
-//! [`eval`] / [`export`].
+//! Data flows one way: [`config`] → [`sim`] (flight model, maneuvers, environment
+//! batch; no torch) → [`agent`] (replay memory, critic, learner) → [`training`]
+//! (training loop, logging, checkpoints) → [`evaluate`] / [`export`]; [`cli`] parses,
+//! calls and prints.
 
+pub mod agent;
 pub mod atomic;
-pub mod checkpoint;
 pub mod cli;
 pub mod config;
-pub mod critic;
-pub mod env;
-pub mod eval;
+pub mod evaluate;
 pub mod export;
-pub mod flight;
-pub mod learner;
-pub mod logging;
-pub mod maneuvers;
-pub mod policy;
-pub mod reference;
-pub mod replay;
-pub mod rollout;
 pub mod seeding;
-pub mod sumtree;
-pub mod train;
+pub mod sim;
+pub mod training;
 
+pub use agent::replay::Replay;
 pub use config::{Config, ConfigError};
-pub use env::{EnvBatch, Outcome, StepOut, Task};
-pub use policy::{Policy, PursuitPolicy, RandomPolicy};
-pub use replay::Replay;
+pub use evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+pub use sim::env::{EnvBatch, Outcome, StepOut, Task};

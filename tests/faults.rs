@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use uavroute::checkpoint;
+use uavroute::training::checkpoint;
 
 fn spawn_train(out: &Path, extra: &[&str]) -> std::process::Child {
     let mut args = vec![

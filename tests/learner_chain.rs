@@ -5,9 +5,9 @@
 //! with reward 1; every other step earns 0. With γ = 0.9 the optimal values are
 //! `Q*(s, right) = γ^(4−s)` and `Q*(s, other) = γ·V*(s')`.
 
+use uavroute::agent::learner::Learner;
+use uavroute::agent::replay::{Batch, Replay};
 use uavroute::config::{Config, ReplayKind};
-use uavroute::learner::Learner;
-use uavroute::replay::{Batch, Replay};
 
 const N: usize = 6;
 const GAMMA: f64 = 0.9;

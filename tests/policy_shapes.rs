@@ -2,10 +2,10 @@
 
 mod common;
 use common::{stderr, tiny_config, uavroute};
-use uavroute::checkpoint;
-use uavroute::critic::Critic;
+use uavroute::agent::critic::Critic;
 use uavroute::export::{export, sidecar_path, ScriptPolicy};
-use uavroute::train::{train, TrainOptions};
+use uavroute::training::checkpoint;
+use uavroute::training::train::{train, TrainOptions};
 
 fn trained(dir: &std::path::Path) -> std::path::PathBuf {
     let mut cfg = tiny_config();

@@ -4,9 +4,9 @@
 mod common;
 use common::tiny_config;
 use std::path::Path;
-use uavroute::checkpoint;
 use uavroute::export::critic_from_checkpoint;
-use uavroute::train::{train, TrainOptions};
+use uavroute::training::checkpoint;
+use uavroute::training::train::{train, TrainOptions};
 
 fn opts(out: &Path) -> TrainOptions {
     TrainOptions {

@@ -2,12 +2,12 @@
 
 use super::ConfigArgs;
 use crate::config::{Config, ConfigError};
-use crate::env::Task;
-use crate::eval::{self, Report};
+use crate::evaluate::eval::{self, Report};
+use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::evaluate::rollout::{self, episode_starts};
 use crate::export::{self, ScriptPolicy};
-use crate::policy::{Policy, PursuitPolicy, RandomPolicy};
-use crate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
+use crate::sim::env::Task;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,13 +81,13 @@ fn resolve(spec: &str, cfg_args: &ConfigArgs) -> Result<(Box<dyn Policy>, Config
 }
 
 fn is_checkpoint(path: &Path) -> bool {
-    crate::checkpoint::load(path).is_ok()
+    crate::training::checkpoint::load(path).is_ok()
 }
 
 fn evaluate(
     policy: &mut dyn Policy,
     task: &Task,
-    starts: &[crate::env::Start],
+    starts: &[crate::sim::env::Start],
     refs: Option<&[Option<f64>]>,
     cfg: &Config,
     record: &[usize],
@@ -175,7 +175,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
 fn cached_reference(
     cfg: &Config,
     task: &Task,
-    starts: &[crate::env::Start],
+    starts: &[crate::sim::env::Start],
 ) -> Result<Vec<Option<f64>>> {
     let key = format!(
         "{}|{}|{}|{}",
@@ -201,7 +201,7 @@ fn cached_reference(
     Ok(v)
 }
 
-fn reference_with_progress(task: &Task, starts: &[crate::env::Start]) -> Vec<Option<f64>> {
+fn reference_with_progress(task: &Task, starts: &[crate::sim::env::Start]) -> Vec<Option<f64>> {
     let pb = if std::io::stderr().is_terminal() {
         ProgressBar::new(starts.len() as u64)
     } else {

@@ -1,10 +1,10 @@
 //! `uavroute simulate`: explore the environment with a baseline.
 
 use super::ConfigArgs;
-use crate::env::{Start, Task};
-use crate::policy::{Policy, PursuitPolicy, RandomPolicy};
-use crate::rollout::{self, episode_starts};
+use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
+use crate::sim::env::{Start, Task};
 use anyhow::{bail, Result};
 use clap::Args;
 use std::io::Write;

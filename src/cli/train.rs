@@ -2,7 +2,7 @@
 
 use super::ConfigArgs;
 use crate::config::Config;
-use crate::train::{train, TrainOptions};
+use crate::training::train::{train, TrainOptions};
 use anyhow::Result;
 use clap::Args;
 use std::io::IsTerminal;

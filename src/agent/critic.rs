@@ -9,8 +9,8 @@
 //! the gradients), inference uses fixed views. [`Twin`] evaluates the online and the
 //! target critic as one batched pass (the Double-DQN target needs both on `s'`).
 
-use crate::env::{EnvBatch, OBS_DIM};
-use crate::policy::Policy;
+use crate::evaluate::policy::Policy;
+use crate::sim::env::{EnvBatch, OBS_DIM};
 use tch::{nn, Device, Kind, Tensor};
 
 /// One linear layer as views into the flat parameter.

@@ -4,10 +4,10 @@
 //! Transitions live once in flat arrays, a ring of `capacity` slots; a sampled batch
 //! is copied into reusable flat buffers that become one tensor per field.
 
+use crate::agent::sumtree::SumTree;
 use crate::config::{ReplayConfig, ReplayKind};
-use crate::env::OBS_DIM;
 use crate::seeding::{stream_rng, Domain};
-use crate::sumtree::SumTree;
+use crate::sim::env::OBS_DIM;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -5,7 +5,7 @@
 //! left, slight right, slight left, with the slight turns at half the hard rate.
 
 use crate::config::{ManeuverConfig, ManeuverSpec};
-use crate::flight::{level_turn_rate, Controls};
+use crate::sim::flight::{level_turn_rate, Controls};
 
 /// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level.
 const LEVEL_TOL: f64 = 1e-9;
@@ -102,7 +102,7 @@ pub fn default_table(ny_max: f64) -> Vec<ManeuverSpec> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::{rk4, FlightState};
+    use crate::sim::flight::{rk4, FlightState};
 
     fn lib() -> ManeuverLibrary {
         ManeuverLibrary::from_config(&ManeuverConfig::default(), 9.81)

@@ -2,9 +2,9 @@
 //! success with a Wilson interval, failures by cause, steps to success, decision
 //! latency, and the gap to the minimum-time reference.
 
-use crate::env::{EnvBatch, EpisodeEnd, Outcome, Start, Task};
-use crate::policy::Policy;
-use crate::reference::Reference;
+use crate::evaluate::policy::Policy;
+use crate::evaluate::reference::Reference;
+use crate::sim::env::{EnvBatch, EpisodeEnd, Outcome, Start, Task};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;

@@ -1,9 +1,9 @@
 //! Running a policy on a fixed list of episodes, batched across envs: the core of
 //! `eval`, of the held-out evaluation during training and of `simulate`.
 
-use crate::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
-use crate::policy::Policy;
+use crate::evaluate::policy::Policy;
 use crate::seeding::{stream_rng, Domain};
+use crate::sim::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
 use anyhow::Result;
 use std::collections::HashMap;
 

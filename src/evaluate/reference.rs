@@ -9,8 +9,8 @@
 //! (first entry into the disk), a lower bound for any policy whose success is checked
 //! at decision steps.
 
-use crate::env::{Start, Task};
-use crate::flight::{level_arc, FlightState};
+use crate::sim::env::{Start, Task};
+use crate::sim::flight::{level_arc, FlightState};
 use std::f64::consts::TAU;
 
 /// Left turns raise ψ (ω > 0), right turns lower it.
@@ -287,9 +287,9 @@ impl Reference {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::env::{EnvBatch, Outcome, StepOut};
-    use crate::rollout::episode_starts;
+    use crate::evaluate::rollout::episode_starts;
     use crate::seeding::Domain;
+    use crate::sim::env::{EnvBatch, Outcome, StepOut};
 
     fn task(area: f64) -> Task {
         let mut c = Config::default();
@@ -400,8 +400,8 @@ mod tests {
         // Every sequence, for starts the target is ahead of (optimum within 14 steps).
         let mut full = 0;
         for &s in &near {
-            let raw = crate::env::observe(s.x, s.z, s.psi);
-            let ahead = crate::env::bearing(raw[1], raw[2]).abs() < 1.0 && raw[0] < 3500.0;
+            let raw = crate::sim::env::observe(s.x, s.z, s.psi);
+            let ahead = crate::sim::env::bearing(raw[1], raw[2]).abs() < 1.0 && raw[0] < 3500.0;
             if ahead {
                 check(
                     r.solve(s).map(|p| p.time),

@@ -1,7 +1,7 @@
 //! The policy interface shared by the learned critic and the baselines (SPEC §9).
 
-use crate::env::{bearing, EnvBatch, Task, OBS_DIM};
 use crate::seeding::{stream_rng, Domain};
+use crate::sim::env::{bearing, EnvBatch, Task, OBS_DIM};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

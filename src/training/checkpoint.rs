@@ -8,10 +8,10 @@
 //! (`best.pt`, shipped models) holds the online critic and the meta only.
 //! Writes are atomic: a temp file in the same folder, fsync, rename, fsync the folder.
 
+use crate::agent::critic::Critic;
+use crate::agent::replay::{Replay, ReplayMeta, Transitions};
 use crate::config::{Config, ReplayConfig};
-use crate::critic::Critic;
-use crate::env::BatchState;
-use crate::replay::{Replay, ReplayMeta, Transitions};
+use crate::sim::env::BatchState;
 use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -4,14 +4,14 @@
 //! one lockstep env step, every transition into the one memory, a gradient step
 //! every K env steps, per-episode logs, checkpoints, held-out evaluations.
 
-use crate::checkpoint::{self, Meta, Progress};
+use crate::agent::learner::{LearnStats, Learner};
+use crate::agent::replay::{Batch, Replay};
 use crate::config::{Config, ConfigError};
-use crate::env::{EnvBatch, Outcome, StepOut, Task, OBS_DIM};
-use crate::learner::{LearnStats, Learner};
-use crate::logging::{self, Recorder};
-use crate::replay::{Batch, Replay};
-use crate::rollout::{self, episode_starts};
+use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
+use crate::sim::env::{EnvBatch, Outcome, StepOut, Task, OBS_DIM};
+use crate::training::checkpoint::{self, Meta, Progress};
+use crate::training::logging::{self, Recorder};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -188,7 +188,7 @@ impl Run {
     }
 
     /// Greedy success rate and mean episode length on the held-out set.
-    fn heldout(&mut self, starts: &[crate::env::Start]) -> Result<(f64, f64)> {
+    fn heldout(&mut self, starts: &[crate::sim::env::Start]) -> Result<(f64, f64)> {
         let r = rollout::run(
             &self.envs.task,
             &mut self.learner.online,
@@ -431,7 +431,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
 fn heldout_eval(
     run: &mut Run,
     rec: &mut Recorder,
-    starts: &[crate::env::Start],
+    starts: &[crate::sim::env::Start],
     dir: &Path,
 ) -> Result<()> {
     let (success, steps) = run.heldout(starts)?;

@@ -2,11 +2,11 @@
 //! critics, Double-DQN targets, the importance-weighted loss, torch's Adam,
 //! target-network updates and ε-greedy action selection.
 
+use crate::agent::critic::{Critic, Twin};
+use crate::agent::replay::Batch;
 use crate::config::{AgentConfig, Config, ConfigError, Loss};
-use crate::critic::{Critic, Twin};
-use crate::env::OBS_DIM;
-use crate::replay::Batch;
 use crate::seeding::{derived_seed, stream_rng, Domain};
+use crate::sim::env::OBS_DIM;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};

@@ -7,9 +7,9 @@
 //! termination and time-limit truncation kept apart.
 
 use crate::config::{Config, Encoding, Integrator, Shaping};
-use crate::flight::{self, arc_displacement, Controls, FlightState};
-use crate::maneuvers::ManeuverLibrary;
 use crate::seeding::{stream_rng, Domain};
+use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
+use crate::sim::maneuvers::ManeuverLibrary;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,7 @@
+//! Evaluation (paper section IV.C): policies (critic and classical baselines),
+//! rollouts over fixed episodes, the minimum-time reference, and the report.
+
+pub mod eval;
+pub mod policy;
+pub mod reference;
+pub mod rollout;

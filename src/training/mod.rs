@@ -1,0 +1,6 @@
+//! Training runs: the training loop (paper Table II), its logs (TensorBoard and CSV)
+//! and its checkpoints (the `.pt` format).
+
+pub mod checkpoint;
+pub mod logging;
+pub mod train;
