@@ -1,0 +1,158 @@
+#!/usr/bin/env python3
+"""The stability protocol: train one config on many seeds, held-out greedy success at
+every evaluation, collapse counts, the *final* network on the evaluation episodes, and
+IQM with a stratified-bootstrap 95 % CI across seeds (docs/stability.md).
+
+    .venv/bin/python scripts/stability.py configs/default.yaml --seeds 1-10 --out runs/stability/default
+    .venv/bin/python scripts/stability.py configs/default.yaml --seeds 1-10 --set agent.n_step=1 --out runs/stability/n1
+
+A collapse is a held-out evaluation below 90 % after the run first reached 95 %.
+Runs that already finished (summary.json and eval_final.json present) are reused, so an
+interrupted study continues where it stopped. Writes OUT/stability.json, OUT/stability.md
+and OUT/heldout.png (per-seed curves and the IQM band).
+"""
+import argparse
+import concurrent.futures as cf
+import csv
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import rlstats  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+BIN = ROOT / "target" / "release" / "uavroute"
+REACH, COLLAPSE = 0.95, 0.90
+
+
+def seeds_arg(text):
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b or a) + 1))
+    return out
+
+
+def run_seed(config, seed, sets, out, eval_every, eval_episodes):
+    """Trains one seed (unless done) and evaluates its final network."""
+    run = out / f"seed{seed}"
+    if not (run / "summary.json").is_file():
+        cmd = [str(BIN), "train", "--quiet", "--config", str(config), "--out", str(run), "--force",
+               "--set", f"seed={seed}", "--set", f"training.eval_every={eval_every}"]
+        for s in sets:
+            cmd += ["--set", s]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    report = run / "eval_final.json"
+    if not report.is_file():
+        cmd = [str(BIN), "eval", "--policy", str(run / "checkpoint.pt"), "--out", str(report)]
+        if eval_episodes:
+            cmd += ["--episodes", str(eval_episodes)]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return seed_metrics(seed, run)
+
+
+def seed_metrics(seed, run):
+    """Held-out curve, collapses and final evaluation of one run folder."""
+    with open(run / "heldout.csv") as f:
+        rows = [(int(r["episode"]), float(r["success_rate"])) for r in csv.DictReader(f)]
+    reached = next((i for i, (_, s) in enumerate(rows) if s >= REACH), None)
+    after = [s for _, s in rows[reached:]] if reached is not None else []
+    collapses = sum(1 for s in after if s < COLLAPSE)
+    summary = json.loads((run / "summary.json").read_text())
+    final = json.loads((run / "eval_final.json").read_text())["reports"][0]
+    return {
+        "seed": seed,
+        "heldout": rows,
+        "first_reach_episode": rows[reached][0] if reached is not None else None,
+        "collapses": collapses,
+        "min_after_reach": min(after) if after else None,
+        "final_success": final["success_rate"],
+        "final_success_among_winnable": final["reference"]["success_among_winnable"],
+        "final_time_ratio": final["reference"]["time_ratio"]["mean"],
+        "wall_s": summary["wall_s"],
+    }
+
+
+def plot(results, path, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in results:
+        eps, s = zip(*r["heldout"])
+        ax.plot(eps, [100 * v for v in s], lw=0.8, alpha=0.6, label=f"seed {r['seed']}")
+    points = sorted({e for r in results for e, _ in r["heldout"]})
+    band = []
+    for e in points:
+        vals = [s for r in results for ee, s in r["heldout"] if ee == e]
+        if len(vals) == len(results):
+            lo, hi = rlstats.stratified_bootstrap_ci(vals, reps=500)
+            band.append((e, rlstats.iqm(vals), lo, hi))
+    if band:
+        e, m, lo, hi = zip(*band)
+        ax.plot(e, [100 * v for v in m], color="k", lw=2, label="IQM")
+        ax.fill_between(e, [100 * v for v in lo], [100 * v for v in hi], color="k", alpha=0.15, label="95 % CI")
+    ax.axhline(100 * COLLAPSE, color="r", ls=":", lw=1)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("held-out greedy success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(title)
+    ax.legend(fontsize=6, ncol=2, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def table(results, agg):
+    lines = ["| seed | first ≥ 95 % (episode) | evaluations < 90 % after | min after | final: success | final: of winnable | final: time / min | wall s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        mn = "–" if r["min_after_reach"] is None else f"{100 * r['min_after_reach']:.1f} %"
+        lines.append(f"| {r['seed']} | {r['first_reach_episode'] or 'never'} | {r['collapses']} | {mn} | "
+                     f"{100 * r['final_success']:.2f} % | {100 * r['final_success_among_winnable']:.2f} % | "
+                     f"{r['final_time_ratio']:.4f} | {r['wall_s']:.1f} |")
+    f = agg["final_success_among_winnable"]
+    lines += ["", f"- seeds without a collapse: {agg['seeds_without_collapse']} of {agg['seeds']}",
+              f"- seeds whose final network wins ≥ 99.5 % of the winnable episodes: {agg['seeds_final_ge_99_5']} of {agg['seeds']}",
+              f"- final success among winnable: IQM {100 * f['iqm']:.2f} % (95 % CI {100 * f['ci95'][0]:.2f}–{100 * f['ci95'][1]:.2f}), "
+              f"min {100 * f['min']:.2f} %, max {100 * f['max']:.2f} %"]
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("config")
+    ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("1-10"), help="e.g. 1-10 or 1,3,5")
+    ap.add_argument("--set", action="append", default=[], help="override passed to every train")
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="trainers at once (each is single-threaded)")
+    ap.add_argument("--eval-every", type=int, default=100, help="held-out evaluation period, episodes")
+    ap.add_argument("--eval-episodes", type=int, default=0, help="final evaluation episodes (default: eval.episodes)")
+    a = ap.parse_args()
+    if not BIN.is_file():
+        sys.exit(f"stability: {BIN} not found; build it with `cargo build --release`")
+    a.out.mkdir(parents=True, exist_ok=True)
+    with cf.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+        futures = [pool.submit(run_seed, a.config, s, a.set, a.out, a.eval_every, a.eval_episodes) for s in a.seeds]
+        results = sorted((f.result() for f in futures), key=lambda r: r["seed"])
+    finals = [r["final_success_among_winnable"] for r in results]
+    agg = {
+        "config": str(a.config), "overrides": a.set, "seeds": len(results),
+        "seeds_without_collapse": sum(r["collapses"] == 0 and r["first_reach_episode"] is not None for r in results),
+        "seeds_final_ge_99_5": sum(f >= 0.995 for f in finals),
+        "final_success_among_winnable": rlstats.summary(finals),
+        "final_time_ratio": rlstats.summary([r["final_time_ratio"] for r in results]),
+        "wall_s_mean": sum(r["wall_s"] for r in results) / len(results),
+    }
+    (a.out / "stability.json").write_text(json.dumps({"aggregate": agg, "seeds": results}, indent=1))
+    md = table(results, agg)
+    (a.out / "stability.md").write_text(md)
+    plot(results, a.out / "heldout.png", f"{pathlib.Path(a.config).name} {' '.join(a.set)}".strip())
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
