@@ -29,10 +29,10 @@ const NETS: [(&str, &[usize]); 2] = [
 ];
 
 fn inference(c: &mut Criterion) {
-    tch::set_num_threads(1);
+    uavroute::runtime::configure_torch(1);
     let mut g = quick(c, "critic_greedy");
     for (net, hidden) in NETS {
-        let critic = Critic::new(hidden, 5, tch::Device::Cpu);
+        let critic = Critic::new(3, hidden, 5, tch::Device::Cpu);
         for b in [1usize, 64, 1024, 16384] {
             let obs: Vec<f32> = (0..b * 3).map(|i| (i as f32 * 0.013).sin()).collect();
             let mut actions = vec![0usize; b];
@@ -48,10 +48,10 @@ fn inference(c: &mut Criterion) {
 fn full_replay(capacity: usize) -> Replay {
     let mut cfg = Config::default().replay;
     cfg.capacity = capacity;
-    let mut r = Replay::new(&cfg, 1);
+    let mut r = Replay::new(&cfg, 3, 1);
     for i in 0..capacity {
         let o = [(i % 97) as f32, 0.5, 0.5];
-        r.push(&o, i % 5, 0.1, &o, false, false);
+        r.push(&o, i % 5, 0.1, &o, 0.99);
     }
     r
 }
@@ -62,7 +62,7 @@ fn replay(c: &mut Criterion) {
         let mut r = full_replay(cap);
         let o = [0.1f32, 0.2, 0.3];
         g.bench_with_input(BenchmarkId::new("insert", cap), &cap, |b, _| {
-            b.iter(|| r.push(&o, 1, 0.5, &o, false, false))
+            b.iter(|| r.push(&o, 1, 0.5, &o, 0.99))
         });
         let mut batch = Batch::default();
         g.bench_with_input(BenchmarkId::new("sample_k64", cap), &cap, |b, _| {

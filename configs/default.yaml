@@ -56,9 +56,9 @@ replay:
 training:
   episodes: 3000
   checkpoint_every: 500
-  eval_every: 250       # greedy held-out evaluation every N episodes (0 = never)
-  eval_episodes: 500
-  eval_seed: 777
+  heldout_every: 250       # greedy held-out evaluation every N episodes (0 = never)
+  heldout_episodes: 500
+  heldout_seed: 777
 
 logging:
   runs_dir: runs

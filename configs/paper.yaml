@@ -44,8 +44,8 @@ replay:
 
 training:
   episodes: 3000        # Table VI
-  eval_every: 250
-  eval_episodes: 500
+  heldout_every: 250
+  heldout_episodes: 500
 
 eval:
   episodes: 5000        # section IV.C: 5000 simulations

@@ -15,7 +15,7 @@ for n in 1 8 64; do
   for r in $(seq "$REPEATS"); do
     target/release/uavroute train --quiet --force --out "$out/n$n" \
       --set env.num_envs=$n --set training.max_env_steps=100000 --set training.episodes=1000000 \
-      --set training.eval_every=0 --set training.checkpoint_every=1000000 | sed -n 2p
+      --set training.heldout_every=0 --set training.checkpoint_every=1000000 | sed -n 2p
   done | sort -t'|' -k5 -n | sed -n "$(( (REPEATS + 1) / 2 ))p" | sed "s/^/num_envs=$n: /"
 done
 rm -rf "$out"

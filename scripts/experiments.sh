@@ -30,7 +30,7 @@ done
 
 if [ $quick = 1 ]; then
   seeds=(1)
-  budget=(--set training.episodes=12 --set training.eval_every=6 --set training.eval_episodes=10
+  budget=(--set training.episodes=12 --set training.heldout_every=6 --set training.heldout_episodes=10
           --set env.max_steps=150 --set agent.warmup_steps=200 --set env.num_envs=4)
   eval_eps=40
 else

@@ -41,7 +41,7 @@ def run_seed(config, seed, sets, out, eval_every, eval_episodes):
     run = out / f"seed{seed}"
     if not (run / "summary.json").is_file():
         cmd = [str(BIN), "train", "--quiet", "--config", str(config), "--out", str(run), "--force",
-               "--set", f"seed={seed}", "--set", f"training.eval_every={eval_every}"]
+               "--set", f"seed={seed}", "--set", f"training.heldout_every={eval_every}"]
         for s in sets:
             cmd += ["--set", s]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)

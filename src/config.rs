@@ -74,8 +74,7 @@ pub enum Integrator {
 pub struct ManeuverConfig {
     /// Maximum normal load Ny_max of the hard turns, g.
     pub ny_max: f64,
-    /// Explicit library; absent = the corrected Table I built from `ny_max`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Explicit library; `null` = the corrected Table I built from `ny_max`.
     pub list: Option<Vec<ManeuverSpec>>,
 }
 
@@ -99,8 +98,8 @@ pub struct RewardConfig {
     pub shaping: Shaping,
     /// Reward of the step that reaches D_min.
     pub success: f64,
-    /// Reward of the step that leaves the area (and of a time-out when
-    /// `agent.time_limit_bootstrap` is false).
+    /// Reward of the step that leaves the area. A time-out keeps the shaping reward of
+    /// its last step (it is a time limit, not a failure state; SPEC §3).
     pub failure: f64,
     /// v_max of eq. 8, m/s: normalises the per-step distance change.
     pub v_max: f64,
@@ -123,14 +122,16 @@ pub struct ObservationConfig {
     pub encoding: Encoding,
 }
 
-/// How raw `(D_T, ψ_T, ψ)` becomes the critic's 3 inputs.
+/// How the raw observation becomes the critic's inputs (`sim::observation`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Encoding {
-    /// `[D_T/D_max, ψ_T/2π, ψ/2π]`.
+    /// `[D_T/D_max, ψ_T/2π, ψ/2π]` (Table III).
     Paper,
     /// `[D_T/D_max, sin Δψ, cos Δψ]`.
     Relative,
+    /// `relative` plus the position `[Δx/(L/2), Δz/(L/2)]`: the walls are visible.
+    Area,
 }
 
 /// Critic, learner and exploration (SPEC §6).
@@ -151,13 +152,13 @@ pub struct AgentConfig {
     pub warmup_steps: usize,
     /// Hard target copy every C gradient steps (used when `tau` is absent).
     pub target_update_every: usize,
-    /// Soft target update θ⁻ ← τθ + (1−τ)θ⁻ after each gradient step.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Soft target update θ⁻ ← τθ + (1−τ)θ⁻ after each gradient step (`null`: hard copies).
     pub tau: Option<f64>,
     pub loss: Loss,
-    /// Clip the gradient's global norm to this value.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Clip the gradient's global norm to this value (`null`: no clipping).
     pub grad_clip: Option<f64>,
+    /// n of the n-step return in the TD target (1 = the paper's one-step target).
+    pub n_step: usize,
     /// Bootstrap the TD target through time-outs (they are not true terminals).
     pub time_limit_bootstrap: bool,
     /// ε-greedy: linear from `eps_start` to `eps_end` over `eps_decay_steps` env steps.
@@ -213,17 +214,19 @@ pub enum ReplayKind {
 pub struct TrainingConfig {
     /// Stop after this many finished episodes (paper: 3000).
     pub episodes: usize,
-    /// Also stop after this many environment steps (absent = no limit).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Also stop after this many environment steps (`null` = no limit).
     pub max_env_steps: Option<u64>,
     /// Write `checkpoint.pt` every N finished episodes (and always at the end).
     pub checkpoint_every: usize,
     /// Greedy evaluation on the held-out set every N episodes (0 = never).
-    pub eval_every: usize,
+    #[serde(alias = "eval_every")]
+    pub heldout_every: usize,
     /// Episodes in the held-out set.
-    pub eval_episodes: usize,
+    #[serde(alias = "eval_episodes")]
+    pub heldout_episodes: usize,
     /// Seed of the held-out set (kept apart from training and the final eval).
-    pub eval_seed: u64,
+    #[serde(alias = "eval_seed")]
+    pub heldout_seed: u64,
 }
 
 /// Output folders and logging cadence (SPEC §8).
@@ -313,7 +316,7 @@ impl Default for ObservationConfig {
 impl Default for AgentConfig {
     fn default() -> Self {
         AgentConfig {
-            hidden: vec![20, 40, 40, 40],
+            hidden: vec![64, 64],
             gamma: 0.99,
             lr: 1e-3,
             batch_size: 64,
@@ -323,6 +326,7 @@ impl Default for AgentConfig {
             tau: None,
             loss: Loss::Mse,
             grad_clip: Some(10.0),
+            n_step: 1,
             time_limit_bootstrap: true,
             eps_start: 1.0,
             eps_end: 0.02,
@@ -352,9 +356,9 @@ impl Default for TrainingConfig {
             episodes: 3000,
             max_env_steps: None,
             checkpoint_every: 500,
-            eval_every: 250,
-            eval_episodes: 500,
-            eval_seed: 777,
+            heldout_every: 250,
+            heldout_episodes: 500,
+            heldout_seed: 777,
         }
     }
 }
@@ -453,6 +457,16 @@ impl Config {
                     finite(&format!("maneuvers.list[{i}].{k}"), v)?;
                 }
             }
+            // Level flight turns at ψ̇ = −Ny·g·sin γ / v (eq. 3 at θ = 0): a library
+            // without any turn can reach no target that is not straight ahead.
+            if list
+                .iter()
+                .all(|s| (s.ny * s.gamma_deg.to_radians().sin()).abs() < 1e-9)
+            {
+                return Err(bad(
+                    "maneuvers.list has no maneuver that turns (every Ny·sin γ is 0): add a turn, e.g. {name: right, nx: 0, ny: 3, gamma_deg: 70.53}",
+                ));
+            }
         }
         let r = &self.reward;
         finite("reward.success", r.success)?;
@@ -474,8 +488,8 @@ impl Config {
         let t = &self.training;
         positive("training.episodes", t.episodes as f64)?;
         positive("training.checkpoint_every", t.checkpoint_every as f64)?;
-        if t.eval_every > 0 {
-            positive("training.eval_episodes", t.eval_episodes as f64)?;
+        if t.heldout_every > 0 {
+            positive("training.heldout_episodes", t.heldout_episodes as f64)?;
         }
         positive("logging.learner_every", self.logging.learner_every as f64)?;
         positive("logging.rolling_window", self.logging.rolling_window as f64)?;
@@ -499,6 +513,12 @@ impl Config {
         positive("agent.batch_size", a.batch_size as f64)?;
         positive("agent.train_every", a.train_every as f64)?;
         positive("agent.target_update_every", a.target_update_every as f64)?;
+        if !(1..=100).contains(&a.n_step) {
+            return Err(bad(format!(
+                "agent.n_step = {} must be in 1..=100 (1 = one-step targets)",
+                a.n_step
+            )));
+        }
         if let Some(tau) = a.tau {
             if !(tau > 0.0 && tau <= 1.0) {
                 return Err(bad(format!("agent.tau = {tau} must be in (0, 1]")));

@@ -1,13 +1,17 @@
 //! TorchScript export (SPEC §8): a traced module that takes raw observations
-//! `[B, 3] = (D_T m, ψ_T rad, ψ rad)`, applies the run's encoding inside, and returns
-//! Q-values `[B, A]`; a sidecar JSON records actions, maneuvers, encoding and config.
-//! Loading an exported policy back (for `eval`) checks its shape against the sidecar.
+//! `[B, R]` (`(D_T m, ψ_T rad, ψ rad)`, plus the position for the `area` encoding;
+//! angles in any range), applies the run's encoding inside — wrapping the angles —
+//! and returns Q-values `[B, A]`; a sidecar JSON records the raw fields and their
+//! ranges, actions, maneuvers, encoding and config. Loading an exported policy back
+//! (for `eval`) checks its shape against the sidecar.
 
 use crate::agent::critic::Critic;
 use crate::config::{Config, ConfigError, Encoding, ManeuverSpec};
 use crate::evaluate::policy::Policy;
-use crate::sim::env::{EnvBatch, Task, OBS_DIM};
+use crate::fingerprint::fnv1a;
+use crate::sim::env::Task;
 use crate::sim::maneuvers::default_table;
+use crate::sim::observation::{Observations, Observer};
 use crate::training::checkpoint;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -25,6 +29,10 @@ pub struct Sidecar {
     pub version: u32,
     pub input: String,
     pub output: String,
+    /// Names of the raw input columns, in order.
+    pub raw_fields: Vec<String>,
+    /// Accepted range of each raw column.
+    pub raw_ranges: Vec<String>,
     pub actions: Vec<String>,
     pub maneuvers: Vec<ManeuverSpec>,
     pub encoding: Encoding,
@@ -54,26 +62,32 @@ pub struct TaskInfo {
 /// Fixed raw inputs and the Q-values the Rust critic gives them.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Probe {
-    pub raw: Vec<[f32; OBS_DIM]>,
+    pub raw: Vec<Vec<f32>>,
     pub q: Vec<Vec<f32>>,
 }
 
 /// Q-values of the critic on raw observations through the Rust-side encoding.
 fn probe(critic: &Critic, task: &Task) -> Probe {
-    let raw: Vec<[f32; OBS_DIM]> = (0..16)
+    let o = task.observer;
+    // Angles spread over (−2π, 2π): the probe also checks the graph's wrapping.
+    let raw: Vec<Vec<f32>> = (0..16)
         .map(|i| {
             let f = i as f32;
-            [
+            let all = [
                 1500.0 + 2300.0 * f,
-                (0.4 * f) % std::f32::consts::TAU,
-                (1.7 * f + 0.3) % std::f32::consts::TAU,
-            ]
+                (0.4 * f) % std::f32::consts::TAU - 3.0,
+                (1.7 * f + 0.3) % (2.0 * std::f32::consts::TAU) - std::f32::consts::TAU,
+                -20_000.0 + 2600.0 * f,
+                15_000.0 - 1900.0 * f,
+            ];
+            all[..o.encoding.raw_dim()].to_vec()
         })
         .collect();
-    let enc: Vec<f32> = raw
-        .iter()
-        .flat_map(|r| task.encode([r[0] as f64, r[1] as f64, r[2] as f64]))
-        .collect();
+    let mut enc = vec![0f32; raw.len() * o.encoding.dim()];
+    for (r, out) in raw.iter().zip(enc.chunks_mut(o.encoding.dim())) {
+        let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
+        o.encode(&r64, out);
+    }
     let a = critic.n_actions;
     let q = critic
         .q_values(&enc)
@@ -88,70 +102,70 @@ pub fn sidecar_path(policy: &Path) -> PathBuf {
     policy.with_extension("json")
 }
 
-/// FNV-1a, 64 bit: a stable, dependency-free fingerprint.
-pub fn fnv1a(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
-
-/// The encoding of SPEC §4 as tensor ops, traced into the exported module. The split
-/// into three columns makes any input that is not `[B, 3]` fail with a torch error.
+/// [`Observer::encode`] as tensor ops, traced into the exported module: angles are
+/// wrapped with `remainder` (to [0, 2π) for `paper`; `sin`/`cos` need none), so raw
+/// angles may come in any range. The split into `R` columns makes an input of any
+/// other width fail with a torch error.
 ///
 /// # Shapes
-/// `raw: [B, 3]` → `[B, 3]`.
-pub fn encode_tensor(raw: &Tensor, enc: Encoding, d_max: f64) -> Tensor {
+/// `raw: [B, R]` → `[B, D]` (R, D: the encoding's `raw_dim`, `dim`).
+pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
     let raw = raw.to_kind(Kind::Float);
-    let cols = raw.split_with_sizes([1, 1, 1], 1);
-    let d = &cols[0] / d_max;
-    match enc {
-        Encoding::Paper => Tensor::cat(&[d, &cols[1] / TAU, &cols[2] / TAU], 1),
+    let widths = vec![1i64; o.encoding.raw_dim()];
+    let cols = raw.split_with_sizes(widths.as_slice(), 1);
+    let d = &cols[0] / o.d_max;
+    let turn = |a: &Tensor| a.remainder(TAU) / TAU;
+    match o.encoding {
+        Encoding::Paper => Tensor::cat(&[d, turn(&cols[1]), turn(&cols[2])], 1),
         Encoding::Relative => {
             let dpsi = &cols[1] - &cols[2];
             Tensor::cat(&[d, dpsi.sin(), dpsi.cos()], 1)
         }
+        Encoding::Area => {
+            let dpsi = &cols[1] - &cols[2];
+            let (x, z) = (&cols[3] / o.half, &cols[4] / o.half);
+            Tensor::cat(&[d, dpsi.sin(), dpsi.cos(), x, z], 1)
+        }
     }
-}
-
-/// Rebuilds the online critic of a checkpoint from its config plus weights.
-pub fn critic_from_checkpoint(path: &Path) -> Result<(Critic, Config)> {
-    let ck = checkpoint::load(path)?;
-    let cfg = ck.config.clone();
-    let task = Task::from_config(&cfg);
-    let mut critic = Critic::new(&cfg.agent.hidden, task.maneuvers.len(), Device::Cpu);
-    ck.restore_critic("online", &mut critic)?;
-    Ok((critic, cfg))
 }
 
 /// Exports the checkpoint's online critic to `out` (TorchScript) plus its sidecar.
 pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
-    let (mut critic, cfg) = critic_from_checkpoint(checkpoint)?;
+    let (mut critic, cfg) = checkpoint::load_critic(checkpoint)?;
     critic.freeze();
     let task = Task::from_config(&cfg);
-    let (enc, d_max) = (task.encoding, task.d_max);
-    let example = Tensor::zeros([2, OBS_DIM as i64], (Kind::Float, Device::Cpu));
+    let o = task.observer;
+    let example = Tensor::zeros([2, task.raw_dim() as i64], (Kind::Float, Device::Cpu));
     let module = CModule::create_by_tracing("UavPolicy", "forward", &[example], &mut |inputs| {
-        vec![critic.forward(&encode_tensor(&inputs[0], enc, d_max))]
+        vec![critic.forward(&encode_tensor(&inputs[0], &o))]
     })
     .context("tracing the critic failed")?;
     crate::atomic::write_with(out, |tmp| Ok(module.save(tmp)?))?;
     let yaml = cfg.to_yaml();
     let side = Sidecar {
         format: FORMAT.into(),
-        version: 1,
-        input: "float32 [B, 3] = (D_T m, psi_T rad, psi rad); psi from North, positive West".into(),
+        version: 2,
+        input: format!(
+            "float32 [B, {}] = ({}); angles from North, positive West, any range",
+            task.raw_dim(),
+            o.encoding.raw_fields().join(", ")
+        ),
         output: "float32 [B, A] Q-values; act with argmax over dim 1".into(),
+        raw_fields: o
+            .encoding
+            .raw_fields()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        raw_ranges: o.raw_ranges(),
         actions: task.maneuvers.names(),
         maneuvers: cfg
             .maneuvers
             .list
             .clone()
             .unwrap_or_else(|| default_table(cfg.maneuvers.ny_max)),
-        encoding: enc,
-        d_max,
+        encoding: o.encoding,
+        d_max: o.d_max,
         task: TaskInfo {
             v0: cfg.env.v0,
             g: cfg.env.g,
@@ -178,7 +192,7 @@ pub struct ScriptPolicy {
 }
 
 impl ScriptPolicy {
-    /// Loads `path` and its sidecar, and checks that it maps `[1, 3]` to
+    /// Loads `path` and its sidecar, and checks that it maps `[1, R]` to
     /// `[1, actions]`.
     pub fn load(path: &Path) -> Result<ScriptPolicy> {
         let sp = sidecar_path(path);
@@ -206,14 +220,12 @@ impl ScriptPolicy {
             )
         })?;
         let p = ScriptPolicy { module, sidecar };
+        let r = p.raw_dim() as i64;
         let q = p
-            .q_values(&Tensor::zeros(
-                [1, OBS_DIM as i64],
-                (Kind::Float, Device::Cpu),
-            ))
+            .q_values(&Tensor::zeros([1, r], (Kind::Float, Device::Cpu)))
             .map_err(|e| {
                 ConfigError(format!(
-                    "policy '{}' does not take [B, 3] raw observations: {e}",
+                    "policy '{}' does not take [B, {r}] raw observations: {e}",
                     path.display()
                 ))
             })?;
@@ -235,7 +247,12 @@ impl ScriptPolicy {
             .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)).into())
     }
 
-    /// Q-values of raw observations `[B, 3]`.
+    /// Width of the raw input, from the sidecar's encoding.
+    pub fn raw_dim(&self) -> usize {
+        self.sidecar.encoding.raw_dim()
+    }
+
+    /// Q-values of raw observations `[B, R]`.
     pub fn q_values(&self, raw: &Tensor) -> Result<Tensor> {
         let out = tch::no_grad(|| self.module.forward_ts(&[raw]))?;
         Ok(out)
@@ -243,8 +260,15 @@ impl ScriptPolicy {
 }
 
 impl Policy for ScriptPolicy {
-    fn act(&mut self, batch: &EnvBatch, actions: &mut [usize]) -> Result<()> {
-        let raw = Tensor::from_slice(&batch.obs_raw).view([batch.len() as i64, OBS_DIM as i64]);
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> Result<()> {
+        if obs.raw_dim != self.raw_dim() {
+            bail!(
+                "the exported policy reads {} raw fields, the environment gives {}",
+                self.raw_dim(),
+                obs.raw_dim
+            );
+        }
+        let raw = Tensor::from_slice(obs.raw).view([obs.n as i64, obs.raw_dim as i64]);
         let a: Vec<i64> = Vec::try_from(self.q_values(&raw)?.argmax(1, false))?;
         for (dst, src) in actions.iter_mut().zip(a) {
             *dst = src as usize;

@@ -11,6 +11,8 @@ pub mod cli;
 pub mod config;
 pub mod evaluate;
 pub mod export;
+pub mod fingerprint;
+pub mod runtime;
 pub mod seeding;
 pub mod sim;
 pub mod training;

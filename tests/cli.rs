@@ -136,7 +136,7 @@ fn rerunning_the_default_train_command_starts_a_new_folder() {
         "--set",
         "training.episodes=2",
         "--set",
-        "training.eval_every=0",
+        "training.heldout_every=0",
         "--set",
         "env.max_steps=50",
     ];

@@ -17,7 +17,7 @@ fn spawn_train(out: &Path, extra: &[&str]) -> std::process::Child {
     for s in [
         "training.episodes=100000",
         "training.checkpoint_every=5",
-        "training.eval_every=0",
+        "training.heldout_every=0",
         "env.num_envs=4",
         "env.max_steps=200",
         "agent.warmup_steps=200",
@@ -70,8 +70,7 @@ fn sigint_and_sigterm_checkpoint_and_exit_cleanly_then_resume_continues() {
             String::from_utf8_lossy(&o.stderr)
         );
         assert!(String::from_utf8_lossy(&o.stdout).contains("interrupted"));
-        let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
-        let episodes = ck.meta.progress.episodes;
+        let episodes = episodes_of(&out.join("checkpoint.pt"));
         let logged = std::fs::read_to_string(out.join("episodes.csv"))
             .unwrap()
             .lines()
@@ -89,8 +88,15 @@ fn sigint_and_sigterm_checkpoint_and_exit_cleanly_then_resume_continues() {
             &format!("training.episodes={target}"),
         ]);
         assert!(o.status.success(), "{}", common::stderr(&o));
-        let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
-        assert_eq!(ck.meta.progress.episodes, episodes + 10);
+        assert_eq!(episodes_of(&out.join("checkpoint.pt")), episodes + 10);
+    }
+}
+
+/// Episodes recorded in a full checkpoint.
+fn episodes_of(path: &std::path::Path) -> usize {
+    match checkpoint::load(path).expect("checkpoint loads") {
+        checkpoint::Checkpoint::Full(r) => r.progress.episodes,
+        checkpoint::Checkpoint::Policy(_) => panic!("{} is not a full checkpoint", path.display()),
     }
 }
 
@@ -112,8 +118,10 @@ fn kill_9_while_checkpointing_leaves_a_loadable_checkpoint() {
     std::thread::sleep(Duration::from_millis(700));
     child.kill().unwrap();
     child.wait().unwrap();
-    let ck = checkpoint::load(&out.join("checkpoint.pt")).expect("previous checkpoint intact");
-    assert!(ck.meta.progress.episodes >= 1);
+    assert!(
+        episodes_of(&out.join("checkpoint.pt")) >= 1,
+        "previous checkpoint intact"
+    );
 }
 
 #[test]

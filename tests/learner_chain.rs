@@ -51,7 +51,7 @@ fn solve(kind: ReplayKind) -> Vec<f32> {
     cfg.replay.kind = kind;
     cfg.replay.capacity = 1000;
     let mut learner = Learner::new(&cfg, 5).unwrap();
-    let mut replay = Replay::new(&cfg.replay, 0);
+    let mut replay = Replay::new(&cfg.replay, 3, 0);
     for _ in 0..4 {
         for s in 0..N - 1 {
             for a in 0..5 {
@@ -62,8 +62,7 @@ fn solve(kind: ReplayKind) -> Vec<f32> {
                     a,
                     if done { 1.0 } else { 0.0 },
                     &obs(s1),
-                    done,
-                    false,
+                    if done { 0.0 } else { GAMMA as f32 },
                 );
             }
         }

@@ -4,7 +4,7 @@ mod common;
 use common::{stderr, tiny_config, uavroute};
 use uavroute::agent::critic::Critic;
 use uavroute::export::{export, sidecar_path, ScriptPolicy};
-use uavroute::training::checkpoint;
+use uavroute::training::checkpoint::{self, Checkpoint};
 use uavroute::training::train::{train, TrainOptions};
 
 fn trained(dir: &std::path::Path) -> std::path::PathBuf {
@@ -56,14 +56,13 @@ fn weights_that_do_not_fit_the_config_are_named() {
     let d = tempfile::tempdir().unwrap();
     let run = trained(d.path());
     let ck = checkpoint::load(&run.join("best.pt")).unwrap();
-    let other = Critic::new(&[8, 8], 5, tch::Device::Cpu);
+    let other = Critic::new(3, &[8, 8], 5, tch::Device::Cpu);
     let bad = d.path().join("bad.pt");
-    checkpoint::save_policy(&bad, &other, &ck.meta).unwrap();
-    let e = uavroute::export::critic_from_checkpoint(&bad)
-        .err()
-        .unwrap()
-        .to_string();
-    assert!(e.contains("online.l0.weight") && e.contains("shape"), "{e}");
+    checkpoint::save_policy(&bad, ck.config(), &Default::default(), &other).unwrap();
+    let e = checkpoint::load_critic(&bad).err().unwrap().to_string();
+    assert!(e.contains("bad.pt"), "{e}");
+    let e = format!("{:#}", checkpoint::load_critic(&bad).err().unwrap());
+    assert!(e.contains("l0.weight") && e.contains("shape"), "{e}");
 }
 
 #[test]
@@ -87,11 +86,11 @@ fn divergence_stops_with_the_step_and_keeps_the_checkpoint() {
         "--set",
         "env.num_envs=4",
         "--set",
-        "agent.warmup_steps=64",
+        "agent.warmup_steps=3000",
         "--set",
         "training.checkpoint_every=1",
         "--set",
-        "training.eval_every=0",
+        "training.heldout_every=0",
         "--set",
         "training.episodes=100000",
     ]);
@@ -102,8 +101,12 @@ fn divergence_stops_with_the_step_and_keeps_the_checkpoint() {
         "{e}"
     );
     assert!(e.contains("checkpoint.pt"), "{e}");
-    if out.join("checkpoint.pt").exists() {
-        let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
+    // Episodes finish during the 3000 warm-up steps, so checkpoints exist before the
+    // first gradient step; the last one must be intact and older than the divergence.
+    {
+        let Checkpoint::Full(ck) = checkpoint::load(&out.join("checkpoint.pt")).unwrap() else {
+            panic!("checkpoint.pt must be a full checkpoint")
+        };
         let step: u64 = e
             .split("gradient step ")
             .nth(1)
@@ -115,7 +118,7 @@ fn divergence_stops_with_the_step_and_keeps_the_checkpoint() {
             .parse()
             .unwrap();
         assert!(
-            ck.meta.progress.grad_steps < step,
+            ck.learner.counters.grad_steps < step,
             "checkpoint predates the divergence"
         );
     }

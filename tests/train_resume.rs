@@ -4,9 +4,18 @@
 mod common;
 use common::tiny_config;
 use std::path::Path;
-use uavroute::export::critic_from_checkpoint;
-use uavroute::training::checkpoint;
+use uavroute::agent::learner::Learner;
+use uavroute::agent::nstep::NStep;
+use uavroute::agent::replay::{Batch, Replay};
+use uavroute::training::checkpoint::{self, Checkpoint, RunState};
 use uavroute::training::train::{train, TrainOptions};
+use uavroute::{EnvBatch, Task};
+
+fn critic_from_checkpoint(
+    p: &Path,
+) -> anyhow::Result<(uavroute::agent::critic::Critic, uavroute::Config)> {
+    checkpoint::load_critic(p)
+}
 
 fn opts(out: &Path) -> TrainOptions {
     TrainOptions {
@@ -22,7 +31,7 @@ fn probe() -> Vec<f32> {
 }
 
 #[test]
-fn a_run_writes_its_outputs_and_checkpoint_round_trips() {
+fn a_run_writes_its_outputs() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("run");
     let cfg = tiny_config();
@@ -43,30 +52,88 @@ fn a_run_writes_its_outputs_and_checkpoint_round_trips() {
     assert!(std::fs::read_dir(out.join("tb")).unwrap().count() >= 1);
     let written = uavroute::Config::load(&out.join("config.yaml"), &[]).unwrap();
     assert_eq!(written, cfg);
+    match checkpoint::load(&out.join("checkpoint.pt")).unwrap() {
+        Checkpoint::Full(r) => {
+            assert_eq!(r.progress.episodes, 30);
+            assert_eq!(r.progress.env_steps, s.env_steps);
+            assert_eq!(r.learner.counters.grad_steps, s.grad_steps);
+            assert!(r.learner.adam.is_some(), "Adam's moments are saved");
+            assert_eq!(
+                r.replay.meta.len as u64,
+                s.env_steps.min(cfg.replay.capacity as u64)
+            );
+        }
+        Checkpoint::Policy(_) => panic!("checkpoint.pt must be a full checkpoint"),
+    }
+    assert!(matches!(
+        checkpoint::load(&out.join("best.pt")).unwrap(),
+        Checkpoint::Policy(_)
+    ));
+}
 
-    // Save -> load gives the same Q-values and replay contents.
-    let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
-    let (critic, _) = critic_from_checkpoint(&out.join("checkpoint.pt")).unwrap();
-    let replay = ck.restore_replay(&cfg.replay).unwrap();
+/// A run state in memory, as the trainer would save it after some learning.
+fn learned_state(cfg: &uavroute::Config) -> (Learner, RunState) {
+    let task = Task::from_config(cfg);
+    let mut learner = Learner::new(cfg, task.maneuvers.len()).unwrap();
+    let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+    let envs = EnvBatch::with_streams(task.clone(), cfg.env.num_envs, cfg.seed);
+    for i in 0..100 {
+        let o: Vec<f32> = (0..task.obs_dim())
+            .map(|k| ((i * 3 + k) as f32 * 0.1).sin())
+            .collect();
+        replay.push(&o, i % 5, 0.1 * i as f32, &o, 0.99);
+    }
+    let mut batch = Batch::default();
+    let mut td = vec![];
+    for _ in 0..20 {
+        replay.sample(16, &mut batch);
+        learner.learn(&batch, &mut td).unwrap();
+        replay.update_priorities(&batch.index, &td).unwrap();
+    }
+    let state = RunState {
+        config: cfg.clone(),
+        progress: Default::default(),
+        learner: learner.state(),
+        replay: replay.state(),
+        envs: envs.state.clone(),
+        nstep: NStep::new(cfg.env.num_envs, 3, 0.99, true),
+    };
+    (learner, state)
+}
+
+#[test]
+fn save_then_load_gives_the_in_memory_network_and_state() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny_config();
+    let (learner, state) = learned_state(&cfg);
+    let path = d.path().join("a.pt");
+    checkpoint::save_full(&path, &state).unwrap();
+    let (critic, back_cfg) = checkpoint::load_critic(&path).unwrap();
+    assert_eq!(back_cfg, cfg);
+    assert_eq!(critic.q_values(&probe()), learner.online.q_values(&probe()));
+    let Checkpoint::Full(back) = checkpoint::load(&path).unwrap() else {
+        panic!("full checkpoint expected")
+    };
+    assert_eq!(back.replay, state.replay);
+    assert_eq!(back.envs.x, state.envs.x);
+    assert_eq!(back.nstep, state.nstep);
+    let (a, b) = (back.learner.adam.unwrap(), state.learner.adam.unwrap());
+    assert_eq!(a.step, b.step);
+    assert!(a.exp_avg.equal(&b.exp_avg) && a.exp_avg_sq.equal(&b.exp_avg_sq));
+    // A second save of what was loaded is byte-identical.
+    let again = RunState {
+        learner: uavroute::agent::learner::LearnerState {
+            adam: Some(a),
+            ..back.learner
+        },
+        ..*back
+    };
+    let path2 = d.path().join("b.pt");
+    checkpoint::save_full(&path2, &again).unwrap();
     assert_eq!(
-        replay.len(),
-        s.env_steps.min(cfg.replay.capacity as u64) as usize
+        std::fs::read(&path).unwrap(),
+        std::fs::read(&path2).unwrap()
     );
-    let again = critic_from_checkpoint(&out.join("checkpoint.pt"))
-        .unwrap()
-        .0;
-    assert_eq!(critic.q_values(&probe()), again.q_values(&probe()));
-    let path2 = d.path().join("copy.pt");
-    let meta = ck.meta.clone();
-    let target = critic_from_checkpoint(&out.join("checkpoint.pt"))
-        .unwrap()
-        .0;
-    checkpoint::save_full(&path2, &critic, &target, &replay, &meta).unwrap();
-    let ck2 = checkpoint::load(&path2).unwrap();
-    let r2 = ck2.restore_replay(&cfg.replay).unwrap();
-    assert_eq!(r2.data, replay.data);
-    assert_eq!(r2.leaves(), replay.leaves());
-    assert_eq!(r2.meta, replay.meta);
 }
 
 #[test]
@@ -99,28 +166,82 @@ fn same_config_and_seed_give_the_same_run() {
 }
 
 #[test]
-fn an_interrupted_run_resumes_to_the_same_counters() {
+fn an_interrupted_and_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     let d = tempfile::tempdir().unwrap();
-    let full_cfg = tiny_config();
+    let mut full_cfg = tiny_config();
+    full_cfg.training.heldout_every = 0;
+    full_cfg.agent.n_step = 3;
     let full = train(&full_cfg, &opts(&d.path().join("full"))).unwrap();
 
+    // Stopped by an env-step budget mid-training (episodes in flight, n-step queues
+    // non-empty, Adam warm), then resumed with the full budget.
     let mut half_cfg = full_cfg.clone();
-    half_cfg.training.episodes = 10;
+    half_cfg.training.max_env_steps = Some(1200);
     let out = d.path().join("resumed");
-    train(&half_cfg, &opts(&out)).unwrap();
+    let half = train(&half_cfg, &opts(&out)).unwrap();
+    assert!(half.episodes < full.episodes && half.grad_steps > 0);
     let mut o = opts(&out);
     o.resume = true;
     let resumed = train(&full_cfg, &o).unwrap();
     assert_eq!(resumed.episodes, full.episodes);
-    let rows = std::fs::read_to_string(out.join("episodes.csv"))
-        .unwrap()
-        .lines()
-        .count();
-    assert_eq!(rows, 1 + 30, "each episode logged once");
-    // Fresh Adam moments on resume: a comparable, not identical, policy.
-    let ck = checkpoint::load(&out.join("checkpoint.pt")).unwrap();
-    assert_eq!(ck.meta.progress.episodes, 30);
-    assert!(resumed.grad_steps > 0);
+    assert_eq!(resumed.env_steps, full.env_steps);
+    assert_eq!(resumed.grad_steps, full.grad_steps);
+    let read = |p: &Path, f: &str| std::fs::read_to_string(p.join(f)).unwrap();
+    let rows = |text: String| -> Vec<String> {
+        // Every column but the wall-clock rates.
+        text.lines()
+            .map(|l| l.split(',').take(6).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    let full_dir = d.path().join("full");
+    assert_eq!(read(&out, "episodes.csv"), read(&full_dir, "episodes.csv"));
+    assert_eq!(
+        rows(read(&out, "learner.csv")),
+        rows(read(&full_dir, "learner.csv"))
+    );
+    assert_eq!(
+        std::fs::read(out.join("checkpoint.pt")).unwrap(),
+        std::fs::read(full_dir.join("checkpoint.pt")).unwrap(),
+        "weights, Adam's moments, replay, envs, queues, RNGs and counters all equal"
+    );
+}
+
+#[test]
+fn resume_refuses_overrides_that_contradict_the_saved_state() {
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config();
+    cfg.training.episodes = 5;
+    let out = d.path().join("run");
+    train(&cfg, &opts(&out)).unwrap();
+    let before = std::fs::read(out.join("checkpoint.pt")).unwrap();
+    let mut o = opts(&out);
+    o.resume = true;
+    for (key, change) in [
+        ("replay.alpha", "replay.alpha=0.7"),
+        ("replay.capacity", "replay.capacity=20000"),
+        ("env", "env.num_envs=8"),
+        ("agent.hidden", "agent.hidden=[8]"),
+        ("observation", "observation.encoding=paper"),
+        ("maneuvers", "maneuvers.ny_max=4"),
+        ("agent.n_step", "agent.n_step=4"),
+    ] {
+        let bad = uavroute::Config::from_yaml(&cfg.to_yaml(), &[change.to_string()]).unwrap();
+        let e = train(&bad, &o).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains(&format!("'{key}'")), "{change}: {msg}");
+        assert_eq!(uavroute::cli::exit_code(&e), 2, "{change}");
+        assert_eq!(
+            std::fs::read(out.join("checkpoint.pt")).unwrap(),
+            before,
+            "untouched"
+        );
+    }
+    // Keys the saved state does not depend on may change.
+    let mut more = cfg.clone();
+    more.training.episodes = 8;
+    more.agent.lr = 5e-4;
+    more.agent.eps_end = 0.0;
+    assert_eq!(train(&more, &o).unwrap().episodes, 8);
 }
 
 #[test]
@@ -129,7 +250,7 @@ fn an_occupied_folder_is_refused_without_force_or_resume() {
     let out = d.path().join("run");
     let mut cfg = tiny_config();
     cfg.training.episodes = 5;
-    cfg.training.eval_every = 0;
+    cfg.training.heldout_every = 0;
     train(&cfg, &opts(&out)).unwrap();
     let before = std::fs::read(out.join("checkpoint.pt")).unwrap();
     let e = train(&cfg, &opts(&out)).unwrap_err();
@@ -172,11 +293,19 @@ fn truncated_and_corrupt_checkpoints_give_clear_errors() {
     }
     let bad = d.path().join("flipped.pt");
     std::fs::write(&bad, &flipped).unwrap();
-    // A flip inside raw tensor bytes can go unnoticed by the archive; anything else
-    // must be an error that names the file. Never a panic.
-    match checkpoint::load(&bad) {
-        Err(e) => assert!(e.to_string().contains("flipped.pt"), "{e}"),
-        Ok(ck) => assert_eq!(ck.config, cfg),
+    // The checksum catches flips anywhere, raw tensor bytes included.
+    let e = checkpoint::load(&bad)
+        .err()
+        .expect("a flipped checkpoint must not load");
+    assert!(e.to_string().contains("flipped.pt"), "{e}");
+    for at in [bytes.len() / 10, bytes.len() / 2, bytes.len() * 9 / 10] {
+        let mut one = bytes.clone();
+        one[at] ^= 0x01;
+        std::fs::write(&bad, &one).unwrap();
+        assert!(
+            checkpoint::load(&bad).is_err(),
+            "one bit flipped at byte {at} went unnoticed"
+        );
     }
     let e = checkpoint::load(&d.path().join("missing.pt"))
         .err()

@@ -18,8 +18,8 @@ def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "tiny"
     uavroute(
         "train", "--quiet", "--out", out,
-        "--set", "training.episodes=40", "--set", "training.eval_every=20",
-        "--set", "training.eval_episodes=20", "--set", "training.checkpoint_every=20",
+        "--set", "training.episodes=40", "--set", "training.heldout_every=20",
+        "--set", "training.heldout_episodes=20", "--set", "training.checkpoint_every=20",
         "--set", "agent.warmup_steps=300", "--set", "env.max_steps=300",
         "--set", "logging.learner_every=10",
     )

@@ -56,7 +56,9 @@ fn check(msg: *mut c_char) -> Result<(), AdamError> {
         return Ok(());
     }
     // SAFETY: the shim returns a NUL-terminated malloc'ed string that we free once.
-    let text = unsafe { CStr::from_ptr(msg) }.to_string_lossy().into_owned();
+    let text = unsafe { CStr::from_ptr(msg) }
+        .to_string_lossy()
+        .into_owned();
     unsafe { uavroute_message_free(msg) };
     Err(AdamError(text))
 }
@@ -172,11 +174,12 @@ mod tests {
     use super::*;
     use tch::{nn, nn::OptimizerConfig, Device, Kind};
 
-    /// A parameter, a fixed sequence of gradients, and a loss that uses them.
+    /// A parameter with fixed values (no global RNG: tests run in parallel).
     fn setup(seed: i64) -> (nn::VarStore, Tensor) {
-        tch::manual_seed(seed);
         let vs = nn::VarStore::new(Device::Cpu);
-        let p = vs.root().randn("p", &[1031], 0.0, 1.0);
+        let p = vs.root().zeros("p", &[1031]);
+        let init = (Tensor::arange(1031, (Kind::Float, Device::Cpu)) * (0.7 + seed as f64)).cos();
+        tch::no_grad(|| p.shallow_clone().copy_(&init));
         (vs, p)
     }
 

@@ -6,11 +6,11 @@
 //! clipping and target copies are a handful of ops instead of a handful per tensor.
 //! Weights are stored `[in, out]`, so a layer is one `addmm` with no transpose; the
 //! training forward splits the flat tensor once (one backward node that concatenates
-//! the gradients), inference uses fixed views. [`Twin`] evaluates the online and the
-//! target critic as one batched pass (the Double-DQN target needs both on `s'`).
+//! the gradients), inference uses fixed views. [`PairedCritics`] evaluates the online and
+//! the target critic as one batched pass (the Double-DQN target needs both on `s'`).
 
 use crate::evaluate::policy::Policy;
-use crate::sim::env::{EnvBatch, OBS_DIM};
+use crate::sim::observation::Observations;
 use tch::{nn, Device, Kind, Tensor};
 
 /// One linear layer as views into the flat parameter.
@@ -69,6 +69,8 @@ pub struct Critic {
     layers: Vec<Layer>,
     /// `(in, out)` of every layer, in order.
     shapes: Vec<(i64, i64)>,
+    /// Input width: the encoded observation.
+    pub obs_dim: usize,
     /// Output width: the number of maneuvers.
     pub n_actions: usize,
 }
@@ -76,10 +78,10 @@ pub struct Critic {
 impl Critic {
     /// A freshly initialised critic: torch's default Linear init
     /// (weights and biases uniform in ±1/√fan_in) from torch's global generator.
-    pub fn new(hidden: &[usize], n_actions: usize, device: Device) -> Critic {
+    pub fn new(obs_dim: usize, hidden: &[usize], n_actions: usize, device: Device) -> Critic {
         let vs = nn::VarStore::new(device);
         let mut shapes = vec![];
-        let mut width = OBS_DIM as i64;
+        let mut width = obs_dim as i64;
         for &h in hidden.iter().chain([n_actions].iter()) {
             shapes.push((width, h as i64));
             width = h as i64;
@@ -99,6 +101,7 @@ impl Critic {
             flat,
             layers,
             shapes,
+            obs_dim,
             n_actions,
         }
     }
@@ -114,6 +117,42 @@ impl Critic {
                 v.push((format!("l{k}.bias"), l.bias.shallow_clone()));
             }
             v
+        })
+    }
+
+    /// The flat parameter (what the optimiser updates).
+    pub fn flat(&self) -> &Tensor {
+        &self.flat
+    }
+
+    /// Detached CPU copies of [`Critic::named_params`] (what checkpoints store).
+    pub fn named_copy(&self) -> Vec<(String, Tensor)> {
+        self.named_params()
+            .into_iter()
+            .map(|(n, t)| (n, t.detach().to_device(Device::Cpu).contiguous()))
+            .collect()
+    }
+
+    /// Writes saved weights (names and shapes as [`Critic::named_params`]) into the
+    /// parameters; every variable must be there with its shape.
+    pub fn load_named(&mut self, saved: &[(String, Tensor)]) -> anyhow::Result<()> {
+        tch::no_grad(|| {
+            for (name, mut var) in self.named_params() {
+                let t = saved
+                    .iter()
+                    .find(|(n, _)| *n == name)
+                    .map(|(_, t)| t)
+                    .ok_or_else(|| anyhow::anyhow!("saved weights lack '{name}'"))?;
+                if t.size() != var.size() {
+                    anyhow::bail!(
+                        "saved '{name}' has shape {:?}, the critic expects {:?}: the config's agent.hidden or observation.encoding differs from the weights'",
+                        t.size(),
+                        var.size()
+                    );
+                }
+                var.copy_(&t.to_device(var.device()));
+            }
+            Ok(())
         })
     }
 
@@ -156,7 +195,7 @@ impl Critic {
     pub fn greedy(&self, obs: &[f32], n: usize, actions: &mut [usize]) {
         let q = tch::no_grad(|| {
             let x = Tensor::from_slice(obs)
-                .view([n as i64, OBS_DIM as i64])
+                .view([n as i64, self.obs_dim as i64])
                 .to_device(self.vs.device());
             self.forward(&x).argmax(1, false).to_device(Device::Cpu)
         });
@@ -168,10 +207,10 @@ impl Critic {
 
     /// Q-values for flat encoded observations, as f32 rows (tests, reports).
     pub fn q_values(&self, obs: &[f32]) -> Vec<f32> {
-        let n = (obs.len() / OBS_DIM) as i64;
+        let n = (obs.len() / self.obs_dim) as i64;
         let q = tch::no_grad(|| {
             let x = Tensor::from_slice(obs)
-                .view([n, OBS_DIM as i64])
+                .view([n, self.obs_dim as i64])
                 .to_device(self.vs.device());
             self.forward(&x).to_kind(Kind::Float).to_device(Device::Cpu)
         });
@@ -184,14 +223,14 @@ impl Critic {
 /// ops of two forwards and no concatenation of their outputs (at k = 64, 25 µs
 /// against 30 µs; a `baddbmm` costs more per call than an `addmm`).
 #[derive(Debug)]
-pub struct Twin {
+pub struct PairedCritics {
     flat: Tensor,
     layers: Vec<Layer>,
 }
 
-impl Twin {
+impl PairedCritics {
     /// An (unfilled) stack shaped like `critic`.
-    pub fn like(critic: &Critic) -> Twin {
+    pub fn like(critic: &Critic) -> PairedCritics {
         tch::no_grad(|| {
             let total = critic.flat.size()[0];
             let flat = Tensor::zeros([2, total], (Kind::Float, critic.vs.device()));
@@ -203,7 +242,7 @@ impl Twin {
                 offset += i * o + o;
                 layers.push(Layer { weight: w, bias: b });
             }
-            Twin { flat, layers }
+            PairedCritics { flat, layers }
         })
     }
 
@@ -225,8 +264,15 @@ impl Twin {
 
 /// A critic acts greedily: no hidden exploration in evaluation.
 impl Policy for Critic {
-    fn act(&mut self, batch: &EnvBatch, actions: &mut [usize]) -> anyhow::Result<()> {
-        self.greedy(&batch.obs, batch.len(), actions);
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        if obs.dim != self.obs_dim {
+            anyhow::bail!(
+                "the critic reads {} encoded inputs, the environment gives {}: evaluate it on its own run's observation.encoding",
+                self.obs_dim,
+                obs.dim
+            );
+        }
+        self.greedy(obs.encoded, obs.n, actions);
         Ok(())
     }
 
@@ -242,7 +288,7 @@ mod tests {
     #[test]
     fn shapes_and_names_follow_the_config() {
         tch::manual_seed(0);
-        let c = Critic::new(&[20, 40, 40, 40], 5, Device::Cpu);
+        let c = Critic::new(3, &[20, 40, 40, 40], 5, Device::Cpu);
         let q = c.forward(&Tensor::zeros([7, 3], (Kind::Float, Device::Cpu)));
         assert_eq!(q.size(), [7, 5]);
         let p = c.named_params();
@@ -259,15 +305,15 @@ mod tests {
     }
 
     #[test]
-    fn twin_matches_both_critics() {
+    fn pair_matches_both_critics() {
         tch::manual_seed(2);
-        let online = Critic::new(&[20, 40], 5, Device::Cpu);
-        let target = Critic::new(&[20, 40], 5, Device::Cpu);
-        let mut twin = Twin::like(&online);
-        twin.load(&online, &target);
+        let online = Critic::new(3, &[20, 40], 5, Device::Cpu);
+        let target = Critic::new(3, &[20, 40], 5, Device::Cpu);
+        let mut pair = PairedCritics::like(&online);
+        pair.load(&online, &target);
         let obs: Vec<f32> = (0..12).map(|i| (i as f32 * 0.7).sin()).collect();
         let x = Tensor::from_slice(&obs).view([4, 3]);
-        let q = twin.forward(&x.unsqueeze(0).expand([2, 4, 3], false));
+        let q = pair.forward(&x.unsqueeze(0).expand([2, 4, 3], false));
         let pairs = [(0, online.forward(&x)), (1, target.forward(&x))];
         for (row, want) in pairs {
             let diff = (q.get(row) - want).abs().max().double_value(&[]);
@@ -278,7 +324,7 @@ mod tests {
     #[test]
     fn greedy_is_the_argmax_and_works_for_one_state() {
         tch::manual_seed(1);
-        let c = Critic::new(&[8], 5, Device::Cpu);
+        let c = Critic::new(3, &[8], 5, Device::Cpu);
         let obs = [0.1f32, 0.2, 0.3, 0.5, -0.5, 0.9];
         let q = c.q_values(&obs);
         let mut a = [9usize; 2];

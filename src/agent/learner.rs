@@ -2,14 +2,15 @@
 //! critics, Double-DQN targets, the importance-weighted loss, torch's Adam,
 //! target-network updates and ε-greedy action selection.
 
-use crate::agent::critic::{Critic, Twin};
+use crate::agent::adam::{Adam, AdamState};
+use crate::agent::critic::{Critic, PairedCritics};
 use crate::agent::replay::Batch;
 use crate::config::{AgentConfig, Config, ConfigError, Loss};
 use crate::seeding::{derived_seed, stream_rng, Domain};
-use crate::sim::env::OBS_DIM;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+use serde::{Deserialize, Serialize};
+use tch::{Device, Kind, Tensor};
 
 /// Serialises seeding and initialisation of torch's global generator.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -37,15 +38,33 @@ pub struct Learner {
     pub online: Critic,
     pub target: Critic,
     /// Both critics stacked for the batched target pass; reloaded every step.
-    twin: Twin,
-    opt: nn::Optimizer,
+    pair: PairedCritics,
+    opt: Adam,
     cfg: AgentConfig,
     /// Gradient steps taken so far (drives the hard target-copy schedule).
-    pub grad_steps: u64,
+    grad_steps: u64,
     /// ε-greedy draws.
-    pub rng: ChaCha8Rng,
+    rng: ChaCha8Rng,
     /// Reused per-step buffers (no allocation in the hot loop).
     buf: Buffers,
+}
+
+/// The learner's counters and RNG (the JSON side of its checkpoint state).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnerCounters {
+    pub grad_steps: u64,
+    pub rng: ChaCha8Rng,
+}
+
+/// Everything the learner owns, for checkpoints: both critics' weights (named as in
+/// [`Critic::named_params`]), Adam's state and the counters.
+#[derive(Debug)]
+pub struct LearnerState {
+    pub online: Vec<(String, Tensor)>,
+    pub target: Vec<(String, Tensor)>,
+    /// `None` before the first gradient step.
+    pub adam: Option<AdamState>,
+    pub counters: LearnerCounters,
 }
 
 /// Flat host-side buffers of one gradient step.
@@ -107,25 +126,24 @@ impl Learner {
     pub fn new(cfg: &Config, n_actions: usize) -> Result<Learner, ConfigError> {
         let a = &cfg.agent;
         let dev = device(a)?;
-        tch::set_num_threads(a.threads as i32);
-        flush_denormals();
+        crate::runtime::configure_torch(a.threads);
+        let obs_dim = cfg.observation.encoding.dim();
         // torch's generator is global: hold a lock from seeding to the last draw so
         // learners built on other threads cannot interleave (reproducible init).
         let (online, mut target) = {
             let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
             tch::manual_seed(derived_seed(cfg.seed, Domain::Agent));
             (
-                Critic::new(&a.hidden, n_actions, dev),
-                Critic::new(&a.hidden, n_actions, dev),
+                Critic::new(obs_dim, &a.hidden, n_actions, dev),
+                Critic::new(obs_dim, &a.hidden, n_actions, dev),
             )
         };
         target.vs.copy(&online.vs).expect("same shapes");
         target.freeze();
-        let opt = nn::Adam::default()
-            .build(&online.vs, a.lr)
+        let opt = Adam::new(online.flat(), a.lr)
             .map_err(|e| ConfigError(format!("cannot build Adam: {e}")))?;
         Ok(Learner {
-            twin: Twin::like(&online),
+            pair: PairedCritics::like(&online),
             online,
             target,
             opt,
@@ -134,6 +152,37 @@ impl Learner {
             rng: stream_rng(cfg.seed, Domain::Agent, 0),
             buf: Buffers::default(),
         })
+    }
+
+    /// Rebuilds a learner from its saved state under `cfg` (the config that saved it).
+    pub fn restore(cfg: &Config, n_actions: usize, s: &LearnerState) -> anyhow::Result<Learner> {
+        let mut l = Learner::new(cfg, n_actions)?;
+        l.online.load_named(&s.online)?;
+        l.target.load_named(&s.target)?;
+        if let Some(adam) = &s.adam {
+            l.opt.restore(adam)?;
+        }
+        l.grad_steps = s.counters.grad_steps;
+        l.rng = s.counters.rng.clone();
+        Ok(l)
+    }
+
+    /// A copy of everything the learner owns.
+    pub fn state(&self) -> LearnerState {
+        LearnerState {
+            online: self.online.named_copy(),
+            target: self.target.named_copy(),
+            adam: self.opt.state(),
+            counters: LearnerCounters {
+                grad_steps: self.grad_steps,
+                rng: self.rng.clone(),
+            },
+        }
+    }
+
+    /// Gradient steps taken so far.
+    pub fn grad_steps(&self) -> u64 {
+        self.grad_steps
     }
 
     /// ε of the linear schedule after `env_steps` environment steps.
@@ -171,18 +220,18 @@ impl Learner {
     /// autograd back-propagates that ∂loss/∂Q through the critic, via
     /// `sum(Q ⊙ ∂loss/∂Q)` whose gradient is the loss's. A non-finite Q-value or TD
     /// error stops before the weights are touched.
-    pub fn learn(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
+    pub fn learn(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> anyhow::Result<LearnStats> {
         let k = b.index.len();
         let n_a = self.online.n_actions;
         let dev = self.online.vs.device();
-        let (k64, d) = (k as i64, OBS_DIM as i64);
+        let (k64, d) = (k as i64, self.online.obs_dim as i64);
         self.stage(b);
         let states = Tensor::from_slice(&self.buf.states).to_device(dev);
         let obs = states.narrow(0, 0, k64 * d).view([k64, d]);
         let next = states.narrow(0, k64 * d, 2 * k64 * d).view([2, k64, d]);
 
-        self.twin.load(&self.online, &self.target);
-        let q_next = self.twin.forward(&next);
+        self.pair.load(&self.online, &self.target);
+        let q_next = self.pair.forward(&next);
         copy_out(&q_next, &mut self.buf.q_next);
         let q = self.online.forward_train(&obs);
         copy_out(&q, &mut self.buf.q);
@@ -191,12 +240,12 @@ impl Learner {
         let dq = Tensor::from_slice(&self.buf.dq)
             .view([k64, n_a as i64])
             .to_device(dev);
-        self.opt.zero_grad();
+        self.opt.zero_grad()?;
         (&q * &dq).sum(Kind::Float).backward();
         if let Some(c) = self.cfg.grad_clip {
             self.online.clip_grad_norm(c);
         }
-        self.opt.step();
+        self.opt.step()?;
         self.grad_steps += 1;
         self.update_target();
         Ok(stats)
@@ -208,7 +257,6 @@ impl Learner {
     fn td_and_slopes(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
         let k = b.index.len();
         let n_a = self.online.n_actions;
-        let (gamma, bootstrap) = (self.cfg.gamma as f32, self.cfg.time_limit_bootstrap);
         let Buffers { q_next, q, dq, .. } = &mut self.buf;
         let (online_next, target_next) = q_next.split_at(k * n_a);
         dq.clear();
@@ -217,16 +265,11 @@ impl Learner {
         let (mut loss, mut sum_q, mut sum_td) = (0.0f64, 0.0f64, 0.0f64);
         for i in 0..k {
             let row = i * n_a..(i + 1) * n_a;
-            let done = if bootstrap {
-                b.terminated[i]
-            } else {
-                b.terminated[i].max(b.truncated[i])
-            };
             let y = ddqn_target(
                 &online_next[row.clone()],
                 &target_next[row],
                 b.reward[i],
-                gamma * (1.0 - done),
+                b.discount[i],
             );
             let at = i * n_a + b.action[i] as usize;
             let td = y - q[at];
@@ -291,32 +334,6 @@ impl Learner {
     pub fn sync_target(&mut self) {
         self.target.vs.copy(&self.online.vs).expect("same shapes");
     }
-
-    /// Re-creates Adam (fresh moments) at the configured rate: used on resume,
-    /// since tch exposes no way to save torch's Adam state.
-    pub fn reset_optimizer(&mut self) {
-        self.opt = nn::Adam::default()
-            .build(&self.online.vs, self.cfg.lr)
-            .expect("Adam builds on an existing VarStore");
-    }
-}
-
-/// Sets flush-to-zero and denormals-are-zero for this thread's float unit (what
-/// `torch.set_flush_denormal(True)` does; tch does not expose it). Adam's second
-/// moment of a weight whose gradient is zero (a dead ReLU unit) decays by β₂ per
-/// step through the subnormal range for thousands of steps, and every op that
-/// touches a subnormal is many times slower: Adam's `mul` and `addcdiv` kernels were
-/// 9.5 % of a training run's profile before this and under 1 % after.
-pub fn flush_denormals() {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: reads and writes this thread's MXCSR register only; FTZ (bit 15) and
-    // DAZ (bit 6) change how subnormal floats round, nothing else.
-    unsafe {
-        let mut csr: u32 = 0;
-        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
-        csr |= (1 << 15) | (1 << 6);
-        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack));
-    }
 }
 
 /// Copies a float tensor's values into a reused host buffer (a read: no autograd node,
@@ -355,8 +372,8 @@ mod tests {
             action: (0..k).map(|i| (i * 7 % 5) as i64).collect(),
             reward: (0..k).map(|i| f(i, 1.3) * 2.0).collect(),
             next_obs: (0..k * 3).map(|i| f(i, 0.91)).collect(),
-            terminated: (0..k).map(|i| (i % 4 == 0) as u8 as f32).collect(),
-            truncated: (0..k).map(|i| (i % 5 == 1) as u8 as f32).collect(),
+            // Terminal (0), one-step (γ) and three-step (γ³) discounts.
+            discount: (0..k).map(|i| [0.0, 0.99, 0.970299][i % 3]).collect(),
             weight: (0..k).map(|i| 0.2 + (i % 3) as f32 * 0.4).collect(),
         }
     }
@@ -372,12 +389,7 @@ mod tests {
             .forward(&next)
             .gather(1, &a_star, false)
             .squeeze_dim(1);
-        let done = if l.cfg.time_limit_bootstrap {
-            t(&b.terminated)
-        } else {
-            t(&b.terminated).maximum(&t(&b.truncated))
-        };
-        let y = t(&b.reward) + (1.0 - done) * q_next * l.cfg.gamma;
+        let y = t(&b.reward) + t(&b.discount) * q_next;
         let action = Tensor::from_slice(&b.action).unsqueeze(1);
         let q = l
             .online
@@ -395,12 +407,11 @@ mod tests {
 
     #[test]
     fn gradient_equals_autograd_of_the_written_out_loss() {
-        for (loss, bootstrap) in [(Loss::Mse, true), (Loss::Huber, false)] {
+        for loss in [Loss::Mse, Loss::Huber] {
             let mut c = cfg();
             c.agent.lr = 0.0; // Adam moves nothing: the gradient is of these weights
             c.agent.grad_clip = None;
             c.agent.loss = loss;
-            c.agent.time_limit_bootstrap = bootstrap;
             c.agent.target_update_every = 1000;
             let mut l = Learner::new(&c, 5).unwrap();
             // Make the target differ from the online net.
@@ -437,8 +448,7 @@ mod tests {
             action: vec![0; k],
             reward: vec![1.0; k],
             next_obs: vec![0.2; k * 3],
-            terminated: vec![1.0; k],
-            truncated: vec![0.0; k],
+            discount: vec![0.0; k],
             weight: vec![1.0; k],
         }
     }
@@ -471,12 +481,17 @@ mod tests {
         c.agent.tau = Some(0.5);
         let mut l = Learner::new(&c, 5).unwrap();
         let mut td = vec![];
-        let before: Vec<f32> = l.target.q_values(&[0.1, 0.1, 0.1]);
+        // Make θ⁻ differ from θ, then check θ⁻ ← τ·θ + (1 − τ)·θ⁻ after one step.
+        tch::no_grad(|| {
+            let _ = l.target.flat().shallow_clone().g_mul_scalar_(-0.5);
+        });
+        let old_target = l.target.flat().copy();
         l.learn(&batch(4), &mut td).unwrap();
-        let after = l.target.q_values(&[0.1, 0.1, 0.1]);
-        let online = l.online.q_values(&[0.1, 0.1, 0.1]);
-        assert_ne!(before, after);
-        assert_ne!(after, online);
+        let want = l.online.flat() * 0.5 + &old_target * 0.5;
+        let err = (l.target.flat() - &want).abs().max().double_value(&[]);
+        assert!(err < 1e-7, "soft update off by {err}");
+        assert!(!l.target.flat().equal(l.online.flat()));
+        assert!(!l.target.flat().equal(&old_target));
     }
 
     #[test]

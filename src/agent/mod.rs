@@ -4,5 +4,6 @@
 pub mod adam;
 pub mod critic;
 pub mod learner;
+pub mod nstep;
 pub mod replay;
 pub mod sumtree;

@@ -2,12 +2,13 @@
 //! (paper eq. 12–16) or uniform replay, behind one type.
 //!
 //! Transitions live once in flat arrays, a ring of `capacity` slots; a sampled batch
-//! is copied into reusable flat buffers that become one tensor per field.
+//! is copied into reusable flat buffers that become one tensor per field. Each
+//! transition carries its own bootstrap discount (`agent::nstep`): `γ^m`, or 0 after
+//! a true termination.
 
 use crate::agent::sumtree::SumTree;
 use crate::config::{ReplayConfig, ReplayKind};
 use crate::seeding::{stream_rng, Domain};
-use crate::sim::env::OBS_DIM;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -19,21 +20,45 @@ pub enum ReplayError {
     NonFiniteTd { index: usize, value: f32 },
     #[error("index {index} is not a stored transition (memory holds {len})")]
     BadIndex { index: usize, len: usize },
+    #[error("saved replay state does not fit: {0}")]
+    BadState(String),
 }
 
 /// The stored transitions, flat, one row per slot.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Transitions {
-    /// Encoded observations `[capacity, OBS_DIM]`.
+    /// Encoded observations `[rows, obs_dim]`.
     pub obs: Vec<f32>,
     pub action: Vec<i64>,
+    /// n-step return `Σ γ^k r` (the plain reward for n = 1).
     pub reward: Vec<f32>,
-    /// Encoded next observations `[capacity, OBS_DIM]`.
+    /// Encoded observations n steps later `[rows, obs_dim]`.
     pub next_obs: Vec<f32>,
-    /// 1.0 where the episode truly terminated (success or failure).
-    pub terminated: Vec<f32>,
-    /// 1.0 where the episode hit the time limit (bootstrapped unless configured not to).
-    pub truncated: Vec<f32>,
+    /// Bootstrap factor of the target: `γ^m`, 0 after a true termination.
+    pub discount: Vec<f32>,
+}
+
+impl Transitions {
+    fn zeros(rows: usize, obs_dim: usize) -> Transitions {
+        Transitions {
+            obs: vec![0.0; rows * obs_dim],
+            action: vec![0; rows],
+            reward: vec![0.0; rows],
+            next_obs: vec![0.0; rows * obs_dim],
+            discount: vec![0.0; rows],
+        }
+    }
+
+    /// The first `rows` rows.
+    fn head(&self, rows: usize, obs_dim: usize) -> Transitions {
+        Transitions {
+            obs: self.obs[..rows * obs_dim].to_vec(),
+            action: self.action[..rows].to_vec(),
+            reward: self.reward[..rows].to_vec(),
+            next_obs: self.next_obs[..rows * obs_dim].to_vec(),
+            discount: self.discount[..rows].to_vec(),
+        }
+    }
 }
 
 /// Scalar state of the memory besides its arrays (saved in checkpoints).
@@ -47,6 +72,16 @@ pub struct ReplayMeta {
     pub rng: ChaCha8Rng,
 }
 
+/// Everything a memory holds, for checkpoints: the stored rows, their leaf priorities
+/// `p_i^α` (empty for uniform replay) and the scalar state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayState {
+    pub obs_dim: usize,
+    pub data: Transitions,
+    pub leaves: Vec<f64>,
+    pub meta: ReplayMeta,
+}
+
 /// One sampled minibatch, flat, reused between samples.
 #[derive(Debug, Clone, Default)]
 pub struct Batch {
@@ -55,8 +90,7 @@ pub struct Batch {
     pub action: Vec<i64>,
     pub reward: Vec<f32>,
     pub next_obs: Vec<f32>,
-    pub terminated: Vec<f32>,
-    pub truncated: Vec<f32>,
+    pub discount: Vec<f32>,
     /// Normalised importance-sampling weights (all 1 for uniform replay).
     pub weight: Vec<f32>,
 }
@@ -64,25 +98,18 @@ pub struct Batch {
 /// The replay memory.
 #[derive(Debug, Clone)]
 pub struct Replay {
-    pub cfg: ReplayConfig,
-    pub data: Transitions,
-    pub meta: ReplayMeta,
+    cfg: ReplayConfig,
+    obs_dim: usize,
+    data: Transitions,
+    meta: ReplayMeta,
     /// Leaves hold `p_i^α`, `p_i = |δ_i| + ε` (eq. 12–13); `None` for uniform replay.
     tree: Option<SumTree>,
 }
 
 impl Replay {
-    /// An empty memory; its sampler draws from the run seed's agent domain.
-    pub fn new(cfg: &ReplayConfig, seed: u64) -> Replay {
-        let c = cfg.capacity;
-        let data = Transitions {
-            obs: vec![0.0; c * OBS_DIM],
-            action: vec![0; c],
-            reward: vec![0.0; c],
-            next_obs: vec![0.0; c * OBS_DIM],
-            terminated: vec![0.0; c],
-            truncated: vec![0.0; c],
-        };
+    /// An empty memory of `obs_dim`-wide observations; its sampler draws from the run
+    /// seed's agent domain.
+    pub fn new(cfg: &ReplayConfig, obs_dim: usize, seed: u64) -> Replay {
         let meta = ReplayMeta {
             len: 0,
             pos: 0,
@@ -90,36 +117,67 @@ impl Replay {
             beta: cfg.beta0,
             rng: stream_rng(seed, Domain::Agent, 1),
         };
-        let tree = (cfg.kind == ReplayKind::Prioritized).then(|| SumTree::new(c));
+        let tree = (cfg.kind == ReplayKind::Prioritized).then(|| SumTree::new(cfg.capacity));
         Replay {
             cfg: cfg.clone(),
-            data,
+            obs_dim,
+            data: Transitions::zeros(cfg.capacity, obs_dim),
             meta,
             tree,
         }
     }
 
-    /// Rebuilds a memory from saved arrays, leaf priorities and meta.
-    pub fn from_parts(
-        cfg: &ReplayConfig,
-        data: Transitions,
-        leaves: &[f64],
-        meta: ReplayMeta,
-    ) -> Replay {
-        let mut r = Replay {
-            cfg: cfg.clone(),
-            data,
-            meta,
-            tree: None,
-        };
-        if cfg.kind == ReplayKind::Prioritized {
-            let mut t = SumTree::new(cfg.capacity);
-            for (i, &p) in leaves.iter().enumerate() {
-                t.set(i, p);
-            }
-            r.tree = Some(t);
+    /// A copy of the memory's state (the stored rows only).
+    pub fn state(&self) -> ReplayState {
+        ReplayState {
+            obs_dim: self.obs_dim,
+            data: self.data.head(self.meta.len, self.obs_dim),
+            leaves: self.leaves(),
+            meta: self.meta.clone(),
         }
-        r
+    }
+
+    /// Rebuilds a memory from saved state under `cfg`, which must be the config that
+    /// saved it (the trainer refuses resume overrides of replay keys).
+    pub fn restore(cfg: &ReplayConfig, s: ReplayState) -> Result<Replay, ReplayError> {
+        let (len, d) = (s.meta.len, s.obs_dim);
+        let bad = |m: String| Err(ReplayError::BadState(m));
+        if len > cfg.capacity || s.meta.pos >= cfg.capacity {
+            return bad(format!(
+                "{len} transitions at slot {} do not fit replay.capacity = {}",
+                s.meta.pos, cfg.capacity
+            ));
+        }
+        let t = &s.data;
+        if t.obs.len() != len * d
+            || t.next_obs.len() != len * d
+            || t.action.len() != len
+            || t.reward.len() != len
+            || t.discount.len() != len
+        {
+            return bad(format!("arrays are not {len} rows of width {d}"));
+        }
+        let prioritized = cfg.kind == ReplayKind::Prioritized;
+        if prioritized && s.leaves.len() != len {
+            return bad(format!("{} leaf priorities for {len} rows", s.leaves.len()));
+        }
+        let mut r = Replay::new(cfg, d, 0);
+        for (dst, src) in [
+            (&mut r.data.obs, &t.obs),
+            (&mut r.data.next_obs, &t.next_obs),
+        ] {
+            dst[..src.len()].copy_from_slice(src);
+        }
+        r.data.action[..len].copy_from_slice(&t.action);
+        r.data.reward[..len].copy_from_slice(&t.reward);
+        r.data.discount[..len].copy_from_slice(&t.discount);
+        if let Some(tree) = &mut r.tree {
+            for (i, &p) in s.leaves.iter().enumerate() {
+                tree.set(i, p);
+            }
+        }
+        r.meta = s.meta;
+        Ok(r)
     }
 
     /// Leaf priorities `p_i^α` of the stored slots (empty for uniform replay).
@@ -140,6 +198,11 @@ impl Replay {
         self.meta.len == 0
     }
 
+    /// Current IS exponent β.
+    pub fn beta(&self) -> f64 {
+        self.meta.beta
+    }
+
     /// Stores one transition over the oldest slot, at the maximum priority so far.
     pub fn push(
         &mut self,
@@ -147,24 +210,21 @@ impl Replay {
         action: usize,
         reward: f32,
         next_obs: &[f32],
-        terminated: bool,
-        truncated: bool,
+        discount: f32,
     ) {
-        let i = self.meta.pos;
+        let (i, w) = (self.meta.pos, self.obs_dim);
         let d = &mut self.data;
-        d.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(obs);
-        d.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(next_obs);
+        d.obs[i * w..(i + 1) * w].copy_from_slice(obs);
+        d.next_obs[i * w..(i + 1) * w].copy_from_slice(next_obs);
         d.action[i] = action as i64;
         d.reward[i] = reward;
-        d.terminated[i] = f32::from(u8::from(terminated));
-        d.truncated[i] = f32::from(u8::from(truncated));
+        d.discount[i] = discount;
         if let Some(t) = &mut self.tree {
             t.set(i, self.meta.max_priority.powf(self.cfg.alpha));
         }
         self.meta.pos = (i + 1) % self.cfg.capacity;
         self.meta.len = (self.meta.len + 1).min(self.cfg.capacity);
     }
-
     /// Samples `k` transitions into `batch`: stratified over `k` equal segments of the
     /// priority mass with IS weights `(min_j P(j) / P(i))^β` (eq. 14–16), then anneals
     /// β by `β_inc`; or uniformly with weight 1.
@@ -198,22 +258,19 @@ impl Replay {
     }
 
     fn gather(&self, b: &mut Batch) {
-        let d = &self.data;
+        let (d, w) = (&self.data, self.obs_dim);
         b.obs.clear();
         b.next_obs.clear();
         b.action.clear();
         b.reward.clear();
-        b.terminated.clear();
-        b.truncated.clear();
+        b.discount.clear();
         for &i in &b.index {
-            b.obs
-                .extend_from_slice(&d.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            b.obs.extend_from_slice(&d.obs[i * w..(i + 1) * w]);
             b.next_obs
-                .extend_from_slice(&d.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+                .extend_from_slice(&d.next_obs[i * w..(i + 1) * w]);
             b.action.push(d.action[i]);
             b.reward.push(d.reward[i]);
-            b.terminated.push(d.terminated[i]);
-            b.truncated.push(d.truncated[i]);
+            b.discount.push(d.discount[i]);
         }
     }
 
@@ -260,13 +317,13 @@ mod tests {
     fn fill(r: &mut Replay, n: usize) {
         for i in 0..n {
             let o = [i as f32, 0.0, 0.0];
-            r.push(&o, i % 5, i as f32, &o, i % 7 == 0, i % 11 == 0);
+            r.push(&o, i % 5, i as f32, &o, (i % 7) as f32 * 0.1);
         }
     }
 
     #[test]
     fn wraps_around_at_capacity() {
-        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 8), 1);
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 8), 3, 1);
         fill(&mut r, 13);
         assert_eq!(r.len(), 8);
         assert_eq!(r.meta.pos, 5);
@@ -281,7 +338,7 @@ mod tests {
         let n = 20;
         let mut c = cfg(ReplayKind::Prioritized, n);
         c.beta_inc = 0.0;
-        let mut r = Replay::new(&c, 3);
+        let mut r = Replay::new(&c, 3, 3);
         fill(&mut r, n);
         let td: Vec<f32> = (0..n).map(|i| (i as f32 + 1.0) * 0.3).collect();
         let idx: Vec<usize> = (0..n).collect();
@@ -318,7 +375,7 @@ mod tests {
         let mut c = cfg(ReplayKind::Prioritized, n);
         c.beta0 = 0.4;
         c.beta_inc = 0.1;
-        let mut r = Replay::new(&c, 5);
+        let mut r = Replay::new(&c, 3, 5);
         fill(&mut r, n);
         let td: Vec<f32> = (0..n).map(|i| 0.1 + i as f32).collect();
         r.update_priorities(&(0..n).collect::<Vec<_>>(), &td)
@@ -353,7 +410,7 @@ mod tests {
 
     #[test]
     fn new_transitions_enter_at_the_max_priority() {
-        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 1);
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 3, 1);
         fill(&mut r, 2);
         r.update_priorities(&[0], &[5.0]).unwrap();
         fill(&mut r, 1);
@@ -364,7 +421,7 @@ mod tests {
 
     #[test]
     fn non_finite_td_is_refused_and_zero_stays_sampleable() {
-        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 1);
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 4), 3, 1);
         fill(&mut r, 4);
         let e = r.update_priorities(&[1], &[f32::NAN]).unwrap_err();
         assert!(e.to_string().contains("not finite"));
@@ -375,7 +432,7 @@ mod tests {
 
     #[test]
     fn uniform_replay_has_unit_weights_and_covers_the_memory() {
-        let mut r = Replay::new(&cfg(ReplayKind::Uniform, 16), 2);
+        let mut r = Replay::new(&cfg(ReplayKind::Uniform, 16), 3, 2);
         fill(&mut r, 16);
         let mut b = Batch::default();
         let mut seen = [false; 16];
@@ -394,16 +451,49 @@ mod tests {
     }
 
     #[test]
+    fn state_round_trips_and_sampling_continues_identically() {
+        for kind in [ReplayKind::Prioritized, ReplayKind::Uniform] {
+            let c = cfg(kind, 16);
+            let mut r = Replay::new(&c, 3, 9);
+            fill(&mut r, 11);
+            r.update_priorities(&[2, 5], &[3.0, 0.5]).unwrap();
+            let mut back = Replay::restore(&c, r.state()).unwrap();
+            assert_eq!(back.state(), r.state());
+            let (mut a, mut b) = (Batch::default(), Batch::default());
+            for _ in 0..5 {
+                r.sample(4, &mut a);
+                back.sample(4, &mut b);
+                assert_eq!(a.index, b.index);
+                assert_eq!(a.weight, b.weight);
+                fill(&mut r, 3);
+                fill(&mut back, 3);
+            }
+            assert_eq!(back.state(), r.state());
+        }
+    }
+
+    #[test]
+    fn restore_refuses_a_state_that_does_not_fit() {
+        let c = cfg(ReplayKind::Prioritized, 16);
+        let mut r = Replay::new(&c, 3, 9);
+        fill(&mut r, 11);
+        let small = cfg(ReplayKind::Prioritized, 8);
+        assert!(Replay::restore(&small, r.state()).is_err());
+        let mut cut = r.state();
+        cut.data.reward.pop();
+        assert!(Replay::restore(&c, cut).is_err());
+    }
+
+    #[test]
     fn batch_fields_follow_the_index() {
-        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 32), 4);
+        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 32), 3, 4);
         fill(&mut r, 32);
         let mut b = Batch::default();
         r.sample(16, &mut b);
         for (k, &i) in b.index.iter().enumerate() {
             assert_eq!(b.obs[k * 3], i as f32);
             assert_eq!(b.action[k], (i % 5) as i64);
-            assert_eq!(b.terminated[k], f32::from(u8::from(i % 7 == 0)));
-            assert_eq!(b.truncated[k], f32::from(u8::from(i % 11 == 0)));
+            assert_eq!(b.discount[k], (i % 7) as f32 * 0.1);
         }
     }
 }

@@ -73,7 +73,7 @@ fn resolve(spec: &str, cfg_args: &ConfigArgs) -> Result<(Box<dyn Policy>, Config
                 let cfg = with_overrides(p.config()?)?;
                 Ok((Box::new(p), cfg))
             } else {
-                let (critic, cfg) = export::critic_from_checkpoint(path)?;
+                let (critic, cfg) = crate::training::checkpoint::load_critic(path)?;
                 Ok((Box::new(critic), with_overrides(cfg)?))
             }
         }
@@ -94,7 +94,7 @@ fn evaluate(
 ) -> Result<(Report, rollout::Rollout)> {
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
     let mut rep = eval::report(&policy.name(), &r.ends, task.dt, refs);
-    tch::set_num_threads(1);
+    crate::runtime::configure_torch(1);
     rep.latency = Some(eval::latency(
         task,
         policy,
@@ -144,7 +144,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         "policy": a.policy,
         "seed": cfg.eval.seed,
         "episodes": cfg.eval.episodes,
-        "config_hash": export::fnv1a(cfg.to_yaml().as_bytes()),
+        "config_hash": crate::fingerprint::fnv1a(cfg.to_yaml().as_bytes()),
         "reports": reports,
     });
     crate::atomic::write(&a.out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
@@ -186,7 +186,10 @@ fn cached_reference(
     );
     let path = Path::new(&cfg.logging.runs_dir)
         .join(".reference-cache")
-        .join(format!("{}.json", export::fnv1a(key.as_bytes())));
+        .join(format!(
+            "{}.json",
+            crate::fingerprint::fnv1a(key.as_bytes())
+        ));
     if let Some(v) = std::fs::read(&path)
         .ok()
         .and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok())

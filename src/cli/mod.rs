@@ -54,7 +54,7 @@ pub fn run() -> Result<()> {
     let cli = Cli::parse();
     // Every subcommand runs torch on this thread: the same float mode for training,
     // its held-out evaluations, `eval` and `export`.
-    crate::agent::learner::flush_denormals();
+    crate::runtime::flush_denormals();
     match cli.command {
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),

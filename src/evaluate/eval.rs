@@ -161,23 +161,23 @@ pub fn latency(
     let one = EnvBatch::with_starts(task.clone(), 1, starts[..1].to_vec());
     let mut a = [0usize];
     for _ in 0..200 {
-        policy.act(&one, &mut a)?;
+        policy.act(&one.observations(), &mut a)?;
     }
     let mut times = Vec::with_capacity(reps);
     for _ in 0..reps {
         let t = Instant::now();
-        policy.act(&one, &mut a)?;
+        policy.act(&one.observations(), &mut a)?;
         times.push(t.elapsed().as_secs_f64() * 1e6);
     }
     times.sort_by(f64::total_cmp);
     let many: Vec<Start> = (0..batch).map(|i| starts[i % starts.len()]).collect();
     let big = EnvBatch::with_starts(task.clone(), batch, many);
     let mut acts = vec![0usize; batch];
-    policy.act(&big, &mut acts)?;
+    policy.act(&big.observations(), &mut acts)?;
     let rounds = (200_000 / batch).clamp(5, 2000);
     let t = Instant::now();
     for _ in 0..rounds {
-        policy.act(&big, &mut acts)?;
+        policy.act(&big.observations(), &mut acts)?;
     }
     let per_s = (rounds * batch) as f64 / t.elapsed().as_secs_f64();
     Ok(Latency {

@@ -1,14 +1,15 @@
 //! The policy interface shared by the learned critic and the baselines (SPEC §9).
 
 use crate::seeding::{stream_rng, Domain};
-use crate::sim::env::{bearing, EnvBatch, Task, OBS_DIM};
+use crate::sim::env::Task;
+use crate::sim::observation::{bearing, Observations};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 /// Picks one action per env of a batch from its current observations.
 pub trait Policy {
     /// Writes `actions[i]` for every env i (idle envs may get any action).
-    fn act(&mut self, batch: &EnvBatch, actions: &mut [usize]) -> anyhow::Result<()>;
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()>;
     /// Name for reports.
     fn name(&self) -> String;
 }
@@ -29,7 +30,7 @@ impl RandomPolicy {
 }
 
 impl Policy for RandomPolicy {
-    fn act(&mut self, _batch: &EnvBatch, actions: &mut [usize]) -> anyhow::Result<()> {
+    fn act(&mut self, _obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         for a in actions.iter_mut() {
             *a = self.rng.gen_range(0..self.n_actions);
         }
@@ -73,9 +74,9 @@ impl PursuitPolicy {
 }
 
 impl Policy for PursuitPolicy {
-    fn act(&mut self, batch: &EnvBatch, actions: &mut [usize]) -> anyhow::Result<()> {
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         for (i, a) in actions.iter_mut().enumerate() {
-            let o = &batch.obs_raw[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let o = obs.raw_row(i);
             *a = self.action_for(bearing(o[1] as f64, o[2] as f64));
         }
         Ok(())

@@ -290,6 +290,7 @@ mod tests {
     use crate::evaluate::rollout::episode_starts;
     use crate::seeding::Domain;
     use crate::sim::env::{EnvBatch, Outcome, StepOut};
+    use crate::sim::observation::{bearing, target_azimuth};
 
     fn task(area: f64) -> Task {
         let mut c = Config::default();
@@ -400,8 +401,8 @@ mod tests {
         // Every sequence, for starts the target is ahead of (optimum within 14 steps).
         let mut full = 0;
         for &s in &near {
-            let raw = crate::sim::env::observe(s.x, s.z, s.psi);
-            let ahead = crate::sim::env::bearing(raw[1], raw[2]).abs() < 1.0 && raw[0] < 3500.0;
+            let (d, psi_t) = (s.x.hypot(s.z), target_azimuth(s.x, s.z));
+            let ahead = bearing(psi_t, s.psi).abs() < 1.0 && d < 3500.0;
             if ahead {
                 check(
                     r.solve(s).map(|p| p.time),

@@ -59,7 +59,7 @@ pub fn run(
     };
     note_starts(&batch, &mut traj);
     while batch.any_active() {
-        policy.act(&batch, &mut actions)?;
+        policy.act(&batch.observations(), &mut actions)?;
         let before: Vec<usize> = batch.state.episode.clone();
         batch.step(&actions, &mut out);
         if !record.is_empty() {

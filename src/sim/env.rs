@@ -6,17 +6,15 @@
 //! finished episode apart from the first observation of the next one, with
 //! termination and time-limit truncation kept apart.
 
-use crate::config::{Config, Encoding, Integrator, Shaping};
+use crate::config::{Config, Integrator, Shaping};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
 use crate::sim::maneuvers::ManeuverLibrary;
+use crate::sim::observation::{wrap_2pi, Observations, Observer};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{PI, TAU};
-
-/// Width of an observation, raw `(D_T, ψ_T, ψ)` or encoded.
-pub const OBS_DIM: usize = 3;
+use std::f64::consts::TAU;
 
 /// Why an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -66,8 +64,6 @@ pub struct Start {
 pub struct Task {
     pub half: f64,
     pub d_min: f64,
-    /// Area diagonal: the D_T normaliser (SPEC §4).
-    pub d_max: f64,
     pub max_steps: u32,
     pub dt: f64,
     pub substeps: u32,
@@ -79,7 +75,8 @@ pub struct Task {
     pub r_failure: f64,
     /// `v_max·Ts` of eq. 8.
     pub step_scale: f64,
-    pub encoding: Encoding,
+    /// Raw fields and their encoding (SPEC §4).
+    pub observer: Observer,
     pub maneuvers: ManeuverLibrary,
 }
 
@@ -90,7 +87,6 @@ impl Task {
         Task {
             half: e.area_size / 2.0,
             d_min: e.d_min,
-            d_max: e.area_size * std::f64::consts::SQRT_2,
             max_steps: e.max_steps,
             dt: e.dt,
             substeps: e.substeps,
@@ -101,7 +97,7 @@ impl Task {
             r_success: cfg.reward.success,
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
-            encoding: cfg.observation.encoding,
+            observer: Observer::new(cfg.observation.encoding, e.area_size),
             maneuvers: ManeuverLibrary::from_config(&cfg.maneuvers, e.g),
         }
     }
@@ -127,57 +123,14 @@ impl Task {
         }
     }
 
-    /// Encodes raw `(D_T, ψ_T, ψ)` for the critic (SPEC §4).
-    pub fn encode(&self, raw: [f64; OBS_DIM]) -> [f32; OBS_DIM] {
-        encode(self.encoding, self.d_max, raw)
+    /// Width of the raw observation.
+    pub fn raw_dim(&self) -> usize {
+        self.observer.encoding.raw_dim()
     }
-}
 
-/// Target azimuth ψ_T ∈ [0, 2π) of the line of sight UAV→target at the origin, in the
-/// heading convention (`atan2(−Δz, Δx)`; eq. 5's arccos would lose the side).
-pub fn target_azimuth(x: f64, z: f64) -> f64 {
-    wrap_2pi((z).atan2(-x))
-}
-
-/// Angle wrapped to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
-/// Angle wrapped to (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = PI - (PI - a).rem_euclid(TAU);
-    if w <= -PI {
-        w + TAU
-    } else {
-        w
-    }
-}
-
-/// Relative bearing Δψ = wrap(ψ_T − ψ) ∈ (−π, π]; > 0 means the target is to the left.
-pub fn bearing(psi_t: f64, psi: f64) -> f64 {
-    wrap_pi(psi_t - psi)
-}
-
-/// Raw observation `(D_T, ψ_T, ψ)` of a UAV at (x, z) with heading ψ (eq. 4).
-pub fn observe(x: f64, z: f64, psi: f64) -> [f64; OBS_DIM] {
-    [x.hypot(z), target_azimuth(x, z), wrap_2pi(psi)]
-}
-
-/// The two encodings of SPEC §4.
-pub fn encode(enc: Encoding, d_max: f64, raw: [f64; OBS_DIM]) -> [f32; OBS_DIM] {
-    let d = (raw[0] / d_max) as f32;
-    match enc {
-        Encoding::Paper => [d, (raw[1] / TAU) as f32, (raw[2] / TAU) as f32],
-        Encoding::Relative => {
-            let (s, c) = (raw[1] - raw[2]).sin_cos();
-            [d, s as f32, c as f32]
-        }
+    /// Width of the encoded observation (the critic's input).
+    pub fn obs_dim(&self) -> usize {
+        self.observer.encoding.dim()
     }
 }
 
@@ -214,7 +167,7 @@ pub struct StepOut {
     pub reward: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
-    /// Encoded observation reached by the step (before any reset), `[n, OBS_DIM]`.
+    /// Encoded observation reached by the step (before any reset), `[n, obs_dim]`.
     pub next_obs: Vec<f32>,
     pub finished: Vec<EpisodeEnd>,
 }
@@ -241,9 +194,9 @@ pub struct BatchState {
 pub struct EnvBatch {
     pub task: Task,
     pub state: BatchState,
-    /// Raw observations `[n, OBS_DIM]` (D_T m, ψ_T rad, ψ rad), for baselines and export.
+    /// Raw observations `[n, raw_dim]` (`sim::observation`), for baselines and export.
     pub obs_raw: Vec<f32>,
-    /// Encoded observations `[n, OBS_DIM]`, the critic's input.
+    /// Encoded observations `[n, obs_dim]`, the critic's input.
     pub obs: Vec<f32>,
 }
 
@@ -278,10 +231,10 @@ impl EnvBatch {
             starts,
         };
         let mut b = EnvBatch {
+            obs_raw: vec![0.0; n * task.raw_dim()],
+            obs: vec![0.0; n * task.obs_dim()],
             task,
             state,
-            obs_raw: vec![0.0; n * OBS_DIM],
-            obs: vec![0.0; n * OBS_DIM],
         };
         for i in 0..n {
             b.reset(i);
@@ -293,10 +246,10 @@ impl EnvBatch {
     pub fn from_state(task: Task, state: BatchState) -> EnvBatch {
         let n = state.x.len();
         let mut b = EnvBatch {
+            obs_raw: vec![0.0; n * task.raw_dim()],
+            obs: vec![0.0; n * task.obs_dim()],
             task,
             state,
-            obs_raw: vec![0.0; n * OBS_DIM],
-            obs: vec![0.0; n * OBS_DIM],
         };
         for i in 0..n {
             b.write_obs(i);
@@ -312,6 +265,17 @@ impl EnvBatch {
     /// True for a batch of zero envs.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The current observations, as policies see them.
+    pub fn observations(&self) -> Observations<'_> {
+        Observations {
+            n: self.len(),
+            raw: &self.obs_raw,
+            raw_dim: self.task.raw_dim(),
+            encoded: &self.obs,
+            dim: self.task.obs_dim(),
+        }
     }
 
     /// True while any env still has an episode to run.
@@ -379,13 +343,15 @@ impl EnvBatch {
     }
 
     fn write_obs(&mut self, i: usize) {
+        let (r, d) = (self.task.raw_dim(), self.task.obs_dim());
         let s = &self.state;
-        let raw = observe(s.x[i], s.z[i], s.psi[i]);
-        let enc = self.task.encode(raw);
-        for k in 0..OBS_DIM {
-            self.obs_raw[i * OBS_DIM + k] = raw[k] as f32;
-            self.obs[i * OBS_DIM + k] = enc[k];
-        }
+        self.task.observer.observe(
+            s.x[i],
+            s.z[i],
+            s.psi[i],
+            &mut self.obs_raw[i * r..(i + 1) * r],
+            &mut self.obs[i * d..(i + 1) * d],
+        );
     }
 
     /// Advances env i's flight by one decision under maneuver `a`; false if the state
@@ -424,7 +390,7 @@ impl EnvBatch {
         out.reward.resize(n, 0.0);
         out.terminated.resize(n, false);
         out.truncated.resize(n, false);
-        out.next_obs.resize(n * OBS_DIM, 0.0);
+        out.next_obs.resize(n * self.task.obs_dim(), 0.0);
         out.finished.clear();
         for (i, &a) in actions.iter().enumerate() {
             out.valid[i] = self.state.active[i];
@@ -463,8 +429,8 @@ impl EnvBatch {
         out.terminated[i] = matches!(outcome, Some(o) if o != Outcome::Timeout);
         out.truncated[i] = outcome == Some(Outcome::Timeout);
         self.write_obs(i);
-        out.next_obs[i * OBS_DIM..(i + 1) * OBS_DIM]
-            .copy_from_slice(&self.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+        let d = self.task.obs_dim();
+        out.next_obs[i * d..(i + 1) * d].copy_from_slice(&self.obs[i * d..(i + 1) * d]);
         if let Some(outcome) = outcome {
             out.finished.push(EpisodeEnd {
                 env: i,
@@ -484,36 +450,10 @@ impl EnvBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     fn task() -> Task {
         Task::from_config(&Config::default())
-    }
-
-    #[test]
-    fn azimuth_points_at_the_target_in_heading_convention() {
-        // The target is at the origin; the UAV sits on the opposite side.
-        let north = target_azimuth(-5000.0, 0.0); // target due North of the UAV
-        let west = target_azimuth(0.0, 5000.0); // UAV East of target: target due West
-        let south = target_azimuth(5000.0, 0.0);
-        let east = target_azimuth(0.0, -5000.0);
-        assert!(north.abs() < 1e-12);
-        assert!((west - PI / 2.0).abs() < 1e-12);
-        assert!((south - PI).abs() < 1e-12);
-        assert!((east - 3.0 * PI / 2.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn bearing_wraps_and_is_positive_to_the_left() {
-        // Heading North, target due West: target is to the left.
-        assert!((bearing(PI / 2.0, 0.0) - PI / 2.0).abs() < 1e-12);
-        // Heading North, target due East (ψ_T = 3π/2): to the right.
-        assert!((bearing(3.0 * PI / 2.0, 0.0) + PI / 2.0).abs() < 1e-12);
-        // Across the 0/2π seam.
-        assert!((bearing(0.1, TAU - 0.1) - 0.2).abs() < 1e-12);
-        assert!((bearing(TAU - 0.1, 0.1) + 0.2).abs() < 1e-12);
-        // Dead astern is +π, never −π.
-        assert!((bearing(PI, 0.0) - PI).abs() < 1e-12);
-        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
     }
 
     #[test]
@@ -647,6 +587,7 @@ mod tests {
             for (i, s) in singles.iter_mut().enumerate() {
                 s.step(&[actions[i]], &mut single_out);
                 assert_eq!(s.obs[..], batch.obs[i * 3..i * 3 + 3]);
+                assert_eq!(s.obs_raw[..], batch.obs_raw[i * 3..i * 3 + 3]);
                 assert_eq!(single_out.reward[0], out.reward[i]);
                 assert_eq!(single_out.terminated[0], out.terminated[i]);
             }
@@ -689,17 +630,5 @@ mod tests {
             assert!((a.state.x[i] - b.state.x[i]).abs() < 0.05);
             assert!((a.state.z[i] - b.state.z[i]).abs() < 0.05);
         }
-    }
-
-    #[test]
-    fn encodings_match_spec() {
-        let raw = [10_000.0, PI / 2.0, PI];
-        let t = task();
-        let rel = encode(Encoding::Relative, t.d_max, raw);
-        assert!((rel[0] as f64 - 10_000.0 / t.d_max).abs() < 1e-7);
-        assert!((rel[1] as f64 - (-PI / 2.0).sin()).abs() < 1e-7);
-        assert!((rel[2] as f64 - (-PI / 2.0).cos()).abs() < 1e-7);
-        let p = encode(Encoding::Paper, t.d_max, raw);
-        assert!((p[1] - 0.25).abs() < 1e-7 && (p[2] - 0.5).abs() < 1e-7);
     }
 }

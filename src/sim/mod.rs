@@ -5,3 +5,4 @@
 pub mod env;
 pub mod flight;
 pub mod maneuvers;
+pub mod observation;

@@ -5,17 +5,17 @@
 //! every K env steps, per-episode logs, checkpoints, held-out evaluations.
 
 use crate::agent::learner::{LearnStats, Learner};
+use crate::agent::nstep::NStep;
 use crate::agent::replay::{Batch, Replay};
 use crate::config::{Config, ConfigError};
 use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
-use crate::sim::env::{EnvBatch, Outcome, StepOut, Task, OBS_DIM};
-use crate::training::checkpoint::{self, Meta, Progress};
+use crate::sim::env::{EnvBatch, Outcome, Start, StepOut, Task};
+use crate::training::checkpoint::{self, Checkpoint, Progress, RunState};
 use crate::training::logging::{self, Recorder};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -61,6 +61,18 @@ pub struct TrainSummary {
     pub interrupted: bool,
 }
 
+/// A resume needs the folder's checkpoint.
+fn check_resumable(dir: &Path) -> Result<()> {
+    if !dir.join("checkpoint.pt").is_file() {
+        return Err(ConfigError(format!(
+            "cannot resume: '{}' holds no checkpoint.pt (start the run without --resume)",
+            dir.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 /// Prepares the run folder: refuses to mix two runs unless told to.
 fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
     let dir = &opts.out;
@@ -76,119 +88,157 @@ fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
         std::fs::remove_dir_all(dir)
             .with_context(|| format!("cannot clear '{}'", dir.display()))?;
     }
-    if opts.resume && !dir.join("checkpoint.pt").is_file() {
-        return Err(ConfigError(format!(
-            "cannot resume: '{}' holds no checkpoint.pt (start the run without --resume)",
-            dir.display()
-        ))
-        .into());
-    }
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder '{}'", dir.display()))?;
     crate::atomic::write(&dir.join("config.yaml"), cfg.to_yaml().as_bytes())
         .with_context(|| format!("output folder '{}' is not writable", dir.display()))
 }
 
-/// The mutable pieces of a run.
+/// Config keys whose values are baked into a run's saved state: a resume must keep
+/// the checkpoint's values (the checkpoint's config is the authority for them).
+const BAKED_KEYS: &[&str] = &[
+    "seed",
+    "env",
+    "maneuvers",
+    "reward",
+    "observation",
+    "agent.hidden",
+    "agent.gamma",
+    "agent.n_step",
+    "agent.time_limit_bootstrap",
+    "agent.device",
+    "replay.kind",
+    "replay.capacity",
+    "replay.alpha",
+    "replay.priority_eps",
+    "replay.beta_inc",
+];
+
+/// The value at a dotted key of a config's YAML tree.
+fn yaml_at(cfg: &Config, key: &str) -> serde_yaml::Value {
+    let mut v = serde_yaml::to_value(cfg).expect("config serialises");
+    for part in key.split('.') {
+        v = v.get(part).cloned().unwrap_or(serde_yaml::Value::Null);
+    }
+    v
+}
+
+/// Refuses a resume config that contradicts the checkpoint's in any baked-in key.
+pub fn check_resume_config(saved: &Config, wanted: &Config) -> Result<(), ConfigError> {
+    for key in BAKED_KEYS {
+        let (a, b) = (yaml_at(saved, key), yaml_at(wanted, key));
+        if a != b {
+            let show = |v: &serde_yaml::Value| {
+                serde_yaml::to_string(v)
+                    .unwrap_or_default()
+                    .trim()
+                    .replace('\n', " ")
+            };
+            return Err(ConfigError(format!(
+                "cannot resume with a different '{key}' (checkpoint: {}, asked: {}): it is baked into the saved replay memory, networks or env streams; drop that --set, or start a new run",
+                show(&a),
+                show(&b)
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The mutable pieces of a run; each component owns its state.
 struct Run {
     cfg: Config,
     envs: EnvBatch,
+    nstep: NStep,
     replay: Replay,
     learner: Learner,
     progress: Progress,
-    recent: VecDeque<u8>,
 }
 
 impl Run {
     fn fresh(cfg: &Config) -> Result<Run> {
         let task = Task::from_config(cfg);
         let n_actions = task.maneuvers.len();
+        let a = &cfg.agent;
         Ok(Run {
+            nstep: NStep::new(cfg.env.num_envs, a.n_step, a.gamma, a.time_limit_bootstrap),
+            replay: Replay::new(&cfg.replay, task.obs_dim(), cfg.seed),
             envs: EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed),
-            replay: Replay::new(&cfg.replay, cfg.seed),
             learner: Learner::new(cfg, n_actions)?,
-            progress: Progress {
-                episodes: 0,
-                env_steps: 0,
-                grad_steps: 0,
-                train_credit: 0,
-                recent: vec![],
-                best_heldout: None,
-            },
-            recent: VecDeque::new(),
+            progress: Progress::default(),
             cfg: cfg.clone(),
         })
     }
 
-    /// Restores a run from its full checkpoint; Adam restarts with fresh moments
-    /// (tch cannot save torch's optimiser state; see docs/checkpoints.md).
-    fn resume(cfg: &Config, path: &Path) -> Result<Run> {
-        let ck = checkpoint::load(path)?;
-        if !ck.has_replay() {
-            anyhow::bail!("'{}' is a policy checkpoint without training state; resume needs a run's checkpoint.pt", path.display());
-        }
-        let mut run = Run::fresh(cfg)?;
-        ck.restore_critic("online", &mut run.learner.online)?;
-        ck.restore_critic("target", &mut run.learner.target)?;
-        run.learner.reset_optimizer();
-        run.replay = ck.restore_replay(&cfg.replay)?;
-        let envs = ck
-            .meta
-            .envs
-            .clone()
-            .context("checkpoint holds no env state")?;
-        if envs.x.len() != cfg.env.num_envs {
+    /// Builds a run from a full checkpoint; `cfg` may change only what the saved
+    /// state does not depend on (episodes, budgets, logging, lr, ε, β0, …).
+    fn from_checkpoint(cfg: &Config, path: &Path) -> Result<Run> {
+        let s = match checkpoint::load(path)? {
+            Checkpoint::Full(s) => s,
+            Checkpoint::Policy(_) => anyhow::bail!(
+                "'{}' is a policy checkpoint without training state; resume needs a run's checkpoint.pt",
+                path.display()
+            ),
+        };
+        check_resume_config(&s.config, cfg)?;
+        let task = Task::from_config(cfg);
+        let n_actions = task.maneuvers.len();
+        let RunState {
+            progress,
+            learner,
+            replay,
+            envs,
+            nstep,
+            ..
+        } = *s;
+        if envs.x.len() != cfg.env.num_envs || nstep.num_envs() != cfg.env.num_envs {
             anyhow::bail!(
-                "checkpoint has {} envs but env.num_envs = {}; resume with the run's own num_envs",
-                envs.x.len(),
-                cfg.env.num_envs
+                "checkpoint '{}' holds a batch of another size than env.num_envs",
+                path.display()
             );
         }
-        run.envs = EnvBatch::from_state(Task::from_config(cfg), envs);
-        run.learner.rng = ck
-            .meta
-            .learner_rng
-            .clone()
-            .context("checkpoint holds no learner RNG")?;
-        run.progress = ck.meta.progress.clone();
-        run.learner.grad_steps = run.progress.grad_steps;
-        run.recent = run.progress.recent.iter().copied().collect();
-        Ok(run)
+        Ok(Run {
+            learner: Learner::restore(cfg, n_actions, &learner)
+                .with_context(|| format!("checkpoint '{}'", path.display()))?,
+            replay: Replay::restore(&cfg.replay, replay)
+                .with_context(|| format!("checkpoint '{}'", path.display()))?,
+            envs: EnvBatch::from_state(task, envs),
+            nstep,
+            progress,
+            cfg: cfg.clone(),
+        })
     }
 
-    fn meta(&mut self, full: bool) -> Meta {
-        self.progress.recent = self.recent.iter().copied().collect();
-        self.progress.grad_steps = self.learner.grad_steps;
-        Meta {
-            version: checkpoint::VERSION,
-            config: self.cfg.to_yaml(),
+    fn save(&self, dir: &Path) -> Result<()> {
+        let state = RunState {
+            config: self.cfg.clone(),
             progress: self.progress.clone(),
-            learner_rng: full.then(|| self.learner.rng.clone()),
-            replay: full.then(|| self.replay.meta.clone()),
-            envs: full.then(|| self.envs.state.clone()),
-        }
+            learner: self.learner.state(),
+            replay: self.replay.state(),
+            envs: self.envs.state.clone(),
+            nstep: self.nstep.clone(),
+        };
+        checkpoint::save_full(&dir.join("checkpoint.pt"), &state)
     }
 
-    fn save(&mut self, dir: &Path) -> Result<()> {
-        let meta = self.meta(true);
-        checkpoint::save_full(
-            &dir.join("checkpoint.pt"),
+    fn save_best(&self, dir: &Path) -> Result<()> {
+        checkpoint::save_policy(
+            &dir.join("best.pt"),
+            &self.cfg,
+            &self.progress,
             &self.learner.online,
-            &self.learner.target,
-            &self.replay,
-            &meta,
         )
     }
 
     fn rolling_success(&self) -> f64 {
-        if self.recent.is_empty() {
+        let r = &self.progress.recent;
+        if r.is_empty() {
             return 0.0;
         }
-        self.recent.iter().map(|&s| s as f64).sum::<f64>() / self.recent.len() as f64
+        r.iter().map(|&s| s as f64).sum::<f64>() / r.len() as f64
     }
 
     /// Greedy success rate and mean episode length on the held-out set.
-    fn heldout(&mut self, starts: &[crate::sim::env::Start]) -> Result<(f64, f64)> {
+    fn heldout(&mut self, starts: &[Start]) -> Result<(f64, f64)> {
         let r = rollout::run(
             &self.envs.task,
             &mut self.learner.online,
@@ -203,6 +253,25 @@ impl Run {
             .count();
         let steps = r.ends.iter().map(|e| e.steps as f64).sum::<f64>() / r.ends.len() as f64;
         Ok((wins as f64 / r.ends.len() as f64, steps))
+    }
+
+    /// Every env's step into the n-step queues, completed transitions into the memory.
+    fn store(&mut self, prev_obs: &[f32], actions: &[usize], out: &StepOut) {
+        let d = self.envs.task.obs_dim();
+        let replay = &mut self.replay;
+        for (i, &action) in actions.iter().enumerate() {
+            let o = i * d..(i + 1) * d;
+            self.nstep.push(
+                i,
+                &prev_obs[o.clone()],
+                action,
+                out.reward[i],
+                &out.next_obs[o],
+                out.terminated[i],
+                out.truncated[i],
+                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
+            );
+        }
     }
 }
 
@@ -243,28 +312,35 @@ fn progress_bar(total: usize, show: bool) -> ProgressBar {
 pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     install_signal_handler();
     STOP.store(false, Ordering::SeqCst);
-    prepare_dir(cfg, opts)?;
     let dir = &opts.out;
-    let mut run = if opts.resume {
-        let r = Run::resume(cfg, &dir.join("checkpoint.pt"))?;
-        logging::truncate_csv(&dir.join("episodes.csv"), r.progress.episodes as u64)?;
-        logging::truncate_csv(&dir.join("learner.csv"), r.progress.grad_steps)?;
-        logging::truncate_csv(&dir.join("heldout.csv"), r.progress.episodes as u64)?;
-        r
+    // A resume is checked against its checkpoint before anything in the folder changes.
+    let resumed = if opts.resume {
+        check_resumable(dir)?;
+        Some(Run::from_checkpoint(cfg, &dir.join("checkpoint.pt"))?)
     } else {
-        Run::fresh(cfg)?
+        None
+    };
+    prepare_dir(cfg, opts)?;
+    let mut run = match resumed {
+        Some(r) => {
+            logging::truncate_csv(&dir.join("episodes.csv"), r.progress.episodes as u64)?;
+            logging::truncate_csv(&dir.join("learner.csv"), r.learner.grad_steps())?;
+            logging::truncate_csv(&dir.join("heldout.csv"), r.progress.episodes as u64)?;
+            r
+        }
+        None => Run::fresh(cfg)?,
     };
     let mut rec = Recorder::open(dir)?;
     let t = &cfg.training;
     let heldout_starts = episode_starts(
         &run.envs.task,
-        t.eval_seed,
+        t.heldout_seed,
         Domain::HeldOut,
-        t.eval_episodes,
+        t.heldout_episodes,
     );
     let n = cfg.env.num_envs;
     let a = &cfg.agent;
-    let mut prev_obs = vec![0f32; n * OBS_DIM];
+    let mut prev_obs = vec![0f32; run.envs.obs.len()];
     let mut actions = vec![0usize; n];
     let mut out = StepOut::default();
     let mut batch = Batch::default();
@@ -272,12 +348,13 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     let mut acc = LearnAcc::default();
     let mut episodes_to_90 = None;
     let mut seconds_to_90 = None;
+    let mut last_heldout = None;
     let pb = progress_bar(t.episodes, opts.progress);
     pb.set_position(run.progress.episodes as u64);
     let start = Instant::now();
-    let (steps0, grads0) = (run.progress.env_steps, run.learner.grad_steps);
+    let (steps0, grads0) = (run.progress.env_steps, run.learner.grad_steps());
     let mut last_log = Instant::now();
-    let mut last_log_steps = (run.progress.env_steps, run.learner.grad_steps);
+    let mut last_log_steps = (run.progress.env_steps, run.learner.grad_steps());
 
     while run.progress.episodes < t.episodes
         && t.max_env_steps.is_none_or(|m| run.progress.env_steps < m)
@@ -287,17 +364,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         prev_obs.copy_from_slice(&run.envs.obs);
         run.learner.act(&run.envs.obs, n, eps, &mut actions);
         run.envs.step(&actions, &mut out);
-        for (i, &action) in actions.iter().enumerate() {
-            let o = i * OBS_DIM..(i + 1) * OBS_DIM;
-            run.replay.push(
-                &prev_obs[o.clone()],
-                action,
-                out.reward[i],
-                &out.next_obs[o],
-                out.terminated[i],
-                out.truncated[i],
-            );
-        }
+        run.store(&prev_obs, &actions, &out);
         run.progress.env_steps += n as u64;
 
         if run.progress.env_steps >= a.warmup_steps as u64 && run.replay.len() >= a.batch_size {
@@ -309,33 +376,37 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                     Ok(s) => s,
                     Err(e) => {
                         rec.flush()?;
-                        return Err(anyhow::Error::new(e).context(format!(
-                            "training stopped; the last good checkpoint is '{}'",
-                            dir.join("checkpoint.pt").display()
-                        )));
+                        let ck = dir.join("checkpoint.pt");
+                        let kept = if ck.is_file() {
+                            format!("the last good checkpoint is '{}'", ck.display())
+                        } else {
+                            format!("no checkpoint.pt was written yet in '{}'", dir.display())
+                        };
+                        return Err(e.context(format!("training stopped; {kept}")));
                     }
                 };
                 run.replay.update_priorities(&batch.index, &td)?;
                 acc.add(stats);
                 if acc.n as usize >= cfg.logging.learner_every {
                     let dt = last_log.elapsed().as_secs_f64().max(1e-9);
+                    let grads = run.learner.grad_steps();
                     let env_sps = (run.progress.env_steps - last_log_steps.0) as f64 / dt;
-                    let grad_sps = (run.learner.grad_steps - last_log_steps.1) as f64 / dt;
+                    let grad_sps = (grads - last_log_steps.1) as f64 / dt;
                     let k = acc.n as f64;
                     rec.learner(
-                        run.learner.grad_steps,
+                        grads,
                         run.progress.env_steps,
                         acc.loss / k,
                         acc.td / k,
                         acc.q / k,
-                        run.replay.meta.beta,
+                        run.replay.beta(),
                         env_sps,
                         grad_sps,
                     )?;
-                    rec.scalar("learner/epsilon", eps, run.learner.grad_steps);
+                    rec.scalar("learner/epsilon", eps, grads);
                     acc = LearnAcc::default();
                     last_log = Instant::now();
-                    last_log_steps = (run.progress.env_steps, run.learner.grad_steps);
+                    last_log_steps = (run.progress.env_steps, grads);
                 }
             }
         }
@@ -347,16 +418,14 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
             }
             run.progress.episodes += 1;
             let ep = run.progress.episodes;
-            run.recent
-                .push_back(u8::from(e.outcome == Outcome::Success));
-            if run.recent.len() > cfg.logging.rolling_window {
-                run.recent.pop_front();
+            let recent = &mut run.progress.recent;
+            recent.push_back(u8::from(e.outcome == Outcome::Success));
+            if recent.len() > cfg.logging.rolling_window {
+                recent.pop_front();
             }
+            let full_window = recent.len() == cfg.logging.rolling_window;
             let rolling = run.rolling_success();
-            if episodes_to_90.is_none()
-                && run.recent.len() == cfg.logging.rolling_window
-                && rolling >= 0.9
-            {
+            if episodes_to_90.is_none() && full_window && rolling >= 0.9 {
                 episodes_to_90 = Some(ep);
                 seconds_to_90 = Some(start.elapsed().as_secs_f64());
             }
@@ -375,7 +444,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                 eps,
             )?;
             want_ckpt |= ep.is_multiple_of(t.checkpoint_every);
-            want_eval |= t.eval_every > 0 && ep.is_multiple_of(t.eval_every);
+            want_eval |= t.heldout_every > 0 && ep.is_multiple_of(t.heldout_every);
             pb.set_position(ep as u64);
         }
         if !out.finished.is_empty() {
@@ -389,6 +458,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         }
         if want_eval {
             heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
+            last_heldout = Some(run.progress.episodes);
         }
         if want_ckpt {
             rec.flush()?;
@@ -396,24 +466,25 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         }
     }
     let interrupted = STOP.load(Ordering::SeqCst);
-    if !interrupted && t.eval_every > 0 && !t.episodes.is_multiple_of(t.eval_every) {
+    // Whatever ended the run (episodes or env steps), its final network is evaluated.
+    if !interrupted && t.heldout_every > 0 && last_heldout != Some(run.progress.episodes) {
         heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
     }
-    if t.eval_every == 0 {
-        let meta = run.meta(false);
-        checkpoint::save_policy(&dir.join("best.pt"), &run.learner.online, &meta)?;
+    if t.heldout_every == 0 {
+        run.save_best(dir)?;
     }
     rec.flush()?;
     run.save(dir)?;
     pb.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
+    let grads = run.learner.grad_steps();
     let summary = TrainSummary {
         episodes: run.progress.episodes,
         env_steps: run.progress.env_steps,
-        grad_steps: run.learner.grad_steps,
+        grad_steps: grads,
         wall_s: wall,
         env_steps_per_s: (run.progress.env_steps - steps0) as f64 / wall.max(1e-9),
-        grad_steps_per_s: (run.learner.grad_steps - grads0) as f64 / wall.max(1e-9),
+        grad_steps_per_s: (grads - grads0) as f64 / wall.max(1e-9),
         rolling_success: run.rolling_success(),
         episodes_to_90,
         seconds_to_90,
@@ -428,19 +499,13 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
 }
 
 /// Greedy evaluation on the held-out set; keeps the best network as `best.pt`.
-fn heldout_eval(
-    run: &mut Run,
-    rec: &mut Recorder,
-    starts: &[crate::sim::env::Start],
-    dir: &Path,
-) -> Result<()> {
+fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path) -> Result<()> {
     let (success, steps) = run.heldout(starts)?;
     let ep = run.progress.episodes;
     rec.heldout(ep as u64, run.progress.env_steps, success, steps)?;
     if run.progress.best_heldout.is_none_or(|(b, _)| success > b) {
         run.progress.best_heldout = Some((success, ep));
-        let meta = run.meta(false);
-        checkpoint::save_policy(&dir.join("best.pt"), &run.learner.online, &meta)?;
+        run.save_best(dir)?;
     }
     Ok(())
 }

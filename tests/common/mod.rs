@@ -10,8 +10,8 @@ pub fn tiny_config() -> Config {
     let o: Vec<String> = [
         "training.episodes=30",
         "training.checkpoint_every=10",
-        "training.eval_every=15",
-        "training.eval_episodes=20",
+        "training.heldout_every=15",
+        "training.heldout_episodes=20",
         "env.num_envs=4",
         "env.max_steps=200",
         "agent.warmup_steps=200",
