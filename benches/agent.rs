@@ -32,7 +32,7 @@ fn inference(c: &mut Criterion) {
     uavroute::runtime::configure_torch(1);
     let mut g = quick(c, "critic_greedy");
     for (net, hidden) in NETS {
-        let critic = Critic::new(3, hidden, 5, tch::Device::Cpu);
+        let critic = Critic::new(3, hidden, 5, false, tch::Device::Cpu);
         for b in [1usize, 64, 1024, 16384] {
             let obs: Vec<f32> = (0..b * 3).map(|i| (i as f32 * 0.013).sin()).collect();
             let mut actions = vec![0usize; b];

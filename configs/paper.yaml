@@ -18,6 +18,7 @@ reward:
   success: 1.0          # eq. 9
   failure: -1.0         # Fig. 10 draws the failure reward at -1.0
   v_max: 200.0
+  step_cost: 0.0        # no time cost: eq. 8 only
 
 observation:
   encoding: paper       # Table III: [D/Dmax, psi_T/2pi, psi/2pi]
@@ -31,6 +32,9 @@ agent:
   warmup_steps: 2000
   target_update_every: 500
   loss: mse             # eq. 21
+  grad_clip: null       # the paper clips no gradient
+  n_step: 1             # one-step targets (Table II)
+  dueling: false        # plain Q outputs (Fig. 6)
   eps_start: 0.0        # Table II selects a_t = argmax Q: no exploration
   eps_end: 0.0
   eps_decay_steps: 0

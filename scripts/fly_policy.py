@@ -3,8 +3,10 @@
 
     python scripts/fly_policy.py policy.pt [--seed 0]
 
-The policy takes raw observations (D_T m, psi_T rad, psi rad) of shape [B, 3] and
-returns Q-values [B, A]; the encoding is inside. The physics is the closed-form
+The policy takes raw observations of shape [B, R] -- the fields its sidecar lists in
+`raw_fields`: (D_T m, psi_T rad, psi rad), plus the position relative to the target
+(dx North m, dz East m) for the `area` encoding; angles in any range -- and returns
+Q-values [B, A]; the encoding is inside. The physics is the closed-form
 coordinated level turn of SPEC §1: x North, z East, heading psi from North, positive
 towards West, turn rate -Ny g sin(gamma) / v.
 """
@@ -16,9 +18,11 @@ import numpy as np
 import torch
 
 
-def observe(x, z, psi):
+def observe(x, z, psi, fields):
     """Raw observation of a UAV at (x, z) heading psi; the target is the origin."""
-    return [np.hypot(x, z), np.arctan2(z, -x) % (2 * np.pi), psi % (2 * np.pi)]
+    values = {"d_t_m": np.hypot(x, z), "psi_t_rad": np.arctan2(z, -x), "psi_rad": psi,
+              "dx_north_m": x, "dz_east_m": z}
+    return [values[f] for f in fields]
 
 
 def main():
@@ -42,7 +46,7 @@ def main():
     outcome = "timeout"
     for step in range(1, t["max_steps"] + 1):
         with torch.no_grad():
-            q = policy(torch.tensor([observe(x, z, psi)], dtype=torch.float32))
+            q = policy(torch.tensor([observe(x, z, psi, side["raw_fields"])], dtype=torch.float32))
         w = rates[int(q.argmax(1))]
         psi1 = psi + w * dt
         if abs(w) < 1e-12:

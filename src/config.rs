@@ -103,6 +103,10 @@ pub struct RewardConfig {
     pub failure: f64,
     /// v_max of eq. 8, m/s: normalises the per-step distance change.
     pub v_max: f64,
+    /// Cost of every non-terminal decision, subtracted from the shaping reward: the
+    /// task is minimum time, and without it a step of delay costs only (1 − γ)·V, an
+    /// action gap too small for the critic to resolve (docs/stability.md). 0 = the paper.
+    pub step_cost: f64,
 }
 
 /// Per-step shaping of eq. 8.
@@ -159,6 +163,8 @@ pub struct AgentConfig {
     pub grad_clip: Option<f64>,
     /// n of the n-step return in the TD target (1 = the paper's one-step target).
     pub n_step: usize,
+    /// Dueling head `Q = V + A − mean(A)` (Wang et al. 2016) instead of plain Q outputs.
+    pub dueling: bool,
     /// Bootstrap the TD target through time-outs (they are not true terminals).
     pub time_limit_bootstrap: bool,
     /// ε-greedy: linear from `eps_start` to `eps_end` over `eps_decay_steps` env steps.
@@ -239,6 +245,9 @@ pub struct LoggingConfig {
     pub learner_every: usize,
     /// Window of the rolling success rate (paper: the last 100 episodes).
     pub rolling_window: usize,
+    /// Also keep the network of every held-out evaluation as
+    /// `snapshots/ep<episode>.pt` (policy checkpoints), to study learning over time.
+    pub heldout_snapshots: bool,
 }
 
 /// Final evaluation protocol (SPEC §9).
@@ -301,6 +310,7 @@ impl Default for RewardConfig {
             success: 1.0,
             failure: 0.0,
             v_max: 200.0,
+            step_cost: 0.0,
         }
     }
 }
@@ -327,6 +337,7 @@ impl Default for AgentConfig {
             loss: Loss::Mse,
             grad_clip: Some(10.0),
             n_step: 1,
+            dueling: false,
             time_limit_bootstrap: true,
             eps_start: 1.0,
             eps_end: 0.02,
@@ -369,6 +380,7 @@ impl Default for LoggingConfig {
             runs_dir: "runs".into(),
             learner_every: 100,
             rolling_window: 100,
+            heldout_snapshots: false,
         }
     }
 }
@@ -472,6 +484,12 @@ impl Config {
         finite("reward.success", r.success)?;
         finite("reward.failure", r.failure)?;
         positive("reward.v_max", r.v_max)?;
+        if !(r.step_cost.is_finite() && (0.0..1.0).contains(&r.step_cost)) {
+            return Err(bad(format!(
+                "reward.step_cost = {} must be in [0, 1): flying straight at the target earns at most 1 per step",
+                r.step_cost
+            )));
+        }
         self.validate_agent()?;
         let p = &self.replay;
         positive("replay.capacity", p.capacity as f64)?;

@@ -280,3 +280,107 @@ impl Policy for ScriptPolicy {
         "exported".into()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::training::checkpoint::{save_policy, Progress};
+    use std::f32::consts::TAU as TAU32;
+
+    /// Raw rows with angles far outside [0, 2π), positions inside the area.
+    fn raw_rows(dim: usize) -> Vec<f32> {
+        (0..40)
+            .flat_map(|i| {
+                let f = i as f32;
+                let all = [
+                    800.0 + 1700.0 * f,
+                    -9.0 + 0.47 * f,
+                    7.5 - 0.61 * f,
+                    -24_000.0 + 1200.0 * f,
+                    20_000.0 - 1000.0 * f,
+                ];
+                all[..dim].to_vec()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_graph_encodes_as_the_observer_does_for_every_encoding() {
+        for enc in [Encoding::Paper, Encoding::Relative, Encoding::Area] {
+            let o = Observer::new(enc, 50_000.0);
+            let raw = raw_rows(enc.raw_dim());
+            let n = (raw.len() / enc.raw_dim()) as i64;
+            let t = encode_tensor(
+                &Tensor::from_slice(&raw).view([n, enc.raw_dim() as i64]),
+                &o,
+            );
+            let got: Vec<f32> = Vec::try_from(t.flatten(0, -1)).unwrap();
+            for (row, g) in raw.chunks(enc.raw_dim()).zip(got.chunks(enc.dim())) {
+                let r64: Vec<f64> = row.iter().map(|&v| v as f64).collect();
+                let mut want = vec![0f32; enc.dim()];
+                o.encode(&r64, &mut want);
+                for (a, b) in g.iter().zip(&want) {
+                    assert!(
+                        (a - b).abs() < 2e-6,
+                        "{enc:?}: {g:?} vs {want:?} for {row:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exported_q_values_are_periodic_in_the_angles_for_every_encoding() {
+        let d = tempfile::tempdir().unwrap();
+        for enc in [Encoding::Paper, Encoding::Relative, Encoding::Area] {
+            let mut cfg = Config::default();
+            cfg.observation.encoding = enc;
+            cfg.agent.dueling = enc == Encoding::Area;
+            cfg.agent.hidden = vec![16];
+            let task = Task::from_config(&cfg);
+            let critic = Critic::new(
+                enc.dim(),
+                &[16],
+                task.maneuvers.len(),
+                cfg.agent.dueling,
+                Device::Cpu,
+            );
+            let ck = d.path().join(format!("{enc:?}.pt"));
+            save_policy(&ck, &cfg, &Progress::default(), &critic).unwrap();
+            let out = d.path().join(format!("{enc:?}-policy.pt"));
+            let side = export(&ck, &out).unwrap();
+            assert_eq!(side.raw_fields.len(), enc.raw_dim());
+            let p = ScriptPolicy::load(&out).unwrap();
+            let raw = raw_rows(enc.raw_dim());
+            let n = (raw.len() / enc.raw_dim()) as i64;
+            let q = |rows: &[f32]| -> Vec<f32> {
+                let t = Tensor::from_slice(rows).view([n, enc.raw_dim() as i64]);
+                Vec::try_from(p.q_values(&t).unwrap().flatten(0, -1)).unwrap()
+            };
+            let base = q(&raw);
+            for (col, shift) in [(1, TAU32), (1, -TAU32), (2, TAU32), (2, -2.0 * TAU32)] {
+                let mut shifted = raw.clone();
+                for row in shifted.chunks_mut(enc.raw_dim()) {
+                    row[col] += shift;
+                }
+                for (a, b) in q(&shifted).iter().zip(&base) {
+                    assert!(
+                        (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                        "{enc:?} col {col} + {shift}"
+                    );
+                }
+            }
+            // ψ = −π/2 straight from atan2 encodes as 3π/2 does.
+            let mut a = raw[..enc.raw_dim()].to_vec();
+            let mut b = a.clone();
+            a[2] = -std::f32::consts::FRAC_PI_2;
+            b[2] = 1.5 * std::f32::consts::PI;
+            let one = |r: &[f32]| {
+                p.q_values(&Tensor::from_slice(r).view([1, enc.raw_dim() as i64]))
+                    .unwrap()
+            };
+            let diff = (one(&a) - one(&b)).abs().max().double_value(&[]);
+            assert!(diff < 1e-4, "{enc:?}: {diff}");
+        }
+    }
+}

@@ -87,3 +87,98 @@ proptest! {
         let _ = Config::from_yaml("", &[format!("{key}={value}")]);
     }
 }
+
+/// A random *valid* config, with every `Option` key sometimes set and sometimes null.
+fn valid_config() -> impl Strategy<Value = Config> {
+    (
+        (any::<u64>(), 1usize..64, prop::option::of(0.001f64..1.0)),
+        (
+            prop::option::of(0.1f64..100.0),
+            prop::option::of(1u64..1_000_000),
+        ),
+        (
+            1usize..8,
+            prop::collection::vec(1usize..128, 0..4),
+            0.0f64..1.0,
+        ),
+        (
+            any::<bool>(),
+            prop::sample::select(vec!["paper", "relative", "area"]),
+        ),
+        prop::option::of(prop::collection::vec(
+            (0.0f64..0.0001, 1.0f64..4.0, -80.0f64..80.0),
+            1..6,
+        )),
+    )
+        .prop_map(
+            |((seed, envs, tau), (clip, max_steps), (n, hidden, cost), (snap, enc), list)| {
+                let mut c = Config::default();
+                c.seed = seed;
+                c.env.num_envs = envs;
+                c.agent.tau = tau;
+                c.agent.grad_clip = clip;
+                c.agent.n_step = n;
+                c.agent.hidden = hidden;
+                c.training.max_env_steps = max_steps;
+                c.reward.step_cost = cost;
+                c.logging.heldout_snapshots = snap;
+                c.observation.encoding = serde_yaml::from_str(enc).unwrap();
+                c.maneuvers.list = list.map(|l| {
+                    let mut specs: Vec<_> = l
+                        .into_iter()
+                        .enumerate()
+                        .map(|(i, (nx, ny, g))| uavroute::config::ManeuverSpec {
+                            name: format!("m{i}"),
+                            nx,
+                            ny,
+                            gamma_deg: g,
+                        })
+                        .collect();
+                    specs[0].gamma_deg = 30.0; // a library must turn
+                    specs
+                });
+                c
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// `to_yaml → parse` is the identity on valid configs, `null` Options included
+    /// (a run folder's config.yaml, a resume and an export sidecar rebuild the run).
+    #[test]
+    fn yaml_round_trip_is_the_identity(c in valid_config()) {
+        prop_assume!(c.validate().is_ok());
+        let back = Config::from_yaml(&c.to_yaml(), &[]).unwrap();
+        prop_assert_eq!(back, c);
+    }
+}
+
+#[test]
+fn grad_clip_none_survives_a_round_trip() {
+    let mut c = Config::default();
+    c.agent.grad_clip = None;
+    let back = Config::from_yaml(&c.to_yaml(), &[]).unwrap();
+    assert_eq!(
+        back.agent.grad_clip, None,
+        "null must not come back as the default"
+    );
+    let o = Config::from_yaml("", &["agent.grad_clip=~".to_string()]).unwrap();
+    assert_eq!(o.agent.grad_clip, None);
+}
+
+#[test]
+fn the_shipped_configs_load_and_default_yaml_is_config_default() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let default = Config::load(&root.join("configs/default.yaml"), &[]).unwrap();
+    assert_eq!(
+        default,
+        Config::default(),
+        "configs/default.yaml and Config::default() must agree"
+    );
+    let paper = Config::load(&root.join("configs/paper.yaml"), &[]).unwrap();
+    assert_eq!(paper.agent.grad_clip, None, "the paper clips no gradient");
+    assert_eq!(paper.agent.n_step, 1);
+    assert_eq!(paper.reward.step_cost, 0.0);
+}

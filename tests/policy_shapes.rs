@@ -56,7 +56,7 @@ fn weights_that_do_not_fit_the_config_are_named() {
     let d = tempfile::tempdir().unwrap();
     let run = trained(d.path());
     let ck = checkpoint::load(&run.join("best.pt")).unwrap();
-    let other = Critic::new(3, &[8, 8], 5, tch::Device::Cpu);
+    let other = Critic::new(3, &[8, 8], 5, false, tch::Device::Cpu);
     let bad = d.path().join("bad.pt");
     checkpoint::save_policy(&bad, ck.config(), &Default::default(), &other).unwrap();
     let e = checkpoint::load_critic(&bad).err().unwrap().to_string();

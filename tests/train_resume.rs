@@ -49,7 +49,17 @@ fn a_run_writes_its_outputs() {
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    assert!(std::fs::read_dir(out.join("tb")).unwrap().count() >= 1);
+    let events = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("events.out.tfevents")
+        })
+        .count();
+    assert_eq!(events, 1, "one event file, in the run folder itself");
     let written = uavroute::Config::load(&out.join("config.yaml"), &[]).unwrap();
     assert_eq!(written, cfg);
     match checkpoint::load(&out.join("checkpoint.pt")).unwrap() {
@@ -106,7 +116,7 @@ fn save_then_load_gives_the_in_memory_network_and_state() {
     let d = tempfile::tempdir().unwrap();
     let cfg = tiny_config();
     let (learner, state) = learned_state(&cfg);
-    let path = d.path().join("a.pt");
+    let path = d.path().join("ck.pt");
     checkpoint::save_full(&path, &state).unwrap();
     let (critic, back_cfg) = checkpoint::load_critic(&path).unwrap();
     assert_eq!(back_cfg, cfg);
@@ -115,7 +125,9 @@ fn save_then_load_gives_the_in_memory_network_and_state() {
         panic!("full checkpoint expected")
     };
     assert_eq!(back.replay, state.replay);
+    // Floats survive the JSON side bit for bit (serde_json's float_roundtrip).
     assert_eq!(back.envs.x, state.envs.x);
+    assert_eq!(back.envs.z, state.envs.z);
     assert_eq!(back.nstep, state.nstep);
     let (a, b) = (back.learner.adam.unwrap(), state.learner.adam.unwrap());
     assert_eq!(a.step, b.step);
@@ -128,11 +140,13 @@ fn save_then_load_gives_the_in_memory_network_and_state() {
         },
         ..*back
     };
-    let path2 = d.path().join("b.pt");
+    // Same file name in another folder: the archive records the file's stem.
+    std::fs::create_dir(d.path().join("again")).unwrap();
+    let path2 = d.path().join("again/ck.pt");
     checkpoint::save_full(&path2, &again).unwrap();
-    assert_eq!(
-        std::fs::read(&path).unwrap(),
-        std::fs::read(&path2).unwrap()
+    assert!(
+        std::fs::read(&path).unwrap() == std::fs::read(&path2).unwrap(),
+        "a re-save of a loaded checkpoint is byte-identical"
     );
 }
 
@@ -199,9 +213,9 @@ fn an_interrupted_and_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
         rows(read(&out, "learner.csv")),
         rows(read(&full_dir, "learner.csv"))
     );
-    assert_eq!(
-        std::fs::read(out.join("checkpoint.pt")).unwrap(),
-        std::fs::read(full_dir.join("checkpoint.pt")).unwrap(),
+    assert!(
+        std::fs::read(out.join("checkpoint.pt")).unwrap()
+            == std::fs::read(full_dir.join("checkpoint.pt")).unwrap(),
         "weights, Adam's moments, replay, envs, queues, RNGs and counters all equal"
     );
 }
@@ -286,26 +300,58 @@ fn truncated_and_corrupt_checkpoints_give_clear_errors() {
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let e = checkpoint::load(&cut).err().unwrap().to_string();
     assert!(e.contains("cut.pt") && e.contains("truncated"), "{e}");
-    let mut flipped = bytes.clone();
-    let mid = flipped.len() / 3;
-    for b in &mut flipped[mid..mid + 64] {
-        *b ^= 0xff;
-    }
+    // One bit flipped inside tensor data: the weights, the replay memory, the meta.
+    // libtorch's archive checks no CRC, so only the checksum can notice these.
+    let Checkpoint::Full(orig) = checkpoint::load(&out.join("checkpoint.pt")).unwrap() else {
+        panic!("full checkpoint expected")
+    };
+    let f32_bytes = |t: &tch::Tensor| -> Vec<u8> {
+        Vec::<f32>::try_from(t.flatten(0, -1))
+            .unwrap()
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect()
+    };
+    let weights = f32_bytes(&orig.learner.online[0].1.contiguous());
+    let replay: Vec<u8> = orig
+        .replay
+        .data
+        .obs
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
     let bad = d.path().join("flipped.pt");
-    std::fs::write(&bad, &flipped).unwrap();
-    // The checksum catches flips anywhere, raw tensor bytes included.
-    let e = checkpoint::load(&bad)
-        .err()
-        .expect("a flipped checkpoint must not load");
-    assert!(e.to_string().contains("flipped.pt"), "{e}");
-    for at in [bytes.len() / 10, bytes.len() / 2, bytes.len() * 9 / 10] {
+    for (what, needle) in [
+        ("weights", &weights[..32]),
+        ("replay", &replay[..32]),
+        ("meta", &b"\"progress\""[..]),
+    ] {
+        let at = bytes
+            .windows(needle.len())
+            .position(|w| w == needle)
+            .unwrap_or_else(|| panic!("{what} bytes found in the file"))
+            + needle.len() / 2;
         let mut one = bytes.clone();
         one[at] ^= 0x01;
         std::fs::write(&bad, &one).unwrap();
-        assert!(
-            checkpoint::load(&bad).is_err(),
-            "one bit flipped at byte {at} went unnoticed"
-        );
+        let e = checkpoint::load(&bad)
+            .err()
+            .unwrap_or_else(|| panic!("a bit flipped in the {what} went unnoticed"));
+        assert!(e.to_string().contains("flipped.pt"), "{e}");
+    }
+    // A flip anywhere else either fails to load or changed nothing the file holds
+    // (zip padding): never different data loaded as if it were fine.
+    for at in (0..bytes.len()).step_by(bytes.len() / 97 + 1) {
+        let mut one = bytes.clone();
+        one[at] ^= 0x10;
+        std::fs::write(&bad, &one).unwrap();
+        if let Ok(Checkpoint::Full(r)) = checkpoint::load(&bad) {
+            assert!(
+                r.replay == orig.replay,
+                "flip at {at} changed the replay memory"
+            );
+            assert!(r.learner.online[0].1.equal(&orig.learner.online[0].1));
+        }
     }
     let e = checkpoint::load(&d.path().join("missing.pt"))
         .err()

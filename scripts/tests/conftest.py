@@ -31,3 +31,22 @@ def exported(run_dir):
     policy = run_dir / "policy.pt"
     uavroute("export", "--checkpoint", run_dir / "best.pt", "--out", policy)
     return policy
+
+
+@pytest.fixture(scope="session")
+def exported_all(tmp_path_factory):
+    """A tiny run and its export for every encoding (the area one with a dueling head)."""
+    out = {}
+    for encoding in ("paper", "relative", "area"):
+        run = tmp_path_factory.mktemp(f"run-{encoding}") / "tiny"
+        uavroute(
+            "train", "--quiet", "--out", run,
+            "--set", "training.episodes=10", "--set", "training.heldout_every=0",
+            "--set", "agent.warmup_steps=300", "--set", "env.max_steps=200",
+            "--set", f"observation.encoding={encoding}",
+            "--set", f"agent.dueling={'true' if encoding == 'area' else 'false'}",
+        )
+        policy = run / "policy.pt"
+        uavroute("export", "--checkpoint", run / "best.pt", "--out", policy)
+        out[encoding] = policy
+    return out

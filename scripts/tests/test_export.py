@@ -1,7 +1,8 @@
 """The exported TorchScript policy, loaded with torch.jit.load, reproduces the Rust
-critic on the probe inputs the exporter recorded, takes any batch size, and refuses
-inputs that are not [B, 3]."""
+critic on the probe inputs the exporter recorded, takes any batch size and any angle
+range, and refuses inputs of the wrong width -- for every encoding."""
 import json
+import math
 
 import pytest
 import torch
@@ -33,6 +34,28 @@ def test_batch_of_one_and_thousand(exported):
     assert m(many.double()).dtype == torch.float32, "float64 input is cast"
 
 
+def test_angles_in_any_range_give_the_same_q(exported_all):
+    for encoding, policy in exported_all.items():
+        m = torch.jit.load(str(policy))
+        fields = sidecar(policy)["raw_fields"]
+        g = torch.Generator().manual_seed(0)
+        raw = torch.rand(64, len(fields), generator=g)
+        raw[:, 0] = 1000 + raw[:, 0] * 30000
+        raw[:, 1:3] = raw[:, 1:3] * 2 * math.pi
+        if len(fields) == 5:
+            raw[:, 3:] = (raw[:, 3:] - 0.5) * 40000
+        base = m(raw)
+        for col in (1, 2):
+            for shift in (2 * math.pi, -2 * math.pi, -4 * math.pi):
+                shifted = raw.clone()
+                shifted[:, col] += shift
+                torch.testing.assert_close(m(shifted), base, rtol=1e-4, atol=1e-4, msg=f"{encoding} col {col}")
+        # psi = -pi/2 straight from atan2 is the heading 3pi/2.
+        a, b = raw[:1].clone(), raw[:1].clone()
+        a[0, 2], b[0, 2] = -math.pi / 2, 1.5 * math.pi
+        torch.testing.assert_close(m(a), m(b), rtol=1e-4, atol=1e-4)
+
+
 def test_wrong_shape_is_a_clear_error(exported):
     m = torch.jit.load(str(exported))
     with pytest.raises(RuntimeError, match="split_with_sizes"):
@@ -45,7 +68,9 @@ def test_sidecar_describes_the_policy(exported):
     side = sidecar(exported)
     assert side["format"] == "uavroute-policy"
     assert side["actions"] == ["level", "right", "left", "slight_right", "slight_left"]
-    assert side["encoding"] in ("paper", "relative")
+    assert side["encoding"] in ("paper", "relative", "area")
+    assert side["raw_fields"][:3] == ["d_t_m", "psi_t_rad", "psi_rad"]
+    assert len(side["raw_ranges"]) == len(side["raw_fields"])
     assert len(side["maneuvers"]) == 5 and len(side["config_hash"]) == 16
 
 
@@ -62,6 +87,18 @@ def test_example_script_flies_an_episode(exported):
     import pathlib
 
     root = pathlib.Path(__file__).resolve().parents[2]
-    r = subprocess.run([sys.executable, str(root / "scripts" / "fly_policy.py"), str(exported), "--seed", "3"],
-                       capture_output=True, text=True, check=True)
+    for policy in [exported]:
+        r = subprocess.run([sys.executable, str(root / "scripts" / "fly_policy.py"), str(policy), "--seed", "3"],
+                           capture_output=True, text=True, check=True)
+        assert "outcome" in r.stdout
+
+
+def test_example_script_flies_an_area_policy(exported_all):
+    import subprocess
+    import sys
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, str(root / "scripts" / "fly_policy.py"), str(exported_all["area"]),
+                        "--seed", "3"], capture_output=True, text=True, check=True)
     assert "outcome" in r.stdout

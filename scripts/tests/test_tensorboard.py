@@ -1,14 +1,43 @@
 """The run's event files, read with the real TensorBoard event reader, hold the
-SPEC §8 scalars with the steps and values of the CSV mirror."""
+SPEC §8 scalars with the steps and values of the CSV mirror, name the run by its
+folder, and carry the run's config as text and as HParams."""
 import csv
 
+import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensorboard.backend.event_processing.plugin_event_multiplexer import EventMultiplexer
+from tensorboard.plugins.hparams import plugin_data_pb2
+from tensorboard.util import tensor_util
 
 
 def load(run_dir):
-    acc = EventAccumulator(str(run_dir / "tb"), size_guidance={"scalars": 0})
+    acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0, "tensors": 0})
     acc.Reload()
     return acc
+
+
+def test_runs_are_named_by_their_folder(run_dir):
+    mux = EventMultiplexer().AddRunsFromDirectory(str(run_dir.parent))
+    mux.Reload()
+    assert list(mux.Runs()) == [run_dir.name], mux.Runs()
+
+
+def test_config_is_logged_as_text_and_hparams(run_dir):
+    acc = load(run_dir)
+    assert "config" in acc.Tags()["tensors"]
+    [event] = acc.Tensors("config")
+    text = tensor_util.make_ndarray(event.tensor_proto).item().decode()
+    assert text.startswith("```yaml")
+    logged = yaml.safe_load(text.strip("`\n").removeprefix("yaml\n"))
+    assert logged == yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert acc.SummaryMetadata("config").plugin_data.plugin_name == "text"
+    meta = acc.SummaryMetadata("_hparams_/session_start_info")
+    assert meta.plugin_data.plugin_name == "hparams"
+    data = plugin_data_pb2.HParamsPluginData.FromString(meta.plugin_data.content)
+    hp = data.session_start_info.hparams
+    assert hp["training.episodes"].number_value == 40
+    assert hp["replay.kind"].string_value == "prioritized"
+    assert hp["agent.lr"].number_value == logged["agent"]["lr"]
 
 
 def test_scalar_names(run_dir):

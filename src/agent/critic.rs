@@ -35,7 +35,7 @@ fn views(flat: &Tensor, shapes: &[(i64, i64)]) -> Vec<Layer> {
 }
 
 /// `relu(x·W + b)` through the layers, without the activation after the last.
-fn mlp(obs: &Tensor, layers: &[Layer]) -> Tensor {
+fn mlp(obs: &Tensor, layers: &[Layer], dueling: bool) -> Tensor {
     let last = layers.len() - 1;
     let mut x = obs.shallow_clone();
     for (i, l) in layers.iter().enumerate() {
@@ -44,12 +44,27 @@ fn mlp(obs: &Tensor, layers: &[Layer]) -> Tensor {
             x = x.relu();
         }
     }
-    x
+    head(x, dueling)
+}
+
+/// The dueling head (Wang et al. 2016): the last layer gives `[V, A_1 … A_n]` and
+/// `Q = V + A − mean(A)`. Here values grow with the distance (≈ D/(v·Ts) under the
+/// centered shaping) while the advantages that decide an action are a few tenths:
+/// a separate V stream lets the advantages be learned at their own scale.
+fn head(x: Tensor, dueling: bool) -> Tensor {
+    if !dueling {
+        return x;
+    }
+    let n = x.size()[x.dim() - 1] - 1;
+    let v = x.narrow(-1, 0, 1);
+    let a = x.narrow(-1, 1, n);
+    let mean = a.mean_dim(-1, true, Kind::Float);
+    v + a - mean
 }
 
 /// `relu(x·W + b)` for a stack of networks at once: `x: [N, B, in]`, `W: [N, in, out]`,
 /// `b: [N, 1, out]`, one `baddbmm` per layer.
-fn mlp_stacked(x: &Tensor, layers: &[Layer]) -> Tensor {
+fn mlp_stacked(x: &Tensor, layers: &[Layer], dueling: bool) -> Tensor {
     let last = layers.len() - 1;
     let mut x = x.shallow_clone();
     for (i, l) in layers.iter().enumerate() {
@@ -58,7 +73,7 @@ fn mlp_stacked(x: &Tensor, layers: &[Layer]) -> Tensor {
             x = x.relu();
         }
     }
-    x
+    head(x, dueling)
 }
 
 /// An MLP critic whose parameters are one flat tensor `flat` in its VarStore.
@@ -73,16 +88,25 @@ pub struct Critic {
     pub obs_dim: usize,
     /// Output width: the number of maneuvers.
     pub n_actions: usize,
+    /// Dueling head: the last layer has `n_actions + 1` outputs, `[V, A…]`.
+    pub dueling: bool,
 }
 
 impl Critic {
     /// A freshly initialised critic: torch's default Linear init
     /// (weights and biases uniform in ±1/√fan_in) from torch's global generator.
-    pub fn new(obs_dim: usize, hidden: &[usize], n_actions: usize, device: Device) -> Critic {
+    pub fn new(
+        obs_dim: usize,
+        hidden: &[usize],
+        n_actions: usize,
+        dueling: bool,
+        device: Device,
+    ) -> Critic {
         let vs = nn::VarStore::new(device);
         let mut shapes = vec![];
         let mut width = obs_dim as i64;
-        for &h in hidden.iter().chain([n_actions].iter()) {
+        let out = n_actions + usize::from(dueling);
+        for &h in hidden.iter().chain([out].iter()) {
             shapes.push((width, h as i64));
             width = h as i64;
         }
@@ -103,6 +127,7 @@ impl Critic {
             shapes,
             obs_dim,
             n_actions,
+            dueling,
         }
     }
 
@@ -167,7 +192,7 @@ impl Critic {
     /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.
     pub fn forward(&self, obs: &Tensor) -> Tensor {
         // The fixed views were made without gradients; they are used only so.
-        tch::no_grad(|| mlp(obs, &self.layers))
+        tch::no_grad(|| mlp(obs, &self.layers, self.dueling))
     }
 
     /// Q-values of a batch with gradients into the flat parameter (learning).
@@ -175,7 +200,7 @@ impl Critic {
     /// # Shapes
     /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.
     pub fn forward_train(&self, obs: &Tensor) -> Tensor {
-        mlp(obs, &views(&self.flat, &self.shapes))
+        mlp(obs, &views(&self.flat, &self.shapes), self.dueling)
     }
 
     /// Scales the gradient to L2 norm `max` when it is longer (torch's
@@ -226,6 +251,7 @@ impl Critic {
 pub struct PairedCritics {
     flat: Tensor,
     layers: Vec<Layer>,
+    dueling: bool,
 }
 
 impl PairedCritics {
@@ -242,7 +268,11 @@ impl PairedCritics {
                 offset += i * o + o;
                 layers.push(Layer { weight: w, bias: b });
             }
-            PairedCritics { flat, layers }
+            PairedCritics {
+                flat,
+                layers,
+                dueling: critic.dueling,
+            }
         })
     }
 
@@ -258,7 +288,7 @@ impl PairedCritics {
     /// # Shapes
     /// `obs: [2, B, 3]` (the states twice) → `[2, B, n_actions]`: online, then target.
     pub fn forward(&self, obs: &Tensor) -> Tensor {
-        tch::no_grad(|| mlp_stacked(obs, &self.layers))
+        tch::no_grad(|| mlp_stacked(obs, &self.layers, self.dueling))
     }
 }
 
@@ -288,7 +318,7 @@ mod tests {
     #[test]
     fn shapes_and_names_follow_the_config() {
         tch::manual_seed(0);
-        let c = Critic::new(3, &[20, 40, 40, 40], 5, Device::Cpu);
+        let c = Critic::new(3, &[20, 40, 40, 40], 5, false, Device::Cpu);
         let q = c.forward(&Tensor::zeros([7, 3], (Kind::Float, Device::Cpu)));
         assert_eq!(q.size(), [7, 5]);
         let p = c.named_params();
@@ -307,8 +337,8 @@ mod tests {
     #[test]
     fn pair_matches_both_critics() {
         tch::manual_seed(2);
-        let online = Critic::new(3, &[20, 40], 5, Device::Cpu);
-        let target = Critic::new(3, &[20, 40], 5, Device::Cpu);
+        let online = Critic::new(3, &[20, 40], 5, false, Device::Cpu);
+        let target = Critic::new(3, &[20, 40], 5, false, Device::Cpu);
         let mut pair = PairedCritics::like(&online);
         pair.load(&online, &target);
         let obs: Vec<f32> = (0..12).map(|i| (i as f32 * 0.7).sin()).collect();
@@ -324,7 +354,7 @@ mod tests {
     #[test]
     fn greedy_is_the_argmax_and_works_for_one_state() {
         tch::manual_seed(1);
-        let c = Critic::new(3, &[8], 5, Device::Cpu);
+        let c = Critic::new(3, &[8], 5, false, Device::Cpu);
         let obs = [0.1f32, 0.2, 0.3, 0.5, -0.5, 0.9];
         let q = c.q_values(&obs);
         let mut a = [9usize; 2];
@@ -337,5 +367,29 @@ mod tests {
         let mut one = [9usize];
         c.greedy(&obs[..3], 1, &mut one);
         assert_eq!(one[0], a[0]);
+    }
+
+    #[test]
+    fn dueling_head_is_value_plus_centred_advantage() {
+        let c = Critic::new(3, &[8], 5, true, Device::Cpu);
+        let x = Tensor::from_slice(&[0.3f32, -0.2, 0.9, 0.1, 0.5, -0.7]).view([2, 3]);
+        let q = c.forward(&x);
+        assert_eq!(q.size(), [2, 5]);
+        // The last layer's raw outputs [V, A1..A5], by hand from the named weights.
+        let p = c.named_params();
+        let h = (x.matmul(&p[0].1.tr()) + &p[1].1).relu();
+        let raw = h.matmul(&p[2].1.tr()) + &p[3].1;
+        assert_eq!(raw.size(), [2, 6]);
+        let v = raw.narrow(1, 0, 1);
+        let a = raw.narrow(1, 1, 5);
+        let want = &v + &a - a.mean_dim(1, true, Kind::Float);
+        let err = (&q - &want).abs().max().double_value(&[]);
+        assert!(err < 1e-6, "{err}");
+        // The advantages are centred: the mean Q over actions is V.
+        let mean_err = (q.mean_dim(1, true, Kind::Float) - &v)
+            .abs()
+            .max()
+            .double_value(&[]);
+        assert!(mean_err < 1e-6);
     }
 }

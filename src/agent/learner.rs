@@ -134,8 +134,8 @@ impl Learner {
             let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
             tch::manual_seed(derived_seed(cfg.seed, Domain::Agent));
             (
-                Critic::new(obs_dim, &a.hidden, n_actions, dev),
-                Critic::new(obs_dim, &a.hidden, n_actions, dev),
+                Critic::new(obs_dim, &a.hidden, n_actions, a.dueling, dev),
+                Critic::new(obs_dim, &a.hidden, n_actions, a.dueling, dev),
             )
         };
         target.vs.copy(&online.vs).expect("same shapes");

@@ -1,13 +1,14 @@
 //! `uavroute eval`: the evaluation protocol of SPEC §9 on any policy.
 
 use super::ConfigArgs;
-use crate::config::{Config, ConfigError};
+use crate::config::Config;
 use crate::evaluate::eval::{self, Report};
+use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
 use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::evaluate::reference;
 use crate::evaluate::rollout::{self, episode_starts};
-use crate::export::{self, ScriptPolicy};
 use crate::seeding::Domain;
-use crate::sim::env::Task;
+use crate::sim::env::{Start, Task};
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -44,50 +45,10 @@ pub struct EvalArgs {
     pub trajectories: usize,
 }
 
-/// A policy and the config of the task it was made for.
-fn resolve(spec: &str, cfg_args: &ConfigArgs) -> Result<(Box<dyn Policy>, Config)> {
-    let with_overrides =
-        |c: Config| -> Result<Config> { Ok(Config::from_yaml(&c.to_yaml(), &cfg_args.set)?) };
-    match spec {
-        "pursuit" | "random" => {
-            let cfg = cfg_args.load()?;
-            let task = Task::from_config(&cfg);
-            let p: Box<dyn Policy> = if spec == "pursuit" {
-                Box::new(PursuitPolicy::new(&task))
-            } else {
-                Box::new(RandomPolicy::new(task.maneuvers.len(), cfg.eval.seed))
-            };
-            Ok((p, cfg))
-        }
-        path => {
-            let path = Path::new(path);
-            if !path.is_file() {
-                return Err(ConfigError(format!(
-                    "--policy '{}' is neither pursuit, random nor an existing file (a checkpoint .pt or an exported policy)",
-                    path.display()
-                ))
-                .into());
-            }
-            if export::sidecar_path(path).is_file() && !is_checkpoint(path) {
-                let p = ScriptPolicy::load(path)?;
-                let cfg = with_overrides(p.config()?)?;
-                Ok((Box::new(p), cfg))
-            } else {
-                let (critic, cfg) = crate::training::checkpoint::load_critic(path)?;
-                Ok((Box::new(critic), with_overrides(cfg)?))
-            }
-        }
-    }
-}
-
-fn is_checkpoint(path: &Path) -> bool {
-    crate::training::checkpoint::load(path).is_ok()
-}
-
 fn evaluate(
     policy: &mut dyn Policy,
     task: &Task,
-    starts: &[crate::sim::env::Start],
+    starts: &[Start],
     refs: Option<&[Option<f64>]>,
     cfg: &Config,
     record: &[usize],
@@ -106,7 +67,15 @@ fn evaluate(
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let (mut policy, mut cfg) = resolve(&a.policy, &a.cfg)?;
+    let base = if BASELINES.contains(&a.policy.as_str()) {
+        a.cfg.load()?
+    } else {
+        Config::default()
+    };
+    let LoadedPolicy {
+        mut policy,
+        config: mut cfg,
+    } = load_policy(&a.policy, &base, &a.cfg.set)?;
     if let Some(n) = a.episodes {
         cfg.eval.episodes = n;
     }
@@ -119,7 +88,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let refs = if a.no_reference {
         None
     } else {
-        Some(cached_reference(&cfg, &task, &starts)?)
+        Some(cached_reference(&cfg, &task, &starts))
     };
     let record: Vec<usize> = (0..a.trajectories.min(starts.len())).collect();
     let mut reports = vec![];
@@ -151,60 +120,16 @@ pub fn run(a: EvalArgs) -> Result<()> {
     println!("report: {}", a.out.display());
     if a.trajectories > 0 {
         let path = a.out.with_file_name("trajectories.json");
-        let names = task.maneuvers.names();
-        let eps: Vec<serde_json::Value> = record
-            .iter()
-            .map(|&i| {
-                let e = roll.ends[i];
-                serde_json::json!({
-                    "episode": i, "outcome": e.outcome.name(), "steps": e.steps, "return": e.ret,
-                    "reference_s": refs.as_ref().and_then(|r| r[i]),
-                    "points": roll.trajectories.get(&i),
-                })
-            })
-            .collect();
-        let doc = serde_json::json!({"actions": names, "d_min": task.d_min, "half": task.half, "dt": task.dt, "episodes": eps});
+        let doc = rollout::trajectories_json(&task, &roll, &record, refs.as_deref());
         crate::atomic::write(&path, serde_json::to_string(&doc)?.as_bytes())?;
         println!("trajectories: {}", path.display());
     }
     Ok(())
 }
 
-/// Reference times depend only on the task and the episode list: they are cached in
-/// `<logging.runs_dir>/.reference-cache/` under a hash of both.
-fn cached_reference(
-    cfg: &Config,
-    task: &Task,
-    starts: &[crate::sim::env::Start],
-) -> Result<Vec<Option<f64>>> {
-    let key = format!(
-        "{}|{}|{}|{}",
-        serde_yaml::to_string(&cfg.env)?,
-        serde_yaml::to_string(&cfg.maneuvers)?,
-        cfg.eval.seed,
-        starts.len()
-    );
-    let path = Path::new(&cfg.logging.runs_dir)
-        .join(".reference-cache")
-        .join(format!(
-            "{}.json",
-            crate::fingerprint::fnv1a(key.as_bytes())
-        ));
-    if let Some(v) = std::fs::read(&path)
-        .ok()
-        .and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok())
-    {
-        if v.len() == starts.len() {
-            return Ok(v);
-        }
-    }
-    let v = reference_with_progress(task, starts);
-    // The cache is an optimisation: a read-only runs folder must not fail the eval.
-    let _ = crate::atomic::write(&path, serde_json::to_string(&v)?.as_bytes());
-    Ok(v)
-}
-
-fn reference_with_progress(task: &Task, starts: &[crate::sim::env::Start]) -> Vec<Option<f64>> {
+/// Reference times depend only on the task and the episode list: cached in
+/// `<logging.runs_dir>/.reference-cache/`, with a progress bar on a terminal.
+fn cached_reference(cfg: &Config, task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
     let pb = if std::io::stderr().is_terminal() {
         ProgressBar::new(starts.len() as u64)
     } else {
@@ -214,11 +139,10 @@ fn reference_with_progress(task: &Task, starts: &[crate::sim::env::Start]) -> Ve
         ProgressStyle::with_template("minimum-time reference [{bar:30}] {pos}/{len} ETA {eta}")
             .expect("template"),
     );
-    let mut out = Vec::with_capacity(starts.len());
-    for chunk in starts.chunks(100) {
-        out.extend(eval::reference_times(task, chunk));
-        pb.inc(chunk.len() as u64);
-    }
+    let dir = Path::new(&cfg.logging.runs_dir).join(".reference-cache");
+    let v = reference::cached_times(&dir, cfg, task, cfg.eval.seed, starts, |done| {
+        pb.set_position(done as u64)
+    });
     pb.finish_and_clear();
-    out
+    v
 }

@@ -1,21 +1,24 @@
-//! `uavroute simulate`: explore the environment with a baseline.
+//! `uavroute simulate`: fly one episode with any policy `eval` takes, write its
+//! trajectory, and optionally draw it (`scripts/plot_trajectories.py`).
 
 use super::ConfigArgs;
-use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::config::Config;
+use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
 use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
 use crate::sim::env::{Start, Task};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
-    /// `pursuit` or `random`.
+    /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
+    /// sidecar), `pursuit` or `random`.
     #[arg(long, default_value = "pursuit")]
     pub policy: String,
     /// Seed of the random start (ignored with --start).
@@ -27,6 +30,10 @@ pub struct SimulateArgs {
     /// Trajectory CSV to write.
     #[arg(long, default_value = "trajectory.csv")]
     pub out: PathBuf,
+    /// Also draw the episode into this PNG (and an SVG beside it), with
+    /// scripts/plot_trajectories.py run by `.venv/bin/python` (or $UAVROUTE_PYTHON).
+    #[arg(long, value_name = "PNG")]
+    pub plot: Option<PathBuf>,
 }
 
 fn parse_start(s: &str) -> Result<Start> {
@@ -52,23 +59,27 @@ fn parse_start(s: &str) -> Result<Start> {
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
-    let cfg = a.cfg.load()?;
+    let base = if BASELINES.contains(&a.policy.as_str()) {
+        a.cfg.load()?
+    } else {
+        Config::default()
+    };
+    let LoadedPolicy {
+        mut policy,
+        config: cfg,
+    } = load_policy(&a.policy, &base, &a.cfg.set)?;
     let task = Task::from_config(&cfg);
     let start = match &a.start {
         Some(s) => parse_start(s)?,
         None => episode_starts(&task, a.seed, Domain::Eval, 1)[0],
     };
-    let mut policy: Box<dyn Policy> = match a.policy.as_str() {
-        "pursuit" => Box::new(PursuitPolicy::new(&task)),
-        "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), a.seed)),
-        p => bail!(crate::config::ConfigError(format!(
-            "--policy '{p}' is not one of: pursuit, random"
-        ))),
-    };
     let r = rollout::run(&task, policy.as_mut(), vec![start], 1, &[0])?;
     let end = r.ends[0];
     let names = task.maneuvers.names();
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&a.out)?);
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(&a.out)
+            .with_context(|| format!("cannot write '{}'", a.out.display()))?,
+    );
     writeln!(f, "step,north_m,east_m,psi_rad,action,reward")?;
     for (k, p) in r.trajectories[&0].iter().enumerate() {
         let act = names.get(p.action).map(String::as_str).unwrap_or("start");
@@ -87,5 +98,45 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         end.ret,
         a.out.display()
     );
+    if let Some(png) = &a.plot {
+        let json = a.out.with_extension("json");
+        let doc = rollout::trajectories_json(&task, &r, &[0], None);
+        crate::atomic::write(&json, serde_json::to_string(&doc)?.as_bytes())?;
+        plot(&json, png)?;
+        println!("figure: {}", png.display());
+    }
+    Ok(())
+}
+
+/// Draws a trajectories file with the project's plotting script.
+fn plot(json: &Path, png: &Path) -> Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let python = std::env::var_os("UAVROUTE_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv/bin/python"));
+    let stem = png.with_extension("");
+    let out = std::process::Command::new(&python)
+        .arg(root.join("scripts/plot_trajectories.py"))
+        .arg(json)
+        .arg("--out")
+        .arg(&stem)
+        .arg("--n")
+        .arg("1")
+        .output()
+        .with_context(|| {
+            format!(
+                "--plot needs Python with matplotlib: '{}' did not start (run scripts/setup.sh, or set UAVROUTE_PYTHON)",
+                python.display()
+            )
+        })?;
+    if !out.status.success() {
+        bail!(
+            "scripts/plot_trajectories.py failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        );
+    }
     Ok(())
 }

@@ -3,7 +3,6 @@
 //! latency, and the gap to the minimum-time reference.
 
 use crate::evaluate::policy::Policy;
-use crate::evaluate::reference::Reference;
 use crate::sim::env::{EnvBatch, EpisodeEnd, Outcome, Start, Task};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -61,6 +60,11 @@ pub struct RefGap {
     pub success_among_winnable: f64,
     /// `steps·Ts / reference time` over the policy's wins on winnable episodes.
     pub time_ratio: Option<Dist>,
+    /// Wins on episodes the reference calls unwinnable. Non-zero means the reference
+    /// is wrong (it missed a path), never that the policy is better than optimal.
+    pub wins_on_unwinnable: usize,
+    /// Wins faster than the reference (time ratio < 1): likewise a reference failure.
+    pub faster_than_reference: usize,
 }
 
 /// Decision cost of the policy.
@@ -115,7 +119,7 @@ pub fn report(
             .copied()
             .filter(|&i| ends[i].outcome == Outcome::Success)
             .collect();
-        let ratios = won
+        let ratios: Vec<f64> = won
             .iter()
             .filter_map(|&i| {
                 r[i].filter(|&t| t > 0.0)
@@ -126,6 +130,11 @@ pub fn report(
             winnable: winnable.len(),
             winnable_fraction: winnable.len() as f64 / n.max(1) as f64,
             success_among_winnable: won.len() as f64 / winnable.len().max(1) as f64,
+            wins_on_unwinnable: (0..n)
+                .filter(|&i| r[i].is_none() && ends[i].outcome == Outcome::Success)
+                .count(),
+            // Decision times are whole steps, the reference's continuous: 1e-9 of slack.
+            faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
             time_ratio: dist(ratios),
         }
     });
@@ -145,8 +154,7 @@ pub fn report(
 
 /// Reference times of every start (None where no path can win).
 pub fn reference_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
-    let r = Reference::new(task);
-    starts.iter().map(|&s| r.solve(s).map(|p| p.time)).collect()
+    crate::evaluate::reference::times(task, starts, |_| {})
 }
 
 /// Measures decision latency: single-state p50/p99 over `reps` calls after warm-up,
@@ -231,6 +239,17 @@ pub fn table(reports: &[Report]) -> String {
             .map(|g| pct(g.success_among_winnable))
             .unwrap_or("-".into())
     });
+    add("reference failures", &|r| {
+        r.reference
+            .as_ref()
+            .map(|g| {
+                format!(
+                    "{} won unwinnable, {} faster",
+                    g.wins_on_unwinnable, g.faster_than_reference
+                )
+            })
+            .unwrap_or("-".into())
+    });
     add("time / reference: mean", &|r| {
         r.reference
             .as_ref()
@@ -310,5 +329,56 @@ mod tests {
         assert_eq!(quantile(&v, 0.5), 5.0);
         assert_eq!(quantile(&v, 0.9), 9.0);
         assert_eq!(quantile(&v, 1.0), 10.0);
+    }
+
+    fn end(outcome: Outcome, steps: u32) -> EpisodeEnd {
+        EpisodeEnd {
+            env: 0,
+            outcome,
+            ret: 0.0,
+            steps,
+            episode: 0,
+            north: 0.0,
+            east: 0.0,
+            psi: 0.0,
+        }
+    }
+
+    #[test]
+    fn reference_failures_are_counted_not_hidden() {
+        let ends = [
+            end(Outcome::Success, 10), // reference 12 s: faster than optimal
+            end(Outcome::Success, 20), // reference says unwinnable
+            end(Outcome::Success, 30), // reference 25 s: fine
+            end(Outcome::Timeout, 1000),
+        ];
+        let refs = [Some(12.0), None, Some(25.0), Some(40.0)];
+        let g = report("x", &ends, 1.0, Some(&refs)).reference.unwrap();
+        assert_eq!((g.wins_on_unwinnable, g.faster_than_reference), (1, 1));
+        assert_eq!(g.winnable, 3);
+        assert!((g.success_among_winnable - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_baseline_beats_the_reference_on_a_fixed_set() {
+        use crate::config::Config;
+        use crate::evaluate::policy::{PursuitPolicy, RandomPolicy};
+        use crate::evaluate::rollout::{self, episode_starts};
+        use crate::seeding::Domain;
+        let cfg = Config::default();
+        let task = Task::from_config(&cfg);
+        let starts = episode_starts(&task, 4242, Domain::Eval, 300);
+        let refs = reference_times(&task, &starts);
+        let mut pursuit = PursuitPolicy::new(&task);
+        let mut random = RandomPolicy::new(task.maneuvers.len(), 7);
+        for p in [&mut pursuit as &mut dyn Policy, &mut random] {
+            let r = rollout::run(&task, p, starts.clone(), 100, &[]).unwrap();
+            let g = report(&p.name(), &r.ends, task.dt, Some(&refs))
+                .reference
+                .unwrap();
+            assert_eq!(g.wins_on_unwinnable, 0, "{}", p.name());
+            assert_eq!(g.faster_than_reference, 0, "{}", p.name());
+            assert!(r.ends.iter().any(|e| e.outcome == Outcome::Success));
+        }
     }
 }

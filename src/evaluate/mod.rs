@@ -2,6 +2,7 @@
 //! rollouts over fixed episodes, the minimum-time reference, and the report.
 
 pub mod eval;
+pub mod load;
 pub mod policy;
 pub mod reference;
 pub mod rollout;

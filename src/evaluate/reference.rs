@@ -9,9 +9,15 @@
 //! (first entry into the disk), a lower bound for any policy whose success is checked
 //! at decision steps.
 
+use crate::config::Config;
 use crate::sim::env::{Start, Task};
 use crate::sim::flight::{level_arc, FlightState};
 use std::f64::consts::TAU;
+use std::path::Path;
+
+/// Names the search algorithm in the cache key: change it whenever `solve` changes, so
+/// cached times of an older algorithm are never read back.
+pub const ALGORITHM: &str = "ts1-tts5-zoom0.5-omega_all_maneuvers-v2";
 
 /// Left turns raise ψ (ω > 0), right turns lower it.
 const DIRS: [f64; 2] = [1.0, -1.0];
@@ -22,7 +28,7 @@ pub struct Reference {
     half: f64,
     d_min: f64,
     v: f64,
-    /// Hard-turn rate |ω|, rad/s: the largest of the library's level maneuvers.
+    /// Hard-turn rate |ω|, rad/s: the fastest horizontal turn of the library.
     omega: f64,
 }
 
@@ -44,13 +50,14 @@ struct Pose {
 }
 
 impl Reference {
-    /// From the task: speed v0 and the fastest level turn of the library.
+    /// From the task: speed v0 and the fastest horizontal turn of the library (every
+    /// maneuver's rate at θ = 0, level or not; config validation refuses a library
+    /// that cannot turn).
     pub fn new(task: &Task) -> Reference {
         let omega = task
             .maneuvers
             .maneuvers
             .iter()
-            .filter(|m| m.level)
             .map(|m| (m.turn_accel / task.v0).abs())
             .fold(0.0, f64::max);
         Reference {
@@ -283,6 +290,54 @@ impl Reference {
     }
 }
 
+/// Reference times of every start (None where no path can win), computed in chunks
+/// with `progress(done)` after each.
+pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> Vec<Option<f64>> {
+    let r = Reference::new(task);
+    let mut out = Vec::with_capacity(starts.len());
+    for chunk in starts.chunks(100) {
+        out.extend(chunk.iter().map(|&s| r.solve(s).map(|p| p.time)));
+        progress(out.len());
+    }
+    out
+}
+
+/// [`times`], cached under `cache_dir` by a hash of the algorithm, the task
+/// (env and maneuvers) and the episode list. The cache is an optimisation: an
+/// unreadable or unwritable cache folder never fails the evaluation.
+pub fn cached_times(
+    cache_dir: &Path,
+    cfg: &Config,
+    task: &Task,
+    eval_seed: u64,
+    starts: &[Start],
+    progress: impl FnMut(usize),
+) -> Vec<Option<f64>> {
+    let key = format!(
+        "{ALGORITHM}|{}|{}|{eval_seed}|{}",
+        serde_yaml::to_string(&cfg.env).unwrap_or_default(),
+        serde_yaml::to_string(&cfg.maneuvers).unwrap_or_default(),
+        starts.len()
+    );
+    let path = cache_dir.join(format!(
+        "{}.json",
+        crate::fingerprint::fnv1a(key.as_bytes())
+    ));
+    if let Some(v) = std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok())
+    {
+        if v.len() == starts.len() {
+            return v;
+        }
+    }
+    let v = times(task, starts, progress);
+    if let Ok(text) = serde_json::to_string(&v) {
+        let _ = crate::atomic::write(&path, text.as_bytes());
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -398,23 +453,26 @@ mod tests {
                 s,
             );
         }
-        // Every sequence, for starts the target is ahead of (optimum within 14 steps).
-        let mut full = 0;
-        for &s in &near {
-            let (d, psi_t) = (s.x.hypot(s.z), target_azimuth(s.x, s.z));
-            let ahead = bearing(psi_t, s.psi).abs() < 1.0 && d < 3500.0;
-            if ahead {
-                check(
-                    r.solve(s).map(|p| p.time),
-                    brute_force_full(&t, s, 14),
-                    t.dt,
-                    "full brute force",
-                    s,
-                );
-                full += 1;
-            }
+        // Every sequence, for starts the target is ahead of (optimum within 14 steps):
+        // a dedicated set, so the count of cases checked is known.
+        let ahead: Vec<Start> = episode_starts(&t, 11, Domain::Eval, 20_000)
+            .into_iter()
+            .filter(|s| {
+                let (d, psi_t) = (s.x.hypot(s.z), target_azimuth(s.x, s.z));
+                bearing(psi_t, s.psi).abs() < 1.0 && d < 3500.0
+            })
+            .take(10)
+            .collect();
+        assert_eq!(ahead.len(), 10, "enough cases for the full brute force");
+        for &s in &ahead {
+            check(
+                r.solve(s).map(|p| p.time),
+                brute_force_full(&t, s, 14),
+                t.dt,
+                "full brute force",
+                s,
+            );
         }
-        let _ = full;
     }
 
     #[test]
@@ -460,5 +518,49 @@ mod tests {
                 psi: 0.0
             })
             .is_none());
+    }
+
+    #[test]
+    fn the_turn_rate_comes_from_every_maneuver_and_rounded_libraries_agree() {
+        let exact = task(50_000.0);
+        let mut c = Config::default();
+        let round = |x: f64| (x * 1e6).round() / 1e6;
+        c.maneuvers.list = Some(
+            crate::sim::maneuvers::default_table(3.0)
+                .into_iter()
+                .map(|mut s| {
+                    s.gamma_deg = round(s.gamma_deg);
+                    s
+                })
+                .collect(),
+        );
+        let rounded = Task::from_config(&c);
+        let (a, b) = (Reference::new(&exact), Reference::new(&rounded));
+        assert!(
+            (a.omega - b.omega).abs() < 1e-7,
+            "{} vs {}",
+            a.omega,
+            b.omega
+        );
+        let hard = 9.81 * 8f64.sqrt() / 200.0;
+        assert!((a.omega - hard).abs() < 1e-12);
+        // A climbing turn is not level but still turns: the reference uses its rate.
+        c.maneuvers.list = Some(vec![
+            crate::config::ManeuverSpec {
+                name: "level".into(),
+                nx: 0.0,
+                ny: 1.0,
+                gamma_deg: 0.0,
+            },
+            crate::config::ManeuverSpec {
+                name: "climb_right".into(),
+                nx: 0.0,
+                ny: 3.2,
+                gamma_deg: 70.0,
+            },
+        ]);
+        let climb = Reference::new(&Task::from_config(&c));
+        let want = 3.2 * 9.81 * 70f64.to_radians().sin() / 200.0;
+        assert!((climb.omega - want).abs() < 1e-12);
     }
 }

@@ -114,3 +114,31 @@ fn record_steps(
         t.push(p);
     }
 }
+
+/// The trajectories of `record` as the JSON document `scripts/plot_trajectories.py`
+/// draws (written by `eval --trajectories` and `simulate`).
+pub fn trajectories_json(
+    task: &Task,
+    roll: &Rollout,
+    record: &[usize],
+    reference: Option<&[Option<f64>]>,
+) -> serde_json::Value {
+    let eps: Vec<serde_json::Value> = record
+        .iter()
+        .map(|&i| {
+            let e = roll.ends[i];
+            serde_json::json!({
+                "episode": i, "outcome": e.outcome.name(), "steps": e.steps, "return": e.ret,
+                "reference_s": reference.and_then(|r| r[i]),
+                "points": roll.trajectories.get(&i),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "actions": task.maneuvers.names(),
+        "d_min": task.d_min,
+        "half": task.half,
+        "dt": task.dt,
+        "episodes": eps,
+    })
+}

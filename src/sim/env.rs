@@ -75,6 +75,8 @@ pub struct Task {
     pub r_failure: f64,
     /// `v_max·Ts` of eq. 8.
     pub step_scale: f64,
+    /// Cost of every non-terminal decision.
+    pub step_cost: f64,
     /// Raw fields and their encoding (SPEC §4).
     pub observer: Observer,
     pub maneuvers: ManeuverLibrary,
@@ -97,6 +99,7 @@ impl Task {
             r_success: cfg.reward.success,
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
+            step_cost: cfg.reward.step_cost,
             observer: Observer::new(cfg.observation.encoding, e.area_size),
             maneuvers: ManeuverLibrary::from_config(&cfg.maneuvers, e.g),
         }
@@ -114,13 +117,15 @@ impl Task {
         }
     }
 
-    /// Shaping reward of one non-terminal step (paper eq. 8, SPEC §5).
+    /// Reward of one non-terminal step: the shaping of paper eq. 8 (SPEC §5) minus the
+    /// step cost.
     pub fn shaping_reward(&self, d_prev: f64, d_next: f64) -> f64 {
         let progress = (d_prev - d_next) / self.step_scale;
-        match self.shaping {
+        let shaped = match self.shaping {
             Shaping::Paper => (progress + 1.0) / 2.0,
             Shaping::Centered => progress,
-        }
+        };
+        shaped - self.step_cost
     }
 
     /// Width of the raw observation.

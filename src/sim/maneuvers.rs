@@ -7,8 +7,12 @@
 use crate::config::{ManeuverConfig, ManeuverSpec};
 use crate::sim::flight::{level_turn_rate, Controls};
 
-/// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level.
-const LEVEL_TOL: f64 = 1e-9;
+/// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level. Config
+/// files hold angles with a few decimals (γ = 70.528779° for Ny = 3 leaves
+/// `Ny·cos γ − 1 ≈ 2·10⁻⁸`); over an episode of 1000 s such an error climbs by
+/// `g·10⁻⁶·t²/2 ≈ 5 m`, far below anything the task measures, so the exact level arc
+/// stands for it.
+const LEVEL_TOL: f64 = 1e-6;
 
 /// One action: named constant controls.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,7 +21,8 @@ pub struct Maneuver {
     pub controls: Controls,
     /// Holds θ = 0 and v constant, so the motion is an exact arc (closed form applies).
     pub level: bool,
-    /// `−Ny·g·sin γ`: turn rate times speed of a level maneuver (ω = this / v).
+    /// `−Ny·g·sin γ`: the horizontal turn rate times speed at θ = 0 (eq. 3:
+    /// ω = this / v), for every maneuver, level or not.
     pub turn_accel: f64,
 }
 
@@ -171,5 +176,29 @@ mod tests {
         let l = ManeuverLibrary::from_config(&cfg, 9.81);
         assert_eq!(l.len(), 2);
         assert!(l.maneuvers[0].level && !l.maneuvers[1].level);
+    }
+
+    #[test]
+    fn a_library_written_with_rounded_angles_stays_level() {
+        // The default table as a user writes it in YAML: γ to 6 decimals.
+        let round = |x: f64| (x * 1e6).round() / 1e6;
+        let list = default_table(3.0)
+            .into_iter()
+            .map(|mut s| {
+                s.ny = round(s.ny);
+                s.gamma_deg = round(s.gamma_deg);
+                s
+            })
+            .collect();
+        let cfg = ManeuverConfig {
+            ny_max: 3.0,
+            list: Some(list),
+        };
+        let rounded = ManeuverLibrary::from_config(&cfg, 9.81);
+        let exact = lib();
+        for (r, e) in rounded.maneuvers.iter().zip(&exact.maneuvers) {
+            assert!(r.level, "{} must stay level", r.name);
+            assert!((r.turn_accel - e.turn_accel).abs() < 1e-4, "{}", r.name);
+        }
     }
 }

@@ -38,6 +38,18 @@ pub struct Progress {
     pub recent: VecDeque<u8>,
     /// Best held-out success rate so far and the episode it was reached at.
     pub best_heldout: Option<(f64, usize)>,
+    /// Learner scalars summed since the last `learner.csv` row.
+    pub learn_acc: LearnAcc,
+}
+
+/// Running sums of learner scalars between two log rows (part of the progress, so a
+/// resumed run logs the same rows as an uninterrupted one).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LearnAcc {
+    pub n: u32,
+    pub loss: f64,
+    pub td: f64,
+    pub q: f64,
 }
 
 /// A policy checkpoint: the online critic's weights.
@@ -238,7 +250,13 @@ impl Archive<'_> {
                 (k[p.len()..].to_string(), t)
             })
             .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
+        // The order `Critic::named_params` gives: by layer, weight before bias.
+        let key = |n: &str| {
+            let (layer, part) = n.split_once('.').unwrap_or((n, ""));
+            let k: usize = layer.trim_start_matches('l').parse().unwrap_or(usize::MAX);
+            (k, part != "weight", n.to_string())
+        };
+        v.sort_by_key(|(n, _)| key(n));
         v
     }
 }
@@ -354,6 +372,7 @@ pub fn load_critic(path: &Path) -> Result<(Critic, Config)> {
         task.obs_dim(),
         &cfg.agent.hidden,
         task.maneuvers.len(),
+        cfg.agent.dueling,
         Device::Cpu,
     );
     critic

@@ -1,11 +1,17 @@
 //! Run logs (SPEC §8): TensorBoard event files plus CSV mirrors of the same scalars,
 //! so curves can be read without TensorBoard (scripts/plot_curves.py does).
+//!
+//! The event files sit in the run folder itself, so `tensorboard --logdir runs` names
+//! each run by its folder; a fresh run also logs its config (TEXT and HPARAMS tabs).
 
+use crate::config::Config;
+use crate::training::tensorboard;
 use anyhow::{Context, Result};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::Path;
-use tensorboard_rs::summary_writer::SummaryWriter;
+use tensorboard_rs::summary::scalar;
+use tensorboard_rs::summary_writer::FileWriter;
 
 /// Header of `episodes.csv`.
 pub const EPISODE_HEADER: &str = "episode,env_steps,outcome,return,length,rolling_success,epsilon";
@@ -17,7 +23,7 @@ pub const HELDOUT_HEADER: &str = "episode,env_steps,success_rate,mean_steps";
 
 /// Writes every scalar to TensorBoard and its CSV mirror.
 pub struct Recorder {
-    tb: SummaryWriter,
+    tb: FileWriter,
     episodes: BufWriter<File>,
     learner: BufWriter<File>,
     heldout: BufWriter<File>,
@@ -62,13 +68,19 @@ pub fn truncate_csv(path: &Path, keep_upto: u64) -> Result<()> {
 }
 
 impl Recorder {
-    /// Opens (or, on resume, appends to) the logs of the run folder `dir`.
-    pub fn open(dir: &Path) -> Result<Recorder> {
-        let tb_dir = dir.join("tb");
-        std::fs::create_dir_all(&tb_dir)
-            .with_context(|| format!("cannot create '{}'", tb_dir.display()))?;
+    /// Opens (or, on resume, appends to) the logs of the run folder `dir`; a fresh run
+    /// (`resumed` false) also logs `cfg` as text and as HParams.
+    pub fn open(dir: &Path, cfg: &Config, resumed: bool) -> Result<Recorder> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create '{}'", dir.display()))?;
+        let mut tb = FileWriter::new(dir);
+        if !resumed {
+            let group = dir.file_name().and_then(|n| n.to_str()).unwrap_or("run");
+            tb.add_summary(tensorboard::config_text(cfg), 0);
+            tb.add_summary(tensorboard::hparams(cfg, group), 0);
+        }
         Ok(Recorder {
-            tb: SummaryWriter::new(&tb_dir),
+            tb,
             episodes: open_csv(&dir.join("episodes.csv"), EPISODE_HEADER)?,
             learner: open_csv(&dir.join("learner.csv"), LEARNER_HEADER)?,
             heldout: open_csv(&dir.join("heldout.csv"), HELDOUT_HEADER)?,
@@ -77,7 +89,8 @@ impl Recorder {
 
     /// One scalar into TensorBoard.
     pub fn scalar(&mut self, tag: &str, value: f64, step: u64) {
-        self.tb.add_scalar(tag, value as f32, step as usize);
+        self.tb
+            .add_summary(scalar(tag, value as f32), step as usize);
     }
 
     /// Per-episode scalars: return, length, outcome, rolling success (paper's

@@ -3,4 +3,5 @@
 
 pub mod checkpoint;
 pub mod logging;
+pub mod tensorboard;
 pub mod train;

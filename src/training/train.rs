@@ -11,7 +11,7 @@ use crate::config::{Config, ConfigError};
 use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
 use crate::sim::env::{EnvBatch, Outcome, Start, StepOut, Task};
-use crate::training::checkpoint::{self, Checkpoint, Progress, RunState};
+use crate::training::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
 use crate::training::logging::{self, Recorder};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -103,6 +103,7 @@ const BAKED_KEYS: &[&str] = &[
     "reward",
     "observation",
     "agent.hidden",
+    "agent.dueling",
     "agent.gamma",
     "agent.n_step",
     "agent.time_limit_bootstrap",
@@ -275,15 +276,6 @@ impl Run {
     }
 }
 
-/// Running sums of learner scalars between two log lines.
-#[derive(Default)]
-struct LearnAcc {
-    n: u32,
-    loss: f64,
-    td: f64,
-    q: f64,
-}
-
 impl LearnAcc {
     fn add(&mut self, s: LearnStats) {
         self.n += 1;
@@ -330,7 +322,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         }
         None => Run::fresh(cfg)?,
     };
-    let mut rec = Recorder::open(dir)?;
+    let mut rec = Recorder::open(dir, cfg, opts.resume)?;
     let t = &cfg.training;
     let heldout_starts = episode_starts(
         &run.envs.task,
@@ -345,7 +337,6 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     let mut out = StepOut::default();
     let mut batch = Batch::default();
     let mut td = Vec::with_capacity(a.batch_size);
-    let mut acc = LearnAcc::default();
     let mut episodes_to_90 = None;
     let mut seconds_to_90 = None;
     let mut last_heldout = None;
@@ -386,6 +377,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                     }
                 };
                 run.replay.update_priorities(&batch.index, &td)?;
+                let acc = &mut run.progress.learn_acc;
                 acc.add(stats);
                 if acc.n as usize >= cfg.logging.learner_every {
                     let dt = last_log.elapsed().as_secs_f64().max(1e-9);
@@ -404,7 +396,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                         grad_sps,
                     )?;
                     rec.scalar("learner/epsilon", eps, grads);
-                    acc = LearnAcc::default();
+                    *acc = LearnAcc::default();
                     last_log = Instant::now();
                     last_log_steps = (run.progress.env_steps, grads);
                 }
@@ -503,6 +495,13 @@ fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path)
     let (success, steps) = run.heldout(starts)?;
     let ep = run.progress.episodes;
     rec.heldout(ep as u64, run.progress.env_steps, success, steps)?;
+    if run.cfg.logging.heldout_snapshots {
+        let snaps = dir.join("snapshots");
+        std::fs::create_dir_all(&snaps)
+            .with_context(|| format!("cannot create '{}'", snaps.display()))?;
+        let p = snaps.join(format!("ep{ep:06}.pt"));
+        checkpoint::save_policy(&p, &run.cfg, &run.progress, &run.learner.online)?;
+    }
     if run.progress.best_heldout.is_none_or(|(b, _)| success > b) {
         run.progress.best_heldout = Some((success, ep));
         run.save_best(dir)?;

@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""Evidence for docs/stability.md: what the critic believes about the orbit around the
+target before and after a collapse of the greedy policy.
+
+    uavroute train --set logging.heldout_snapshots=true --set training.heldout_every=50 --out RUN
+    .venv/bin/python scripts/diagnose_collapse.py RUN --out docs/img/collapse
+
+Finds the last held-out evaluation at >= 95 % before the first one below 90 % ("before")
+and that first collapsed one ("after"), loads both snapshot networks (snapshots/epN.pt),
+and writes
+  OUT_q.png      Q of every maneuver for the target abeam to the left at 1-4 km
+                 (the relative encoding sees a circular orbit as one state), and the
+                 value the greedy policy's orbit really has;
+  OUT_fly.png    distance to the target when each network flies from the same starts;
+  OUT_share.png  share of the last 10 000 env steps spent in episodes that time out
+                 (what the replay memory of 10 000 transitions holds) next to the
+                 held-out success;
+  OUT.json       the numbers behind the figures.
+Works for the `paper`, `relative` and `area` encodings of the run's config.
+"""
+import argparse
+import csv
+import json
+import math
+import pathlib
+
+import numpy as np
+import torch
+import yaml
+
+G = 9.81
+
+
+def load_net(path):
+    sd = torch.jit.load(str(path)).state_dict()
+    layers = []
+    k = 0
+    while f"online|l{k}|weight" in sd or f"online.l{k}.weight" in sd:
+        w = sd.get(f"online|l{k}|weight", sd.get(f"online.l{k}.weight")).numpy().astype(np.float64)
+        b = sd.get(f"online|l{k}|bias", sd.get(f"online.l{k}.bias")).numpy().astype(np.float64)
+        layers.append((w, b))
+        k += 1
+    return layers
+
+
+def q_values(layers, x):
+    for i, (w, b) in enumerate(layers):
+        x = x @ w.T + b
+        if i < len(layers) - 1:
+            x = np.maximum(x, 0.0)
+    return x
+
+
+class Task:
+    def __init__(self, cfg):
+        env = cfg.get("env", {})
+        self.area = env.get("area_size", 50000.0)
+        self.half = self.area / 2
+        self.d_max = self.area * math.sqrt(2)
+        self.d_min = env.get("d_min", 1000.0)
+        self.v = env.get("v0", 200.0)
+        self.max_steps = env.get("max_steps", 1000)
+        self.encoding = cfg.get("observation", {}).get("encoding", "relative")
+        ny = cfg.get("maneuvers", {}).get("ny_max", 3.0)
+        hard = G * math.sqrt(ny * ny - 1) / self.v
+        # level, right, left, slight right, slight left (SPEC §2); left raises psi.
+        self.omega = [0.0, -hard, hard, -hard / 2, hard / 2]
+        self.gamma = cfg.get("agent", {}).get("gamma", 0.99)
+        self.step_cost = cfg.get("reward", {}).get("step_cost", 0.0)
+
+    def encode(self, x, z, psi):
+        d = math.hypot(x, z)
+        psi_t = math.atan2(z, -x) % (2 * math.pi)
+        if self.encoding == "paper":
+            return [d / self.d_max, psi_t / (2 * math.pi), (psi % (2 * math.pi)) / (2 * math.pi)]
+        dpsi = psi_t - psi
+        out = [d / self.d_max, math.sin(dpsi), math.cos(dpsi)]
+        if self.encoding == "area":
+            out += [x / self.half, z / self.half]
+        return out
+
+    def fly(self, layers, x, z, psi):
+        """Greedy episode; returns the distances and the outcome."""
+        dist = [math.hypot(x, z)]
+        for _ in range(self.max_steps):
+            a = int(np.argmax(q_values(layers, np.array([self.encode(x, z, psi)]))[0]))
+            w = self.omega[a]
+            if w == 0.0:
+                x += self.v * math.cos(psi)
+                z -= self.v * math.sin(psi)
+            else:
+                p1 = psi + w
+                x += self.v / w * (math.sin(p1) - math.sin(psi))
+                z += self.v / w * (math.cos(p1) - math.cos(psi))
+                psi = p1
+            d = math.hypot(x, z)
+            dist.append(d)
+            if d <= self.d_min:
+                return dist, "success"
+            if abs(x) > self.half or abs(z) > self.half:
+                return dist, "left_area"
+        return dist, "timeout"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run", type=pathlib.Path)
+    ap.add_argument("--out", type=pathlib.Path, required=True, help="prefix of the output files")
+    a = ap.parse_args()
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cfg = yaml.safe_load((a.run / "config.yaml").read_text())
+    task = Task(cfg)
+    with open(a.run / "heldout.csv") as f:
+        rows = [(int(r["episode"]), float(r["success_rate"])) for r in csv.DictReader(f)]
+    snaps = {int(p.stem[2:]): p for p in (a.run / "snapshots").glob("ep*.pt")}
+    after_i = next((i for i, (_, s) in enumerate(rows) if s < 0.90 and any(t >= 0.95 for _, t in rows[:i])), None)
+    if after_i is None:
+        raise SystemExit(f"{a.run}: no collapse (no held-out evaluation < 90 % after one >= 95 %)")
+    before_i = max(i for i in range(after_i) if rows[i][1] >= 0.95)
+    (eb, sb), (ea, sa) = rows[before_i], rows[after_i]
+    nets = {"before": load_net(snaps[eb]), "after": load_net(snaps[ea])}
+    names = ["level", "right", "left", "slight right", "slight left"]
+
+    # 1. Q along the abeam line: the UAV d East of the target heading North, so the
+    #    target lies 90 deg to the left; at d = the hard-turn radius a hard left turn
+    #    circles the target forever (the relative encoding sees the whole circle as
+    #    this one state).
+    dists = np.linspace(1000.0, 4000.0, 61)
+    states = np.array([task.encode(0.0, d, 0.0) for d in dists])
+    qs = {k: q_values(v, states) for k, v in nets.items()}
+    orbit_value = -task.step_cost / (1 - task.gamma)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, (k, q) in zip(axes, qs.items()):
+        for j in range(q.shape[1]):
+            ax.plot(dists / 1000, q[:, j], label=names[j] if j < len(names) else f"a{j}")
+        ax.axhline(orbit_value, color="k", ls=":", lw=1, label="true value of orbiting")
+        r = (task.v ** 2) / (G * math.sqrt(cfg.get("maneuvers", {}).get("ny_max", 3.0) ** 2 - 1))
+        ax.axvline(r / 1000, color="grey", ls="--", lw=1, label="hard-turn radius")
+        ax.set_title(f"{k} the collapse: episode {eb if k == 'before' else ea} "
+                     f"(held-out {100 * (sb if k == 'before' else sa):.1f} %)", fontsize=9)
+        ax.set_xlabel("distance to the target, target 90° to the left (km)")
+    axes[0].set_ylabel("Q(s, a)")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(f"{a.out}_q.png", dpi=120)
+
+    # 2. Fly both from the same starts.
+    rng = np.random.default_rng(0)
+    starts = [(rng.uniform(-task.half, task.half), rng.uniform(-task.half, task.half), rng.uniform(0, 2 * math.pi))
+              for _ in range(12)]
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    outcomes = {}
+    for k, style in [("before", "-"), ("after", "--")]:
+        outcomes[k] = []
+        for s in starts:
+            d, o = task.fly(nets[k], *s)
+            outcomes[k].append(o)
+            ax.plot(np.array(d) / 1000, style, lw=0.8, color="C0" if k == "before" else "C3")
+    ax.set_yscale("log")
+    ax.axhline(task.d_min / 1000, color="g", lw=1)
+    ax.set_xlabel("decision step")
+    ax.set_ylabel("distance to the target (km)")
+    ax.set_title("12 starts flown by the network before (blue) and after (red, dashed) the collapse", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(f"{a.out}_fly.png", dpi=120)
+
+    # 3. What the replay memory holds: share of recent env steps from time-out episodes.
+    with open(a.run / "episodes.csv") as f:
+        eps = [(int(r["episode"]), int(r["length"]), r["outcome"]) for r in csv.DictReader(f)]
+    share, window, cap = [], [], cfg.get("replay", {}).get("capacity", 10000)
+    total = 0
+    for e, length, o in eps:
+        window.append((length, o == "timeout"))
+        total += length
+        while total - window[0][0] >= cap:
+            total -= window.pop(0)[0]
+        share.append((e, sum(l for l, t in window if t) / max(1, total)))
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    e, s = zip(*share)
+    ax.plot(e, [100 * v for v in s], color="C3", lw=0.8, label="time-out share of the last replay.capacity env steps")
+    he, hs = zip(*rows)
+    ax.plot(he, [100 * v for v in hs], "o-", color="C0", ms=3, label="held-out greedy success")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("%")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(f"{a.out}_share.png", dpi=120)
+
+    summary = {
+        "run": str(a.run), "before_episode": eb, "before_heldout": sb, "after_episode": ea, "after_heldout": sa,
+        "orbit_true_value": orbit_value,
+        "abeam_q": {k: {f"{d:.0f}": [round(float(v), 3) for v in row] for d, row in zip(dists[::10], q[::10])}
+                    for k, q in qs.items()},
+        "fly_outcomes": outcomes,
+    }
+    pathlib.Path(f"{a.out}.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+//! The summaries tensorboard-rs does not write: the run's config as a text summary
+//! (as CleanRL logs its hyperparameters) and the HParams plugin's session-start
+//! summary, so TensorBoard's TEXT and HPARAMS tabs say which config made each curve.
+//! Both are the protocol buffers TensorBoard's own writers produce (plugin names
+//! `text` and `hparams`).
+
+use crate::config::Config;
+use protobuf::well_known_types::Value;
+use protobuf::{Message, RepeatedField};
+use tensorboard_proto::plugin_hparams::{HParamsPluginData, SessionStartInfo};
+use tensorboard_proto::summary::{
+    Summary, SummaryMetadata, SummaryMetadata_PluginData, Summary_Value,
+};
+use tensorboard_proto::tensor::TensorProto;
+use tensorboard_proto::tensor_shape::TensorShapeProto;
+use tensorboard_proto::types::DataType;
+
+/// Tag of the config text summary.
+pub const CONFIG_TAG: &str = "config";
+/// Tag the HParams plugin reads its session-start info from.
+pub const HPARAMS_TAG: &str = "_hparams_/session_start_info";
+
+fn metadata(plugin: &str, content: Vec<u8>) -> SummaryMetadata {
+    let mut data = SummaryMetadata_PluginData::new();
+    data.set_plugin_name(plugin.into());
+    data.set_content(content);
+    let mut m = SummaryMetadata::new();
+    m.set_plugin_data(data);
+    m
+}
+
+fn summary(tag: &str, meta: SummaryMetadata, tensor: TensorProto) -> Summary {
+    let mut v = Summary_Value::new();
+    v.set_tag(tag.into());
+    v.set_metadata(meta);
+    v.set_tensor(tensor);
+    let mut s = Summary::new();
+    s.set_value(RepeatedField::from(vec![v]));
+    s
+}
+
+fn string_tensor(bytes: Vec<u8>) -> TensorProto {
+    let mut t = TensorProto::new();
+    t.set_dtype(DataType::DT_STRING);
+    t.set_tensor_shape(TensorShapeProto::new());
+    t.set_string_val(RepeatedField::from(vec![bytes]));
+    t
+}
+
+/// The config YAML as a Markdown code block (the TEXT tab renders Markdown).
+pub fn config_text(cfg: &Config) -> Summary {
+    let text = format!("```yaml\n{}```\n", cfg.to_yaml());
+    summary(
+        CONFIG_TAG,
+        metadata("text", vec![]),
+        string_tensor(text.into_bytes()),
+    )
+}
+
+/// Every scalar leaf of the config as `section.key` (lists and maps as YAML text).
+pub fn flat_hparams(cfg: &Config) -> Vec<(String, serde_yaml::Value)> {
+    fn walk(prefix: &str, v: &serde_yaml::Value, out: &mut Vec<(String, serde_yaml::Value)>) {
+        match v {
+            serde_yaml::Value::Mapping(m) => {
+                for (k, v) in m {
+                    let k = k.as_str().unwrap_or_default();
+                    let key = if prefix.is_empty() {
+                        k.to_string()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(&key, v, out);
+                }
+            }
+            other => out.push((prefix.to_string(), other.clone())),
+        }
+    }
+    let mut out = vec![];
+    walk(
+        "",
+        &serde_yaml::to_value(cfg).expect("config serialises"),
+        &mut out,
+    );
+    out
+}
+
+/// The HParams plugin's session-start summary: one hyperparameter per config leaf.
+pub fn hparams(cfg: &Config, group: &str) -> Summary {
+    let mut start = SessionStartInfo::new();
+    for (k, v) in flat_hparams(cfg) {
+        let mut value = Value::new();
+        match &v {
+            serde_yaml::Value::Bool(b) => value.set_bool_value(*b),
+            serde_yaml::Value::Number(n) => value.set_number_value(n.as_f64().unwrap_or(f64::NAN)),
+            serde_yaml::Value::String(s) => value.set_string_value(s.clone()),
+            serde_yaml::Value::Null => value.set_string_value("null".into()),
+            other => value.set_string_value(
+                serde_yaml::to_string(other)
+                    .unwrap_or_default()
+                    .trim()
+                    .to_string(),
+            ),
+        }
+        start.mut_hparams().insert(k, value);
+    }
+    start.set_group_name(group.into());
+    let mut data = HParamsPluginData::new();
+    data.set_version(0);
+    data.set_session_start_info(start);
+    let content = data.write_to_bytes().expect("hparams encode");
+    summary(
+        HPARAMS_TAG,
+        metadata("hparams", content),
+        string_tensor(vec![]),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hparams_cover_every_config_leaf_with_its_value() {
+        let cfg = Config::default();
+        let flat = flat_hparams(&cfg);
+        let get = |k: &str| flat.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+        assert_eq!(get("agent.lr").unwrap().as_f64(), Some(cfg.agent.lr));
+        assert_eq!(get("replay.kind").unwrap().as_str(), Some("prioritized"));
+        assert!(get("agent.hidden").is_some() && get("seed").is_some());
+        let s = hparams(&cfg, "g");
+        let v = &s.get_value()[0];
+        assert_eq!(v.get_tag(), HPARAMS_TAG);
+        let data =
+            HParamsPluginData::parse_from_bytes(v.get_metadata().get_plugin_data().get_content())
+                .unwrap();
+        let h = data.get_session_start_info().get_hparams();
+        assert_eq!(h.len(), flat.len());
+        assert_eq!(h["agent.lr"].get_number_value(), cfg.agent.lr);
+    }
+}
