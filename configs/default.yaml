@@ -1,5 +1,6 @@
-# uavroute default config: the best known settings. Every key is listed with its
-# value; a key left out takes the built-in default (src/config.rs documents each).
+# uavroute default config: the best known settings, and exactly the built-in default
+# (a test checks it). Every key is listed with its value; a key left out takes the
+# built-in default (src/config.rs documents each). Why each learner setting: docs/stability.md.
 seed: 1
 
 env:
@@ -23,21 +24,28 @@ reward:
   success: 1.0
   failure: 0.0
   v_max: 200.0          # m/s
+  step_cost: 0.8        # subtracted from every non-terminal step: minimum time made explicit;
+                        # without it circling the target is free and learning collapses
 
 observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
+                        # | area: relative + [dx/(L/2), dz/(L/2)] (sees the walls)
 
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]
   gamma: 0.99
-  lr: 0.001
+  lr: 0.001             # Adam learning rate at the first gradient step
+  lr_end: 0.0001        # ... decayed linearly to this
+  lr_decay_steps: 100000  # over this many gradient steps (0 = constant lr)
   batch_size: 64        # k
   train_every: 4        # K: one gradient step per K env steps
   warmup_steps: 2000
   target_update_every: 500   # C, gradient steps between hard target copies
-  # tau: 0.005          # soft target updates instead of hard copies
+  tau: null             # e.g. 0.005: soft target updates instead of hard copies
   loss: mse             # mse (paper eq. 21) | huber
-  grad_clip: 10.0       # max global gradient norm (remove the key for none)
+  grad_clip: 10.0       # max global gradient norm (null: no clipping)
+  n_step: 3             # n-step return in the TD target (1 = the paper's one-step target)
+  dueling: false        # dueling head Q = V + A - mean(A)
   time_limit_bootstrap: true
   eps_start: 1.0
   eps_end: 0.02
@@ -55,6 +63,7 @@ replay:
 
 training:
   episodes: 3000
+  max_env_steps: null   # also stop after this many env steps (null: no limit)
   checkpoint_every: 500
   heldout_every: 250       # greedy held-out evaluation every N episodes (0 = never)
   heldout_episodes: 500
@@ -64,6 +73,7 @@ logging:
   runs_dir: runs
   learner_every: 100
   rolling_window: 100
+  heldout_snapshots: false  # keep every held-out evaluation's network as snapshots/ep<N>.pt
 
 eval:
   episodes: 5000

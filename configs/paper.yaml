@@ -27,6 +27,8 @@ agent:
   hidden: [20, 40, 40, 40]   # Table IV
   gamma: 0.99
   lr: 0.001
+  lr_end: 0.001         # constant learning rate
+  lr_decay_steps: 0
   batch_size: 64
   train_every: 4
   warmup_steps: 2000

@@ -146,8 +146,13 @@ pub struct AgentConfig {
     pub hidden: Vec<usize>,
     /// Discount γ.
     pub gamma: f64,
-    /// Adam learning rate η.
+    /// Adam learning rate η (at the first gradient step).
     pub lr: f64,
+    /// Learning rate reached after `lr_decay_steps` gradient steps, linearly from `lr`
+    /// (then held): late updates move the final network less.
+    pub lr_end: f64,
+    /// Gradient steps of the linear decay (0 = constant `lr`).
+    pub lr_decay_steps: usize,
     /// Minibatch k.
     pub batch_size: usize,
     /// One gradient step every K environment steps (summed over the batch).
@@ -310,7 +315,7 @@ impl Default for RewardConfig {
             success: 1.0,
             failure: 0.0,
             v_max: 200.0,
-            step_cost: 0.0,
+            step_cost: 0.8,
         }
     }
 }
@@ -329,6 +334,8 @@ impl Default for AgentConfig {
             hidden: vec![64, 64],
             gamma: 0.99,
             lr: 1e-3,
+            lr_end: 1e-4,
+            lr_decay_steps: 100_000,
             batch_size: 64,
             train_every: 4,
             warmup_steps: 2000,
@@ -336,7 +343,7 @@ impl Default for AgentConfig {
             tau: None,
             loss: Loss::Mse,
             grad_clip: Some(10.0),
-            n_step: 1,
+            n_step: 3,
             dueling: false,
             time_limit_bootstrap: true,
             eps_start: 1.0,
@@ -528,6 +535,7 @@ impl Config {
         }
         unit_interval("agent.gamma", a.gamma)?;
         positive("agent.lr", a.lr)?;
+        positive("agent.lr_end", a.lr_end)?;
         positive("agent.batch_size", a.batch_size as f64)?;
         positive("agent.train_every", a.train_every as f64)?;
         positive("agent.target_update_every", a.target_update_every as f64)?;

@@ -112,8 +112,10 @@ fn valid_config() -> impl Strategy<Value = Config> {
     )
         .prop_map(
             |((seed, envs, tau), (clip, max_steps), (n, hidden, cost), (snap, enc), list)| {
-                let mut c = Config::default();
-                c.seed = seed;
+                let mut c = Config {
+                    seed,
+                    ..Config::default()
+                };
                 c.env.num_envs = envs;
                 c.agent.tau = tau;
                 c.agent.grad_clip = clip;

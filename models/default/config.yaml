@@ -1,4 +1,4 @@
-seed: 3
+seed: 6
 env:
   num_envs: 16
   area_size: 50000.0
@@ -11,11 +11,13 @@ env:
   g: 9.81
 maneuvers:
   ny_max: 3.0
+  list: null
 reward:
   shaping: centered
   success: 1.0
   failure: 0.0
   v_max: 200.0
+  step_cost: 0.8
 observation:
   encoding: relative
 agent:
@@ -24,12 +26,17 @@ agent:
   - 64
   gamma: 0.99
   lr: 0.001
+  lr_end: 0.0001
+  lr_decay_steps: 100000
   batch_size: 64
   train_every: 4
   warmup_steps: 2000
   target_update_every: 500
+  tau: null
   loss: mse
   grad_clip: 10.0
+  n_step: 3
+  dueling: false
   time_limit_bootstrap: true
   eps_start: 1.0
   eps_end: 0.02
@@ -45,14 +52,16 @@ replay:
   priority_eps: 0.001
 training:
   episodes: 3000
+  max_env_steps: null
   checkpoint_every: 500
-  eval_every: 250
-  eval_episodes: 500
-  eval_seed: 777
+  heldout_every: 100
+  heldout_episodes: 500
+  heldout_seed: 777
 logging:
   runs_dir: runs
   learner_every: 100
   rolling_window: 100
+  heldout_snapshots: false
 eval:
   episodes: 5000
   seed: 20240607

@@ -185,6 +185,17 @@ impl Learner {
         self.grad_steps
     }
 
+    /// Learning rate of gradient step `step` (0-based): linear from `lr` to `lr_end`
+    /// over `lr_decay_steps`, then held.
+    pub fn learning_rate(&self, step: u64) -> f64 {
+        let a = &self.cfg;
+        if a.lr_decay_steps == 0 {
+            return a.lr;
+        }
+        let f = (step as f64 / a.lr_decay_steps as f64).min(1.0);
+        a.lr + f * (a.lr_end - a.lr)
+    }
+
     /// ε of the linear schedule after `env_steps` environment steps.
     pub fn epsilon(&self, env_steps: u64) -> f64 {
         let a = &self.cfg;
@@ -241,6 +252,9 @@ impl Learner {
             .view([k64, n_a as i64])
             .to_device(dev);
         self.opt.zero_grad()?;
+        if self.cfg.lr_decay_steps > 0 {
+            self.opt.set_lr(self.learning_rate(self.grad_steps));
+        }
         (&q * &dq).sum(Kind::Float).backward();
         if let Some(c) = self.cfg.grad_clip {
             self.online.clip_grad_norm(c);
@@ -523,5 +537,33 @@ mod tests {
         c.agent.device = "cuda".into();
         let e = Learner::new(&c, 5).err().unwrap();
         assert!(e.0.contains("agent.device"), "{}", e.0);
+    }
+
+    #[test]
+    fn learning_rate_decays_linearly_then_holds() {
+        let mut c = cfg();
+        c.agent.lr = 1e-3;
+        c.agent.lr_end = 1e-4;
+        c.agent.lr_decay_steps = 100;
+        let l = Learner::new(&c, 5).unwrap();
+        assert_eq!(l.learning_rate(0), 1e-3);
+        assert!((l.learning_rate(50) - 5.5e-4).abs() < 1e-15);
+        assert!((l.learning_rate(100) - 1e-4).abs() < 1e-15);
+        assert!((l.learning_rate(10_000) - 1e-4).abs() < 1e-15);
+        // The schedule reaches the optimiser: a step at a smaller rate moves less.
+        let step_size = |decay: usize| {
+            let mut c = cfg();
+            c.agent.lr_end = 1e-5;
+            c.agent.lr_decay_steps = decay;
+            c.agent.grad_clip = None;
+            let mut l = Learner::new(&c, 5).unwrap();
+            let mut td = vec![];
+            l.grad_steps = 1_000_000; // far past the decay: rate lr_end (or lr if none)
+            let before = l.online.flat().copy();
+            l.learn(&batch(4), &mut td).unwrap();
+            (l.online.flat() - before).abs().max().double_value(&[])
+        };
+        let (constant, decayed) = (step_size(0), step_size(10));
+        assert!(decayed < constant / 10.0, "{decayed} vs {constant}");
     }
 }

@@ -19,12 +19,14 @@ pub struct ExportArgs {
 pub fn run(a: ExportArgs) -> Result<()> {
     let side = export(&a.checkpoint, &a.out)?;
     println!(
-        "exported {} -> {} (+ {}): raw [B, 3] (D_T m, psi_T rad, psi rad) -> Q [B, {}], encoding {:?}",
+        "exported {} -> {} (+ {}): raw [B, {}] ({}) -> Q [B, {}], encoding {}",
         a.checkpoint.display(),
         a.out.display(),
         sidecar_path(&a.out).display(),
+        side.raw_fields.len(),
+        side.raw_fields.join(", "),
         side.actions.len(),
-        side.encoding
+        serde_yaml::to_string(&side.encoding)?.trim()
     );
     Ok(())
 }

@@ -74,7 +74,7 @@ pub struct RunState {
 /// What a `.pt` file of this project holds.
 #[derive(Debug)]
 pub enum Checkpoint {
-    Policy(PolicyCheckpoint),
+    Policy(Box<PolicyCheckpoint>),
     Full(Box<RunState>),
 }
 
@@ -320,11 +320,11 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
     })?;
     let online = ar.critic("online");
     let Some(full) = meta.full else {
-        return Ok(Checkpoint::Policy(PolicyCheckpoint {
+        return Ok(Checkpoint::Policy(Box::new(PolicyCheckpoint {
             config,
             progress: meta.progress,
             online,
-        }));
+        })));
     };
     let target = ar.critic("target");
     let adam = match full.adam_step {
