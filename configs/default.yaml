@@ -44,7 +44,7 @@ agent:
   tau: null             # e.g. 0.005: soft target updates instead of hard copies
   loss: mse             # mse (paper eq. 21) | huber
   grad_clip: 10.0       # max global gradient norm (null: no clipping)
-  n_step: 3             # n-step return in the TD target (1 = the paper's one-step target)
+  n_step: 1             # n-step return in the TD target (1 = the paper's one-step target; 3 tried, docs/stability.md)
   dueling: false        # dueling head Q = V + A - mean(A)
   time_limit_bootstrap: true
   eps_start: 1.0

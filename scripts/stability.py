@@ -76,7 +76,7 @@ def seed_metrics(seed, run):
     }
 
 
-def plot(results, path, title):
+def plot(results, path, title, every):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -85,10 +85,13 @@ def plot(results, path, title):
     for r in results:
         eps, s = zip(*r["heldout"])
         ax.plot(eps, [100 * v for v in s], lw=0.8, alpha=0.6, label=f"seed {r['seed']}")
-    points = sorted({e for r in results for e, _ in r["heldout"]})
+    # An evaluation can land an episode late (several envs finish in one step):
+    # group them by the nearest multiple of the evaluation period.
+    slot = lambda e: every * round(e / every)  # noqa: E731
+    points = sorted({slot(e) for r in results for e, _ in r["heldout"]})
     band = []
     for e in points:
-        vals = [s for r in results for ee, s in r["heldout"] if ee == e]
+        vals = [s for r in results for ee, s in r["heldout"] if slot(ee) == e]
         if len(vals) == len(results):
             lo, hi = rlstats.stratified_bootstrap_ci(vals, reps=500)
             band.append((e, rlstats.iqm(vals), lo, hi))
@@ -100,7 +103,8 @@ def plot(results, path, title):
     ax.set_xlabel("training episode")
     ax.set_ylabel("held-out greedy success (%)")
     ax.set_ylim(0, 100)
-    ax.set_title(title)
+    import textwrap
+    ax.set_title("\n".join(textwrap.wrap(title, 90)), fontsize=8)
     ax.legend(fontsize=6, ncol=2, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -150,7 +154,7 @@ def main():
     (a.out / "stability.json").write_text(json.dumps({"aggregate": agg, "seeds": results}, indent=1))
     md = table(results, agg)
     (a.out / "stability.md").write_text(md)
-    plot(results, a.out / "heldout.png", f"{pathlib.Path(a.config).name} {' '.join(a.set)}".strip())
+    plot(results, a.out / "heldout.png", f"{pathlib.Path(a.config).name} {' '.join(a.set)}".strip(), a.eval_every)
     print(md)
 
 

@@ -343,7 +343,7 @@ impl Default for AgentConfig {
             tau: None,
             loss: Loss::Mse,
             grad_clip: Some(10.0),
-            n_step: 3,
+            n_step: 1,
             dueling: false,
             time_limit_bootstrap: true,
             eps_start: 1.0,

@@ -1,4 +1,4 @@
-seed: 6
+seed: 7
 env:
   num_envs: 16
   area_size: 50000.0
@@ -35,7 +35,7 @@ agent:
   tau: null
   loss: mse
   grad_clip: 10.0
-  n_step: 3
+  n_step: 1
   dueling: false
   time_limit_bootstrap: true
   eps_start: 1.0

@@ -31,12 +31,24 @@ pub struct NStepTransition<'a> {
 }
 
 /// Per-env queues of the last `n` steps (the accumulator's whole state; checkpointed).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct NStep {
     n: usize,
     gamma: f64,
     time_limit_bootstrap: bool,
     queues: Vec<VecDeque<Pending>>,
+    /// Observation buffers of emitted steps, reused by later pushes (no allocation per
+    /// env step in the training loop); not part of the state.
+    #[serde(skip)]
+    spare: Vec<Vec<f32>>,
+}
+
+/// Equal when the state is: the spare buffers are not part of it.
+impl PartialEq for NStep {
+    fn eq(&self, o: &NStep) -> bool {
+        (self.n, self.gamma, self.time_limit_bootstrap, &self.queues)
+            == (o.n, o.gamma, o.time_limit_bootstrap, &o.queues)
+    }
 }
 
 impl NStep {
@@ -48,6 +60,7 @@ impl NStep {
             gamma,
             time_limit_bootstrap,
             queues: vec![VecDeque::with_capacity(n); num_envs],
+            spare: vec![],
         }
     }
 
@@ -70,9 +83,12 @@ impl NStep {
         truncated: bool,
         mut emit: impl FnMut(NStepTransition),
     ) {
+        let mut buf = self.spare.pop().unwrap_or_default();
+        buf.clear();
+        buf.extend_from_slice(obs);
         let q = &mut self.queues[env];
         q.push_back(Pending {
-            obs: obs.to_vec(),
+            obs: buf,
             action,
             reward,
         });
@@ -96,6 +112,7 @@ impl NStep {
                 next_obs,
                 discount: if bootstraps { g as f32 } else { 0.0 },
             });
+            self.spare.push(head.obs);
             if !ended {
                 break;
             }
