@@ -457,8 +457,11 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
+    /// The default task without the step cost: the paper's reward, eq. 8–9.
     fn task() -> Task {
-        Task::from_config(&Config::default())
+        let mut c = Config::default();
+        c.reward.step_cost = 0.0;
+        Task::from_config(&c)
     }
 
     #[test]
@@ -471,6 +474,36 @@ mod tests {
         assert!((t.shaping_reward(10_000.0, 9_800.0) - 1.0).abs() < 1e-12);
         assert!((t.shaping_reward(10_000.0, 10_000.0) - 0.5).abs() < 1e-12);
         assert!(t.shaping_reward(10_000.0, 10_200.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_step_cost_is_paid_on_every_non_terminal_step_only() {
+        let mut c = Config::default();
+        c.reward.step_cost = 0.8;
+        let t = Task::from_config(&c);
+        assert!((t.shaping_reward(10_000.0, 9_800.0) - 0.2).abs() < 1e-12);
+        assert!(
+            (t.shaping_reward(10_000.0, 10_000.0) + 0.8).abs() < 1e-12,
+            "circling costs c"
+        );
+        // 1.5 km South heading North: two costed steps, then the plain success reward.
+        let mut b = EnvBatch::with_starts(
+            t,
+            1,
+            vec![Start {
+                x: -1500.0,
+                z: 0.0,
+                psi: 0.0,
+            }],
+        );
+        let mut out = StepOut::default();
+        b.step(&[0], &mut out);
+        assert!((out.reward[0] - 0.2).abs() < 1e-6);
+        b.step(&[0], &mut out);
+        b.step(&[0], &mut out);
+        assert_eq!(out.finished[0].outcome, Outcome::Success);
+        assert_eq!(out.reward[0], 1.0);
+        assert!((out.finished[0].ret - 1.4).abs() < 1e-9);
     }
 
     fn batch_at(x: f64, z: f64, psi: f64) -> EnvBatch {
@@ -509,6 +542,7 @@ mod tests {
     fn time_limit_is_truncation_not_termination() {
         let mut cfg = Config::default();
         cfg.env.max_steps = 5;
+        cfg.reward.step_cost = 0.0;
         let t = Task::from_config(&cfg);
         // Heading East from 10 km South: never arrives in 5 steps.
         let mut b = EnvBatch::with_starts(
