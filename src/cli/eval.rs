@@ -2,8 +2,8 @@
 
 use super::ConfigArgs;
 use crate::config::Config;
-use crate::evaluate::eval::{self, Report};
-use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
+use crate::evaluate::eval::{self, EvalDoc, Report};
+use crate::evaluate::load::LoadedPolicy;
 use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
 use crate::evaluate::reference;
 use crate::evaluate::rollout::{self, episode_starts};
@@ -67,15 +67,10 @@ fn evaluate(
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let base = if BASELINES.contains(&a.policy.as_str()) {
-        a.cfg.load()?
-    } else {
-        Config::default()
-    };
     let LoadedPolicy {
         mut policy,
         config: mut cfg,
-    } = load_policy(&a.policy, &base, &a.cfg.set)?;
+    } = a.cfg.policy(&a.policy)?;
     if let Some(n) = a.episodes {
         cfg.eval.episodes = n;
     }
@@ -109,13 +104,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         }
     }
     print!("{}", eval::table(&reports));
-    let doc = serde_json::json!({
-        "policy": a.policy,
-        "seed": cfg.eval.seed,
-        "episodes": cfg.eval.episodes,
-        "config_hash": crate::fingerprint::fnv1a(cfg.to_yaml().as_bytes()),
-        "reports": reports,
-    });
+    let doc = EvalDoc::new(&a.policy, &cfg, reports);
     crate::atomic::write(&a.out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     println!("report: {}", a.out.display());
     if a.trajectories > 0 {

@@ -6,6 +6,7 @@ mod simulate;
 mod train;
 
 use crate::config::{Config, ConfigError};
+use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -46,6 +47,17 @@ impl ConfigArgs {
     /// Loads and validates the effective config.
     pub fn load(&self) -> Result<Config, ConfigError> {
         Config::load(&self.config, &self.set)
+    }
+
+    /// Resolves a `--policy`: a baseline flies this config; a learned policy flies its
+    /// own run's config with these `--set` overrides on top.
+    pub fn policy(&self, spec: &str) -> Result<LoadedPolicy> {
+        let base = if BASELINES.contains(&spec) {
+            self.load()?
+        } else {
+            Config::default()
+        };
+        load_policy(spec, &base, &self.set)
     }
 }
 

@@ -2,8 +2,7 @@
 //! trajectory, and optionally draw it (`scripts/plot_trajectories.py`).
 
 use super::ConfigArgs;
-use crate::config::Config;
-use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
+use crate::evaluate::load::LoadedPolicy;
 use crate::evaluate::rollout::{self, episode_starts};
 use crate::seeding::Domain;
 use crate::sim::env::{Start, Task};
@@ -59,15 +58,10 @@ fn parse_start(s: &str) -> Result<Start> {
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
-    let base = if BASELINES.contains(&a.policy.as_str()) {
-        a.cfg.load()?
-    } else {
-        Config::default()
-    };
     let LoadedPolicy {
         mut policy,
         config: cfg,
-    } = load_policy(&a.policy, &base, &a.cfg.set)?;
+    } = a.cfg.policy(&a.policy)?;
     let task = Task::from_config(&cfg);
     let start = match &a.start {
         Some(s) => parse_start(s)?,

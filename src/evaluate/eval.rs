@@ -93,6 +93,30 @@ pub struct Report {
     pub latency: Option<Latency>,
 }
 
+/// The `eval.json` document: which policy, on which episodes, and one report per policy.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalDoc {
+    pub policy: String,
+    pub seed: u64,
+    pub episodes: usize,
+    /// FNV-1a of the effective config's YAML.
+    pub config_hash: String,
+    pub reports: Vec<Report>,
+}
+
+impl EvalDoc {
+    /// The document of `reports` made under `cfg`.
+    pub fn new(policy: &str, cfg: &crate::config::Config, reports: Vec<Report>) -> EvalDoc {
+        EvalDoc {
+            policy: policy.to_string(),
+            seed: cfg.eval.seed,
+            episodes: cfg.eval.episodes,
+            config_hash: crate::fingerprint::fnv1a(cfg.to_yaml().as_bytes()),
+            reports,
+        }
+    }
+}
+
 /// Builds the report from episode ends (in list order) and optional reference times.
 pub fn report(
     name: &str,

@@ -235,12 +235,7 @@ impl EnvBatch {
             episode: vec![0; n],
             starts,
         };
-        let mut b = EnvBatch {
-            obs_raw: vec![0.0; n * task.raw_dim()],
-            obs: vec![0.0; n * task.obs_dim()],
-            task,
-            state,
-        };
+        let mut b = Self::with_state(task, state);
         for i in 0..n {
             b.reset(i);
         }
@@ -249,17 +244,22 @@ impl EnvBatch {
 
     /// Restores a batch from saved state (checkpoint resume).
     pub fn from_state(task: Task, state: BatchState) -> EnvBatch {
+        let mut b = Self::with_state(task, state);
+        for i in 0..b.len() {
+            b.write_obs(i);
+        }
+        b
+    }
+
+    /// A batch around `state` with observation arrays of the right widths (unfilled).
+    fn with_state(task: Task, state: BatchState) -> EnvBatch {
         let n = state.x.len();
-        let mut b = EnvBatch {
+        EnvBatch {
             obs_raw: vec![0.0; n * task.raw_dim()],
             obs: vec![0.0; n * task.obs_dim()],
             task,
             state,
-        };
-        for i in 0..n {
-            b.write_obs(i);
         }
-        b
     }
 
     /// Number of envs.
