@@ -359,3 +359,22 @@ fn truncated_and_corrupt_checkpoints_give_clear_errors() {
         .to_string();
     assert!(e.contains("does not exist"), "{e}");
 }
+
+#[test]
+fn a_run_stopped_by_its_env_step_budget_evaluates_its_final_network() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    let mut cfg = tiny_config();
+    cfg.training.episodes = 1000;
+    cfg.training.max_env_steps = Some(1500);
+    cfg.training.heldout_every = 1000; // never reached by the budget
+    let s = train(&cfg, &opts(&out)).unwrap();
+    assert!(s.episodes < 1000 && s.env_steps >= 1500);
+    let heldout = std::fs::read_to_string(out.join("heldout.csv")).unwrap();
+    let last = heldout.lines().last().unwrap();
+    assert_eq!(
+        last.split(',').next().unwrap(),
+        s.episodes.to_string(),
+        "the final network is evaluated: {heldout}"
+    );
+}
