@@ -176,11 +176,6 @@ pub fn report(
     }
 }
 
-/// Reference times of every start (None where no path can win).
-pub fn reference_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
-    crate::evaluate::reference::times(task, starts, |_| {})
-}
-
 /// Measures decision latency: single-state p50/p99 over `reps` calls after warm-up,
 /// and batched decisions per second at batch size `batch`.
 pub fn latency(
@@ -392,7 +387,7 @@ mod tests {
         let cfg = Config::default();
         let task = Task::from_config(&cfg);
         let starts = episode_starts(&task, 4242, Domain::Eval, 300);
-        let refs = reference_times(&task, &starts);
+        let refs = crate::evaluate::reference::times(&task, &starts, |_| {});
         let mut pursuit = PursuitPolicy::new(&task);
         let mut random = RandomPolicy::new(task.maneuvers.len(), 7);
         for p in [&mut pursuit as &mut dyn Policy, &mut random] {
