@@ -78,8 +78,10 @@ def main():
         axes[1][k].set_ylabel("reward")
         axes[1][k].grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=COLORS[i % len(COLORS)], lw=2, label=n) for i, n in enumerate(names)]
-    fig.legend(handles=handles, loc="upper center", ncol=len(names), frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    # A single panel is narrow: wrap the legend onto a few rows there.
+    ncol = len(names) if len(eps) > 1 else min(len(names), 3)
+    fig.legend(handles=handles, loc="upper center", ncol=ncol, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.95 if len(eps) > 1 else 0.9))
     for ext in ("png", "svg"):
         fig.savefig(f"{args.out}.{ext}", dpi=110)
     print(f"wrote {args.out}.png and {args.out}.svg")
