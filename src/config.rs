@@ -230,13 +230,10 @@ pub struct TrainingConfig {
     /// Write `checkpoint.pt` every N finished episodes (and always at the end).
     pub checkpoint_every: usize,
     /// Greedy evaluation on the held-out set every N episodes (0 = never).
-    #[serde(alias = "eval_every")]
     pub heldout_every: usize,
     /// Episodes in the held-out set.
-    #[serde(alias = "eval_episodes")]
     pub heldout_episodes: usize,
     /// Seed of the held-out set (kept apart from training and the final eval).
-    #[serde(alias = "eval_seed")]
     pub heldout_seed: u64,
 }
 
@@ -422,6 +419,7 @@ impl Config {
         if doc.is_null() {
             doc = serde_yaml::Value::Mapping(Default::default());
         }
+        rename_legacy_keys(&mut doc)?;
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
@@ -590,6 +588,31 @@ fn unit_interval(key: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// Keys renamed since earlier versions, `(section, old, new)`: run folders and configs
+/// written before the rename still load, and a `--set` of the new name overrides them.
+const RENAMED: &[(&str, &str, &str)] = &[
+    ("training", "eval_every", "heldout_every"),
+    ("training", "eval_episodes", "heldout_episodes"),
+    ("training", "eval_seed", "heldout_seed"),
+];
+
+/// Rewrites renamed keys of a YAML document to their current names.
+fn rename_legacy_keys(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
+    for &(section, old, new) in RENAMED {
+        let Some(map) = doc.get_mut(section).and_then(|s| s.as_mapping_mut()) else {
+            continue;
+        };
+        let Some(v) = map.remove(old) else { continue };
+        if map.contains_key(new) {
+            return Err(bad(format!(
+                "{section}.{old} is the old name of {section}.{new}, and both are given: keep {section}.{new}"
+            )));
+        }
+        map.insert(serde_yaml::Value::String(new.into()), v);
+    }
+    Ok(())
+}
+
 /// Applies one `a.b.c=value` override to the YAML document; the value is parsed as YAML
 /// so `0.7`, `true`, `[32, 32]` and `~` work; the deserialiser then checks key and type.
 fn apply_override(doc: &mut serde_yaml::Value, o: &str) -> Result<(), ConfigError> {
@@ -704,5 +727,19 @@ mod tests {
     #[test]
     fn unreadable_yaml_is_reported() {
         assert!(err("env: [unclosed", &[]).contains("YAML"));
+    }
+
+    #[test]
+    fn renamed_keys_load_and_the_new_name_overrides_them() {
+        let old = "training:\n  eval_every: 250\n  eval_episodes: 300\n";
+        let c = Config::from_yaml(old, &[]).unwrap();
+        assert_eq!(
+            (c.training.heldout_every, c.training.heldout_episodes),
+            (250, 300)
+        );
+        let o = Config::from_yaml(old, &["training.heldout_every=50".to_string()]).unwrap();
+        assert_eq!(o.training.heldout_every, 50);
+        let both = "training:\n  eval_every: 250\n  heldout_every: 100\n";
+        assert!(err(both, &[]).contains("old name of training.heldout_every"));
     }
 }
