@@ -192,8 +192,7 @@ impl Learner {
         if a.lr_decay_steps == 0 {
             return a.lr;
         }
-        let f = (step as f64 / a.lr_decay_steps as f64).min(1.0);
-        a.lr + f * (a.lr_end - a.lr)
+        linear(a.lr, a.lr_end, step, a.lr_decay_steps)
     }
 
     /// ε of the linear schedule after `env_steps` environment steps.
@@ -202,8 +201,7 @@ impl Learner {
         if a.eps_decay_steps == 0 {
             return a.eps_end;
         }
-        let f = (env_steps as f64 / a.eps_decay_steps as f64).min(1.0);
-        a.eps_start + f * (a.eps_end - a.eps_start)
+        linear(a.eps_start, a.eps_end, env_steps, a.eps_decay_steps)
     }
 
     /// ε-greedy actions for `n` encoded observations: one batched forward pass,
@@ -348,6 +346,12 @@ impl Learner {
     pub fn sync_target(&mut self) {
         self.target.vs.copy(&self.online.vs).expect("same shapes");
     }
+}
+
+/// A linear schedule from `start` to `end` over `span` (> 0) steps, then held.
+fn linear(start: f64, end: f64, t: u64, span: usize) -> f64 {
+    let f = (t as f64 / span as f64).min(1.0);
+    start + f * (end - start)
 }
 
 /// Copies a float tensor's values into a reused host buffer (a read: no autograd node,
