@@ -32,4 +32,15 @@ fi
 
 torch_dir=$(.venv/bin/python -c 'import os, torch; print(os.path.dirname(torch.__file__))')
 ln -sfn "$torch_dir" .libtorch
-echo "setup: ok (libtorch at .libtorch -> $torch_dir)"
+
+# The Python module `uavroute` (PyO3 + maturin), rebuilt when its sources change.
+py_stamp=".venv/.uavroute-py-$(cat Cargo.lock crates/uavroute-sim/Cargo.toml crates/uavroute-py/Cargo.toml \
+  crates/uavroute-py/pyproject.toml $(find crates/uavroute-sim/src crates/uavroute-py/src crates/uavroute-py/python \
+  -type f -name '*.rs' -o -type f -name '*.py' | sort) | sha256sum | cut -c1-16)"
+if [ ! -f "$py_stamp" ] || ! .venv/bin/python -c 'import uavroute' >/dev/null 2>&1; then
+  echo "setup: building the Python module uavroute (crates/uavroute-py)"
+  scripts/build_python.sh
+  rm -f .venv/.uavroute-py-*
+  touch "$py_stamp"
+fi
+echo "setup: ok (libtorch at .libtorch -> $torch_dir; Python module uavroute in .venv)"

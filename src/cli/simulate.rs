@@ -3,8 +3,9 @@
 
 use super::ConfigArgs;
 use crate::evaluate::load::LoadedPolicy;
-use crate::evaluate::rollout::{self, episode_starts};
+use crate::evaluate::rollout;
 use crate::seeding::Domain;
+use crate::sim::env::episode_starts;
 use crate::sim::env::{Start, Task};
 use anyhow::{bail, Context, Result};
 use clap::Args;

@@ -382,8 +382,9 @@ mod tests {
     fn no_baseline_beats_the_reference_on_a_fixed_set() {
         use crate::config::Config;
         use crate::evaluate::policy::{PursuitPolicy, RandomPolicy};
-        use crate::evaluate::rollout::{self, episode_starts};
+        use crate::evaluate::rollout;
         use crate::seeding::Domain;
+        use crate::sim::env::episode_starts;
         let cfg = Config::default();
         let task = Task::from_config(&cfg);
         let starts = episode_starts(&task, 4242, Domain::Eval, 300);

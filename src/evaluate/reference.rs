@@ -342,8 +342,8 @@ pub fn cached_times(
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::evaluate::rollout::episode_starts;
     use crate::seeding::Domain;
+    use crate::sim::env::episode_starts;
     use crate::sim::env::{EnvBatch, Outcome, StepOut};
     use crate::sim::observation::{bearing, target_azimuth};
 

@@ -2,18 +2,10 @@
 //! `eval`, of the held-out evaluation during training and of `simulate`.
 
 use crate::evaluate::policy::Policy;
-use crate::seeding::{stream_rng, Domain};
+
 use crate::sim::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
 use anyhow::Result;
 use std::collections::HashMap;
-
-/// Episode `j`'s start comes from stream `j` of `(seed, domain)`, so the list is the
-/// same whatever the batch size and whichever policy runs on it.
-pub fn episode_starts(task: &Task, seed: u64, domain: Domain, n: usize) -> Vec<Start> {
-    (0..n)
-        .map(|j| task.sample_start(&mut stream_rng(seed, domain, j as u64)))
-        .collect()
-}
 
 /// One recorded step of a trajectory: position, heading, the maneuver flown into it
 /// and the reward it earned.

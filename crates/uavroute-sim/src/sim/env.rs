@@ -139,6 +139,14 @@ impl Task {
     }
 }
 
+/// Episode `j`'s start comes from stream `j` of `(seed, domain)`, so the list is the
+/// same whatever the batch size and whichever policy runs on it.
+pub fn episode_starts(task: &Task, seed: u64, domain: Domain, n: usize) -> Vec<Start> {
+    (0..n)
+        .map(|j| task.sample_start(&mut stream_rng(seed, domain, j as u64)))
+        .collect()
+}
+
 /// Where a batch's episodes start.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub enum Starts {
@@ -194,11 +202,30 @@ pub struct BatchState {
     pub starts: Starts,
 }
 
+/// When a finished env starts its next episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Autoreset {
+    /// Within the step that ends the episode: `StepOut::next_obs` holds the final
+    /// observation, the batch's own observations already the next episode's first
+    /// (the trainer's mode; Gymnasium's `SAME_STEP`, SB3's `VecEnv`).
+    #[default]
+    SameStep,
+    /// On the env's next step, which flies nothing: it returns the first observation
+    /// of the new episode with reward 0 and both flags false (Gymnasium 1.x's default
+    /// `NEXT_STEP`, what `SyncVectorEnv` does).
+    NextStep,
+}
+
 /// `n` environments stepped in lockstep.
 #[derive(Debug, Clone)]
 pub struct EnvBatch {
     pub task: Task,
     pub state: BatchState,
+    /// When finished envs reset; the trainer's `SameStep` unless set.
+    pub autoreset: Autoreset,
+    /// Under `NextStep`: env i finished and resets on its next step. Never set under
+    /// `SameStep`, so it is not part of the checkpointed [`BatchState`].
+    awaiting_reset: Vec<bool>,
     /// Raw observations `[n, raw_dim]` (`sim::observation`), for baselines and export.
     pub obs_raw: Vec<f32>,
     /// Encoded observations `[n, obs_dim]`, the critic's input.
@@ -259,6 +286,8 @@ impl EnvBatch {
             obs: vec![0.0; n * task.obs_dim()],
             task,
             state,
+            autoreset: Autoreset::SameStep,
+            awaiting_reset: vec![false; n],
         }
     }
 
@@ -326,10 +355,40 @@ impl EnvBatch {
                 s
             }
         };
-        let Some(start) = next else {
-            self.state.active[i] = false;
-            return;
-        };
+        match next {
+            Some(start) => self.begin(i, start),
+            None => self.state.active[i] = false,
+        }
+    }
+
+    /// Ends env i's episode now and starts the next one: from `start` if given, else
+    /// from the env's stream or list (Gymnasium's `reset`, per env).
+    pub fn restart(&mut self, i: usize, start: Option<Start>) {
+        self.awaiting_reset[i] = false;
+        match start {
+            Some(s) => {
+                self.state.episode[i] += usize::from(self.state.active[i]);
+                self.begin(i, s);
+            }
+            None => self.reset(i),
+        }
+    }
+
+    /// Gives env i a fresh stream, stream 0 of `seed` in the training domain: a
+    /// one-env batch `with_streams(task, 1, seed)` draws the same starts. Returns false
+    /// (and changes nothing) for a batch over a fixed start list.
+    pub fn reseed(&mut self, i: usize, seed: u64) -> bool {
+        match &mut self.state.starts {
+            Starts::Streams(rngs) => {
+                rngs[i] = stream_rng(seed, Domain::TrainEnvs, 0);
+                true
+            }
+            Starts::List { .. } => false,
+        }
+    }
+
+    /// Puts env i at `start` with θ = 0, v = v0 and a fresh step count and return.
+    fn begin(&mut self, i: usize, start: Start) {
         let f = FlightState {
             x: start.x,
             y: 0.0,
@@ -398,11 +457,26 @@ impl EnvBatch {
         out.next_obs.resize(n * self.task.obs_dim(), 0.0);
         out.finished.clear();
         for (i, &a) in actions.iter().enumerate() {
-            out.valid[i] = self.state.active[i];
-            if self.state.active[i] {
-                self.step_one(i, a, out);
+            if self.awaiting_reset[i] {
+                self.finish_next_step_reset(i, out);
+                out.valid[i] = self.state.active[i];
+            } else {
+                out.valid[i] = self.state.active[i];
+                if self.state.active[i] {
+                    self.step_one(i, a, out);
+                }
             }
         }
+    }
+
+    /// The step of a `NextStep` env after its episode ended: reset, reward 0, no flags.
+    fn finish_next_step_reset(&mut self, i: usize, out: &mut StepOut) {
+        self.restart(i, None);
+        out.reward[i] = 0.0;
+        out.terminated[i] = false;
+        out.truncated[i] = false;
+        let d = self.task.obs_dim();
+        out.next_obs[i * d..(i + 1) * d].copy_from_slice(&self.obs[i * d..(i + 1) * d]);
     }
 
     fn step_one(&mut self, i: usize, a: usize, out: &mut StepOut) {
@@ -447,7 +521,10 @@ impl EnvBatch {
                 east: self.state.z[i],
                 psi: self.state.psi[i],
             });
-            self.reset(i);
+            match self.autoreset {
+                Autoreset::SameStep => self.reset(i),
+                Autoreset::NextStep => self.awaiting_reset[i] = true,
+            }
         }
     }
 }
@@ -669,5 +746,116 @@ mod tests {
             assert!((a.state.x[i] - b.state.x[i]).abs() < 0.05);
             assert!((a.state.z[i] - b.state.z[i]).abs() < 0.05);
         }
+    }
+
+    /// Per-env episode summaries (outcome, steps, return) of `n_steps` lockstep steps
+    /// under a fixed action pattern.
+    fn episodes(b: &mut EnvBatch, n_steps: usize) -> Vec<(usize, Outcome, u32, f64)> {
+        let mut out = StepOut::default();
+        let mut ends = vec![];
+        for k in 0..n_steps {
+            let acts: Vec<usize> = (0..b.len()).map(|i| (k / 7 + i) % 3).collect();
+            b.step(&acts, &mut out);
+            ends.extend(
+                out.finished
+                    .iter()
+                    .map(|e| (e.env, e.outcome, e.steps, e.ret)),
+            );
+        }
+        ends
+    }
+
+    #[test]
+    fn next_step_autoreset_flies_the_same_episodes_with_one_reset_step_between() {
+        let mut c = Config::default();
+        c.env.max_steps = 40;
+        let t = Task::from_config(&c);
+        let mut same = EnvBatch::with_streams(t.clone(), 1, 9);
+        let mut next = EnvBatch::with_streams(t, 1, 9);
+        next.autoreset = Autoreset::NextStep;
+        let mut out = StepOut::default();
+        let (mut a, mut b) = (vec![], vec![]);
+        let mut resets = 0;
+        while a.len() < 6 {
+            same.step(&[2], &mut out);
+            a.extend(out.finished.iter().map(|e| (e.outcome, e.steps, e.ret)));
+        }
+        let mut ended = false;
+        while b.len() < 6 {
+            next.step(&[2], &mut out);
+            if ended {
+                // The reset step: nothing flown, no reward, the next episode's start.
+                assert!(out.finished.is_empty() && out.reward[0] == 0.0);
+                assert!(!out.terminated[0] && !out.truncated[0]);
+                assert_eq!(&out.next_obs[..], &next.obs[..]);
+                assert_eq!(next.state.steps[0], 0);
+                resets += 1;
+            }
+            ended = !out.finished.is_empty();
+            b.extend(out.finished.iter().map(|e| (e.outcome, e.steps, e.ret)));
+            if ended {
+                assert_eq!(
+                    &out.next_obs[..],
+                    &next.obs[..],
+                    "the final observation stays"
+                );
+            }
+        }
+        assert_eq!(a, b);
+        assert_eq!(resets, 5);
+    }
+
+    #[test]
+    fn reseeding_env_i_gives_the_episodes_of_a_one_env_batch_with_that_seed() {
+        let t = Task::from_config(&Config::default());
+        let mut one = EnvBatch::with_streams(t.clone(), 1, 31);
+        let mut many = EnvBatch::with_streams(t, 3, 5);
+        assert!(many.reseed(1, 31));
+        many.restart(1, None);
+        let starts = |b: &EnvBatch, i: usize| (b.state.x[i], b.state.z[i], b.state.psi[i]);
+        assert_eq!(starts(&one, 0), starts(&many, 1));
+        let e1: Vec<_> = episodes(&mut one, 400)
+            .into_iter()
+            .map(|e| (e.1, e.2, e.3))
+            .collect();
+        let mut many1 = EnvBatch::with_streams(many.task.clone(), 1, 0);
+        assert!(many1.reseed(0, 31));
+        many1.restart(0, None);
+        let e2: Vec<_> = episodes(&mut many1, 400)
+            .into_iter()
+            .map(|e| (e.1, e.2, e.3))
+            .collect();
+        assert!(!e1.is_empty());
+        assert_eq!(e1, e2);
+    }
+
+    #[test]
+    fn restart_at_a_given_start_flies_from_it_and_a_list_batch_cannot_be_reseeded() {
+        let t = Task::from_config(&Config::default());
+        let mut b = EnvBatch::with_starts(
+            t.clone(),
+            1,
+            vec![Start {
+                x: 9e3,
+                z: 0.0,
+                psi: 0.0,
+            }],
+        );
+        assert!(!b.reseed(0, 1));
+        b.restart(
+            0,
+            Some(Start {
+                x: -1500.0,
+                z: 0.0,
+                psi: 0.0,
+            }),
+        );
+        assert_eq!((b.state.x[0], b.state.steps[0]), (-1500.0, 0));
+        let mut out = StepOut::default();
+        for _ in 0..3 {
+            b.step(&[0], &mut out);
+        }
+        assert_eq!(out.finished[0].outcome, Outcome::Success);
+        assert_eq!(out.finished[0].steps, 3);
     }
 }

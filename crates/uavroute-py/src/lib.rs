@@ -1,0 +1,435 @@
+//! `uavroute._native`: the Rust environment batch (`uavroute-sim`) for Python.
+//!
+//! One [`Batch`] call steps every env of the batch, numpy arrays in and out, so the
+//! Python wrappers (`uavroute.envs`, `uavroute.sb3`) add a fixed cost per call, not
+//! per env. Config errors surface as `ValueError` with the trainer's message (same
+//! config tree, same validation); bad actions are rejected before any env moves, so
+//! the batch stays usable. No torch here: `import uavroute` needs no libtorch.
+
+use numpy::ndarray::{Array1, Array2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
+use pyo3::prelude::*;
+use std::path::Path;
+use uavroute_sim::config::Config;
+use uavroute_sim::seeding::Domain;
+use uavroute_sim::sim::env::{episode_starts, Autoreset, EnvBatch, Outcome, Start, StepOut, Task};
+
+/// Outcome names, indexed by the codes [`Batch::step`] returns (−1: still flying).
+const OUTCOMES: [&str; 4] = ["success", "left_area", "left_envelope", "timeout"];
+
+fn outcome_code(o: Outcome) -> i8 {
+    Outcome::ALL.iter().position(|&x| x == o).expect("listed") as i8
+}
+
+/// Arrays of one batched step: encoded and raw observations, rewards, flags, outcomes.
+type StepArrays<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<i8>>,
+);
+
+/// Encoded and raw observation of one env.
+type ObsPair<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
+
+/// Encoded and raw observations of the batch, `[n, obs_dim]` and `[n, raw_dim]`.
+type BatchObs<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>);
+
+/// One env's step: obs, raw obs, reward, terminated, truncated, outcome name.
+type OneStep<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    f64,
+    bool,
+    bool,
+    Option<&'static str>,
+);
+
+/// `n` route-guidance environments stepped in lockstep by Rust.
+#[pyclass(module = "uavroute._native")]
+pub struct Batch {
+    env: EnvBatch,
+    out: StepOut,
+    actions: Vec<usize>,
+    /// Envs that have had a stream (a seed, or entropy on their first reset).
+    seeded: Vec<bool>,
+    /// Outcome code per env of the last step (−1: not finished).
+    outcome: Vec<i8>,
+    /// Raw observation of each env that finished in the last step (SAME_STEP's final).
+    final_raw: Vec<f32>,
+    config: Config,
+}
+
+fn config_error(e: uavroute_sim::config::ConfigError) -> PyErr {
+    PyValueError::new_err(e.0)
+}
+
+/// The config from a YAML file or YAML text (JSON is YAML), with `key.path=value`
+/// overrides, validated exactly as `uavroute train --config … --set …` does.
+fn load_config(path: Option<&str>, text: Option<&str>, overrides: &[String]) -> PyResult<Config> {
+    match (path, text) {
+        (Some(p), _) => {
+            if !Path::new(p).is_file() {
+                return Err(PyFileNotFoundError::new_err(format!(
+                    "config file '{p}' does not exist (give a YAML file such as configs/default.yaml, a dict, or None for the defaults)"
+                )));
+            }
+            Config::load(Path::new(p), overrides).map_err(config_error)
+        }
+        (None, t) => Config::from_yaml(t.unwrap_or(""), overrides).map_err(config_error),
+    }
+}
+
+fn parse_autoreset(mode: &str) -> PyResult<Autoreset> {
+    match mode {
+        "next_step" => Ok(Autoreset::NextStep),
+        "same_step" => Ok(Autoreset::SameStep),
+        _ => Err(PyValueError::new_err(format!(
+            "autoreset mode '{mode}' is not one of next_step, same_step"
+        ))),
+    }
+}
+
+fn parse_domain(name: &str) -> PyResult<Domain> {
+    match name {
+        "eval" => Ok(Domain::Eval),
+        "heldout" => Ok(Domain::HeldOut),
+        "train" => Ok(Domain::TrainEnvs),
+        _ => Err(PyValueError::new_err(format!(
+            "episode domain '{name}' is not one of eval (uavroute eval), heldout (the held-out set of training), train"
+        ))),
+    }
+}
+
+impl Batch {
+    fn n(&self) -> usize {
+        self.env.len()
+    }
+
+    /// Checks every action before any env moves, so a bad call changes nothing.
+    fn take_actions(&mut self, actions: &[i64]) -> PyResult<()> {
+        let n_actions = self.env.task.maneuvers.len();
+        if actions.len() != self.n() {
+            return Err(PyValueError::new_err(format!(
+                "actions has {} entries; give one per env, shape ({},)",
+                actions.len(),
+                self.n()
+            )));
+        }
+        for (i, &a) in actions.iter().enumerate() {
+            if a < 0 || a as usize >= n_actions {
+                return Err(PyValueError::new_err(format!(
+                    "action {a} of env {i} is out of range: the maneuver library has {n_actions} maneuvers, actions 0..{}",
+                    n_actions - 1
+                )));
+            }
+            self.actions[i] = a as usize;
+        }
+        Ok(())
+    }
+
+    /// Steps the batch on `self.actions`, recording outcome codes and final raw rows.
+    fn advance(&mut self) {
+        self.env.step(&self.actions, &mut self.out);
+        self.outcome.fill(-1);
+        let r = self.env.task.raw_dim();
+        let mut raw = [0.0; uavroute_sim::sim::observation::MAX_RAW_DIM];
+        for e in &self.out.finished {
+            self.outcome[e.env] = outcome_code(e.outcome);
+            self.env.task.observer.raw(e.north, e.east, e.psi, &mut raw);
+            for (dst, &src) in self.final_raw[e.env * r..(e.env + 1) * r]
+                .iter_mut()
+                .zip(&raw)
+            {
+                *dst = src as f32;
+            }
+        }
+    }
+
+    /// Observation rows the caller sees after a step: the final observation of a
+    /// finished env under SAME_STEP is in `out.next_obs` and `final_raw`; the returned
+    /// rows are always the batch's current ones.
+    fn obs_arrays<'py>(&self, py: Python<'py>) -> BatchObs<'py> {
+        let n = self.n();
+        let (d, r) = (self.env.task.obs_dim(), self.env.task.raw_dim());
+        let obs = Array2::from_shape_vec((n, d), self.env.obs.clone()).expect("n×d");
+        let raw = Array2::from_shape_vec((n, r), self.env.obs_raw.clone()).expect("n×r");
+        (obs.into_pyarray(py), raw.into_pyarray(py))
+    }
+
+    fn row<'py>(&self, py: Python<'py>, i: usize) -> ObsPair<'py> {
+        let (d, r) = (self.env.task.obs_dim(), self.env.task.raw_dim());
+        (
+            PyArray1::from_slice(py, &self.env.obs[i * d..(i + 1) * d]),
+            PyArray1::from_slice(py, &self.env.obs_raw[i * r..(i + 1) * r]),
+        )
+    }
+
+    fn start_of(starts: &PyReadonlyArray2<f64>, i: usize) -> PyResult<Start> {
+        let a = starts.as_array();
+        let (x, z, psi) = (a[[i, 0]], a[[i, 1]], a[[i, 2]]);
+        if !(x.is_finite() && z.is_finite() && psi.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "start {i} = ({x}, {z}, {psi}) must be finite (north_m, east_m, heading_rad)"
+            )));
+        }
+        Ok(Start { x, z, psi })
+    }
+}
+
+#[pymethods]
+impl Batch {
+    /// `Batch(num_envs, config_path=None, config_text=None, overrides=[], autoreset="next_step")`.
+    #[new]
+    #[pyo3(signature = (num_envs, config_path=None, config_text=None, overrides=vec![], autoreset="next_step"))]
+    fn new(
+        num_envs: usize,
+        config_path: Option<&str>,
+        config_text: Option<&str>,
+        overrides: Vec<String>,
+        autoreset: &str,
+    ) -> PyResult<Batch> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let cfg = load_config(config_path, config_text, &overrides)?;
+        let task = Task::from_config(&cfg);
+        let r = task.raw_dim();
+        let mut env = EnvBatch::with_streams(task, num_envs, 0);
+        env.autoreset = parse_autoreset(autoreset)?;
+        Ok(Batch {
+            out: StepOut::default(),
+            actions: vec![0; num_envs],
+            seeded: vec![false; num_envs],
+            outcome: vec![-1; num_envs],
+            final_raw: vec![0.0; num_envs * r],
+            config: cfg,
+            env,
+        })
+    }
+
+    /// Resets the envs where `mask` is true (all if None): env i takes stream 0 of
+    /// `seeds[i]` when given (the episodes of a one-env Rust batch with that seed),
+    /// an entropy seed on its first reset otherwise, and starts at `starts[i]`
+    /// (north_m, east_m, heading_rad) when given, else at its stream's next start.
+    #[pyo3(signature = (seeds, starts=None, mask=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Vec<Option<u64>>,
+        starts: Option<PyReadonlyArray2<'py, f64>>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<BatchObs<'py>> {
+        let n = self.n();
+        if seeds.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} seeds for {n} envs: give one per env (or an int, or None)",
+                seeds.len()
+            )));
+        }
+        if let Some(s) = &starts {
+            if s.shape() != [n, 3] {
+                return Err(PyValueError::new_err(format!(
+                    "starts has shape {:?}; give ({n}, 3): north_m, east_m, heading_rad per env",
+                    s.shape()
+                )));
+            }
+        }
+        let mask = mask.unwrap_or_else(|| vec![true; n]);
+        if mask.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "reset_mask must have shape ({n},)"
+            )));
+        }
+        let mut chosen = vec![None; n];
+        if let Some(s) = &starts {
+            for (i, c) in chosen.iter_mut().enumerate().filter(|(i, _)| mask[*i]) {
+                *c = Some(Self::start_of(s, i)?);
+            }
+        }
+        for i in (0..n).filter(|&i| mask[i]) {
+            match seeds[i] {
+                Some(s) => self.env.reseed(i, s),
+                None if !self.seeded[i] => self.env.reseed(i, rand::random()),
+                None => true,
+            };
+            self.seeded[i] = true;
+            self.env.restart(i, chosen[i]);
+        }
+        Ok(self.obs_arrays(py))
+    }
+
+    /// One lockstep step: `actions` int64 of shape (num_envs,). Returns encoded obs,
+    /// raw obs, rewards, terminated, truncated, outcome codes (−1 while flying).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<StepArrays<'py>> {
+        self.take_actions(actions.as_slice()?)?;
+        if self.n() >= 64 {
+            py.detach(|| self.advance());
+        } else {
+            self.advance();
+        }
+        let (obs, raw) = self.obs_arrays(py);
+        let o = &self.out;
+        let reward: Array1<f64> = o.reward.iter().map(|&r| f64::from(r)).collect();
+        Ok((
+            obs,
+            raw,
+            reward.into_pyarray(py),
+            PyArray1::from_slice(py, &o.terminated),
+            PyArray1::from_slice(py, &o.truncated),
+            PyArray1::from_slice(py, &self.outcome),
+        ))
+    }
+
+    /// One step of a one-env batch: (obs, raw, reward, terminated, truncated, outcome
+    /// name or None), without array arguments (the single env's fast path).
+    fn step_one<'py>(&mut self, py: Python<'py>, action: i64) -> PyResult<OneStep<'py>> {
+        self.take_actions(&[action])?;
+        self.advance();
+        let (obs, raw) = self.row(py, 0);
+        let code = self.outcome[0];
+        let o = &self.out;
+        Ok((
+            obs,
+            raw,
+            f64::from(o.reward[0]),
+            o.terminated[0],
+            o.truncated[0],
+            (code >= 0).then(|| OUTCOMES[code as usize]),
+        ))
+    }
+
+    /// Final encoded and raw observations of the envs that finished in the last step
+    /// (meaningful under SAME_STEP, where the batch has already reset them).
+    fn final_obs<'py>(&self, py: Python<'py>) -> BatchObs<'py> {
+        let n = self.n();
+        let (d, r) = (self.env.task.obs_dim(), self.env.task.raw_dim());
+        let obs = Array2::from_shape_vec((n, d), self.out.next_obs.clone()).expect("n×d");
+        let raw = Array2::from_shape_vec((n, r), self.final_raw.clone()).expect("n×r");
+        (obs.into_pyarray(py), raw.into_pyarray(py))
+    }
+
+    /// Flight state `[north_m, east_m, altitude_m, speed, theta, psi]` per env.
+    fn flight_states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let s = &self.env.state;
+        let rows: Vec<f64> = (0..self.n())
+            .flat_map(|i| [s.x[i], s.z[i], s.y[i], s.v[i], s.theta[i], s.psi[i]])
+            .collect();
+        Array2::from_shape_vec((self.n(), 6), rows)
+            .expect("n×6")
+            .into_pyarray(py)
+    }
+
+    /// Decisions taken in each env's current episode.
+    fn episode_steps(&self) -> Vec<u32> {
+        self.env.state.steps.clone()
+    }
+
+    /// `n` episode starts (north_m, east_m, heading_rad) of `domain` under `seed`:
+    /// with domain "eval" and `eval.seed`, the episodes `uavroute eval` runs.
+    #[pyo3(signature = (n, seed, domain="eval"))]
+    fn episode_starts<'py>(
+        &self,
+        py: Python<'py>,
+        n: usize,
+        seed: u64,
+        domain: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let starts = episode_starts(&self.env.task, seed, parse_domain(domain)?, n);
+        let rows: Vec<f64> = starts.iter().flat_map(|s| [s.x, s.z, s.psi]).collect();
+        Ok(Array2::from_shape_vec((n, 3), rows)
+            .expect("n×3")
+            .into_pyarray(py))
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.n()
+    }
+
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.env.task.obs_dim()
+    }
+
+    #[getter]
+    fn raw_dim(&self) -> usize {
+        self.env.task.raw_dim()
+    }
+
+    #[getter]
+    fn action_names(&self) -> Vec<String> {
+        self.env.task.maneuvers.names()
+    }
+
+    #[getter]
+    fn raw_fields(&self) -> Vec<&'static str> {
+        self.env.task.observer.encoding.raw_fields().to_vec()
+    }
+
+    /// True when every maneuver is level (speed and altitude constant): the
+    /// observation bounds are then finite.
+    #[getter]
+    fn all_level(&self) -> bool {
+        self.env.task.maneuvers.maneuvers.iter().all(|m| m.level)
+    }
+
+    #[getter]
+    fn encoding(&self) -> String {
+        format!("{:?}", self.env.task.observer.encoding).to_lowercase()
+    }
+
+    /// The validated config tree, as YAML (every key, defaults filled in).
+    #[getter]
+    fn config_yaml(&self) -> String {
+        self.config.to_yaml()
+    }
+
+    /// The config's seed of an episode domain: `eval.seed`, `training.heldout_seed`
+    /// or the run's `seed`.
+    fn default_seed(&self, domain: &str) -> PyResult<u64> {
+        Ok(match parse_domain(domain)? {
+            Domain::Eval => self.config.eval.seed,
+            Domain::HeldOut => self.config.training.heldout_seed,
+            _ => self.config.seed,
+        })
+    }
+
+    #[getter]
+    fn autoreset(&self) -> &'static str {
+        match self.env.autoreset {
+            Autoreset::NextStep => "next_step",
+            Autoreset::SameStep => "same_step",
+        }
+    }
+
+    /// Task constants: half side, D_min, max steps, dt, v0, D normaliser.
+    #[getter]
+    fn task<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let t = &self.env.task;
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("area_half_m", t.half)?;
+        d.set_item("d_min_m", t.d_min)?;
+        d.set_item("max_steps", t.max_steps)?;
+        d.set_item("dt_s", t.dt)?;
+        d.set_item("v0_mps", t.v0)?;
+        d.set_item("d_max_m", t.observer.d_max)?;
+        Ok(d)
+    }
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Batch>()?;
+    m.add("OUTCOMES", OUTCOMES.to_vec())?;
+    Ok(())
+}

@@ -1,0 +1,259 @@
+"""The Python module `uavroute` (crates/uavroute-py): Gymnasium's checker, the vector
+env against SyncVectorEnv, episodes against the Rust binary, an exported policy
+against `uavroute eval`, the SB3 adapter, and bad input."""
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import uavroute
+from conftest import ROOT, uavroute as run_cli
+
+# A small area so that random flight ends episodes often, by every cause.
+SMALL = {"env__area_size": 10000.0, "env__max_steps": 30}
+
+
+def test_import_needs_neither_torch_nor_libtorch():
+    code = (
+        "import sys, uavroute, uavroute.envs, uavroute._native as n;"
+        "uavroute.make_vec_env(2).reset(seed=0);"
+        "assert 'torch' not in sys.modules, 'torch imported';"
+        "print(n.__file__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    so = out.stdout.strip()
+    needed = subprocess.run(["readelf", "-d", so], capture_output=True, text=True, check=True).stdout
+    assert "NEEDED" in needed
+    assert "torch" not in needed and "c10" not in needed, needed
+
+
+@pytest.mark.parametrize("encoding", ["paper", "relative", "area"])
+def test_gymnasium_env_checker_passes(encoding):
+    check_env(uavroute.make_env(observation__encoding=encoding), skip_render_check=True)
+    check_env(gym.make(uavroute.ENV_ID, observation__encoding=encoding).unwrapped, skip_render_check=True)
+
+
+def assert_same(a, b, where):
+    """Equal observations, rewards, flags and (recursively) infos, masks included."""
+    if isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{where}.{k}")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), f"{where}: keys {sorted(a)} vs {sorted(b)}"
+        for k in a:
+            assert_same(a[k], b[k], f"{where}[{k!r}]")
+    elif isinstance(a, np.ndarray) and a.dtype == object:
+        assert a.shape == b.shape, where
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape, (
+            f"{where}: {a.dtype}{a.shape} vs {getattr(b, 'dtype', type(b))}{getattr(b, 'shape', '')}"
+        )
+        assert np.array_equal(a, b), f"{where}: {a} vs {b}"
+    else:
+        assert a == b, f"{where}: {a!r} vs {b!r}"
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_vector_env_equals_sync_vector_env_over_single_envs(mode):
+    n = 8
+    vec = uavroute.make_vec_env(n, autoreset_mode=mode, **SMALL)
+    sync = SyncVectorEnv([lambda: uavroute.make_env(**SMALL) for _ in range(n)], autoreset_mode=mode)
+    assert vec.observation_space == sync.observation_space
+    assert vec.action_space == sync.action_space
+    assert_same(vec.reset(seed=11), sync.reset(seed=11), "reset")
+    rng = np.random.default_rng(0)
+    outcomes = set()
+    for t in range(400):
+        actions = rng.integers(0, 5, size=n)
+        got, want = vec.step(actions), sync.step(actions)
+        for k, (g, w) in enumerate(zip(got, want)):
+            assert_same(g, w, f"step {t} item {k}")
+        info = got[4].get("final_info", got[4])
+        if "outcome" in info:
+            outcomes.update(info["outcome"][info["_outcome"]])
+    assert outcomes == {"success", "left_area", "timeout"}, outcomes
+    # A second seeded reset starts over: the same episodes again.
+    assert_same(vec.reset(seed=[3, None, 5, 6, 7, 8, 9, 10])[0][[0, 2]], sync.reset(seed=[3, None, 5, 6, 7, 8, 9, 10])[0][[0, 2]], "reseed")
+
+
+def test_reset_mask_resets_only_the_masked_envs():
+    vec = uavroute.make_vec_env(4, **SMALL)
+    obs0, _ = vec.reset(seed=1)
+    for _ in range(3):
+        vec.step(np.zeros(4, np.int64))
+    moved, _, _, _, _ = vec.step(np.zeros(4, np.int64))
+    mask = np.array([True, False, True, False])
+    obs, info = vec.reset(seed=1, options={"reset_mask": mask})
+    assert np.array_equal(obs[mask], obs0[mask])
+    assert np.array_equal(obs[~mask], moved[~mask])
+    assert np.array_equal(info["_raw_obs"], mask)
+
+
+def simulate(tmp_path, policy, start, **sets):
+    """Runs `uavroute simulate`; returns (rows, outcome, steps, return)."""
+    out = tmp_path / f"traj-{abs(hash((policy, start)))}.csv"
+    args = ["simulate", "--policy", policy, "--start", ",".join(map(str, start)), "--out", out]
+    for k, v in sets.items():
+        args += ["--set", f"{k}={v}"]
+    line = run_cli(*args).stdout.strip().splitlines()[0]
+    # "pursuit: success after 93 steps, return 12.345; trajectory in ..."
+    outcome = line.split(": ", 1)[1].split(" after ")[0]
+    steps = int(line.split(" after ")[1].split(" steps")[0])
+    ret = float(line.split("return ")[1].split(";")[0])
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    return rows, outcome, steps, ret
+
+
+@pytest.mark.parametrize("start", [(12000.0, -8000.0, 30.0), (-20000.0, 3000.0, 250.0), (24000.0, 24000.0, 45.0)])
+def test_episodes_equal_the_rust_binary_step_for_step(tmp_path, start):
+    rows, outcome, steps, ret = simulate(tmp_path, "pursuit", start)
+    env = uavroute.make_env()
+    names = env.action_names
+    env.reset(options={"start": (start[0], start[1], math.radians(start[2]))})
+    total, ended = 0.0, None
+    for k, row in enumerate(rows[1:], start=1):
+        _, reward, terminated, truncated, info = env.step(names.index(row["action"]))
+        total += reward
+        north, east, _, _, _, psi = env.flight_state()
+        if not (terminated or truncated):
+            assert abs(north - float(row["north_m"])) < 1e-3 and abs(east - float(row["east_m"])) < 1e-3, k
+        assert abs(reward - float(row["reward"])) < 1e-6, k
+        if terminated or truncated:
+            ended = (info["outcome"], k)
+            break
+    assert ended == (outcome, steps), (ended, outcome, steps)
+    assert abs(total - ret) < 1e-3
+
+
+def fly_first_episodes(vec, policy, starts):
+    """Each env flies the episode starting at its row of `starts` under `policy(raw)`;
+    returns outcome names, step counts and returns per episode."""
+    import torch
+
+    n = len(starts)
+    _, info = vec.reset(options={"starts": starts})
+    raw = info["raw_obs"]
+    outcome = np.full(n, None, dtype=object)
+    steps = np.zeros(n, np.int64)
+    ret = np.zeros(n)
+    live = np.ones(n, bool)
+    with torch.no_grad():
+        while live.any():
+            actions = policy(torch.from_numpy(raw)).argmax(1).numpy()
+            _, reward, term, trunc, info = vec.step(actions)
+            raw = info["raw_obs"]
+            ret[live] += reward[live]
+            steps[live] += 1
+            done = live & (term | trunc)
+            if done.any():
+                outcome[done] = info["outcome"][done]
+            live &= ~done
+    return outcome, steps, ret
+
+
+def test_exported_policy_in_python_matches_uavroute_eval(tmp_path):
+    import torch
+
+    policy_file = ROOT / "models" / "default" / "policy.pt"
+    config = ROOT / "models" / "default" / "config.yaml"
+    n = 1000
+    report = tmp_path / "eval.json"
+    run_cli("eval", "--policy", policy_file, "--episodes", n, "--no-reference", "--out", report)
+    want = json.loads(report.read_text())["reports"][0]
+    policy = torch.jit.load(str(policy_file))
+    vec = uavroute.make_vec_env(n, config)
+    outcome, steps, ret = fly_first_episodes(vec, policy, vec.episode_starts(n))
+    wins = outcome == "success"
+    assert int(wins.sum()) == want["successes"]
+    for cause, count in want["failures"].items():
+        assert int((outcome == cause).sum()) == count, cause
+    assert abs(steps[wins].mean() - want["steps_to_success"]["mean"]) < 1e-9
+    assert abs(ret.mean() - want["mean_return"]) < 1e-4
+
+
+def test_sb3_adapter_equals_the_same_step_vector_env():
+    from uavroute.sb3 import make_sb3_vec_env
+
+    n = 6
+    sb3 = make_sb3_vec_env(n, **SMALL)
+    vec = uavroute.make_vec_env(n, autoreset_mode="same_step", **SMALL)
+    sb3.seed(4)
+    assert np.array_equal(sb3.reset(), vec.reset(seed=4)[0])
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(200):
+        a = rng.integers(0, 5, size=n)
+        obs, rew, dones, infos = sb3.step(a)
+        vobs, vrew, term, trunc, vinfo = vec.step(a)
+        assert np.array_equal(obs, vobs) and np.allclose(rew, vrew) and np.array_equal(dones, term | trunc)
+        for i in np.flatnonzero(dones):
+            ended += 1
+            assert np.array_equal(infos[i]["terminal_observation"], vinfo["final_obs"][i])
+            assert infos[i]["TimeLimit.truncated"] == bool(trunc[i])
+            assert infos[i]["outcome"] == vinfo["final_info"]["outcome"][i]
+    assert ended > 10
+
+
+def test_sb3_dqn_trains_on_the_adapter():
+    from stable_baselines3 import DQN
+    from uavroute.sb3 import make_sb3_vec_env
+
+    env = make_sb3_vec_env(8)
+    model = DQN("MlpPolicy", env, learning_starts=500, buffer_size=5000, train_freq=4, seed=0, verbose=0)
+    model.learn(total_timesteps=3000)
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (8,) and actions.dtype.kind in "iu"
+
+
+def test_bad_config_is_a_value_error_naming_the_key():
+    with pytest.raises(ValueError, match="reward.no_such_key"):
+        uavroute.make_env(reward__no_such_key=1)
+    with pytest.raises(ValueError, match="env.d_min"):
+        uavroute.make_vec_env(4, env__d_min=-5.0)
+    with pytest.raises(ValueError, match="replay.capacity"):
+        uavroute.make_env({"replay": {"capacity": "many"}})
+    with pytest.raises(FileNotFoundError, match="nope.yaml"):
+        uavroute.make_env("nope.yaml")
+    with pytest.raises(ValueError, match="num_envs"):
+        uavroute.make_vec_env(0)
+    assert "step_cost: 0.5" in uavroute.make_env(ROOT / "configs" / "default.yaml", reward__step_cost=0.5).config_yaml
+
+
+def test_bad_actions_raise_and_leave_the_env_usable():
+    env, twin = uavroute.make_env(), uavroute.make_env()
+    env.reset(seed=5)
+    twin.reset(seed=5)
+    for bad, err in [(7, ValueError), (-1, ValueError), (1.5, TypeError), (np.array([1, 2]), TypeError), ("x", TypeError)]:
+        with pytest.raises(err, match="action"):
+            env.step(bad)
+    assert_same(env.step(2), twin.step(2), "after bad actions")
+
+    vec, vtwin = uavroute.make_vec_env(4), uavroute.make_vec_env(4)
+    vec.reset(seed=2)
+    vtwin.reset(seed=2)
+    for bad, err, msg in [
+        (np.array([0, 1, 9, 0]), ValueError, "action 9 of env 2 is out of range"),
+        (np.array([0, 1, 2]), ValueError, r"shape \(4,\)"),
+        (np.zeros((4, 1), np.int64), ValueError, r"shape \(4,\)"),
+        (np.zeros(4, np.float32), TypeError, "integers"),
+    ]:
+        with pytest.raises(err, match=msg):
+            vec.step(bad)
+    a = np.array([1, 2, 3, 4])
+    assert_same(vec.step(a), vtwin.step(a), "after bad actions")
+    with pytest.raises(ValueError, match="starts"):
+        vec.reset(options={"starts": np.zeros((3, 3))})
+    with pytest.raises(ValueError, match="finite"):
+        vec.reset(options={"starts": np.full((4, 3), np.nan)})
+    assert_same(vec.step(a), vtwin.step(a), "after bad resets")
