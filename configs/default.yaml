@@ -1,6 +1,6 @@
 # uavroute default config: the best known settings, and exactly the built-in default
 # (a test checks it). Every key is listed with its value; a key left out takes the
-# built-in default (src/config.rs documents each). Why each learner setting: docs/stability.md.
+# built-in default (crates/uavroute-sim/src/config.rs documents each). Why each learner setting: docs/stability.md.
 seed: 1
 
 env:
