@@ -72,6 +72,7 @@ training:
 logging:
   runs_dir: runs
   learner_every: 100
+  progress_every: 100     # episodes between lines of train --progress-json
   rolling_window: 100
   heldout_snapshots: false  # keep every held-out evaluation's network as snapshots/ep<N>.pt
 

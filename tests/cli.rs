@@ -161,3 +161,91 @@ fn rerunning_the_default_train_command_starts_a_new_folder() {
         "an explicit --out that holds a run is refused"
     );
 }
+
+/// `train --progress-json`: one JSON object per line, `episodes` on every multiple of
+/// `logging.progress_every`, `heldout` after each evaluation (with its success), a
+/// `checkpoint` line per checkpoint and `done` last, after summary.json exists.
+#[test]
+fn the_progress_stream_has_one_line_per_event_in_order() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    let stream = d.path().join("progress.jsonl");
+    let o = uavroute(&[
+        "train",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--progress-json",
+        stream.to_str().unwrap(),
+        "--set",
+        "training.episodes=30",
+        "--set",
+        "training.heldout_every=10",
+        "--set",
+        "training.heldout_episodes=5",
+        "--set",
+        "training.checkpoint_every=15",
+        "--set",
+        "logging.progress_every=4",
+        "--set",
+        "agent.warmup_steps=200",
+        "--set",
+        "env.max_steps=100",
+        "--set",
+        "logging.learner_every=5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&stream)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each line is one JSON object"))
+        .collect();
+    let of = |ev: &str| -> Vec<&serde_json::Value> {
+        lines.iter().filter(|l| l["event"] == ev).collect()
+    };
+    let eps: Vec<u64> = of("episodes")
+        .iter()
+        .map(|l| l["episode"].as_u64().unwrap())
+        .collect();
+    assert_eq!(eps, vec![4, 8, 12, 16, 20, 24, 28]);
+    let held: Vec<u64> = of("heldout")
+        .iter()
+        .map(|l| l["episode"].as_u64().unwrap())
+        .collect();
+    // After the lockstep step in which episode 10k finished (a step can finish several).
+    assert_eq!(held.len(), 3, "{held:?}");
+    assert!(
+        held.iter()
+            .zip([10, 20, 30])
+            .all(|(&h, k)| h >= k && h < k + 16),
+        "{held:?}"
+    );
+    assert!(of("heldout").iter().all(|l| l["heldout_success"].is_f64()));
+    assert!(
+        of("episodes")[0]["heldout_success"].is_null(),
+        "null until known"
+    );
+    let ck: Vec<u64> = of("checkpoint")
+        .iter()
+        .map(|l| l["episode"].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        ck,
+        vec![15, 30, 30],
+        "every checkpoint_every episodes and at the end"
+    );
+    let last = lines.last().unwrap();
+    assert_eq!(last["event"], "done");
+    assert_eq!(last["interrupted"], false);
+    assert_eq!(last["episode"], 30);
+    assert!(last["loss"].is_f64() && last["env_steps"].as_u64().unwrap() > 0);
+    assert!(out.join("summary.json").is_file());
+    let steps: Vec<u64> = lines
+        .iter()
+        .map(|l| l["env_steps"].as_u64().unwrap())
+        .collect();
+    assert!(
+        steps.windows(2).all(|w| w[0] <= w[1]),
+        "env steps never go back"
+    );
+}

@@ -18,6 +18,7 @@ fn trained(dir: &std::path::Path) -> std::path::PathBuf {
             resume: false,
             force: false,
             progress: false,
+            progress_json: None,
         },
     )
     .unwrap();

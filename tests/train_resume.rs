@@ -23,6 +23,7 @@ fn opts(out: &Path) -> TrainOptions {
         resume: false,
         force: false,
         progress: false,
+        progress_json: None,
     }
 }
 

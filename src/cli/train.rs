@@ -27,6 +27,11 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write machine-readable progress to this file (`-`: stdout), one JSON object per
+    /// line: every `logging.progress_every` episodes, after each held-out evaluation and
+    /// checkpoint, and at the end (used by scripts/sweep.py).
+    #[arg(long, value_name = "PATH")]
+    pub progress_json: Option<PathBuf>,
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
@@ -49,6 +54,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         resume: a.resume.is_some(),
         force: a.force,
         progress: !a.quiet && std::io::stderr().is_terminal(),
+        progress_json: a.progress_json.clone(),
     };
     let s = train(&cfg, &opts)?;
     let verb = if s.interrupted {

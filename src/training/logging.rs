@@ -5,6 +5,7 @@
 //! each run by its folder; a fresh run also logs its config (TEXT and HPARAMS tabs).
 
 use crate::config::Config;
+use crate::training::progress::ProgressStream;
 use crate::training::tensorboard;
 use anyhow::{Context, Result};
 use std::fs::{File, OpenOptions};
@@ -27,6 +28,8 @@ pub struct Recorder {
     episodes: BufWriter<File>,
     learner: BufWriter<File>,
     heldout: BufWriter<File>,
+    /// `train --progress-json`: the same events as JSON lines.
+    progress: Option<ProgressStream>,
 }
 
 fn open_csv(path: &Path, header: &str) -> Result<BufWriter<File>> {
@@ -69,8 +72,14 @@ pub fn truncate_csv(path: &Path, keep_upto: u64) -> Result<()> {
 
 impl Recorder {
     /// Opens (or, on resume, appends to) the logs of the run folder `dir`; a fresh run
-    /// (`resumed` false) also logs `cfg` as text and as HParams.
-    pub fn open(dir: &Path, cfg: &Config, resumed: bool) -> Result<Recorder> {
+    /// (`resumed` false) also logs `cfg` as text and as HParams. `progress` also gets
+    /// every event.
+    pub fn open(
+        dir: &Path,
+        cfg: &Config,
+        resumed: bool,
+        progress: Option<ProgressStream>,
+    ) -> Result<Recorder> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create '{}'", dir.display()))?;
         let mut tb = FileWriter::new(dir);
@@ -84,6 +93,7 @@ impl Recorder {
             episodes: open_csv(&dir.join("episodes.csv"), EPISODE_HEADER)?,
             learner: open_csv(&dir.join("learner.csv"), LEARNER_HEADER)?,
             heldout: open_csv(&dir.join("heldout.csv"), HELDOUT_HEADER)?,
+            progress,
         })
     }
 
@@ -121,6 +131,9 @@ impl Recorder {
             self.episodes,
             "{episode},{env_steps},{outcome},{ret:.6},{length},{rolling_success:.4},{epsilon:.5}"
         )?;
+        if let Some(p) = &mut self.progress {
+            p.episode(episode, env_steps, rolling_success, epsilon)?;
+        }
         Ok(())
     }
 
@@ -147,6 +160,9 @@ impl Recorder {
             self.learner,
             "{grad_step},{env_steps},{loss:.6},{mean_abs_td:.6},{mean_q:.6},{beta:.6},{env_sps:.1},{grad_sps:.1}"
         )?;
+        if let Some(p) = &mut self.progress {
+            p.learner(grad_step, loss);
+        }
         Ok(())
     }
 
@@ -164,7 +180,26 @@ impl Recorder {
             self.heldout,
             "{episode},{env_steps},{success:.5},{mean_steps:.2}"
         )?;
+        if let Some(p) = &mut self.progress {
+            p.heldout(success, mean_steps)?;
+        }
         Ok(())
+    }
+
+    /// `checkpoint.pt` was just written.
+    pub fn checkpoint_written(&mut self) -> Result<()> {
+        match &mut self.progress {
+            Some(p) => p.checkpoint(),
+            None => Ok(()),
+        }
+    }
+
+    /// The run ended; `interrupted` when a signal stopped it.
+    pub fn done(&mut self, grad_steps: u64, interrupted: bool) -> Result<()> {
+        match &mut self.progress {
+            Some(p) => p.done(grad_steps, interrupted),
+            None => Ok(()),
+        }
     }
 
     /// Flushes every log to disk.

@@ -3,5 +3,6 @@
 
 pub mod checkpoint;
 pub mod logging;
+pub mod progress;
 pub mod tensorboard;
 pub mod train;

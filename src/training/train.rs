@@ -14,6 +14,7 @@ use crate::sim::env::episode_starts;
 use crate::sim::env::{EnvBatch, Outcome, Start, StepOut, Task};
 use crate::training::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
 use crate::training::logging::{self, Recorder};
+use crate::training::progress::ProgressStream;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -41,6 +42,8 @@ pub struct TrainOptions {
     /// Overwrite a folder that already holds another run.
     pub force: bool,
     pub progress: bool,
+    /// Also write the machine-readable progress stream here (`-`: stdout).
+    pub progress_json: Option<PathBuf>,
 }
 
 /// What a finished (or stopped) run reports, also written as `summary.json`.
@@ -323,7 +326,11 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         }
         None => Run::fresh(cfg)?,
     };
-    let mut rec = Recorder::open(dir, cfg, opts.resume)?;
+    let stream = match &opts.progress_json {
+        Some(p) => Some(ProgressStream::open(p, cfg.logging.progress_every)?),
+        None => None,
+    };
+    let mut rec = Recorder::open(dir, cfg, opts.resume, stream)?;
     let t = &cfg.training;
     let heldout_starts = episode_starts(
         &run.envs.task,
@@ -456,6 +463,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         if want_ckpt {
             rec.flush()?;
             run.save(dir)?;
+            rec.checkpoint_written()?;
         }
     }
     let interrupted = STOP.load(Ordering::SeqCst);
@@ -468,6 +476,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     }
     rec.flush()?;
     run.save(dir)?;
+    rec.checkpoint_written()?;
     pb.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let grads = run.learner.grad_steps();
@@ -488,6 +497,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         &dir.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    rec.done(grads, interrupted)?;
     Ok(summary)
 }
 

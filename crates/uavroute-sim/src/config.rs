@@ -245,6 +245,8 @@ pub struct LoggingConfig {
     pub runs_dir: String,
     /// Learner scalars are averaged over this many gradient steps.
     pub learner_every: usize,
+    /// Episodes between `episodes` lines of `train --progress-json`.
+    pub progress_every: usize,
     /// Window of the rolling success rate (paper: the last 100 episodes).
     pub rolling_window: usize,
     /// Also keep the network of every held-out evaluation as
@@ -383,6 +385,7 @@ impl Default for LoggingConfig {
         LoggingConfig {
             runs_dir: "runs".into(),
             learner_every: 100,
+            progress_every: 100,
             rolling_window: 100,
             heldout_snapshots: false,
         }
@@ -515,6 +518,7 @@ impl Config {
             positive("training.heldout_episodes", t.heldout_episodes as f64)?;
         }
         positive("logging.learner_every", self.logging.learner_every as f64)?;
+        positive("logging.progress_every", self.logging.progress_every as f64)?;
         positive("logging.rolling_window", self.logging.rolling_window as f64)?;
         if self.logging.runs_dir.is_empty() {
             return Err(bad(
