@@ -1,0 +1,555 @@
+#!/usr/bin/env python3
+"""Sweeps and multi-seed experiments on Ray Tune; every trial is a real `uavroute train`.
+
+    .venv/bin/python scripts/sweep.py SWEEP.yaml [--root runs/sweeps] [--name NAME]
+        [--address auto] [--num-cpus N] [--resume] [--set key=value ...] [--seeds 1,2]
+
+One machine by default (an embedded Ray with this machine's CPUs); `--address auto`
+(or `ray://…`, `HOST:PORT`) runs the same sweep on a Ray cluster. The sweep file format,
+the folder layout and the cluster commands are in docs/sweeps.md.
+
+Each trial runs `target/release/uavroute train --progress-json - --out <trial>/run` as a
+subprocess and turns its progress lines into `tune.report` calls (the run folder's
+checkpoint.pt as the trial's checkpoint), so schedulers such as ASHA stop poor trials
+early (the trainer gets SIGTERM and leaves a consistent, resumable run folder). After
+the sweep: `<root>/<name>/table.csv` and `table.md` (every trial's values and final
+metrics, plus IQM and a 95 % stratified-bootstrap CI across seeds for each group),
+`best_config.yaml` (accepted by `uavroute train --config`) and `manifest.tsv`.
+Exit codes: 0 all trials finished or were stopped by the scheduler, 1 a trial failed,
+2 a bad sweep file or command line (nothing started).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import ctypes
+import json
+import math
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+from typing import Any
+
+import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import rlstats  # noqa: E402
+
+BIN = ROOT / "target" / "release" / "uavroute"
+
+#: Metrics of every progress line of `train --progress-json`.
+PROGRESS_METRICS = (
+    "episode", "env_steps", "grad_steps", "rolling_success", "epsilon", "loss",
+    "heldout_success", "heldout_mean_steps", "wall_s",
+)
+#: Metrics of the final `uavroute eval` (sweeps with an `evaluate` section).
+EVAL_METRICS = (
+    "eval_success", "eval_success_winnable", "eval_time_ratio", "eval_left_area", "eval_timeout",
+)
+SWEEP_KEYS = {
+    "name", "base_config", "set", "space", "variants", "seeds", "metric", "mode",
+    "num_samples", "scheduler", "search", "resources", "evaluate", "max_concurrent",
+}
+SPACE_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
+
+
+class SweepError(Exception):
+    """A bad sweep file or command line: reported before anything starts, exit 2."""
+
+
+# ---------------------------------------------------------------- sweep file
+
+
+def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | None) -> dict:
+    """Reads and checks a sweep file; every value is validated by the trainer's own
+    config code (through the `uavroute` Python module) before any trial starts."""
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise SweepError(f"sweep file '{path}' does not exist") from None
+    except yaml.YAMLError as e:
+        raise SweepError(f"sweep file '{path}' is not valid YAML: {e}") from None
+    if not isinstance(spec, dict):
+        raise SweepError(f"sweep file '{path}' must be a mapping (see docs/sweeps.md)")
+    unknown = set(spec) - SWEEP_KEYS
+    if unknown:
+        raise SweepError(f"{path}: unknown key(s) {sorted(unknown)}; known: {sorted(SWEEP_KEYS)}")
+    spec.setdefault("name", path.stem)
+    base = spec.get("base_config", "configs/default.yaml")
+    base_path = (ROOT / base) if not pathlib.Path(base).is_absolute() else pathlib.Path(base)
+    if not base_path.is_file():
+        raise SweepError(f"{path}: base_config '{base}' does not exist")
+    spec["base_config"] = str(base_path)
+    fixed = dict(spec.get("set") or {})
+    for s in extra_sets:
+        if "=" not in s:
+            raise SweepError(f"--set '{s}' is not key=value")
+        k, v = s.split("=", 1)
+        fixed[k.strip()] = yaml.safe_load(v)
+    spec["set"] = fixed
+    space = dict(spec.get("space") or {})
+    if seeds is not None:
+        spec["seeds"] = seeds
+    if spec.get("seeds") is not None:
+        if "seed" in space:
+            raise SweepError(f"{path}: give the seeds either as 'seeds' or as space.seed, not both")
+        if not isinstance(spec["seeds"], list) or not spec["seeds"]:
+            raise SweepError(f"{path}: seeds must be a non-empty list of integers")
+        space["seed"] = {"grid": spec["seeds"]}
+    variants = spec.get("variants")
+    if variants is not None and (not isinstance(variants, dict) or not variants):
+        raise SweepError(f"{path}: variants must map names to override dicts")
+    if not space and not variants:
+        raise SweepError(f"{path}: the search space is empty; give 'space', 'variants' or 'seeds'")
+    for key, dist in space.items():
+        check_dist(path, key, dist)
+    spec["space"] = space
+    spec["variants"] = {str(k): dict(v or {}) for k, v in (variants or {}).items()}
+    check_values(path, spec)
+    spec.setdefault("mode", "max")
+    if spec["mode"] not in ("min", "max"):
+        raise SweepError(f"{path}: mode must be min or max, not {spec['mode']!r}")
+    metrics = PROGRESS_METRICS + (EVAL_METRICS if spec.get("evaluate") else ())
+    spec.setdefault("metric", "heldout_success")
+    if spec["metric"] not in metrics:
+        hint = "" if spec.get("evaluate") else " (eval_* metrics need an 'evaluate' section)"
+        raise SweepError(f"{path}: metric '{spec['metric']}' is not reported by the trainer; "
+                         f"choose one of {', '.join(metrics)}{hint}")
+    if spec["metric"] == "heldout_success" and fixed.get("training.heldout_every") == 0:
+        raise SweepError(f"{path}: metric heldout_success needs training.heldout_every > 0")
+    sched = spec.get("scheduler")
+    if sched is not None:
+        if not isinstance(sched, dict) or set(sched) != {"asha"}:
+            raise SweepError(f"{path}: scheduler must be {{asha: {{...}}}}")
+        if spec["metric"] in EVAL_METRICS:
+            raise SweepError(f"{path}: ASHA needs a metric reported during training, not {spec['metric']}")
+    search = spec.get("search")
+    if search not in (None, "optuna"):
+        raise SweepError(f"{path}: search must be optuna or absent, not {search!r}")
+    if search == "optuna" and (any("grid" in d for d in space.values()) or variants):
+        raise SweepError(f"{path}: optuna samples; it cannot take grid values, variants or seeds lists")
+    ev = spec.get("evaluate")
+    if ev is not None:
+        if not isinstance(ev, dict) or set(ev) - {"policy", "episodes", "reference"}:
+            raise SweepError(f"{path}: evaluate takes policy (best.pt | checkpoint.pt), episodes, reference")
+        if ev.setdefault("policy", "best.pt") not in ("best.pt", "checkpoint.pt"):
+            raise SweepError(f"{path}: evaluate.policy must be best.pt or checkpoint.pt")
+        ev.setdefault("episodes", 5000)
+        ev.setdefault("reference", True)
+    spec["num_samples"] = int(spec.get("num_samples", 1))
+    spec["resources"] = {"cpu": 1, **(spec.get("resources") or {})}
+    return spec
+
+
+def check_dist(path, key: str, dist: Any) -> None:
+    if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in SPACE_KINDS:
+        raise SweepError(f"{path}: space.{key} must be one of {{grid: [...]}}, {{choice: [...]}}, "
+                         f"{{uniform: [lo, hi]}}, {{loguniform: [lo, hi]}}, {{randint: [lo, hi]}}")
+    kind, arg = next(iter(dist.items()))
+    if not isinstance(arg, list) or not arg:
+        raise SweepError(f"{path}: space.{key}.{kind} needs a non-empty list")
+    if kind in ("uniform", "loguniform", "randint"):
+        if len(arg) != 2 or not all(isinstance(x, (int, float)) for x in arg) or not arg[0] < arg[1]:
+            raise SweepError(f"{path}: space.{key}.{kind} needs [low, high] with low < high")
+        if kind == "loguniform" and arg[0] <= 0:
+            raise SweepError(f"{path}: space.{key}.loguniform needs low > 0")
+
+
+def check_values(path, spec: dict) -> None:
+    """Every value of the space (each bound of a range) and every variant, one at a
+    time on top of the base config and the fixed overrides, through the trainer's
+    validation. Combinations are checked by the trainer when a trial starts."""
+    try:
+        import uavroute
+    except ImportError:
+        raise SweepError("the Python module uavroute is missing: run scripts/setup.sh") from None
+    fixed = spec["set"]
+
+    def check(label: str, sets: dict) -> None:
+        try:
+            uavroute.make_env(spec["base_config"], **{**fixed, **sets})
+        except (ValueError, TypeError) as e:
+            raise SweepError(f"{path}: {label}: {e}") from None
+
+    check("set", {})
+    for key, dist in spec["space"].items():
+        kind, arg = next(iter(dist.items()))
+        for v in arg:
+            check(f"space.{key} = {v!r}", {key: v})
+    for name, sets in spec["variants"].items():
+        check(f"variant {name}", sets)
+
+
+def param_space(spec: dict) -> dict:
+    from ray import tune
+
+    make = {
+        "grid": tune.grid_search, "choice": tune.choice,
+        "uniform": lambda a: tune.uniform(*a), "loguniform": lambda a: tune.loguniform(*a),
+        "randint": lambda a: tune.randint(a[0], a[1] + 1),
+    }
+    space = {}
+    if spec["variants"]:
+        space["variant"] = tune.grid_search(list(spec["variants"]))
+    for key, dist in spec["space"].items():
+        kind, arg = next(iter(dist.items()))
+        space[key] = make[kind](arg)
+    return space
+
+
+# ---------------------------------------------------------------- one trial
+
+
+def _die_with_parent() -> None:
+    """The trainer gets SIGTERM (and checkpoints) if the trial's worker dies."""
+    try:
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def trial_overrides(params: dict, spec: dict) -> list[str]:
+    sets = dict(spec["set"])
+    params = dict(params)
+    variant = params.pop("variant", None)
+    if variant is not None:
+        sets.update(spec["variants"][variant])
+    sets.update(params)
+    return [f"{k}={json.dumps(v)}" for k, v in sets.items()]
+
+
+def trainer_trial_class():
+    """The Tune trainable, built on first use so that importing this script needs no Ray."""
+    from ray import tune
+
+    class TrainerTrial(tune.Trainable):
+        """One `uavroute train` subprocess; each `step` returns its next progress line
+        that holds the sweep's metric. `cleanup` (Tune's graceful stop, e.g. by ASHA)
+        sends the trainer SIGTERM and waits, so it writes its checkpoint and exits."""
+
+        def setup(self, config: dict, spec: dict) -> None:
+            self.spec, self.params = spec, dict(config)
+            storage = getattr(self, "_storage", None)
+            self.trial_dir = pathlib.Path(storage.trial_fs_path if storage else self.logdir)
+            self.run_dir = self.trial_dir / "run"
+            self.proc = None
+            self.last: dict[str, Any] = {}
+            import ray
+
+            self.node = ray.get_runtime_context().get_node_id()[:12]
+
+        def start(self) -> None:
+            spec = self.spec
+            if (self.run_dir / "checkpoint.pt").is_file():
+                cmd = [str(BIN), "train", "--quiet", "--resume", str(self.run_dir)]
+            else:
+                cmd = [str(BIN), "train", "--quiet", "--force", "--config", spec["base_config"],
+                       "--out", str(self.run_dir)]
+                for s in trial_overrides(self.params, spec):
+                    cmd += ["--set", s]
+            cmd += ["--progress-json", "-"]
+            self.trial_dir.mkdir(parents=True, exist_ok=True)
+            self.stderr_path = self.trial_dir / "trainer.stderr"
+            self.err = open(self.stderr_path, "a")
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.err, text=True,
+                                         preexec_fn=_die_with_parent)
+
+        def step(self) -> dict:
+            if self.proc is None:
+                self.start()
+            metric = self.spec["metric"]
+            for line in self.proc.stdout:
+                if not line.startswith("{"):
+                    continue
+                self.last = json.loads(line)
+                event = self.last["event"]
+                if event != "done" and self.last.get(metric) is not None:
+                    return {**metrics_of(self.last, event == "checkpoint"), "node": self.node}
+            rc = self.proc.wait()
+            self.err.close()
+            if rc != 0:
+                tail = self.stderr_path.read_text().strip().splitlines()[-5:]
+                raise RuntimeError(f"uavroute train exited with {rc}: " + " | ".join(tail))
+            final = metrics_of(self.last, should_checkpoint=True)
+            if self.spec.get("evaluate"):
+                final.update(evaluate(self.run_dir, self.spec["evaluate"]))
+            final.setdefault(metric, float("nan"))
+            return {**final, "node": self.node, "finished": True, "done": True}
+
+        def save_checkpoint(self, checkpoint_dir: str) -> None:
+            for name in ("checkpoint.pt", "config.yaml"):
+                src = self.run_dir / name
+                if src.is_file():
+                    # checkpoint.pt is replaced atomically, so an open file is always whole.
+                    with open(src, "rb") as f, open(pathlib.Path(checkpoint_dir) / name, "wb") as g:
+                        shutil.copyfileobj(f, g)
+
+        def load_checkpoint(self, checkpoint_dir: str) -> None:
+            # The run folder normally survives; this rebuilds it where it did not.
+            if not (self.run_dir / "checkpoint.pt").is_file():
+                shutil.copytree(checkpoint_dir, self.run_dir, dirs_exist_ok=True)
+
+        def cleanup(self) -> None:
+            if self.proc is not None and self.proc.poll() is None:
+                self.proc.send_signal(signal.SIGTERM)
+                try:
+                    self.proc.wait(timeout=120)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+
+    return TrainerTrial
+
+
+def metrics_of(line: dict, should_checkpoint: bool) -> dict:
+    """A progress line as Tune metrics (known values only)."""
+    m = {k: v for k, v in line.items() if k not in ("event", "interrupted") and v is not None}
+    m["should_checkpoint"] = should_checkpoint
+    return m
+
+
+def evaluate(run_dir: pathlib.Path, ev: dict) -> dict:
+    """`uavroute eval` of the trial's policy on the evaluation episodes (eval.json in
+    the run folder) as eval_* metrics."""
+    out = run_dir / "eval.json"
+    cmd = [str(BIN), "eval", "--policy", str(run_dir / ev["policy"]), "--episodes", str(ev["episodes"]),
+           "--out", str(out), "--set", f"logging.runs_dir={run_dir.parent.parent}"]
+    if not ev["reference"]:
+        cmd.append("--no-reference")
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    (run_dir / "eval.log").write_text(r.stdout + r.stderr)
+    if r.returncode != 0:
+        raise RuntimeError(f"uavroute eval exited with {r.returncode}: {r.stderr.strip()[-500:]}")
+    rep = json.loads(out.read_text())["reports"][0]
+    ref = rep.get("reference") or {}
+    return {
+        "eval_success": rep["success_rate"],
+        "eval_success_winnable": ref.get("success_among_winnable"),
+        "eval_time_ratio": (ref.get("time_ratio") or {}).get("mean"),
+        "eval_left_area": rep["failures"].get("left_area", 0),
+        "eval_timeout": rep["failures"].get("timeout", 0),
+    }
+
+
+# ---------------------------------------------------------------- the sweep
+
+
+def build_tuner(spec: dict, exp_dir: pathlib.Path, resume: bool):
+    from ray import tune
+    from ray.tune.schedulers import ASHAScheduler
+
+    trainable = tune.with_resources(
+        tune.with_parameters(trainer_trial_class(), spec=spec), {"cpu": spec["resources"]["cpu"]}
+    )
+    if resume:
+        return tune.Tuner.restore(str(exp_dir), trainable, resume_unfinished=True,
+                                  resume_errored=False, restart_errored=False)
+    scheduler = None
+    if spec.get("scheduler"):
+        a = {"time_attr": "episode", "grace_period": 500, "reduction_factor": 2,
+             **spec["scheduler"]["asha"]}
+        scheduler = ASHAScheduler(**a)
+    search = None
+    if spec.get("search") == "optuna":
+        try:
+            from ray.tune.search.optuna import OptunaSearch
+        except ImportError:
+            raise SweepError("search: optuna needs the optuna package (scripts/setup.sh installs it)") from None
+        search = OptunaSearch()
+    tune_config = tune.TuneConfig(
+        metric=spec["metric"], mode=spec["mode"], num_samples=spec["num_samples"],
+        scheduler=scheduler, search_alg=search,
+        max_concurrent_trials=spec.get("max_concurrent"),
+    )
+    run_config = tune.RunConfig(
+        name=exp_dir.name, storage_path=str(exp_dir.parent),
+        failure_config=tune.FailureConfig(max_failures=0),
+        checkpoint_config=tune.CheckpointConfig(num_to_keep=1, checkpoint_at_end=True),
+        verbose=1,
+    )
+    return tune.Tuner(trainable, param_space=param_space(spec), tune_config=tune_config,
+                      run_config=run_config)
+
+
+def trial_rows(results, spec: dict) -> list[dict]:
+    """One row per trial: its values, status and final metrics."""
+    keys = (["variant"] if spec["variants"] else []) + list(spec["space"])
+    # The experiment state Ray saved at the end: a trial interrupted with the sweep is
+    # saved PENDING (to be resumed), a finished or scheduler-stopped one TERMINATED.
+    from ray.tune import ExperimentAnalysis
+
+    saved = {t.trial_id: t.status for t in ExperimentAnalysis(results.experiment_path).trials}
+    states = [saved.get((r.metrics or {}).get("trial_id"), "PENDING") for r in results]
+    rows = []
+    for r, state in zip(results, states):
+        m = r.metrics or {}
+        trial_dir = pathlib.Path(r.path)
+        status, note = run_status(trial_dir / "run", r.error, state)
+        df = r.metrics_dataframe
+        best_heldout = None
+        if df is not None and "heldout_success" in df:
+            best_heldout = df["heldout_success"].max()
+        row = {"trial": m.get("trial_id") or trial_dir.name.split("_")[1],
+               **{k: (r.config or {}).get(k) for k in keys}, "status": status}
+        for k in ("episode", "env_steps", "heldout_success", "rolling_success", "wall_s") + EVAL_METRICS:
+            if k.startswith("eval_") and not spec.get("evaluate"):
+                continue
+            row[k] = m.get(k)
+        row["best_heldout_success"] = best_heldout
+        row["node"] = m.get("node")
+        row["run"] = str(trial_dir / "run")
+        row["note"] = note
+        rows.append(row)
+    order = list(spec["variants"])
+    rows.sort(key=lambda x: [order.index(x["variant"]) if order else 0,
+                             *[str(x.get(k)) for k in keys]])
+    return rows
+
+
+def run_status(run_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
+    """finished | stopped early (by the scheduler) | failed | unfinished (interrupted
+    with the sweep), from Ray's trial state and the run folder itself."""
+    if error is not None:
+        return "failed", str(error).strip().splitlines()[-1][:300]
+    if state != "TERMINATED":
+        return "unfinished", "interrupted with the sweep: continue with --resume"
+    try:
+        summary = json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return "unfinished", "no summary.json: interrupted, continue with --resume"
+    try:
+        planned = yaml.safe_load((run_dir / "config.yaml").read_text())["training"]["episodes"]
+    except (OSError, KeyError, TypeError):
+        planned = None
+    if summary.get("interrupted") and (planned is None or summary["episodes"] < planned):
+        return "stopped early", f"stopped by the scheduler at episode {summary['episodes']}"
+    return "finished", ""
+
+
+def fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def seed_groups(rows: list[dict], spec: dict) -> list[tuple[str, list[float]]]:
+    """Final metric per group of trials that differ only in their seed."""
+    if "seed" not in spec["space"]:
+        return []
+    keys = (["variant"] if spec["variants"] else []) + [k for k in spec["space"] if k != "seed"]
+    groups: dict[str, list[float]] = {}
+    for r in rows:
+        v = r.get(spec["metric"])
+        if r["status"] == "failed" or v is None or (isinstance(v, float) and math.isnan(v)):
+            continue
+        label = ", ".join(f"{k}={fmt(r.get(k))}" for k in keys) or "all"
+        groups.setdefault(label, []).append(float(v))
+    return list(groups.items())
+
+
+def write_outputs(rows: list[dict], spec: dict, exp_dir: pathlib.Path, best) -> None:
+    cols = list(rows[0]) if rows else []
+    with open(exp_dir / "table.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        w.writerows(rows)
+    md = [f"# Sweep {spec['name']}", "",
+          f"metric `{spec['metric']}` ({spec['mode']}), {len(rows)} trials; base config "
+          f"`{os.path.relpath(spec['base_config'], ROOT)}`", "",
+          "| " + " | ".join(c for c in cols if c != "run") + " |",
+          "|" + "---|" * (len(cols) - 1)]
+    md += ["| " + " | ".join(fmt(r[c]) for c in cols if c != "run") + " |" for r in rows]
+    groups = seed_groups(rows, spec)
+    if groups:
+        md += ["", f"Across seeds (SPEC §11): IQM of the final `{spec['metric']}` with a 95 % "
+               "stratified-bootstrap CI", "", "| group | seeds | IQM | 95 % CI | min | max |", "|---|---|---|---|---|---|"]
+        for label, xs in groups:
+            s = rlstats.summary(xs)
+            md.append(f"| {label} | {len(xs)} | {s['iqm']:.4f} | {s['ci95'][0]:.4f}–{s['ci95'][1]:.4f} "
+                      f"| {min(xs):.4f} | {max(xs):.4f} |")
+    if best is not None:
+        md += ["", f"Best trial: `{pathlib.Path(best.path).name}` → `best_config.yaml`"]
+    (exp_dir / "table.md").write_text("\n".join(md) + "\n")
+    # experiment, variant, seed, run folder: what scripts/summarize.py reads.
+    keys = [k for k in spec["space"] if k != "seed"]
+    with open(exp_dir / "manifest.tsv", "w") as f:
+        for r in rows:
+            if r["status"] != "failed":
+                label = r.get("variant") or ",".join(f"{k}={fmt(r.get(k))}" for k in keys) or r["trial"]
+                f.write(f"{spec['name']}\t{label}\t{r.get('seed', '')}\t{r['run']}\n")
+    if best is not None:
+        shutil.copyfile(pathlib.Path(best.path) / "run" / "config.yaml", exp_dir / "best_config.yaml")
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sweep", type=pathlib.Path, help="sweep file (YAML, docs/sweeps.md)")
+    ap.add_argument("--root", type=pathlib.Path, default=ROOT / "runs" / "sweeps", help="sweeps folder")
+    ap.add_argument("--name", help="experiment name (default: the sweep's name)")
+    ap.add_argument("--address", help="Ray cluster address (auto, HOST:PORT, ray://…); default: embedded")
+    ap.add_argument("--num-cpus", type=int, help="CPUs of the embedded Ray (default: all)")
+    ap.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every trial")
+    ap.add_argument("--seeds", help="replace the sweep's seeds, e.g. 1,2,3")
+    ap.add_argument("--eval-episodes", type=int, help="replace evaluate.episodes")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    try:
+        seeds = [int(s) for s in a.seeds.split(",")] if a.seeds else None
+    except ValueError:
+        print(f"sweep: --seeds '{a.seeds}' must be integers like 1,2,3", file=sys.stderr)
+        return 2
+    try:
+        spec = load_sweep(a.sweep, a.set, seeds)
+        if a.eval_episodes is not None and spec.get("evaluate"):
+            spec["evaluate"]["episodes"] = a.eval_episodes
+        if a.name:
+            spec["name"] = a.name
+        if not BIN.is_file():
+            raise SweepError(f"{BIN} is missing: run cargo build --release")
+        exp_dir = (a.root / spec["name"]).resolve()
+        if a.resume and not (exp_dir / "tuner.pkl").exists():
+            raise SweepError(f"--resume: no sweep to continue in '{exp_dir}'")
+        if not a.resume and exp_dir.exists() and any(exp_dir.iterdir()):
+            raise SweepError(f"'{exp_dir}' already holds a sweep: --resume it, or give another --name")
+    except SweepError as e:
+        print(f"sweep: {e}", file=sys.stderr)
+        return 2
+    import ray
+
+    if a.address:
+        ray.init(address=a.address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=a.num_cpus, include_dashboard=False, log_to_driver=False)
+    exp_dir.mkdir(parents=True, exist_ok=True)
+    (exp_dir / "sweep.yaml").write_text(yaml.safe_dump({k: v for k, v in spec.items()}, sort_keys=False))
+    try:
+        tuner = build_tuner(spec, exp_dir, a.resume)
+    except SweepError as e:
+        print(f"sweep: {e}", file=sys.stderr)
+        return 2
+    results = tuner.fit()
+    rows = trial_rows(results, spec)
+    ok = [r for r in results if r.error is None and r.metrics
+          and not math.isnan(r.metrics.get(spec["metric"], math.nan))]
+    best = None
+    if ok:
+        best = max(ok, key=lambda r: r.metrics[spec["metric"]] * (1 if spec["mode"] == "max" else -1))
+    write_outputs(rows, spec, exp_dir, best)
+    print((exp_dir / "table.md").read_text())
+    if any(r["status"] == "unfinished" for r in rows):
+        print("sweep: interrupted; continue with --resume", file=sys.stderr)
+        return 130
+    return 1 if results.num_errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
