@@ -313,10 +313,11 @@ def metrics_of(line: dict, should_checkpoint: bool) -> dict:
 
 def evaluate(run_dir: pathlib.Path, ev: dict) -> dict:
     """`uavroute eval` of the trial's policy on the evaluation episodes (eval.json in
-    the run folder) as eval_* metrics."""
+    the run folder) as eval_* metrics. The reference cache sits in the sweeps root
+    (`<root>/.reference-cache`), shared by every sweep there."""
     out = run_dir / "eval.json"
     cmd = [str(BIN), "eval", "--policy", str(run_dir / ev["policy"]), "--episodes", str(ev["episodes"]),
-           "--out", str(out), "--set", f"logging.runs_dir={run_dir.parent.parent}"]
+           "--out", str(out), "--set", f"logging.runs_dir={run_dir.parent.parent.parent}"]
     if not ev["reference"]:
         cmd.append("--no-reference")
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -363,6 +364,8 @@ def build_tuner(spec: dict, exp_dir: pathlib.Path, resume: bool):
         metric=spec["metric"], mode=spec["mode"], num_samples=spec["num_samples"],
         scheduler=scheduler, search_alg=search,
         max_concurrent_trials=spec.get("max_concurrent"),
+        # Plain folder names: the trial's values are in its config.yaml and the table.
+        trial_dirname_creator=lambda t: f"trial_{t.trial_id}",
     )
     run_config = tune.RunConfig(
         name=exp_dir.name, storage_path=str(exp_dir.parent),
@@ -392,7 +395,7 @@ def trial_rows(results, spec: dict) -> list[dict]:
         best_heldout = None
         if df is not None and "heldout_success" in df:
             best_heldout = df["heldout_success"].max()
-        row = {"trial": m.get("trial_id") or trial_dir.name.split("_")[1],
+        row = {"trial": m.get("trial_id") or trial_dir.name.removeprefix("trial_"),
                **{k: (r.config or {}).get(k) for k in keys}, "status": status}
         for k in ("episode", "env_steps", "heldout_success", "rolling_success", "wall_s") + EVAL_METRICS:
             if k.startswith("eval_") and not spec.get("evaluate"):
@@ -439,7 +442,7 @@ def fmt(v: Any) -> str:
 
 def seed_groups(rows: list[dict], spec: dict) -> list[tuple[str, list[float]]]:
     """Final metric per group of trials that differ only in their seed."""
-    if "seed" not in spec["space"]:
+    if "grid" not in spec["space"].get("seed", {}):
         return []
     keys = (["variant"] if spec["variants"] else []) + [k for k in spec["space"] if k != "seed"]
     groups: dict[str, list[float]] = {}
@@ -525,6 +528,8 @@ def main(argv=None) -> int:
         return 2
     import ray
 
+    # Short tiny-budget trials checkpoint often; Ray's warning about it is noise here.
+    os.environ.setdefault("TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S", "0")
     if a.address:
         ray.init(address=a.address, log_to_driver=False)
     else:

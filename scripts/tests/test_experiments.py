@@ -1,5 +1,5 @@
-"""The experiment runner in quick mode: every stage (train, eval, baselines, summary
-tables, figures) runs end to end on tiny budgets."""
+"""The experiment runner in quick mode: every stage (sweeps on Ray Tune, train, eval,
+baselines, summary tables, figures) runs end to end on tiny budgets."""
 import pathlib
 import subprocess
 
@@ -15,8 +15,10 @@ def test_quick_grid_builds_tables_and_figures(tmp_path):
     for variant in ("| PER |", "| UER |", "| beta0=0.2 |", "| beta0=1.0 |", "pursuit (baseline)"):
         assert variant in tables, variant
     assert (root / "img" / "curves_per_vs_uer.png").stat().st_size > 10_000
-    assert (root / "best" / "default" / "seed1" / "eval.json").exists(), "PER shares the default runs"
-    # A second call finds every run done and only rebuilds the summary.
-    r = subprocess.run([str(ROOT / "scripts" / "experiments.sh"), "--quick", "--root", str(root), "per_vs_uer"],
-                       cwd=ROOT, check=True, capture_output=True, text=True)
-    assert "done " not in r.stdout
+    runs = [line.split("\t")[3] for line in (root / "manifest.tsv").read_text().splitlines()]
+    assert len(runs) == 7 and all((pathlib.Path(d) / "eval.json").exists() for d in runs)
+    # A second call resumes the finished sweeps: no trial runs again.
+    mtimes = {d: (pathlib.Path(d) / "summary.json").stat().st_mtime for d in runs}
+    subprocess.run([str(ROOT / "scripts" / "experiments.sh"), "--quick", "--root", str(root), "per_vs_uer"],
+                   cwd=ROOT, check=True, capture_output=True, text=True)
+    assert all((pathlib.Path(d) / "summary.json").stat().st_mtime == t for d, t in mtimes.items())

@@ -156,3 +156,12 @@ def test_the_tiny_sweep_runs_on_a_two_node_cluster(tmp_path):
     assert len(rows) == 4 and all(x["status"] == "finished" for x in rows), rows
     assert len({x["node"] for x in rows}) == 2, "trials ran on both nodes"
     assert "cluster: 2 nodes" in r.stdout
+
+
+def test_optuna_samples_within_the_ranges(tmp_path):
+    path = write_sweep(tmp_path, "optuna", num_samples=2, search="optuna",
+                       space={"agent.lr": {"loguniform": [1e-4, 1e-2]}, "replay.alpha": {"uniform": [0.2, 0.9]}})
+    sweep(path, tmp_path, check=0)
+    rows = table(tmp_path, "optuna")
+    assert len(rows) == 2 and all(r["status"] == "finished" for r in rows)
+    assert all(1e-4 <= float(r["agent.lr"]) <= 1e-2 and 0.2 <= float(r["replay.alpha"]) <= 0.9 for r in rows)

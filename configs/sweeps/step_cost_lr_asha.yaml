@@ -1,14 +1,14 @@
-# A random search with early stopping: 16 samples of the learning rate and the PER
-# exponent, ASHA on the held-out success (docs/sweeps.md records a measured run).
+# A random search with early stopping: 16 samples of the step cost and the learning
+# rate on the default config, ASHA on the held-out greedy success (docs/sweeps.md
+# records a measured run of this file).
 base_config: configs/default.yaml
 set:
   training.episodes: 1500
   training.heldout_every: 100
   training.heldout_episodes: 200
 space:
+  reward.step_cost: {uniform: [0.0, 0.95]}
   agent.lr: {loguniform: [1.0e-4, 3.0e-3]}
-  replay.alpha: {uniform: [0.2, 0.9]}
-  seed: {choice: [1, 2, 3]}
 num_samples: 16
 metric: heldout_success
 mode: max
