@@ -56,7 +56,8 @@ for e in "${exps[@]}"; do
     status=$?; echo "experiments.sh: sweep $e exited with $status (log: $root/$e.log)" >&2; }
   echo "sweep $e: $root/$e/table.md"
 done
-cat "$root"/*/manifest.tsv > "$root/manifest.tsv"
+: > "$root/manifest.tsv"
+for e in "${exps[@]}"; do cat "$root/$e/manifest.tsv" >> "$root/manifest.tsv"; done
 
 # The baselines on the same evaluation episodes.
 for b in pursuit random; do

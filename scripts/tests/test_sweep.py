@@ -89,7 +89,7 @@ def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path):
     # Each value alone is valid; together area 3000 m and D_min 1600 m are not.
     path = write_sweep(tmp_path, "fail", space={"env.area_size": {"grid": [50000.0, 3000.0]},
                                                 "env.d_min": {"grid": [1000.0, 1600.0]}})
-    r = sweep(path, tmp_path, check=1)
+    sweep(path, tmp_path, check=1)
     rows = table(tmp_path, "fail")
     failed = [x for x in rows if x["status"] == "failed"]
     assert len(failed) == 1 and float(failed[0]["env.area_size"]) == 3000.0 and float(failed[0]["env.d_min"]) == 1600.0
