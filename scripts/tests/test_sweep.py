@@ -165,3 +165,12 @@ def test_optuna_samples_within_the_ranges(tmp_path):
     rows = table(tmp_path, "optuna")
     assert len(rows) == 2 and all(r["status"] == "finished" for r in rows)
     assert all(1e-4 <= float(r["agent.lr"]) <= 1e-2 and 0.2 <= float(r["replay.alpha"]) <= 0.9 for r in rows)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "configs" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_the_shipped_sweep_files_pass_the_checks(path):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import sweep as driver
+
+    spec = driver.load_sweep(path, [], None)
+    assert spec["space"] or spec["variants"]
