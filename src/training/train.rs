@@ -429,10 +429,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                 episodes_to_90 = Some(ep);
                 seconds_to_90 = Some(start.elapsed().as_secs_f64());
             }
-            let code = Outcome::ALL
-                .iter()
-                .position(|&o| o == e.outcome)
-                .unwrap_or(0);
+            let code = e.outcome.code();
             rec.episode(
                 ep as u64,
                 run.progress.env_steps,

@@ -18,10 +18,8 @@ use uavroute_sim::seeding::Domain;
 use uavroute_sim::sim::env::{episode_starts, Autoreset, EnvBatch, Outcome, Start, StepOut, Task};
 
 /// Outcome names, indexed by the codes [`Batch::step`] returns (−1: still flying).
-const OUTCOMES: [&str; 4] = ["success", "left_area", "left_envelope", "timeout"];
-
-fn outcome_code(o: Outcome) -> i8 {
-    Outcome::ALL.iter().position(|&x| x == o).expect("listed") as i8
+fn outcome_names() -> Vec<&'static str> {
+    Outcome::ALL.iter().map(|o| o.name()).collect()
 }
 
 /// Arrays of one batched step: encoded and raw observations, rewards, flags, outcomes.
@@ -140,7 +138,7 @@ impl Batch {
         let r = self.env.task.raw_dim();
         let mut raw = [0.0; uavroute_sim::sim::observation::MAX_RAW_DIM];
         for e in &self.out.finished {
-            self.outcome[e.env] = outcome_code(e.outcome);
+            self.outcome[e.env] = e.outcome.code() as i8;
             self.env.task.observer.raw(e.north, e.east, e.psi, &mut raw);
             for (dst, &src) in self.final_raw[e.env * r..(e.env + 1) * r]
                 .iter_mut()
@@ -304,7 +302,7 @@ impl Batch {
             f64::from(o.reward[0]),
             o.terminated[0],
             o.truncated[0],
-            (code >= 0).then(|| OUTCOMES[code as usize]),
+            (code >= 0).then(|| Outcome::ALL[code as usize].name()),
         ))
     }
 
@@ -430,6 +428,6 @@ impl Batch {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Batch>()?;
-    m.add("OUTCOMES", OUTCOMES.to_vec())?;
+    m.add("OUTCOMES", outcome_names())?;
     Ok(())
 }

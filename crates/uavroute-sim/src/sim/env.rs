@@ -40,6 +40,14 @@ impl Outcome {
         Outcome::Timeout,
     ];
 
+    /// Index in [`Outcome::ALL`]: the code logged in TensorBoard and returned to Python.
+    pub fn code(self) -> usize {
+        Outcome::ALL
+            .iter()
+            .position(|&o| o == self)
+            .expect("every outcome is listed")
+    }
+
     /// Name used in logs and reports.
     pub fn name(self) -> &'static str {
         match self {
