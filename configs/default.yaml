@@ -31,6 +31,18 @@ observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
                         # | area: relative + [dx/(L/2), dz/(L/2)] (sees the walls)
 
+scenario:               # beyond the paper (docs/scenarios.md); both off = the paper's task
+  approach:
+    enabled: false
+    heading_deg: null     # required arrival heading psi_f, deg from North, positive West (null: uniform per episode)
+    tolerance_deg: 30.0   # success needs |wrap(psi - psi_f)| <= this, in (0, 180)
+  wind:
+    enabled: false
+    max_speed: 50.0       # per-episode speed uniform in [0, max_speed) m/s (< env.v0)
+    speed: null           # or a fixed speed, m/s
+    direction_deg: null   # fixed direction the wind blows to, deg (null: uniform per episode)
+    observed: true        # the critic sees the wind in its own frame (false: hidden)
+
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]
   gamma: 0.99

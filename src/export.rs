@@ -1,5 +1,6 @@
 //! TorchScript export (SPEC §8): a traced module that takes raw observations
-//! `[B, R]` (`(D_T m, ψ_T rad, ψ rad)`, plus the position for the `area` encoding;
+//! `[B, R]` (`(D_T m, ψ_T rad, ψ rad)`, plus the position for the `area` encoding,
+//! ψ_f with the approach scenario and the wind's speed and direction with wind;
 //! angles in any range), applies the run's encoding inside — wrapping the angles —
 //! and returns Q-values `[B, A]`; a sidecar JSON records the raw fields and their
 //! ranges, actions, maneuvers, encoding and config. Loading an exported policy back
@@ -80,11 +81,23 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
                 -20_000.0 + 2600.0 * f,
                 15_000.0 - 1900.0 * f,
             ];
-            all[..o.encoding.raw_dim()].to_vec()
+            let scenario = [
+                (2.1 * f) % 9.0 - 4.0,
+                (o.v0 as f32 * 0.06 * f) % (o.v0 as f32 * 0.9),
+                5.0 - 0.83 * f,
+            ];
+            let mut row = all[..o.encoding.raw_dim()].to_vec();
+            if o.approach {
+                row.push(scenario[0]);
+            }
+            if o.wind {
+                row.extend(&scenario[1..]);
+            }
+            row
         })
         .collect();
-    let mut enc = vec![0f32; raw.len() * o.encoding.dim()];
-    for (r, out) in raw.iter().zip(enc.chunks_mut(o.encoding.dim())) {
+    let mut enc = vec![0f32; raw.len() * o.dim()];
+    for (r, out) in raw.iter().zip(enc.chunks_mut(o.dim())) {
         let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
         o.encode(&r64, out);
     }
@@ -108,25 +121,35 @@ pub fn sidecar_path(policy: &Path) -> PathBuf {
 /// other width fail with a torch error.
 ///
 /// # Shapes
-/// `raw: [B, R]` → `[B, D]` (R, D: the encoding's `raw_dim`, `dim`).
+/// `raw: [B, R]` → `[B, D]` (R, D: the observer's `raw_dim`, `dim`).
 pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
     let raw = raw.to_kind(Kind::Float);
-    let widths = vec![1i64; o.encoding.raw_dim()];
+    let widths = vec![1i64; o.raw_dim()];
     let cols = raw.split_with_sizes(widths.as_slice(), 1);
     let d = &cols[0] / o.d_max;
     let turn = |a: &Tensor| a.remainder(TAU) / TAU;
-    match o.encoding {
-        Encoding::Paper => Tensor::cat(&[d, turn(&cols[1]), turn(&cols[2])], 1),
-        Encoding::Relative => {
+    let mut out = match o.encoding {
+        Encoding::Paper => vec![d, turn(&cols[1]), turn(&cols[2])],
+        Encoding::Relative | Encoding::Area => {
             let dpsi = &cols[1] - &cols[2];
-            Tensor::cat(&[d, dpsi.sin(), dpsi.cos()], 1)
+            vec![d, dpsi.sin(), dpsi.cos()]
         }
-        Encoding::Area => {
-            let dpsi = &cols[1] - &cols[2];
-            let (x, z) = (&cols[3] / o.half, &cols[4] / o.half);
-            Tensor::cat(&[d, dpsi.sin(), dpsi.cos(), x, z], 1)
+    };
+    if o.encoding == Encoding::Area {
+        out.extend([&cols[3] / o.half, &cols[4] / o.half]);
+    }
+    if o.approach {
+        let psi_f = &cols[o.psi_f_at()];
+        for a in [psi_f - &cols[2], psi_f - &cols[1]] {
+            out.extend([a.sin(), a.cos()]);
         }
     }
+    if o.wind_observed {
+        let w = &cols[o.wind_at()] / o.v0;
+        let rel = &cols[o.wind_at() + 1] - &cols[2];
+        out.extend([&w * rel.cos(), &w * rel.sin()]);
+    }
+    Tensor::cat(&out, 1)
 }
 
 /// Exports the checkpoint's online critic to `out` (TorchScript) plus its sidecar.
@@ -148,15 +171,10 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         input: format!(
             "float32 [B, {}] = ({}); angles from North, positive West, any range",
             task.raw_dim(),
-            o.encoding.raw_fields().join(", ")
+            o.raw_fields().join(", ")
         ),
         output: "float32 [B, A] Q-values; act with argmax over dim 1".into(),
-        raw_fields: o
-            .encoding
-            .raw_fields()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        raw_fields: o.raw_fields().iter().map(|s| s.to_string()).collect(),
         raw_ranges: o.raw_ranges(),
         actions: task.maneuvers.names(),
         maneuvers: cfg
@@ -247,9 +265,9 @@ impl ScriptPolicy {
             .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)).into())
     }
 
-    /// Width of the raw input, from the sidecar's encoding.
+    /// Width of the raw input: the sidecar's raw fields.
     pub fn raw_dim(&self) -> usize {
-        self.sidecar.encoding.raw_dim()
+        self.sidecar.raw_fields.len()
     }
 
     /// Q-values of raw observations `[B, R]`.
@@ -287,8 +305,9 @@ mod tests {
     use crate::training::checkpoint::{save_policy, Progress};
     use std::f32::consts::TAU as TAU32;
 
-    /// Raw rows with angles far outside [0, 2π), positions inside the area.
-    fn raw_rows(dim: usize) -> Vec<f32> {
+    /// Raw rows with angles far outside [0, 2π), positions inside the area, and the
+    /// scenario fields of observer `o`.
+    fn raw_rows(o: &Observer) -> Vec<f32> {
         (0..40)
             .flat_map(|i| {
                 let f = i as f32;
@@ -299,31 +318,67 @@ mod tests {
                     -24_000.0 + 1200.0 * f,
                     20_000.0 - 1000.0 * f,
                 ];
-                all[..dim].to_vec()
+                let mut row = all[..o.encoding.raw_dim()].to_vec();
+                if o.approach {
+                    row.push(8.0 - 0.53 * f);
+                }
+                if o.wind {
+                    row.extend([1.2 * f, -6.0 + 0.37 * f]);
+                }
+                row
             })
             .collect()
     }
 
+    /// Every encoding, alone and with the scenarios (wind observed and hidden).
+    fn configs() -> Vec<Config> {
+        let mut out = vec![];
+        for enc in [Encoding::Paper, Encoding::Relative, Encoding::Area] {
+            for (approach, wind, observed) in [
+                (false, false, true),
+                (true, false, true),
+                (false, true, true),
+                (true, true, false),
+            ] {
+                let mut c = Config::default();
+                c.observation.encoding = enc;
+                c.scenario.approach.enabled = approach;
+                c.scenario.wind.enabled = wind;
+                c.scenario.wind.observed = observed;
+                out.push(c);
+            }
+        }
+        out
+    }
+
+    /// The angle columns of observer `o`'s raw fields.
+    fn angle_cols(o: &Observer) -> Vec<usize> {
+        let mut cols = vec![1, 2];
+        if o.approach {
+            cols.push(o.psi_f_at());
+        }
+        if o.wind {
+            cols.push(o.wind_at() + 1);
+        }
+        cols
+    }
+
     #[test]
     fn the_graph_encodes_as_the_observer_does_for_every_encoding() {
-        for enc in [Encoding::Paper, Encoding::Relative, Encoding::Area] {
-            let o = Observer::new(enc, 50_000.0);
-            let raw = raw_rows(enc.raw_dim());
-            let n = (raw.len() / enc.raw_dim()) as i64;
-            let t = encode_tensor(
-                &Tensor::from_slice(&raw).view([n, enc.raw_dim() as i64]),
-                &o,
-            );
+        for cfg in configs() {
+            let o = Task::from_config(&cfg).observer;
+            let (r, dim) = (o.raw_dim(), o.dim());
+            let raw = raw_rows(&o);
+            let n = (raw.len() / r) as i64;
+            let t = encode_tensor(&Tensor::from_slice(&raw).view([n, r as i64]), &o);
+            assert_eq!(t.size(), [n, dim as i64]);
             let got: Vec<f32> = Vec::try_from(t.flatten(0, -1)).unwrap();
-            for (row, g) in raw.chunks(enc.raw_dim()).zip(got.chunks(enc.dim())) {
+            for (row, g) in raw.chunks(r).zip(got.chunks(dim)) {
                 let r64: Vec<f64> = row.iter().map(|&v| v as f64).collect();
-                let mut want = vec![0f32; enc.dim()];
+                let mut want = vec![0f32; dim];
                 o.encode(&r64, &mut want);
                 for (a, b) in g.iter().zip(&want) {
-                    assert!(
-                        (a - b).abs() < 2e-6,
-                        "{enc:?}: {g:?} vs {want:?} for {row:?}"
-                    );
+                    assert!((a - b).abs() < 2e-6, "{o:?}: {g:?} vs {want:?} for {row:?}");
                 }
             }
         }
@@ -332,55 +387,57 @@ mod tests {
     #[test]
     fn exported_q_values_are_periodic_in_the_angles_for_every_encoding() {
         let d = tempfile::tempdir().unwrap();
-        for enc in [Encoding::Paper, Encoding::Relative, Encoding::Area] {
-            let mut cfg = Config::default();
-            cfg.observation.encoding = enc;
-            cfg.agent.dueling = enc == Encoding::Area;
+        for (k, mut cfg) in configs().into_iter().enumerate() {
+            cfg.agent.dueling = cfg.observation.encoding == Encoding::Area;
             cfg.agent.hidden = vec![16];
             let task = Task::from_config(&cfg);
+            let o = task.observer;
+            let r = o.raw_dim();
             let critic = Critic::new(
-                enc.dim(),
+                o.dim(),
                 &[16],
                 task.maneuvers.len(),
                 cfg.agent.dueling,
                 Device::Cpu,
             );
-            let ck = d.path().join(format!("{enc:?}.pt"));
+            let ck = d.path().join(format!("{k}.pt"));
             save_policy(&ck, &cfg, &Progress::default(), &critic).unwrap();
-            let out = d.path().join(format!("{enc:?}-policy.pt"));
+            let out = d.path().join(format!("{k}-policy.pt"));
             let side = export(&ck, &out).unwrap();
-            assert_eq!(side.raw_fields.len(), enc.raw_dim());
+            assert_eq!(side.raw_fields, o.raw_fields());
             let p = ScriptPolicy::load(&out).unwrap();
-            let raw = raw_rows(enc.raw_dim());
-            let n = (raw.len() / enc.raw_dim()) as i64;
+            let raw = raw_rows(&o);
+            let n = (raw.len() / r) as i64;
             let q = |rows: &[f32]| -> Vec<f32> {
-                let t = Tensor::from_slice(rows).view([n, enc.raw_dim() as i64]);
+                let t = Tensor::from_slice(rows).view([n, r as i64]);
                 Vec::try_from(p.q_values(&t).unwrap().flatten(0, -1)).unwrap()
             };
             let base = q(&raw);
-            for (col, shift) in [(1, TAU32), (1, -TAU32), (2, TAU32), (2, -2.0 * TAU32)] {
-                let mut shifted = raw.clone();
-                for row in shifted.chunks_mut(enc.raw_dim()) {
-                    row[col] += shift;
-                }
-                for (a, b) in q(&shifted).iter().zip(&base) {
-                    assert!(
-                        (a - b).abs() < 1e-4 * (1.0 + b.abs()),
-                        "{enc:?} col {col} + {shift}"
-                    );
+            for col in angle_cols(&o) {
+                for shift in [TAU32, -2.0 * TAU32] {
+                    let mut shifted = raw.clone();
+                    for row in shifted.chunks_mut(r) {
+                        row[col] += shift;
+                    }
+                    for (a, b) in q(&shifted).iter().zip(&base) {
+                        assert!(
+                            (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                            "{o:?} col {col} + {shift}"
+                        );
+                    }
                 }
             }
             // ψ = −π/2 straight from atan2 encodes as 3π/2 does.
-            let mut a = raw[..enc.raw_dim()].to_vec();
+            let mut a = raw[..r].to_vec();
             let mut b = a.clone();
             a[2] = -std::f32::consts::FRAC_PI_2;
             b[2] = 1.5 * std::f32::consts::PI;
-            let one = |r: &[f32]| {
-                p.q_values(&Tensor::from_slice(r).view([1, enc.raw_dim() as i64]))
+            let one = |row: &[f32]| {
+                p.q_values(&Tensor::from_slice(row).view([1, r as i64]))
                     .unwrap()
             };
             let diff = (one(&a) - one(&b)).abs().max().double_value(&[]);
-            assert!(diff < 1e-4, "{enc:?}: {diff}");
+            assert!(diff < 1e-4, "{o:?}: {diff}");
         }
     }
 }

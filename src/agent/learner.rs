@@ -127,7 +127,7 @@ impl Learner {
         let a = &cfg.agent;
         let dev = device(a)?;
         crate::runtime::configure_torch(a.threads);
-        let obs_dim = cfg.observation.encoding.dim();
+        let obs_dim = crate::sim::env::Task::from_config(cfg).obs_dim();
         // torch's generator is global: hold a lock from seeding to the last draw so
         // learners built on other threads cannot interleave (reproducible init).
         let (online, mut target) = {

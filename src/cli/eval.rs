@@ -4,7 +4,7 @@ use super::ConfigArgs;
 use crate::config::Config;
 use crate::evaluate::eval::{self, EvalDoc, Report};
 use crate::evaluate::load::LoadedPolicy;
-use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::evaluate::policy::{applicable_baselines, baseline, Policy};
 use crate::evaluate::reference;
 use crate::evaluate::rollout;
 use crate::seeding::Domain;
@@ -22,7 +22,7 @@ pub struct EvalArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
-    /// sidecar), `pursuit` or `random`.
+    /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind).
     #[arg(long)]
     pub policy: String,
     /// Episodes (default: eval.episodes).
@@ -31,7 +31,8 @@ pub struct EvalArgs {
     /// Evaluation seed (default: eval.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Also evaluate the pursuit and random baselines on the same episodes.
+    /// Also evaluate every baseline that applies to the task on the same episodes
+    /// (pursuit and random; wind_pursuit with wind).
     #[arg(long)]
     pub baselines: bool,
     /// Skip the minimum-time reference.
@@ -98,10 +99,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )?;
     reports.push(rep);
     if a.baselines {
-        let mut pursuit = PursuitPolicy::new(&task);
-        let mut random = RandomPolicy::new(task.maneuvers.len(), cfg.eval.seed);
-        for p in [&mut pursuit as &mut dyn Policy, &mut random] {
-            reports.push(evaluate(p, &task, &starts, refs.as_deref(), &cfg, &[])?.0);
+        for name in applicable_baselines(&task) {
+            let mut p = baseline(name, &task, cfg.eval.seed)?.expect("a listed baseline");
+            reports.push(evaluate(p.as_mut(), &task, &starts, refs.as_deref(), &cfg, &[])?.0);
         }
     }
     print!("{}", eval::table(&reports));

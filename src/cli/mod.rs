@@ -6,7 +6,8 @@ mod simulate;
 mod train;
 
 use crate::config::{Config, ConfigError};
-use crate::evaluate::load::{load_policy, LoadedPolicy, BASELINES};
+use crate::evaluate::load::{load_policy, LoadedPolicy};
+use crate::evaluate::policy::BASELINES;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;

@@ -51,11 +51,7 @@ fn parse_start(s: &str) -> Result<Start> {
             "--start '{s}' must be three finite numbers north_m,east_m,heading_deg"
         )));
     }
-    Ok(Start {
-        x: v[0],
-        z: v[1],
-        psi: v[2].to_radians(),
-    })
+    Ok(Start::at(v[0], v[1], v[2].to_radians()))
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {

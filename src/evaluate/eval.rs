@@ -378,27 +378,39 @@ mod tests {
         assert!((g.success_among_winnable - 2.0 / 3.0).abs() < 1e-12);
     }
 
-    #[test]
-    fn no_baseline_beats_the_reference_on_a_fixed_set() {
-        use crate::config::Config;
-        use crate::evaluate::policy::{PursuitPolicy, RandomPolicy};
+    /// Every baseline of the task on 300 fixed episodes against its reference: no win
+    /// on an episode the reference calls unwinnable, no time ratio below 1.
+    fn no_baseline_beats_the_reference(cfg: &crate::config::Config) {
+        use crate::evaluate::policy::{applicable_baselines, baseline};
         use crate::evaluate::rollout;
         use crate::seeding::Domain;
         use crate::sim::env::episode_starts;
-        let cfg = Config::default();
-        let task = Task::from_config(&cfg);
+        let task = Task::from_config(cfg);
         let starts = episode_starts(&task, 4242, Domain::Eval, 300);
         let refs = crate::evaluate::reference::times(&task, &starts, |_| {});
-        let mut pursuit = PursuitPolicy::new(&task);
-        let mut random = RandomPolicy::new(task.maneuvers.len(), 7);
-        for p in [&mut pursuit as &mut dyn Policy, &mut random] {
-            let r = rollout::run(&task, p, starts.clone(), 100, &[]).unwrap();
-            let g = report(&p.name(), &r.ends, task.dt, Some(&refs))
+        let names = applicable_baselines(&task);
+        for name in &names {
+            let mut p = baseline(name, &task, 7).unwrap().unwrap();
+            let r = rollout::run(&task, p.as_mut(), starts.clone(), 100, &[]).unwrap();
+            let g = report(name, &r.ends, task.dt, Some(&refs))
                 .reference
                 .unwrap();
-            assert_eq!(g.wins_on_unwinnable, 0, "{}", p.name());
-            assert_eq!(g.faster_than_reference, 0, "{}", p.name());
+            assert_eq!(g.wins_on_unwinnable, 0, "{name}");
+            assert_eq!(g.faster_than_reference, 0, "{name}");
             assert!(r.ends.iter().any(|e| e.outcome == Outcome::Success));
         }
+    }
+
+    #[test]
+    fn no_baseline_beats_the_reference_on_a_fixed_set() {
+        no_baseline_beats_the_reference(&crate::config::Config::default());
+    }
+
+    #[test]
+    fn no_baseline_beats_the_wind_reference_on_a_fixed_set() {
+        let mut c = crate::config::Config::default();
+        c.scenario.wind.enabled = true;
+        c.scenario.wind.max_speed = 90.0;
+        no_baseline_beats_the_reference(&c);
     }
 }

@@ -1,17 +1,14 @@
-//! What `--policy` names: a baseline (`pursuit`, `random`), a checkpoint of either kind
+//! What `--policy` names: a baseline (`pursuit`, `random`, `wind_pursuit`), a checkpoint of either kind
 //! (`checkpoint.pt`, `best.pt`), or an exported TorchScript policy with its sidecar;
 //! and the config of the task it was made for (plus the caller's overrides).
 
 use crate::config::{Config, ConfigError};
-use crate::evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
+use crate::evaluate::policy::{baseline, Policy, BASELINES};
 use crate::export::{sidecar_path, ScriptPolicy};
 use crate::sim::env::Task;
 use crate::training::checkpoint;
 use anyhow::Result;
 use std::path::Path;
-
-/// Names of the built-in baselines.
-pub const BASELINES: [&str; 2] = ["pursuit", "random"];
 
 /// A policy and the config of its task.
 pub struct LoadedPolicy {
@@ -24,13 +21,7 @@ pub struct LoadedPolicy {
 pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<LoadedPolicy> {
     let with_overrides =
         |c: Config| -> Result<Config> { Ok(Config::from_yaml(&c.to_yaml(), overrides)?) };
-    if BASELINES.contains(&spec) {
-        let task = Task::from_config(base);
-        let policy: Box<dyn Policy> = if spec == "pursuit" {
-            Box::new(PursuitPolicy::new(&task))
-        } else {
-            Box::new(RandomPolicy::new(task.maneuvers.len(), base.eval.seed))
-        };
+    if let Some(policy) = baseline(spec, &Task::from_config(base), base.eval.seed)? {
         return Ok(LoadedPolicy {
             policy,
             config: base.clone(),

@@ -8,6 +8,12 @@
 //! refined by zooming grids with every arc checked at 0.5°. The time is continuous
 //! (first entry into the disk), a lower bound for any policy whose success is checked
 //! at decision steps.
+//!
+//! In a constant wind (SPEC §10.2) the same search runs in the air frame, where the
+//! target moves at −W (Techy & Woolsey 2009; McGee & Hedrick 2005): the air path is
+//! still turn–straight or turn–turn–straight at the hard-turn radius, and each pose
+//! carries its time so the ground position is the air position plus `W·t`. Arcs become
+//! trochoids, sampled as before; a straight leg stays a ground line at `v·u(ψ) + W`.
 
 use crate::config::Config;
 use crate::sim::env::{Start, Task};
@@ -17,7 +23,7 @@ use std::path::Path;
 
 /// Names the search algorithm in the cache key: change it whenever `solve` changes, so
 /// cached times of an older algorithm are never read back.
-pub const ALGORITHM: &str = "ts1-tts5-zoom0.5-omega_all_maneuvers-v2";
+pub const ALGORITHM: &str = "ts1-tts5-zoom0.5-omega_all_maneuvers-wind-v3";
 
 /// Left turns raise ψ (ω > 0), right turns lower it.
 const DIRS: [f64; 2] = [1.0, -1.0];
@@ -30,6 +36,10 @@ pub struct Reference {
     v: f64,
     /// Hard-turn rate |ω|, rad/s: the fastest horizontal turn of the library.
     omega: f64,
+    /// The task has wind: each episode's comes with its start.
+    wind_on: bool,
+    /// Ground velocity of the episode's wind (North, East), m/s; zero without wind.
+    wind: (f64, f64),
 }
 
 /// Best path found: turn `dir` by `phi1`, turn `-dir` by `phi2`, then straight.
@@ -42,11 +52,13 @@ pub struct RefPath {
     pub time: f64,
 }
 
+/// A ground position and heading on a candidate path, `t` seconds after its start.
 #[derive(Clone, Copy)]
 struct Pose {
     x: f64,
     z: f64,
     psi: f64,
+    t: f64,
 }
 
 impl Reference {
@@ -65,6 +77,21 @@ impl Reference {
             d_min: task.d_min,
             v: task.v0,
             omega,
+            wind_on: task.scenario.wind.is_some(),
+            wind: (0.0, 0.0),
+        }
+    }
+
+    /// The problem of one episode: its wind, when the task has one.
+    fn with_wind(&self, start: &Start) -> Reference {
+        let wind = if self.wind_on {
+            start.cond.wind_velocity()
+        } else {
+            (0.0, 0.0)
+        };
+        Reference {
+            wind,
+            ..self.clone()
         }
     }
 
@@ -85,34 +112,39 @@ impl Reference {
             theta: 0.0,
             psi: p.psi,
         };
-        let f = level_arc(&s, dir * self.omega, phi / self.omega);
+        let dt = phi / self.omega;
+        let f = level_arc(&s, dir * self.omega, dt);
         Pose {
-            x: f.x,
-            z: f.z,
+            x: f.x + self.wind.0 * dt,
+            z: f.z + self.wind.1 * dt,
             psi: f.psi,
+            t: p.t + dt,
         }
     }
 
-    /// Length of straight flight from `p` to the disk's edge, if the ray meets the disk
-    /// inside the area (the square is convex: both segment ends inside suffices).
+    /// Time of straight flight from `p` to the disk's edge, if the ground line (at
+    /// `v·u(ψ) + W`) meets the disk inside the area (the square is convex: both
+    /// segment ends inside suffices).
     fn straight(&self, p: Pose) -> Option<f64> {
-        let (ux, uz) = (p.psi.cos(), -p.psi.sin());
-        let b = p.x * ux + p.z * uz;
+        let gx = self.v * p.psi.cos() + self.wind.0;
+        let gz = -self.v * p.psi.sin() + self.wind.1;
+        let a = gx * gx + gz * gz;
+        let b = p.x * gx + p.z * gz;
         let c = p.x * p.x + p.z * p.z - self.d_min * self.d_min;
         if c <= 0.0 {
             return Some(0.0);
         }
-        let disc = b * b - c;
+        let disc = b * b - a * c;
         if disc < 0.0 || b >= 0.0 {
             return None;
         }
-        let s = -b - disc.sqrt();
+        let tau = (-b - disc.sqrt()) / a;
         let end = Pose {
-            x: p.x + s * ux,
-            z: p.z + s * uz,
-            psi: p.psi,
+            x: p.x + tau * gx,
+            z: p.z + tau * gz,
+            ..p
         };
-        self.inside_area(end).then_some(s)
+        self.inside_area(end).then_some(tau)
     }
 
     /// Walks an arc from `p` in steps of `step` rad up to a full turn: the last angle
@@ -164,16 +196,21 @@ impl Reference {
             arcs += phi2;
         }
         let end = self.turn(mid, -dir, phi2);
-        self.straight(end).map(|s| arcs / self.omega + s / self.v)
+        self.straight(end).map(|s| arcs / self.omega + s)
     }
 
-    /// The minimum-time path from `start`, or `None` if no path reaches the disk
-    /// without leaving the area.
+    /// The minimum-time path from `start` (in its wind, when the task has wind), or
+    /// `None` if no path reaches the disk without leaving the area.
     pub fn solve(&self, start: Start) -> Option<RefPath> {
+        self.with_wind(&start).solve_in_wind(start)
+    }
+
+    fn solve_in_wind(&self, start: Start) -> Option<RefPath> {
         let p0 = Pose {
             x: start.x,
             z: start.z,
             psi: start.psi,
+            t: 0.0,
         };
         if self.in_disk(p0) {
             return Some(RefPath {
@@ -194,7 +231,7 @@ impl Reference {
                 dir: 1.0,
                 phi1: 0.0,
                 phi2: 0.0,
-                time: s / self.v,
+                time: s,
             });
         }
         let (d1, d5) = (1f64.to_radians(), 5f64.to_radians());
@@ -215,7 +252,7 @@ impl Reference {
                         dir,
                         phi1,
                         phi2: 0.0,
-                        time: phi1 / self.omega + s / self.v,
+                        time: phi1 / self.omega + s,
                     });
                 }
                 phi1 += d1;
@@ -235,7 +272,7 @@ impl Reference {
                 let mut phi2 = d5;
                 while phi2 <= lim2 {
                     if let Some(s) = self.straight(self.turn(mid, -dir, phi2)) {
-                        let t = (phi1 + phi2) / self.omega + s / self.v;
+                        let t = (phi1 + phi2) / self.omega + s;
                         offer(RefPath {
                             dir,
                             phi1,
@@ -314,9 +351,10 @@ pub fn cached_times(
     progress: impl FnMut(usize),
 ) -> Vec<Option<f64>> {
     let key = format!(
-        "{ALGORITHM}|{}|{}|{eval_seed}|{}",
+        "{ALGORITHM}|{}|{}|{}|{eval_seed}|{}",
         serde_yaml::to_string(&cfg.env).unwrap_or_default(),
         serde_yaml::to_string(&cfg.maneuvers).unwrap_or_default(),
+        serde_yaml::to_string(&cfg.scenario).unwrap_or_default(),
         starts.len()
     );
     let path = cache_dir.join(format!(
@@ -396,7 +434,9 @@ mod tests {
 
     fn dfs(b: &EnvBatch, depth: u32, best: &mut u32) {
         let t = &b.task;
-        let remaining = ((b.state.dist[0] - t.d_min) / (t.v0 * t.dt))
+        // The ground speed is at most v0 + W: a bound that holds in wind too.
+        let speed = t.v0 + b.state.cond[0].wind_speed;
+        let remaining = ((b.state.dist[0] - t.d_min) / (speed * t.dt))
             .ceil()
             .max(1.0) as u32;
         if depth + remaining >= *best {
@@ -476,26 +516,76 @@ mod tests {
     }
 
     #[test]
+    fn matches_brute_force_in_wind_on_small_cases() {
+        let mut c = Config::default();
+        c.env.area_size = 12_000.0;
+        c.scenario.wind.enabled = true;
+        let t = Task::from_config(&c);
+        let r = Reference::new(&t);
+        let near: Vec<Start> = episode_starts(&t, 6, Domain::Eval, 400)
+            .into_iter()
+            .filter(|s| s.x.hypot(s.z) < 5000.0 && s.cond.wind_speed > 25.0)
+            .take(12)
+            .collect();
+        assert_eq!(near.len(), 12);
+        for &s in &near {
+            check(
+                r.solve(s).map(|p| p.time),
+                brute_force_structured(&t, s),
+                t.dt,
+                "structured brute force in wind",
+                s,
+            );
+        }
+        let ahead: Vec<Start> = episode_starts(&t, 12, Domain::Eval, 20_000)
+            .into_iter()
+            .filter(|s| {
+                let (d, psi_t) = (s.x.hypot(s.z), target_azimuth(s.x, s.z));
+                bearing(psi_t, s.psi).abs() < 1.0 && d < 3500.0 && s.cond.wind_speed > 25.0
+            })
+            // Optimum within the depth: the discrete one is at most 3 steps slower.
+            .filter(|&s| r.solve(s).is_some_and(|p| p.time <= 11.0))
+            .take(8)
+            .collect();
+        assert_eq!(ahead.len(), 8);
+        for &s in &ahead {
+            check(
+                r.solve(s).map(|p| p.time),
+                brute_force_full(&t, s, 14),
+                t.dt,
+                "full brute force in wind",
+                s,
+            );
+        }
+    }
+
+    #[test]
+    fn a_tail_wind_shortens_and_a_head_wind_lengthens_the_straight_run_exactly() {
+        let mut c = Config::default();
+        c.scenario.wind.enabled = true;
+        let t = Task::from_config(&c);
+        let r = Reference::new(&t);
+        // 10 km South heading North: 9 km to the disk at 200 ± 50 m/s over the ground.
+        for (dir, speed) in [(0.0, 250.0), (std::f64::consts::PI, 150.0)] {
+            let mut s = Start::at(-10_000.0, 0.0, 0.0);
+            s.cond.wind_speed = 50.0;
+            s.cond.wind_dir = dir;
+            let p = r.solve(s).unwrap();
+            assert!((p.time - 9000.0 / speed).abs() < 1e-9, "{p:?}");
+        }
+    }
+
+    #[test]
     fn straight_ahead_is_distance_over_speed() {
         let t = task(50_000.0);
         let r = Reference::new(&t);
         // 10 km South, heading North: 9 km to the disk edge at 200 m/s.
-        let p = r
-            .solve(Start {
-                x: -10_000.0,
-                z: 0.0,
-                psi: 0.0,
-            })
-            .unwrap();
+        let p = r.solve(Start::at(-10_000.0, 0.0, 0.0)).unwrap();
         assert!((p.time - 45.0).abs() < 1e-9, "{p:?}");
         // Heading South instead: a half turn first, so slower than the straight case
         // but no slower than a half turn plus the diagonal run back.
         let back = r
-            .solve(Start {
-                x: -10_000.0,
-                z: 0.0,
-                psi: std::f64::consts::PI,
-            })
+            .solve(Start::at(-10_000.0, 0.0, std::f64::consts::PI))
             .unwrap();
         let omega = 9.81 * 8f64.sqrt() / 200.0;
         // Half turn (π/ω) then ≈ √(10² + 2.9²) km − 1 km back at 200 m/s ≈ 47 s.
@@ -511,13 +601,7 @@ mod tests {
         let r = Reference::new(&t);
         // 200 m from the North edge heading North: the hard-turn radius (1442 m)
         // carries the UAV out of the area whichever way it turns.
-        assert!(r
-            .solve(Start {
-                x: 24_800.0,
-                z: 0.0,
-                psi: 0.0
-            })
-            .is_none());
+        assert!(r.solve(Start::at(24_800.0, 0.0, 0.0)).is_none());
     }
 
     #[test]

@@ -176,7 +176,7 @@ impl Batch {
                 "start {i} = ({x}, {z}, {psi}) must be finite (north_m, east_m, heading_rad)"
             )));
         }
-        Ok(Start { x, z, psi })
+        Ok(Start::at(x, z, psi))
     }
 }
 
@@ -371,7 +371,7 @@ impl Batch {
 
     #[getter]
     fn raw_fields(&self) -> Vec<&'static str> {
-        self.env.task.observer.encoding.raw_fields().to_vec()
+        self.env.task.observer.raw_fields()
     }
 
     /// True when every maneuver is level (speed and altitude constant): the

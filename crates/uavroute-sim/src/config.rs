@@ -29,6 +29,9 @@ pub struct Config {
     pub maneuvers: ManeuverConfig,
     pub reward: RewardConfig,
     pub observation: ObservationConfig,
+    /// Scenarios beyond the paper (SPEC §10): approach heading and wind, both off by
+    /// default, combinable.
+    pub scenario: ScenarioConfig,
     pub agent: AgentConfig,
     pub replay: ReplayConfig,
     pub training: TrainingConfig,
@@ -136,6 +139,70 @@ pub enum Encoding {
     Relative,
     /// `relative` plus the position `[Δx/(L/2), Δz/(L/2)]`: the walls are visible.
     Area,
+}
+
+/// Scenarios beyond the paper's task (SPEC §10). Each adds its observation fields,
+/// raw export fields, baselines and reference; with both off the task is the paper's,
+/// bit for bit (no extra random draws).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioConfig {
+    pub approach: ApproachConfig,
+    pub wind: WindConfig,
+}
+
+/// Approach heading (SPEC §10.1): success needs `D_T ≤ D_min` and the heading within
+/// `tolerance_deg` of the required arrival heading ψ_f.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApproachConfig {
+    pub enabled: bool,
+    /// Fixed ψ_f, degrees in the heading convention (from North, positive West);
+    /// `null` = uniform in [0°, 360°) per episode.
+    pub heading_deg: Option<f64>,
+    /// Half-width of the accepted heading window, degrees, in (0, 180).
+    pub tolerance_deg: f64,
+}
+
+/// Constant horizontal wind (SPEC §10.2): the ground position moves by the air
+/// velocity plus the wind; the air-relative flight model is unchanged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WindConfig {
+    pub enabled: bool,
+    /// Per-episode speed uniform in [0, max_speed), m/s; must stay below env.v0 or the
+    /// UAV could not make way against it. Default 50 = 0.25·v0.
+    pub max_speed: f64,
+    /// Fixed speed instead of the draw, m/s.
+    pub speed: Option<f64>,
+    /// Fixed direction the wind blows towards, degrees in the heading convention;
+    /// `null` = uniform per episode.
+    pub direction_deg: Option<f64>,
+    /// The critic sees the wind (`false`: robustness to unobserved wind; the raw
+    /// fields still carry it for the baselines).
+    pub observed: bool,
+}
+
+impl Default for ApproachConfig {
+    fn default() -> Self {
+        ApproachConfig {
+            enabled: false,
+            heading_deg: None,
+            tolerance_deg: 30.0,
+        }
+    }
+}
+
+impl Default for WindConfig {
+    fn default() -> Self {
+        WindConfig {
+            enabled: false,
+            max_speed: 50.0,
+            speed: None,
+            direction_deg: None,
+            observed: true,
+        }
+    }
 }
 
 /// Critic, learner and exploration (SPEC §6).
@@ -273,6 +340,7 @@ impl Default for Config {
             maneuvers: ManeuverConfig::default(),
             reward: RewardConfig::default(),
             observation: ObservationConfig::default(),
+            scenario: ScenarioConfig::default(),
             agent: AgentConfig::default(),
             replay: ReplayConfig::default(),
             training: TrainingConfig::default(),
@@ -498,6 +566,7 @@ impl Config {
                 r.step_cost
             )));
         }
+        self.validate_scenario()?;
         self.validate_agent()?;
         let p = &self.replay;
         positive("replay.capacity", p.capacity as f64)?;
@@ -527,6 +596,38 @@ impl Config {
         }
         positive("eval.episodes", self.eval.episodes as f64)?;
         positive("eval.num_envs", self.eval.num_envs as f64)?;
+        Ok(())
+    }
+
+    fn validate_scenario(&self) -> Result<(), ConfigError> {
+        let a = &self.scenario.approach;
+        if let Some(h) = a.heading_deg {
+            finite("scenario.approach.heading_deg", h)?;
+        }
+        if !(a.tolerance_deg > 0.0 && a.tolerance_deg < 180.0) {
+            return Err(bad(format!(
+                "scenario.approach.tolerance_deg = {} must be in (0, 180) degrees (180 would accept any heading)",
+                a.tolerance_deg
+            )));
+        }
+        let w = &self.scenario.wind;
+        let v0 = self.env.v0;
+        let below_v0 = |key: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 && v < v0 {
+                Ok(())
+            } else {
+                Err(bad(format!(
+                    "{key} = {v} must be in [0, env.v0 = {v0}) m/s: against a wind of v0 or more the UAV cannot make way"
+                )))
+            }
+        };
+        below_v0("scenario.wind.max_speed", w.max_speed)?;
+        if let Some(s) = w.speed {
+            below_v0("scenario.wind.speed", s)?;
+        }
+        if let Some(d) = w.direction_deg {
+            finite("scenario.wind.direction_deg", d)?;
+        }
         Ok(())
     }
 
@@ -692,6 +793,51 @@ mod tests {
         assert!(err("env:\n  v0: .inf\n", &[]).contains("env.v0"));
         assert!(err("maneuvers:\n  list: []\n", &[]).contains("maneuvers.list"));
         assert!(err("agent:\n  device: tpu\n", &[]).contains("cpu, cuda"));
+    }
+
+    #[test]
+    fn bad_scenario_values_are_named() {
+        for (o, key) in [
+            (
+                "scenario.approach.tolerance_deg=0",
+                "scenario.approach.tolerance_deg",
+            ),
+            (
+                "scenario.approach.tolerance_deg=-5",
+                "scenario.approach.tolerance_deg",
+            ),
+            (
+                "scenario.approach.tolerance_deg=180",
+                "scenario.approach.tolerance_deg",
+            ),
+            (
+                "scenario.approach.tolerance_deg=.nan",
+                "scenario.approach.tolerance_deg",
+            ),
+            (
+                "scenario.approach.heading_deg=.nan",
+                "scenario.approach.heading_deg",
+            ),
+            ("scenario.wind.max_speed=200", "scenario.wind.max_speed"),
+            ("scenario.wind.max_speed=250", "scenario.wind.max_speed"),
+            ("scenario.wind.max_speed=-1", "scenario.wind.max_speed"),
+            ("scenario.wind.max_speed=.nan", "scenario.wind.max_speed"),
+            ("scenario.wind.speed=.inf", "scenario.wind.speed"),
+            (
+                "scenario.wind.direction_deg=.nan",
+                "scenario.wind.direction_deg",
+            ),
+        ] {
+            let e = err("", &[o]);
+            assert!(e.contains(key), "{o}: {e}");
+        }
+        assert!(err("", &["scenario.wind.speed_max=3"]).contains("speed_max"));
+        let ok = [
+            "scenario.approach.tolerance_deg=179.9",
+            "scenario.wind.max_speed=199.9",
+        ];
+        let ok: Vec<String> = ok.iter().map(|s| s.to_string()).collect();
+        Config::from_yaml("", &ok).unwrap();
     }
 
     #[test]

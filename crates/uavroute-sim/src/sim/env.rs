@@ -11,6 +11,7 @@ use crate::seeding::{stream_rng, Domain};
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
 use crate::sim::maneuvers::ManeuverLibrary;
 use crate::sim::observation::{wrap_2pi, Observations, Observer};
+use crate::sim::scenario::{Conditions, Scenario};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -59,12 +60,27 @@ impl Outcome {
     }
 }
 
-/// Start of an episode: horizontal position (North, East) and heading; θ = 0, v = v0.
+/// Start of an episode: horizontal position (North, East) and heading, θ = 0, v = v0,
+/// and what the scenarios drew for it (ψ_f, wind; zero without scenarios).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Start {
     pub x: f64,
     pub z: f64,
     pub psi: f64,
+    #[serde(default, flatten)]
+    pub cond: Conditions,
+}
+
+impl Start {
+    /// A start at North `x`, East `z`, heading ψ, without scenario conditions.
+    pub fn at(x: f64, z: f64, psi: f64) -> Start {
+        Start {
+            x,
+            z,
+            psi,
+            cond: Conditions::default(),
+        }
+    }
 }
 
 /// Everything about the task that the config fixes, precomputed for the hot loop.
@@ -85,8 +101,10 @@ pub struct Task {
     pub step_scale: f64,
     /// Cost of every non-terminal decision.
     pub step_cost: f64,
-    /// Raw fields and their encoding (SPEC §4).
+    /// Raw fields and their encoding (SPEC §4, §10).
     pub observer: Observer,
+    /// Approach heading and wind (SPEC §10), when on.
+    pub scenario: Scenario,
     pub maneuvers: ManeuverLibrary,
 }
 
@@ -94,6 +112,7 @@ impl Task {
     /// Derives the task from a validated config.
     pub fn from_config(cfg: &Config) -> Task {
         let e = &cfg.env;
+        let scenario = Scenario::from_config(&cfg.scenario);
         Task {
             half: e.area_size / 2.0,
             d_min: e.d_min,
@@ -108,21 +127,35 @@ impl Task {
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
             step_cost: cfg.reward.step_cost,
-            observer: Observer::new(cfg.observation.encoding, e.area_size),
+            observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
+            scenario,
             maneuvers: ManeuverLibrary::from_config(&cfg.maneuvers, e.g),
         }
     }
 
-    /// Uniform start in the area outside the D_min disk, uniform heading (SPEC §3).
+    /// Uniform start in the area outside the D_min disk, uniform heading (SPEC §3),
+    /// then the scenarios' draws (none for the paper task).
     pub fn sample_start(&self, rng: &mut ChaCha8Rng) -> Start {
-        loop {
+        let (x, z, psi) = loop {
             let x = rng.gen_range(-self.half..self.half);
             let z = rng.gen_range(-self.half..self.half);
             let psi = rng.gen_range(0.0..TAU);
             if x.hypot(z) > self.d_min {
-                return Start { x, z, psi };
+                break (x, z, psi);
             }
+        };
+        Start {
+            x,
+            z,
+            psi,
+            cond: self.scenario.draw(rng),
         }
+    }
+
+    /// Success rule (SPEC §3, §10.1): inside the D_min disk, and on the required
+    /// heading when the approach scenario is on.
+    pub fn succeeded(&self, dist: f64, psi: f64, cond: &Conditions) -> bool {
+        dist <= self.d_min && self.scenario.heading_ok(psi, cond)
     }
 
     /// Reward of one non-terminal step: the shaping of paper eq. 8 (SPEC §5) minus the
@@ -138,12 +171,12 @@ impl Task {
 
     /// Width of the raw observation.
     pub fn raw_dim(&self) -> usize {
-        self.observer.encoding.raw_dim()
+        self.observer.raw_dim()
     }
 
     /// Width of the encoded observation (the critic's input).
     pub fn obs_dim(&self) -> usize {
-        self.observer.encoding.dim()
+        self.observer.dim()
     }
 }
 
@@ -207,6 +240,10 @@ pub struct BatchState {
     pub ret: Vec<f64>,
     pub active: Vec<bool>,
     pub episode: Vec<usize>,
+    /// Each env's episode conditions (ψ_f, wind); absent from checkpoints written
+    /// before the scenarios existed, where they are zero.
+    #[serde(default)]
+    pub cond: Vec<Conditions>,
     pub starts: Starts,
 }
 
@@ -268,6 +305,7 @@ impl EnvBatch {
             ret: z(),
             active: vec![false; n],
             episode: vec![0; n],
+            cond: vec![Conditions::default(); n],
             starts,
         };
         let mut b = Self::with_state(task, state);
@@ -278,7 +316,8 @@ impl EnvBatch {
     }
 
     /// Restores a batch from saved state (checkpoint resume).
-    pub fn from_state(task: Task, state: BatchState) -> EnvBatch {
+    pub fn from_state(task: Task, mut state: BatchState) -> EnvBatch {
+        state.cond.resize(state.x.len(), Conditions::default());
         let mut b = Self::with_state(task, state);
         for i in 0..b.len() {
             b.write_obs(i);
@@ -408,6 +447,7 @@ impl EnvBatch {
         self.set_flight_state(i, &f);
         let s = &mut self.state;
         s.dist[i] = start.x.hypot(start.z);
+        s.cond[i] = start.cond;
         s.steps[i] = 0;
         s.ret[i] = 0.0;
         s.active[i] = true;
@@ -418,17 +458,30 @@ impl EnvBatch {
         let (r, d) = (self.task.raw_dim(), self.task.obs_dim());
         let s = &self.state;
         self.task.observer.observe(
-            s.x[i],
-            s.z[i],
-            s.psi[i],
+            (s.x[i], s.z[i], s.psi[i]),
+            &s.cond[i],
             &mut self.obs_raw[i * r..(i + 1) * r],
             &mut self.obs[i * d..(i + 1) * d],
         );
     }
 
     /// Advances env i's flight by one decision under maneuver `a`; false if the state
-    /// left the model's domain.
+    /// left the model's domain. With wind the air-relative motion is flown as without
+    /// and the ground position drifts by `W·Ts` (SPEC §10.2): exact for a constant
+    /// wind, whatever the maneuver.
     fn fly(&mut self, i: usize, a: usize) -> bool {
+        let ok = self.fly_air(i, a);
+        if self.task.scenario.wind.is_some() {
+            let (wx, wz) = self.state.cond[i].wind_velocity();
+            self.state.x[i] += wx * self.task.dt;
+            self.state.z[i] += wz * self.task.dt;
+        }
+        ok
+    }
+
+    /// The air-relative part of [`Self::fly`]: an exact arc for level maneuvers, RK4
+    /// otherwise.
+    fn fly_air(&mut self, i: usize, a: usize) -> bool {
         let t = &self.task;
         let m = &t.maneuvers.maneuvers[a];
         let s = &mut self.state;
@@ -497,7 +550,7 @@ impl EnvBatch {
         s.steps[i] += 1;
         let outcome = if !in_envelope {
             Some(Outcome::LeftEnvelope)
-        } else if d <= t.d_min {
+        } else if t.succeeded(d, s.psi[i], &s.cond[i]) {
             Some(Outcome::Success)
         } else if s.x[i].abs() > t.half || s.z[i].abs() > t.half {
             Some(Outcome::LeftArea)
@@ -572,15 +625,7 @@ mod tests {
             "circling costs c"
         );
         // 1.5 km South heading North: two costed steps, then the plain success reward.
-        let mut b = EnvBatch::with_starts(
-            t,
-            1,
-            vec![Start {
-                x: -1500.0,
-                z: 0.0,
-                psi: 0.0,
-            }],
-        );
+        let mut b = EnvBatch::with_starts(t, 1, vec![Start::at(-1500.0, 0.0, 0.0)]);
         let mut out = StepOut::default();
         b.step(&[0], &mut out);
         assert!((out.reward[0] - 0.2).abs() < 1e-6);
@@ -592,7 +637,7 @@ mod tests {
     }
 
     fn batch_at(x: f64, z: f64, psi: f64) -> EnvBatch {
-        EnvBatch::with_starts(task(), 1, vec![Start { x, z, psi }])
+        EnvBatch::with_starts(task(), 1, vec![Start::at(x, z, psi)])
     }
 
     #[test]
@@ -630,15 +675,7 @@ mod tests {
         cfg.reward.step_cost = 0.0;
         let t = Task::from_config(&cfg);
         // Heading East from 10 km South: never arrives in 5 steps.
-        let mut b = EnvBatch::with_starts(
-            t,
-            1,
-            vec![Start {
-                x: -10_000.0,
-                z: 0.0,
-                psi: 1.5 * PI,
-            }],
-        );
+        let mut b = EnvBatch::with_starts(t, 1, vec![Start::at(-10_000.0, 0.0, 1.5 * PI)]);
         let mut out = StepOut::default();
         for _ in 0..5 {
             b.step(&[0], &mut out);
@@ -734,6 +771,7 @@ mod tests {
             ret: vec![s.ret[i]],
             active: vec![s.active[i]],
             episode: vec![s.episode[i]],
+            cond: vec![s.cond[i]],
             starts: Starts::Streams(vec![rngs[i].clone()]),
         }
     }
@@ -840,24 +878,9 @@ mod tests {
     #[test]
     fn restart_at_a_given_start_flies_from_it_and_a_list_batch_cannot_be_reseeded() {
         let t = Task::from_config(&Config::default());
-        let mut b = EnvBatch::with_starts(
-            t.clone(),
-            1,
-            vec![Start {
-                x: 9e3,
-                z: 0.0,
-                psi: 0.0,
-            }],
-        );
+        let mut b = EnvBatch::with_starts(t.clone(), 1, vec![Start::at(9e3, 0.0, 0.0)]);
         assert!(!b.reseed(0, 1));
-        b.restart(
-            0,
-            Some(Start {
-                x: -1500.0,
-                z: 0.0,
-                psi: 0.0,
-            }),
-        );
+        b.restart(0, Some(Start::at(-1500.0, 0.0, 0.0)));
         assert_eq!((b.state.x[0], b.state.steps[0]), (-1500.0, 0));
         let mut out = StepOut::default();
         for _ in 0..3 {
@@ -865,5 +888,117 @@ mod tests {
         }
         assert_eq!(out.finished[0].outcome, Outcome::Success);
         assert_eq!(out.finished[0].steps, 3);
+    }
+
+    fn scenario_task(f: impl Fn(&mut Config)) -> Task {
+        let mut c = Config::default();
+        f(&mut c);
+        c.validate().unwrap();
+        Task::from_config(&c)
+    }
+
+    #[test]
+    fn the_env_with_wind_at_zero_is_the_papers_env_bit_for_bit() {
+        let plain = Task::from_config(&Config::default());
+        let calm = scenario_task(|c| {
+            c.scenario.wind.enabled = true;
+            c.scenario.wind.speed = Some(0.0);
+            c.scenario.wind.direction_deg = Some(37.0);
+            c.scenario.wind.observed = false;
+        });
+        let (mut a, mut b) = (
+            EnvBatch::with_streams(plain, 4, 3),
+            EnvBatch::with_streams(calm, 4, 3),
+        );
+        let (mut oa, mut ob) = (StepOut::default(), StepOut::default());
+        for k in 0..4000 {
+            let act: Vec<usize> = (0..4).map(|i| (k / 9 + i * 2) % 5).collect();
+            a.step(&act, &mut oa);
+            b.step(&act, &mut ob);
+            assert_eq!(a.obs, b.obs);
+            assert_eq!(oa.reward, ob.reward);
+            assert_eq!(oa.finished, ob.finished);
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.state.x), bits(&b.state.x));
+        assert_eq!(bits(&a.state.z), bits(&b.state.z));
+    }
+
+    #[test]
+    fn a_level_arc_in_wind_is_the_air_arc_plus_the_drift() {
+        // Wind 40 m/s blowing East (ψ_W = 3π/2); 30 s of hard left from the origin
+        // area, heading North: the air arc is a circle of radius v/ω, exact.
+        let t = scenario_task(|c| {
+            c.scenario.wind.enabled = true;
+            c.scenario.wind.speed = Some(40.0);
+            c.scenario.wind.direction_deg = Some(270.0);
+        });
+        let omega = t.maneuvers.maneuvers[2].turn_accel / t.v0;
+        let (x0, z0) = (-20_000.0, 3_000.0);
+        let mut b = EnvBatch::with_streams(t.clone(), 1, 1);
+        b.restart(
+            0,
+            Some(Start {
+                cond: b.state.cond[0],
+                ..Start::at(x0, z0, 0.0)
+            }),
+        );
+        let mut out = StepOut::default();
+        for _ in 0..30 {
+            b.step(&[2], &mut out);
+        }
+        let (r, phi) = (t.v0 / omega, omega * 30.0);
+        // Left turn from North: centre to the West (z − r); ψ grows.
+        let (xa, za) = (x0 + r * phi.sin(), z0 - r * (1.0 - phi.cos()));
+        assert!((b.state.x[0] - xa).abs() < 1e-6, "{} vs {xa}", b.state.x[0]);
+        assert!((b.state.z[0] - (za + 40.0 * 30.0)).abs() < 1e-6);
+        assert!((b.state.psi[0] - phi).abs() < 1e-9);
+        // RK4 of the same maneuver with the same drift agrees.
+        let mut c = Config::default();
+        c.scenario.wind.enabled = true;
+        c.env.integrator = Integrator::Rk4;
+        let mut rk = EnvBatch::with_streams(Task::from_config(&c), 1, 1);
+        rk.restart(
+            0,
+            Some(Start {
+                cond: b.state.cond[0],
+                ..Start::at(x0, z0, 0.0)
+            }),
+        );
+        for _ in 0..30 {
+            rk.step(&[2], &mut out);
+        }
+        assert!((rk.state.x[0] - b.state.x[0]).abs() < 0.05);
+        assert!((rk.state.z[0] - b.state.z[0]).abs() < 0.05);
+    }
+
+    #[test]
+    fn approach_success_needs_the_heading_and_the_disk_with_a_wrong_heading_is_not_terminal() {
+        let t = scenario_task(|c| {
+            c.scenario.approach.enabled = true;
+            c.scenario.approach.tolerance_deg = 30.0;
+        });
+        let start = |psi_f_deg: f64| Start {
+            cond: Conditions {
+                psi_f: psi_f_deg.to_radians(),
+                ..Default::default()
+            },
+            ..Start::at(-1500.0, 0.0, 0.0)
+        };
+        // Heading North into the disk: ψ_f = 350° is 10° off (success across the wrap),
+        // ψ_f = 31° is outside the tolerance: the UAV flies on through the disk.
+        for (psi_f, wins) in [(350.0, true), (29.9, true), (31.0, false), (180.0, false)] {
+            let mut b = EnvBatch::with_starts(t.clone(), 1, vec![start(psi_f)]);
+            let mut out = StepOut::default();
+            for _ in 0..3 {
+                b.step(&[0], &mut out);
+            }
+            assert!(b.state.dist[0] <= t.d_min, "inside the disk after 3 steps");
+            assert_eq!(
+                out.finished.first().map(|e| e.outcome),
+                wins.then_some(Outcome::Success),
+                "ψ_f = {psi_f}°"
+            );
+        }
     }
 }

@@ -6,3 +6,4 @@ pub mod env;
 pub mod flight;
 pub mod maneuvers;
 pub mod observation;
+pub mod scenario;

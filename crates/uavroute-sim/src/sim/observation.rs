@@ -3,18 +3,20 @@
 //! the exported TorchScript graph (`export::encode_tensor`, tested equal to
 //! [`Observer::encode`]) and the export sidecar (field names and ranges).
 //!
-//! Raw fields, in this order: `D_T` (m), `ψ_T` (rad), `ψ` (rad) and, for the `area`
-//! encoding, the UAV's position relative to the target `Δx_north`, `Δz_east` (m).
-//! Angles may come in any range: every encoding wraps them itself.
+//! Raw fields, in this order: `D_T` (m), `ψ_T` (rad), `ψ` (rad); for the `area`
+//! encoding the UAV's position relative to the target `Δx_north`, `Δz_east` (m); with
+//! the approach scenario ψ_f (rad); with wind its speed W (m/s) and direction ψ_W
+//! (rad, where it blows to). Angles may come in any range: every encoding wraps them.
 
 use crate::config::Encoding;
+use crate::sim::scenario::{Conditions, Scenario};
 use std::f64::consts::{PI, TAU};
 
-/// The widest raw observation (the `area` encoding's).
-pub const MAX_RAW_DIM: usize = 5;
+/// The widest raw observation (`area` with both scenarios).
+pub const MAX_RAW_DIM: usize = 8;
 
 impl Encoding {
-    /// Names of the raw fields this encoding reads, in order (the sidecar's `raw_fields`).
+    /// Names of the raw fields the base encoding reads, in order.
     pub fn raw_fields(self) -> &'static [&'static str] {
         match self {
             Encoding::Paper | Encoding::Relative => &["d_t_m", "psi_t_rad", "psi_rad"],
@@ -22,12 +24,12 @@ impl Encoding {
         }
     }
 
-    /// Width of the raw observation.
+    /// Width of the base encoding's raw fields.
     pub fn raw_dim(self) -> usize {
         self.raw_fields().len()
     }
 
-    /// Width of the encoded observation (the critic's input).
+    /// Width of the base encoding's output.
     pub fn dim(self) -> usize {
         match self {
             Encoding::Paper | Encoding::Relative => 3,
@@ -67,7 +69,8 @@ pub fn bearing(psi_t: f64, psi: f64) -> f64 {
     wrap_pi(psi_t - psi)
 }
 
-/// Turns a UAV's position and heading into raw fields and encodes them (SPEC §4).
+/// Turns a UAV's position, heading and episode conditions into raw fields and
+/// encodes them (SPEC §4, §10).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observer {
     pub encoding: Encoding,
@@ -75,21 +78,71 @@ pub struct Observer {
     pub d_max: f64,
     /// Position normaliser of the `area` encoding: half the area's side.
     pub half: f64,
+    /// Wind normaliser v0: the wind enters as `W/v0`.
+    pub v0: f64,
+    /// ψ_f fields (approach scenario).
+    pub approach: bool,
+    /// Wind raw fields (wind scenario).
+    pub wind: bool,
+    /// Wind in the encoding (`scenario.wind.observed`).
+    pub wind_observed: bool,
 }
 
 impl Observer {
-    /// The observer of a square area of side `area_size` centred on the target.
-    pub fn new(encoding: Encoding, area_size: f64) -> Observer {
+    /// The observer of a square area of side `area_size` centred on the target, for a
+    /// UAV of speed `v0` under `scenario`.
+    pub fn new(encoding: Encoding, area_size: f64, v0: f64, scenario: &Scenario) -> Observer {
         Observer {
             encoding,
             d_max: area_size * std::f64::consts::SQRT_2,
             half: area_size / 2.0,
+            v0,
+            approach: scenario.approach.is_some(),
+            wind: scenario.wind.is_some(),
+            wind_observed: scenario.wind.is_some_and(|w| w.observed),
         }
     }
 
-    /// Raw fields (eq. 4) of a UAV at North `x`, East `z` with heading ψ, into `raw`
-    /// (`raw_dim` values).
-    pub fn raw(&self, x: f64, z: f64, psi: f64, raw: &mut [f64]) {
+    /// The paper task's observer (no scenario).
+    pub fn plain(encoding: Encoding, area_size: f64) -> Observer {
+        Observer::new(encoding, area_size, 1.0, &Scenario::default())
+    }
+
+    /// Names of the raw fields, in order (the sidecar's `raw_fields`).
+    pub fn raw_fields(&self) -> Vec<&'static str> {
+        let mut f = self.encoding.raw_fields().to_vec();
+        if self.approach {
+            f.push("psi_f_rad");
+        }
+        if self.wind {
+            f.extend(["wind_mps", "wind_dir_rad"]);
+        }
+        f
+    }
+
+    /// Width of the raw observation.
+    pub fn raw_dim(&self) -> usize {
+        self.encoding.raw_dim() + usize::from(self.approach) + 2 * usize::from(self.wind)
+    }
+
+    /// Width of the encoded observation (the critic's input).
+    pub fn dim(&self) -> usize {
+        self.encoding.dim() + 4 * usize::from(self.approach) + 2 * usize::from(self.wind_observed)
+    }
+
+    /// Index of ψ_f in the raw fields (approach scenario).
+    pub fn psi_f_at(&self) -> usize {
+        self.encoding.raw_dim()
+    }
+
+    /// Index of the wind speed in the raw fields (wind scenario; direction follows).
+    pub fn wind_at(&self) -> usize {
+        self.encoding.raw_dim() + usize::from(self.approach)
+    }
+
+    /// Raw fields (eq. 4 and SPEC §10) of a UAV at North `x`, East `z` with heading ψ
+    /// under conditions `c`, into `raw` (`raw_dim` values).
+    pub fn raw(&self, x: f64, z: f64, psi: f64, c: &Conditions, raw: &mut [f64]) {
         raw[0] = x.hypot(z);
         raw[1] = target_azimuth(x, z);
         raw[2] = wrap_2pi(psi);
@@ -97,12 +150,22 @@ impl Observer {
             raw[3] = x;
             raw[4] = z;
         }
+        if self.approach {
+            raw[self.psi_f_at()] = wrap_2pi(c.psi_f);
+        }
+        if self.wind {
+            raw[self.wind_at()] = c.wind_speed;
+            raw[self.wind_at() + 1] = wrap_2pi(c.wind_dir);
+        }
     }
 
     /// Encodes raw fields (any angle range) into `out` (`dim` values):
     /// - `paper`: `[D_T/D_max, wrap(ψ_T)/2π, wrap(ψ)/2π]` (Table III),
     /// - `relative`: `[D_T/D_max, sin Δψ, cos Δψ]`,
-    /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible.
+    /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible;
+    ///
+    /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
+    /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame).
     pub fn encode(&self, raw: &[f64], out: &mut [f32]) {
         out[0] = (raw[0] / self.d_max) as f32;
         match self.encoding {
@@ -120,12 +183,34 @@ impl Observer {
             out[3] = (raw[3] / self.half) as f32;
             out[4] = (raw[4] / self.half) as f32;
         }
+        let mut k = self.encoding.dim();
+        if self.approach {
+            let psi_f = raw[self.psi_f_at()];
+            for a in [psi_f - raw[2], psi_f - raw[1]] {
+                let (s, c) = a.sin_cos();
+                out[k] = s as f32;
+                out[k + 1] = c as f32;
+                k += 2;
+            }
+        }
+        if self.wind_observed {
+            let (w, dir) = (raw[self.wind_at()], raw[self.wind_at() + 1]);
+            let (s, c) = (dir - raw[2]).sin_cos();
+            out[k] = (w / self.v0 * c) as f32;
+            out[k + 1] = (w / self.v0 * s) as f32;
+        }
     }
 
     /// Raw fields and encoding of one UAV, into the rows of a batch's two arrays.
-    pub fn observe(&self, x: f64, z: f64, psi: f64, raw_row: &mut [f32], enc_row: &mut [f32]) {
+    pub fn observe(
+        &self,
+        (x, z, psi): (f64, f64, f64),
+        c: &Conditions,
+        raw_row: &mut [f32],
+        enc_row: &mut [f32],
+    ) {
         let mut raw = [0.0; MAX_RAW_DIM];
-        self.raw(x, z, psi, &mut raw);
+        self.raw(x, z, psi, c, &mut raw);
         self.encode(&raw, enc_row);
         for (dst, &src) in raw_row.iter_mut().zip(&raw) {
             *dst = src as f32;
@@ -134,12 +219,23 @@ impl Observer {
 
     /// Accepted range of every raw field, as the sidecar states it.
     pub fn raw_ranges(&self) -> Vec<String> {
-        self.encoding
-            .raw_fields()
+        self.raw_fields()
             .iter()
             .map(|f| match *f {
                 "d_t_m" => format!("[0, {}] m", self.d_max),
-                "psi_t_rad" | "psi_rad" => "any angle in rad (wrapped inside the graph)".into(),
+                "psi_t_rad" | "psi_rad" | "psi_f_rad" => {
+                    "any angle in rad (wrapped inside the graph)".into()
+                }
+                "wind_mps" if !self.wind_observed => {
+                    "wind speed, m/s (not read: the wind is hidden from this policy)".into()
+                }
+                "wind_dir_rad" if !self.wind_observed => {
+                    "any angle in rad (not read: the wind is hidden from this policy)".into()
+                }
+                "wind_mps" => format!("[0, {}) m/s", self.v0),
+                "wind_dir_rad" => {
+                    "any angle in rad, where the wind blows to (wrapped inside the graph)".into()
+                }
                 _ => format!("[-{h}, {h}] m (inside the area)", h = self.half),
             })
             .collect()
@@ -205,7 +301,7 @@ mod tests {
 
     fn enc(e: Encoding, raw: &[f64]) -> Vec<f32> {
         let mut out = vec![0.0; e.dim()];
-        Observer::new(e, AREA).encode(raw, &mut out);
+        Observer::plain(e, AREA).encode(raw, &mut out);
         out
     }
 
@@ -225,7 +321,7 @@ mod tests {
     }
 
     #[test]
-    fn every_encoding_is_periodic_in_both_angles() {
+    fn every_encoding_is_periodic_in_its_angles() {
         // ψ = −π/2 straight from atan2 must encode as 3π/2 does (0.75 for `paper`).
         let p = enc(Encoding::Paper, &[5000.0, 0.0, -PI / 2.0]);
         assert!((p[2] - 0.75).abs() < 1e-7, "{p:?}");
@@ -243,18 +339,78 @@ mod tests {
                     );
                 }
             }
+            let o = both(e, true);
+            let raw = &[7000.0, 2.0, 5.5, 4000.0, -6000.0, 0.3, 40.0, 4.0][..];
+            let raw = [&raw[..e.raw_dim()], &raw[5..]].concat();
+            let mut base = vec![0.0; o.dim()];
+            o.encode(&raw, &mut base);
+            for k in [1, 2, o.psi_f_at(), o.wind_at() + 1] {
+                let mut r = raw.clone();
+                r[k] -= 3.0 * TAU;
+                let mut got = vec![0.0; o.dim()];
+                o.encode(&r, &mut got);
+                assert!(
+                    got.iter().zip(&base).all(|(a, b)| (a - b).abs() < 1e-5),
+                    "{e:?} field {k}"
+                );
+            }
         }
     }
 
     #[test]
     fn raw_fields_come_from_the_position() {
-        let o = Observer::new(Encoding::Area, AREA);
+        let o = Observer::plain(Encoding::Area, AREA);
         let mut raw = [0.0; MAX_RAW_DIM];
-        o.raw(-5000.0, 2000.0, -0.5, &mut raw);
+        o.raw(-5000.0, 2000.0, -0.5, &Conditions::default(), &mut raw);
         assert!((raw[0] - 5000f64.hypot(2000.0)).abs() < 1e-9);
         assert!((raw[1] - target_azimuth(-5000.0, 2000.0)).abs() < 1e-12);
         assert!((raw[2] - (TAU - 0.5)).abs() < 1e-12);
         assert_eq!((raw[3], raw[4]), (-5000.0, 2000.0));
         assert_eq!(Encoding::Area.raw_fields().len(), Encoding::Area.raw_dim());
+    }
+
+    fn both(encoding: Encoding, observed: bool) -> Observer {
+        let mut c = crate::config::Config::default().scenario;
+        c.approach.enabled = true;
+        c.wind.enabled = true;
+        c.wind.observed = observed;
+        Observer::new(encoding, AREA, 200.0, &Scenario::from_config(&c))
+    }
+
+    #[test]
+    fn scenario_fields_follow_the_base_fields_and_encode_as_the_spec_says() {
+        let o = both(Encoding::Relative, true);
+        assert_eq!(
+            o.raw_fields(),
+            [
+                "d_t_m",
+                "psi_t_rad",
+                "psi_rad",
+                "psi_f_rad",
+                "wind_mps",
+                "wind_dir_rad"
+            ]
+        );
+        assert_eq!((o.raw_dim(), o.dim()), (6, 9));
+        let c = Conditions {
+            psi_f: 1.0,
+            wind_speed: 50.0,
+            wind_dir: PI,
+        };
+        let mut raw = [0.0; MAX_RAW_DIM];
+        // 5 km South of the target (ψ_T = 0), heading West (ψ = π/2).
+        o.raw(-5000.0, 0.0, PI / 2.0, &c, &mut raw);
+        assert_eq!(&raw[3..6], &[1.0, 50.0, PI]);
+        let mut enc = vec![0.0; o.dim()];
+        o.encode(&raw[..o.raw_dim()], &mut enc);
+        let close = |a: f32, b: f64| (a as f64 - b).abs() < 1e-6;
+        assert!(close(enc[3], (1.0 - PI / 2.0).sin()) && close(enc[4], (1.0 - PI / 2.0).cos()));
+        assert!(close(enc[5], 1f64.sin()) && close(enc[6], 1f64.cos()));
+        // Wind blowing South seen from a UAV heading West: across, towards its left
+        // (ψ_W − ψ = +90°), 0.25·v0.
+        assert!(close(enc[7], 0.0) && close(enc[8], 0.25), "{enc:?}");
+        let hidden = both(Encoding::Area, false);
+        assert_eq!((hidden.raw_dim(), hidden.dim()), (8, 9));
+        assert!(hidden.raw_ranges()[7].contains("not read"));
     }
 }

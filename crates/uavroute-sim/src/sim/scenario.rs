@@ -1,0 +1,176 @@
+//! Scenarios beyond the paper (SPEC §10): a required approach heading and a constant
+//! wind. Both are config data (`scenario:`), off by default and combinable; what they
+//! draw per episode travels with the episode's start ([`Conditions`]), so evaluation
+//! lists, checkpoints and Python resets carry it.
+
+use crate::config::ScenarioConfig;
+use crate::sim::observation::wrap_pi;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// Required arrival heading (SPEC §10.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Approach {
+    /// Fixed ψ_f (rad), or `None` for a uniform draw per episode.
+    pub heading: Option<f64>,
+    /// Accepted |wrap(ψ − ψ_f)|, rad.
+    pub tolerance: f64,
+}
+
+/// Constant horizontal wind (SPEC §10.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wind {
+    /// Upper bound of the per-episode speed draw, m/s.
+    pub max_speed: f64,
+    /// Fixed speed, m/s, instead of the draw.
+    pub speed: Option<f64>,
+    /// Fixed direction the wind blows towards (rad, heading convention).
+    pub direction: Option<f64>,
+    /// Whether the critic's encoding contains the wind.
+    pub observed: bool,
+}
+
+/// The scenarios a task runs with.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Scenario {
+    pub approach: Option<Approach>,
+    pub wind: Option<Wind>,
+}
+
+/// What one episode draws beyond its start pose: ψ_f and the wind. All zero when the
+/// scenarios are off.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Conditions {
+    /// Required arrival heading ψ_f, rad.
+    #[serde(default)]
+    pub psi_f: f64,
+    /// Wind speed W, m/s.
+    #[serde(default)]
+    pub wind_speed: f64,
+    /// Direction ψ_W the wind blows towards, rad (heading convention).
+    #[serde(default)]
+    pub wind_dir: f64,
+}
+
+impl Conditions {
+    /// Ground velocity of the wind (North, East), m/s: `W·(cos ψ_W, −sin ψ_W)`, the
+    /// heading convention of eq. 3.
+    pub fn wind_velocity(&self) -> (f64, f64) {
+        let (s, c) = self.wind_dir.sin_cos();
+        (self.wind_speed * c, -self.wind_speed * s)
+    }
+}
+
+impl Scenario {
+    /// The scenarios of a validated config (degrees become radians).
+    pub fn from_config(cfg: &ScenarioConfig) -> Scenario {
+        let a = &cfg.approach;
+        let w = &cfg.wind;
+        Scenario {
+            approach: a.enabled.then(|| Approach {
+                heading: a.heading_deg.map(f64::to_radians),
+                tolerance: a.tolerance_deg.to_radians(),
+            }),
+            wind: w.enabled.then(|| Wind {
+                max_speed: w.max_speed,
+                speed: w.speed,
+                direction: w.direction_deg.map(f64::to_radians),
+                observed: w.observed,
+            }),
+        }
+    }
+
+    /// Draws an episode's conditions after its start pose: ψ_f first, then wind speed
+    /// and direction, each only when the scenario is on and the value is not fixed, so
+    /// the paper task's stream is untouched.
+    pub fn draw(&self, rng: &mut ChaCha8Rng) -> Conditions {
+        let mut c = Conditions::default();
+        if let Some(a) = self.approach {
+            c.psi_f = a.heading.unwrap_or_else(|| rng.gen_range(0.0..TAU));
+        }
+        if let Some(w) = self.wind {
+            c.wind_speed = w.speed.unwrap_or_else(|| rng.gen::<f64>() * w.max_speed);
+            c.wind_dir = w.direction.unwrap_or_else(|| rng.gen_range(0.0..TAU));
+        }
+        c
+    }
+
+    /// The success rule's heading part: true without the approach scenario, else
+    /// `|wrap(ψ − ψ_f)| ≤ tol` (wrap-around at 0/2π included).
+    pub fn heading_ok(&self, psi: f64, c: &Conditions) -> bool {
+        self.approach
+            .is_none_or(|a| wrap_pi(psi - c.psi_f).abs() <= a.tolerance)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::seeding::{stream_rng, Domain};
+
+    fn approach(tol_deg: f64) -> Scenario {
+        let mut c = Config::default().scenario;
+        c.approach.enabled = true;
+        c.approach.tolerance_deg = tol_deg;
+        Scenario::from_config(&c)
+    }
+
+    #[test]
+    fn the_heading_test_holds_at_the_tolerance_edges_and_wraps_at_0_and_2pi() {
+        let s = approach(30.0);
+        let tol = 30f64.to_radians();
+        let at = |psi_f: f64| Conditions {
+            psi_f,
+            ..Default::default()
+        };
+        for psi_f in [0.0, 1.0, TAU - 1e-9, 3.0] {
+            let c = at(psi_f);
+            assert!(s.heading_ok(psi_f + tol - 1e-9, &c));
+            assert!(s.heading_ok(psi_f - tol + 1e-9, &c));
+            assert!(!s.heading_ok(psi_f + tol + 1e-6, &c));
+            assert!(!s.heading_ok(psi_f - tol - 1e-6, &c));
+            // The same headings one turn away.
+            assert!(s.heading_ok(psi_f + tol - 1e-9 + TAU, &c));
+            assert!(!s.heading_ok(psi_f - tol - 1e-6 - TAU, &c));
+        }
+        // ψ_f = 10°, ψ = 350°: 20° apart across North.
+        let c = at(10f64.to_radians());
+        assert!(s.heading_ok(350f64.to_radians(), &c));
+        assert!(!approach(15.0).heading_ok(350f64.to_radians(), &c));
+        assert!(
+            Scenario::default().heading_ok(2.0, &c),
+            "no approach: any heading"
+        );
+    }
+
+    #[test]
+    fn draws_stay_in_range_and_fixed_values_draw_nothing() {
+        let mut c = Config::default().scenario;
+        c.approach.enabled = true;
+        c.wind.enabled = true;
+        let s = Scenario::from_config(&c);
+        let mut rng = stream_rng(1, Domain::TrainEnvs, 0);
+        for _ in 0..2000 {
+            let d = s.draw(&mut rng);
+            assert!((0.0..TAU).contains(&d.psi_f) && (0.0..TAU).contains(&d.wind_dir));
+            assert!((0.0..50.0).contains(&d.wind_speed));
+        }
+        c.approach.heading_deg = Some(90.0);
+        c.wind.speed = Some(20.0);
+        c.wind.direction_deg = Some(180.0);
+        let s = Scenario::from_config(&c);
+        let mut a = stream_rng(1, Domain::TrainEnvs, 0);
+        let b = a.clone();
+        let d = s.draw(&mut a);
+        assert_eq!(a, b, "fixed values consume no randomness");
+        assert!((d.psi_f - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let (wx, wz) = d.wind_velocity();
+        assert!(
+            (wx + 20.0).abs() < 1e-12 && wz.abs() < 1e-9,
+            "blowing South"
+        );
+    }
+}
