@@ -27,6 +27,14 @@ pub struct SimulateArgs {
     /// Start as `north_m,east_m,heading_deg` (heading from North, positive West).
     #[arg(long, value_name = "N,E,DEG", allow_hyphen_values = true)]
     pub start: Option<String>,
+    /// Required arrival heading ψ_f, degrees (approach scenario; default: the seed's
+    /// draw, or scenario.approach.heading_deg).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub arrival_heading: Option<f64>,
+    /// Wind as `speed_mps,direction_deg` (where it blows to; wind scenario; default:
+    /// the seed's draw, or the config's fixed wind).
+    #[arg(long, value_name = "W,DEG", allow_hyphen_values = true)]
+    pub wind: Option<String>,
     /// Trajectory CSV to write.
     #[arg(long, default_value = "trajectory.csv")]
     pub out: PathBuf,
@@ -34,6 +42,32 @@ pub struct SimulateArgs {
     /// scripts/plot_trajectories.py run by `.venv/bin/python` (or $UAVROUTE_PYTHON).
     #[arg(long, value_name = "PNG")]
     pub plot: Option<PathBuf>,
+}
+
+/// `--arrival-heading` and `--wind` on top of the episode's drawn conditions.
+fn set_conditions(a: &SimulateArgs, task: &Task, start: &mut Start) -> Result<()> {
+    let usage = |m: String| crate::config::ConfigError(m);
+    if let Some(h) = a.arrival_heading {
+        if task.scenario.approach.is_none() || !h.is_finite() {
+            bail!(usage(format!(
+                "--arrival-heading {h} needs a finite angle and the approach scenario (scenario.approach.enabled=true)"
+            )));
+        }
+        start.cond.psi_f = h.to_radians();
+    }
+    if let Some(w) = &a.wind {
+        let v: Vec<f64> = w.split(',').filter_map(|p| p.trim().parse().ok()).collect();
+        let ok = v.len() == 2 && v.iter().all(|x| x.is_finite()) && (0.0..task.v0).contains(&v[0]);
+        if task.scenario.wind.is_none() || !ok {
+            bail!(usage(format!(
+                "--wind '{w}' must be speed_mps,direction_deg with 0 <= speed < v0 = {}, and needs the wind scenario (scenario.wind.enabled=true)",
+                task.v0
+            )));
+        }
+        start.cond.wind_speed = v[0];
+        start.cond.wind_dir = v[1].to_radians();
+    }
+    Ok(())
 }
 
 fn parse_start(s: &str) -> Result<Start> {
@@ -60,10 +94,15 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         config: cfg,
     } = a.cfg.policy(&a.policy)?;
     let task = Task::from_config(&cfg);
-    let start = match &a.start {
-        Some(s) => parse_start(s)?,
-        None => episode_starts(&task, a.seed, Domain::Eval, 1)[0],
+    let drawn = episode_starts(&task, a.seed, Domain::Eval, 1)[0];
+    let mut start = match &a.start {
+        Some(s) => Start {
+            cond: drawn.cond,
+            ..parse_start(s)?
+        },
+        None => drawn,
     };
+    set_conditions(&a, &task, &mut start)?;
     let r = rollout::run(&task, policy.as_mut(), vec![start], 1, &[0])?;
     let end = r.ends[0];
     let names = task.maneuvers.names();

@@ -413,4 +413,13 @@ mod tests {
         c.scenario.wind.max_speed = 90.0;
         no_baseline_beats_the_reference(&c);
     }
+
+    #[test]
+    fn no_baseline_beats_the_approach_reference_on_a_fixed_set() {
+        let mut c = crate::config::Config::default();
+        c.scenario.approach.enabled = true;
+        no_baseline_beats_the_reference(&c);
+        c.scenario.wind.enabled = true;
+        no_baseline_beats_the_reference(&c);
+    }
 }

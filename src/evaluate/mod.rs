@@ -1,6 +1,10 @@
 //! Evaluation (paper section IV.C): policies (critic and classical baselines),
 //! rollouts over fixed episodes, the minimum-time reference, and the report.
 
+pub mod approach_reference;
+#[cfg(test)]
+mod brute_force;
+pub mod dubins;
 pub mod eval;
 pub mod load;
 pub mod policy;

@@ -1,6 +1,7 @@
 //! The policy interface shared by the learned critic and the baselines (SPEC §9).
 
 use crate::config::ConfigError;
+use crate::evaluate::dubins::{shortest, Path, Pose};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::env::Task;
 use crate::sim::observation::{bearing, Observations};
@@ -138,15 +139,115 @@ impl Policy for WindPursuitPolicy {
     }
 }
 
+/// The Dubins follower of the approach scenario (SPEC §10.1): at reset it plans the
+/// shortest Dubins path (hard-turn radius) to a point of the approach line — 0.9·D_min
+/// before the target, heading ψ_f, so the path's last metres run inside the disk on
+/// ψ_f — and tracks it with the discrete maneuvers: each decision it turns like
+/// [`PursuitPolicy`] towards the plan's heading one decision ahead. Whole-decision
+/// switching (and any wind) makes the UAV drift off the plan; when it is more than
+/// [`DubinsPolicy::REPLAN_M`] from where the plan says, it replans from where it is.
+pub struct DubinsPolicy {
+    pursuit: PursuitPolicy,
+    radius: f64,
+    /// Ground covered per decision, m.
+    step: f64,
+    /// Distance of the aim point before the target on the approach line, m.
+    lead: f64,
+    psi_f_at: usize,
+    /// Per env: the plan and the decision it was made at.
+    plans: Vec<Option<(Path, u32)>>,
+}
+
+impl DubinsPolicy {
+    /// Drift from the plan that triggers a new plan, m.
+    pub const REPLAN_M: f64 = 100.0;
+
+    /// Fails for a task without the approach scenario (no ψ_f to plan to).
+    pub fn new(task: &Task) -> Result<DubinsPolicy, ConfigError> {
+        if task.scenario.approach.is_none() {
+            return Err(ConfigError(
+                "dubins needs the approach scenario: set scenario.approach.enabled=true (e.g. --config configs/approach.yaml)".into(),
+            ));
+        }
+        let omega = task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .map(|m| (m.turn_accel / task.v0).abs())
+            .fold(0.0, f64::max);
+        Ok(DubinsPolicy {
+            pursuit: PursuitPolicy::new(task),
+            radius: task.v0 / omega,
+            step: task.v0 * task.dt,
+            lead: 0.9 * task.d_min,
+            psi_f_at: task.observer.psi_f_at(),
+            plans: vec![],
+        })
+    }
+
+    /// The plan from a UAV `d` metres from the target on azimuth ψ_T (UAV→target),
+    /// heading ψ, asked to arrive on ψ_f.
+    pub fn plan(&self, d: f64, psi_t: f64, psi: f64, psi_f: f64) -> Path {
+        // The UAV sits at −d·u(ψ_T) from the target, u(a) = (cos a, −sin a).
+        let from = Pose {
+            x: -d * psi_t.cos(),
+            z: d * psi_t.sin(),
+            psi,
+        };
+        let aim = Pose {
+            x: -self.lead * psi_f.cos(),
+            z: self.lead * psi_f.sin(),
+            psi: psi_f,
+        };
+        shortest(from, aim, self.radius)
+    }
+
+    /// Action of env i at decision `k` of its episode, from its raw fields.
+    fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
+        let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
+        let psi_f = o[self.psi_f_at] as f64;
+        let (x, z) = (-d * psi_t.cos(), d * psi_t.sin());
+        let on_plan = self.plans[i].as_ref().is_some_and(|(p, k0)| {
+            let q = p.pose_at(self.step * (k - k0) as f64);
+            k > *k0 && (q.x - x).hypot(q.z - z) <= Self::REPLAN_M
+        });
+        if k == 0 || !on_plan {
+            self.plans[i] = Some((self.plan(d, psi_t, psi, psi_f), k));
+        }
+        let (p, k0) = self.plans[i].as_ref().expect("planned above");
+        let want = p.pose_at(self.step * (k + 1 - k0) as f64).psi;
+        self.pursuit.action_for(bearing(want, psi))
+    }
+}
+
+impl Policy for DubinsPolicy {
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        self.plans.resize(obs.n, None);
+        for (i, a) in actions.iter_mut().enumerate() {
+            *a = self.act_one(i, obs.steps[i], obs.raw_row(i));
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "dubins".into()
+    }
+}
+
 /// Names of the built-in baselines, in report order.
-pub const BASELINES: [&str; 3] = ["pursuit", "random", "wind_pursuit"];
+pub const BASELINES: [&str; 4] = ["pursuit", "random", "wind_pursuit", "dubins"];
 
 /// The baselines that apply to `task` (SPEC §9, §10): pursuit and random always,
-/// wind-corrected pursuit with wind.
+/// wind-corrected pursuit with wind, the Dubins follower with the approach heading.
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
+    let sc = &task.scenario;
     BASELINES
         .into_iter()
-        .filter(|&b| b != "wind_pursuit" || task.scenario.wind.is_some())
+        .filter(|&b| match b {
+            "wind_pursuit" => sc.wind.is_some(),
+            "dubins" => sc.approach.is_some(),
+            _ => true,
+        })
         .collect()
 }
 
@@ -161,6 +262,7 @@ pub fn baseline(
         "pursuit" => Box::new(PursuitPolicy::new(task)),
         "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), seed)),
         "wind_pursuit" => Box::new(WindPursuitPolicy::new(task)?),
+        "dubins" => Box::new(DubinsPolicy::new(task)?),
         _ => return Ok(None),
     }))
 }
@@ -204,10 +306,67 @@ mod tests {
             assert!(gx * ux + gz * uz > 0.0);
         }
         assert!(WindPursuitPolicy::new(&Task::from_config(&Config::default())).is_err());
-        assert_eq!(applicable_baselines(&task), BASELINES);
+        assert_eq!(
+            applicable_baselines(&task),
+            ["pursuit", "random", "wind_pursuit"]
+        );
         assert_eq!(
             applicable_baselines(&Task::from_config(&Config::default())),
             ["pursuit", "random"]
         );
+    }
+
+    #[test]
+    fn the_dubins_follower_flies_its_plan_and_arrives_on_the_heading() {
+        use crate::sim::env::{EnvBatch, Outcome, Start, StepOut};
+        let mut c = Config::default();
+        c.scenario.approach.enabled = true;
+        let task = Task::from_config(&c);
+        let mut p = DubinsPolicy::new(&task).unwrap();
+        // On the approach line, aligned: straight on.
+        let straight = p.plan(5000.0, 0.0, 0.0, 0.0);
+        assert!((straight.length() - 4100.0).abs() < 1e-6, "{straight:?}");
+        // 10 km South heading North, asked to arrive heading South (ψ_f = π): a
+        // half turn is needed before the target; the follower must get there.
+        let mut start = Start::at(-10_000.0, 0.0, 0.0);
+        start.cond.psi_f = std::f64::consts::PI;
+        for psi_f in [std::f64::consts::PI, 1.0, 4.0] {
+            start.cond.psi_f = psi_f;
+            let mut b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
+            let mut out = StepOut::default();
+            let mut actions = [0usize];
+            while b.any_active() {
+                p.act(&b.observations(), &mut actions).unwrap();
+                b.step(&actions, &mut out);
+                if let Some(e) = out.finished.first() {
+                    assert_eq!(e.outcome, Outcome::Success, "ψ_f = {psi_f}");
+                    let off = crate::sim::observation::wrap_pi(e.psi - psi_f).abs();
+                    assert!(off <= 30f64.to_radians() && e.north.hypot(e.east) <= 1000.0);
+                    // No slower than the Dubins path to the aim point plus 6 decisions
+                    // (whole-decision switching costs up to one per turn, and the
+                    // replanned path's start chatters between slight turns).
+                    let plan = shortest(
+                        Pose {
+                            x: -10_000.0,
+                            z: 0.0,
+                            psi: 0.0,
+                        },
+                        Pose {
+                            x: -900.0 * psi_f.cos(),
+                            z: 900.0 * psi_f.sin(),
+                            psi: psi_f,
+                        },
+                        p.radius,
+                    );
+                    assert!(
+                        (e.steps as f64) <= plan.length() / 200.0 + 6.0,
+                        "{} steps, plan {} s, ψ_f {psi_f}",
+                        e.steps,
+                        plan.length() / 200.0
+                    );
+                }
+            }
+        }
+        assert!(DubinsPolicy::new(&Task::from_config(&Config::default())).is_err());
     }
 }

@@ -16,6 +16,7 @@
 //! trochoids, sampled as before; a straight leg stays a ground line at `v·u(ψ) + W`.
 
 use crate::config::Config;
+use crate::evaluate::approach_reference::{ApproachReference, ALGORITHM as APPROACH_ALGORITHM};
 use crate::sim::env::{Start, Task};
 use crate::sim::flight::{level_arc, FlightState};
 use std::f64::consts::TAU;
@@ -327,13 +328,31 @@ impl Reference {
     }
 }
 
-/// Reference times of every start (None where no path can win), computed in chunks
+/// Reference times of every start (None where no path can win): the approach
+/// reference with the approach scenario, else the point reference; computed in chunks
 /// with `progress(done)` after each.
 pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> Vec<Option<f64>> {
-    let r = Reference::new(task);
+    let point = Reference::new(task);
+    let approach = ApproachReference::new(task);
+    let solve = |s: Start| match &approach {
+        Some(a) => a.solve(s),
+        None => point.solve(s).map(|p| p.time),
+    };
+    // Episodes are independent: blocks of 100 per core, solved on scoped threads.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = Vec::with_capacity(starts.len());
-    for chunk in starts.chunks(100) {
-        out.extend(chunk.iter().map(|&s| r.solve(s).map(|p| p.time)));
+    for block in starts.chunks(100 * cores) {
+        let parts: Vec<Vec<Option<f64>>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = block
+                .chunks(100)
+                .map(|c| sc.spawn(|| c.iter().map(|&s| solve(s)).collect::<Vec<_>>()))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a reference thread panicked"))
+                .collect()
+        });
+        out.extend(parts.into_iter().flatten());
         progress(out.len());
     }
     out
@@ -351,7 +370,7 @@ pub fn cached_times(
     progress: impl FnMut(usize),
 ) -> Vec<Option<f64>> {
     let key = format!(
-        "{ALGORITHM}|{}|{}|{}|{eval_seed}|{}",
+        "{ALGORITHM}|{APPROACH_ALGORITHM}|{}|{}|{}|{eval_seed}|{}",
         serde_yaml::to_string(&cfg.env).unwrap_or_default(),
         serde_yaml::to_string(&cfg.maneuvers).unwrap_or_default(),
         serde_yaml::to_string(&cfg.scenario).unwrap_or_default(),
@@ -380,96 +399,15 @@ pub fn cached_times(
 mod tests {
     use super::*;
     use crate::config::Config;
+    use crate::evaluate::brute_force::{brute_force_full, brute_force_structured, check};
     use crate::seeding::Domain;
     use crate::sim::env::episode_starts;
-    use crate::sim::env::{EnvBatch, Outcome, StepOut};
     use crate::sim::observation::{bearing, target_azimuth};
 
     fn task(area: f64) -> Task {
         let mut c = Config::default();
         c.env.area_size = area;
         Task::from_config(&c)
-    }
-
-    /// Steps of one discrete action sequence, success checked at each step.
-    fn fly(task: &Task, start: Start, actions: &[usize]) -> Option<u32> {
-        let mut b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
-        let mut out = StepOut::default();
-        for (k, &a) in actions.iter().enumerate() {
-            b.step(&[a], &mut out);
-            if let Some(e) = out.finished.first() {
-                return (e.outcome == Outcome::Success).then_some(k as u32 + 1);
-            }
-        }
-        None
-    }
-
-    /// Fewest steps over every sequence `turn^a, opposite turn^b, level^c`
-    /// (hard turns, a, b ≤ 40, 120 steps at most).
-    fn brute_force_structured(task: &Task, start: Start) -> Option<u32> {
-        let mut best: Option<u32> = None;
-        for (turn, back) in [(2usize, 1usize), (1, 2)] {
-            for a in 0..=40 {
-                for b in 0..=40 {
-                    let mut seq = vec![turn; a];
-                    seq.extend(std::iter::repeat_n(back, b));
-                    seq.resize(120, 0);
-                    if let Some(s) = fly(task, start, &seq) {
-                        best = Some(best.map_or(s, |x| x.min(s)));
-                    }
-                }
-            }
-        }
-        best
-    }
-
-    /// Fewest steps over all hard-left / hard-right / level sequences up to
-    /// `max_depth` (depth-first, pruned by the straight-line lower bound).
-    fn brute_force_full(task: &Task, start: Start, max_depth: u32) -> Option<u32> {
-        let mut best = max_depth + 1;
-        let b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
-        dfs(&b, 0, &mut best);
-        (best <= max_depth).then_some(best)
-    }
-
-    fn dfs(b: &EnvBatch, depth: u32, best: &mut u32) {
-        let t = &b.task;
-        // The ground speed is at most v0 + W: a bound that holds in wind too.
-        let speed = t.v0 + b.state.cond[0].wind_speed;
-        let remaining = ((b.state.dist[0] - t.d_min) / (speed * t.dt))
-            .ceil()
-            .max(1.0) as u32;
-        if depth + remaining >= *best {
-            return;
-        }
-        for a in [0usize, 1, 2] {
-            let mut c = b.clone();
-            let mut out = StepOut::default();
-            c.step(&[a], &mut out);
-            match out.finished.first().map(|e| e.outcome) {
-                Some(Outcome::Success) => *best = (*best).min(depth + 1),
-                Some(_) => {}
-                None => dfs(&c, depth + 1, best),
-            }
-        }
-    }
-
-    fn check(rt: Option<f64>, bs: Option<u32>, dt: f64, what: &str, s: Start) {
-        match (rt, bs) {
-            (Some(rt), Some(bs)) => {
-                let bt = bs as f64 * dt;
-                assert!(
-                    rt <= bt + 1e-6,
-                    "reference {rt} s slower than {what} {bt} s at {s:?}"
-                );
-                assert!(
-                    bt <= rt + 3.0 * dt,
-                    "reference {rt} s far below {what} {bt} s at {s:?}"
-                );
-            }
-            (None, None) => {}
-            (a, b) => panic!("reference {a:?} vs {what} {b:?} at {s:?}"),
-        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use crate::evaluate::policy::Policy;
 
 use crate::sim::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
+use crate::sim::scenario::Conditions;
 use anyhow::Result;
 use std::collections::HashMap;
 
@@ -23,6 +24,8 @@ pub struct TrajPoint {
 pub struct Rollout {
     pub ends: Vec<EpisodeEnd>,
     pub trajectories: HashMap<usize, Vec<TrajPoint>>,
+    /// The scenario conditions (ψ_f, wind) of the recorded episodes.
+    pub conditions: HashMap<usize, Conditions>,
 }
 
 /// Runs `policy` on every start, `num_envs` at a time; records the trajectories of
@@ -36,6 +39,10 @@ pub fn run(
 ) -> Result<Rollout> {
     let n_eps = starts.len();
     let n = num_envs.min(n_eps).max(1);
+    let conditions = record
+        .iter()
+        .filter_map(|&i| starts.get(i).map(|s| (i, s.cond)))
+        .collect();
     let mut batch = EnvBatch::with_starts(task.clone(), n, starts);
     let mut actions = vec![0usize; n];
     let mut out = StepOut::default();
@@ -64,6 +71,7 @@ pub fn run(
     Ok(Rollout {
         ends,
         trajectories: traj,
+        conditions,
     })
 }
 
@@ -119,8 +127,11 @@ pub fn trajectories_json(
         .iter()
         .map(|&i| {
             let e = roll.ends[i];
+            let c = roll.conditions.get(&i).copied().unwrap_or_default();
             serde_json::json!({
                 "episode": i, "outcome": e.outcome.name(), "steps": e.steps, "return": e.ret,
+                "psi_f": task.scenario.approach.map(|_| c.psi_f),
+                "wind": task.scenario.wind.map(|_| [c.wind_speed, c.wind_dir]),
                 "reference_s": reference.and_then(|r| r[i]),
                 "points": roll.trajectories.get(&i),
             })

@@ -168,15 +168,60 @@ impl Batch {
         )
     }
 
-    fn start_of(starts: &PyReadonlyArray2<f64>, i: usize) -> PyResult<Start> {
+    /// Columns of a start row: the pose, then what the scenarios draw per episode.
+    fn start_fields(&self) -> Vec<&'static str> {
+        let sc = &self.env.task.scenario;
+        let mut f = vec!["north_m", "east_m", "heading_rad"];
+        if sc.approach.is_some() {
+            f.push("psi_f_rad");
+        }
+        if sc.wind.is_some() {
+            f.extend(["wind_mps", "wind_dir_rad"]);
+        }
+        f
+    }
+
+    /// A start's row in [`Self::start_fields`] order.
+    fn start_row(&self, s: &Start) -> Vec<f64> {
+        let sc = &self.env.task.scenario;
+        let mut row = vec![s.x, s.z, s.psi];
+        if sc.approach.is_some() {
+            row.push(s.cond.psi_f);
+        }
+        if sc.wind.is_some() {
+            row.extend([s.cond.wind_speed, s.cond.wind_dir]);
+        }
+        row
+    }
+
+    fn start_of(&self, starts: &PyReadonlyArray2<f64>, i: usize) -> PyResult<Start> {
         let a = starts.as_array();
-        let (x, z, psi) = (a[[i, 0]], a[[i, 1]], a[[i, 2]]);
-        if !(x.is_finite() && z.is_finite() && psi.is_finite()) {
+        let row: Vec<f64> = a.row(i).to_vec();
+        let fields = self.start_fields();
+        if !row.iter().all(|v| v.is_finite()) {
             return Err(PyValueError::new_err(format!(
-                "start {i} = ({x}, {z}, {psi}) must be finite (north_m, east_m, heading_rad)"
+                "start {i} = {row:?} must be finite ({})",
+                fields.join(", ")
             )));
         }
-        Ok(Start::at(x, z, psi))
+        let mut s = Start::at(row[0], row[1], row[2]);
+        let mut k = 3;
+        if self.env.task.scenario.approach.is_some() {
+            s.cond.psi_f = row[k];
+            k += 1;
+        }
+        if let Some(w) = self.env.task.scenario.wind {
+            let limit = self.env.task.v0;
+            if !(0.0..limit).contains(&row[k]) {
+                return Err(PyValueError::new_err(format!(
+                    "start {i}: wind_mps = {} must be in [0, v0 = {limit}) (max_speed of the config: {})",
+                    row[k], w.max_speed
+                )));
+            }
+            s.cond.wind_speed = row[k];
+            s.cond.wind_dir = row[k + 1];
+        }
+        Ok(s)
     }
 }
 
@@ -231,10 +276,13 @@ impl Batch {
             )));
         }
         if let Some(s) = &starts {
-            if s.shape() != [n, 3] {
+            let fields = self.start_fields();
+            if s.shape() != [n, fields.len()] {
                 return Err(PyValueError::new_err(format!(
-                    "starts has shape {:?}; give ({n}, 3): north_m, east_m, heading_rad per env",
-                    s.shape()
+                    "starts has shape {:?}; give ({n}, {}): {} per env",
+                    s.shape(),
+                    fields.len(),
+                    fields.join(", ")
                 )));
             }
         }
@@ -247,7 +295,7 @@ impl Batch {
         let mut chosen = vec![None; n];
         if let Some(s) = &starts {
             for (i, c) in chosen.iter_mut().enumerate().filter(|(i, _)| mask[*i]) {
-                *c = Some(Self::start_of(s, i)?);
+                *c = Some(self.start_of(s, i)?);
             }
         }
         for i in (0..n).filter(|&i| mask[i]) {
@@ -332,7 +380,8 @@ impl Batch {
         self.env.state.steps.clone()
     }
 
-    /// `n` episode starts (north_m, east_m, heading_rad) of `domain` under `seed`:
+    /// `n` episode starts (`start_fields` columns: north_m, east_m, heading_rad, then
+    /// the scenarios' psi_f_rad, wind_mps, wind_dir_rad) of `domain` under `seed`:
     /// with domain "eval" and `eval.seed`, the episodes `uavroute eval` runs.
     #[pyo3(signature = (n, seed, domain="eval"))]
     fn episode_starts<'py>(
@@ -343,10 +392,17 @@ impl Batch {
         domain: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let starts = episode_starts(&self.env.task, seed, parse_domain(domain)?, n);
-        let rows: Vec<f64> = starts.iter().flat_map(|s| [s.x, s.z, s.psi]).collect();
-        Ok(Array2::from_shape_vec((n, 3), rows)
-            .expect("n×3")
+        let w = self.start_fields().len();
+        let rows: Vec<f64> = starts.iter().flat_map(|s| self.start_row(s)).collect();
+        Ok(Array2::from_shape_vec((n, w), rows)
+            .expect("n rows of start_fields")
             .into_pyarray(py))
+    }
+
+    /// Column names of a start row (`episode_starts`, `reset(starts=…)`).
+    #[getter(start_fields)]
+    fn start_fields_py(&self) -> Vec<&'static str> {
+        self.start_fields()
     }
 
     #[getter]
@@ -421,6 +477,14 @@ impl Batch {
         d.set_item("dt_s", t.dt)?;
         d.set_item("v0_mps", t.v0)?;
         d.set_item("d_max_m", t.observer.d_max)?;
+        d.set_item("approach", t.scenario.approach.is_some())?;
+        d.set_item("wind", t.scenario.wind.is_some())?;
+        d.set_item("wind_observed", t.observer.wind_observed)?;
+        let w_max = t
+            .scenario
+            .wind
+            .map_or(0.0, |w| w.speed.unwrap_or(w.max_speed));
+        d.set_item("wind_max_mps", w_max)?;
         Ok(d)
     }
 }

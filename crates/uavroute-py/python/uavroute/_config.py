@@ -68,13 +68,15 @@ def observation_spaces(core: _native.Batch) -> tuple[spaces.Box, spaces.Box]:
     """
     t = core.task
     two_pi = np.float32(2 * np.pi)
+    w_max = t["wind_max_mps"]
     if core.all_level:
-        p = (t["area_half_m"] + t["v0_mps"] * t["dt_s"]) * (1 + 1e-6)
+        # One decision's flight past the wall, the wind's drift included.
+        p = (t["area_half_m"] + (t["v0_mps"] + w_max) * t["dt_s"]) * (1 + 1e-6)
     else:
         p = np.inf
     d = np.hypot(p, p)
-    raw_high = [d, two_pi, two_pi, p, p][: core.raw_dim]
-    raw_low = [0.0, 0.0, 0.0, -p, -p][: core.raw_dim]
+    raw_high = [d, two_pi, two_pi, p, p][: 5 if core.encoding == "area" else 3]
+    raw_low = [0.0, 0.0, 0.0, -p, -p][: len(raw_high)]
     dn = d / t["d_max_m"]
     pn = p / t["area_half_m"]
     if core.encoding == "paper":
@@ -83,6 +85,14 @@ def observation_spaces(core: _native.Batch) -> tuple[spaces.Box, spaces.Box]:
         low, high = [0.0, -1.0, -1.0], [dn, 1.0, 1.0]
     if core.encoding == "area":
         low, high = low + [-pn, -pn], high + [pn, pn]
+    if t["approach"]:
+        raw_low, raw_high = raw_low + [0.0], raw_high + [two_pi]
+        low, high = low + [-1.0] * 4, high + [1.0] * 4
+    if t["wind"]:
+        raw_low, raw_high = raw_low + [0.0, 0.0], raw_high + [w_max, two_pi]
+    if t["wind_observed"]:
+        wn = w_max / t["v0_mps"]
+        low, high = low + [-wn, -wn], high + [wn, wn]
     box = lambda lo, hi: spaces.Box(  # noqa: E731
         np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32
     )

@@ -24,13 +24,13 @@ OUTCOMES: tuple[str, ...] = tuple(_native.OUTCOMES)
 _OUTCOME_NAMES = np.array(OUTCOMES, dtype=object)
 
 
-def _one_start(start: Any) -> np.ndarray:
+def _one_start(start: Any, fields: list[str]) -> np.ndarray:
     s = np.asarray(start, dtype=np.float64)
-    if s.shape != (3,):
+    if s.shape != (len(fields),):
         raise ValueError(
-            f"options['start'] must be (north_m, east_m, heading_rad), got shape {s.shape}"
+            f"options['start'] must be ({', '.join(fields)}), got shape {s.shape}"
         )
-    return s.reshape(1, 3)
+    return s.reshape(1, len(fields))
 
 
 class UavRouteEnv(gym.Env):
@@ -60,7 +60,7 @@ class UavRouteEnv(gym.Env):
         super().reset(seed=seed)
         start = None
         if options and "start" in options:
-            start = _one_start(options["start"])
+            start = _one_start(options["start"], self._core.start_fields)
         obs, raw = self._core.reset([seed], start)
         return obs[0], {"raw_obs": raw[0]}
 
@@ -83,8 +83,10 @@ class UavRouteEnv(gym.Env):
         return self._core.flight_states()[0]
 
     def episode_starts(self, n: int, seed: int | None = None, domain: str = "eval") -> np.ndarray:
-        """Starts ``(n, 3)`` of ``domain`` ("eval", "heldout", "train"); with "eval" and
-        the default ``seed`` (``eval.seed``), exactly the episodes ``uavroute eval`` runs."""
+        """Starts ``(n, len(start_fields))`` of ``domain`` ("eval", "heldout", "train"):
+        north_m, east_m, heading_rad, then the scenarios' psi_f_rad, wind_mps,
+        wind_dir_rad. With "eval" and the default ``seed`` (``eval.seed``), exactly the
+        episodes ``uavroute eval`` runs."""
         return self._core.episode_starts(n, _default_seed(self, seed, domain), domain)
 
 
@@ -211,7 +213,7 @@ class UavRouteVectorEnv(VectorEnv):
         return self._core.flight_states()
 
     def episode_starts(self, n: int, seed: int | None = None, domain: str = "eval") -> np.ndarray:
-        """Starts ``(n, 3)`` of ``domain``; see :meth:`UavRouteEnv.episode_starts`."""
+        """Starts of ``domain``; see :meth:`UavRouteEnv.episode_starts`."""
         return self._core.episode_starts(n, _default_seed(self, seed, domain), domain)
 
 

@@ -352,6 +352,7 @@ impl EnvBatch {
     pub fn observations(&self) -> Observations<'_> {
         Observations {
             n: self.len(),
+            steps: &self.state.steps,
             raw: &self.obs_raw,
             raw_dim: self.task.raw_dim(),
             encoded: &self.obs,

@@ -247,6 +247,9 @@ impl Observer {
 #[derive(Debug, Clone, Copy)]
 pub struct Observations<'a> {
     pub n: usize,
+    /// Decisions taken so far in each env's episode (0 right after a reset): lets a
+    /// planning baseline tell a new episode from the next decision of the last one.
+    pub steps: &'a [u32],
     /// `[n, raw_dim]`: D_T m, ψ_T rad, ψ rad (and the position for `area`).
     pub raw: &'a [f32],
     pub raw_dim: usize,

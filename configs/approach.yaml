@@ -1,0 +1,12 @@
+# Approach heading (SPEC §10.1, docs/scenarios.md): each episode draws a required
+# arrival heading psi_f uniform in [0°, 360°); success needs D_T <= D_min and the
+# heading within 30° of psi_f. Inside the disk on a wrong heading the UAV flies on.
+# Keys not listed take configs/default.yaml's values.
+scenario:
+  approach:
+    enabled: true
+    heading_deg: null
+    tolerance_deg: 30.0
+
+observation:
+  encoding: area
