@@ -10,3 +10,11 @@ scenario:
 
 observation:
   encoding: area
+
+agent:
+  hidden: [128, 128]
+  lr_decay_steps: 200000
+
+training:
+  episodes: 6000
+  heldout_every: 100

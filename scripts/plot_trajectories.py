@@ -4,7 +4,9 @@
     python scripts/plot_trajectories.py trajectories.json --out docs/img/trajectories [--episodes 0 1 2 3]
 
 Top row: the path in the East-North plane (East right, North up), coloured by maneuver,
-with the start (red dot), the target (green dot) and its D_min circle (blue dashes).
+with the start (red dot), the target (green dot) and its D_min circle (blue dashes);
+with the approach scenario the required arrival heading psi_f as a green arrow at the
+target, with wind the wind as a black arrow in the corner (labelled with its speed).
 Bottom row: the reward of every step. Writes <out>.png and <out>.svg.
 """
 import argparse
@@ -17,6 +19,28 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 COLORS = ["tab:gray", "tab:red", "tab:blue", "tab:orange", "tab:cyan", "tab:purple", "tab:green"]
+
+
+def east_north(psi):
+    """Unit vector of heading psi (from North, positive West) in the (East, North) plot."""
+    return -np.sin(psi), np.cos(psi)
+
+
+def draw_scenario(ax, e, span_km):
+    """The episode's psi_f (arrow at the target) and wind (arrow in the corner)."""
+    if e.get("psi_f") is not None:
+        dx, dy = east_north(e["psi_f"])
+        L = 0.12 * span_km
+        ax.annotate("", xy=(L * dx, L * dy), xytext=(0, 0),
+                    arrowprops=dict(arrowstyle="-|>", color="green", lw=2))
+    if e.get("wind") is not None:
+        speed, direction = e["wind"]
+        dx, dy = east_north(direction)
+        c, L = (0.12, 0.88), 0.07
+        ax.annotate("", xy=(c[0] + L * dx, c[1] + L * dy), xytext=(c[0] - L * dx, c[1] - L * dy),
+                    xycoords="axes fraction", arrowprops=dict(arrowstyle="-|>", color="black", lw=2))
+        ax.text(c[0], c[1] - 0.11, f"wind {speed:.0f} m/s", transform=ax.transAxes,
+                ha="center", fontsize=8)
 
 
 def pick(episodes, n):
@@ -64,6 +88,8 @@ def main():
         ax.plot(0, 0, "o", color="green", ms=7)
         circle = plt.Circle((0, 0), doc["d_min"] / 1000, fill=False, ls="--", color="blue")
         ax.add_patch(circle)
+        span = max(np.ptp(east), np.ptp(north), 2 * doc["d_min"]) / 1000
+        draw_scenario(ax, e, span)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("East (km)")
         ax.set_ylabel("North (km)")

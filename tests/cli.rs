@@ -67,6 +67,43 @@ fn bad_policies_and_checkpoints_are_explained() {
 }
 
 #[test]
+fn bad_scenario_values_and_baselines_that_do_not_apply_exit_2() {
+    for (set, key) in [
+        (
+            "scenario.approach.tolerance_deg=0",
+            "scenario.approach.tolerance_deg",
+        ),
+        (
+            "scenario.approach.tolerance_deg=180",
+            "scenario.approach.tolerance_deg",
+        ),
+        ("scenario.wind.max_speed=200", "scenario.wind.max_speed"),
+        (
+            "scenario.wind.direction_deg=.nan",
+            "scenario.wind.direction_deg",
+        ),
+        ("scenario.wind.blows=1", "blows"),
+    ] {
+        assert_usage_error(&["train", "--set", set, "--out", "/tmp/never-scn"], key);
+    }
+    assert!(!std::path::Path::new("/tmp/never-scn").exists());
+    assert_usage_error(
+        &["eval", "--policy", "wind_pursuit"],
+        "scenario.wind.enabled",
+    );
+    assert_usage_error(
+        &["simulate", "--policy", "dubins"],
+        "scenario.approach.enabled",
+    );
+    assert_usage_error(
+        &["simulate", "--arrival-heading", "90"],
+        "approach scenario",
+    );
+    let wind = ["--set", "scenario.wind.enabled=true"];
+    assert_usage_error(&["simulate", wind[0], wind[1], "--wind", "250,0"], "--wind");
+}
+
+#[test]
 fn simulate_writes_a_trajectory() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("t.csv");

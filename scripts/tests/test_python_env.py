@@ -136,6 +136,61 @@ def test_episodes_equal_the_rust_binary_step_for_step(tmp_path, start):
     assert abs(total - ret) < 1e-3
 
 
+SCENARIOS = {"scenario__approach__enabled": True, "scenario__wind__enabled": True}
+
+
+@pytest.mark.parametrize("observed", [True, False])
+def test_scenario_envs_pass_the_checker_and_stay_in_their_spaces(observed):
+    kw = dict(SCENARIOS, scenario__wind__observed=observed, observation__encoding="area")
+    env = uavroute.make_env(**kw)
+    check_env(env, skip_render_check=True)
+    assert env.raw_fields[-3:] == ["psi_f_rad", "wind_mps", "wind_dir_rad"]
+    assert env.observation_space.shape == ((5 + 4 + 2 * observed),)
+    vec = uavroute.make_vec_env(16, **kw, env__area_size=12000.0)
+    obs, info = vec.reset(seed=2)
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        obs, _, _, _, info = vec.step(rng.integers(0, 5, size=16))
+        assert all(vec.single_observation_space.contains(o) for o in obs)
+    starts = vec.episode_starts(50)
+    assert starts.shape == (50, 6)
+    assert (starts[:, 4] >= 0).all() and (starts[:, 4] < 50).all()
+
+
+@pytest.mark.parametrize("start", [(12000.0, -8000.0, 30.0), (-9000.0, 3000.0, 250.0)])
+def test_scenario_episodes_equal_the_rust_binary_step_for_step(tmp_path, start):
+    out = tmp_path / "traj.csv"
+    args = ["simulate", "--policy", "pursuit", "--start", ",".join(map(str, start)), "--out", out,
+            "--arrival-heading", "100", "--wind", "35,200",
+            "--set", "scenario.approach.enabled=true", "--set", "scenario.wind.enabled=true"]
+    line = run_cli(*args).stdout.strip().splitlines()[0]
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    env = uavroute.make_env(**SCENARIOS)
+    names = env.action_names
+    env.reset(options={"start": (start[0], start[1], math.radians(start[2]), math.radians(100), 35.0, math.radians(200))})
+    for k, row in enumerate(rows[1:], start=1):
+        _, reward, terminated, truncated, info = env.step(names.index(row["action"]))
+        north, east, _, _, _, _ = env.flight_state()
+        if not (terminated or truncated):
+            assert abs(north - float(row["north_m"])) < 1e-3 and abs(east - float(row["east_m"])) < 1e-3, k
+        assert abs(reward - float(row["reward"])) < 1e-6, k
+        if terminated or truncated:
+            assert f"{info['outcome']} after {k} steps" in line, (line, info, k)
+            break
+    else:
+        pytest.fail("the Python episode did not end where the binary's did")
+
+
+def test_a_start_row_of_the_wrong_width_names_the_columns():
+    env = uavroute.make_env(**SCENARIOS)
+    with pytest.raises(ValueError, match="psi_f_rad, wind_mps, wind_dir_rad"):
+        env.reset(options={"start": (1000.0, 2000.0, 0.0)})
+    vec = uavroute.make_vec_env(2, **SCENARIOS)
+    with pytest.raises(ValueError, match="wind_mps"):
+        vec.reset(options={"starts": np.array([[9e3, 0, 0, 0, 250.0, 0], [9e3, 0, 0, 0, 1.0, 0]])})
+
+
 def fly_first_episodes(vec, policy, starts):
     """Each env flies the episode starting at its row of `starts` under `policy(raw)`;
     returns outcome names, step counts and returns per episode."""

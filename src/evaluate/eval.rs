@@ -360,6 +360,7 @@ mod tests {
             north: 0.0,
             east: 0.0,
             psi: 0.0,
+            cond: Default::default(),
         }
     }
 

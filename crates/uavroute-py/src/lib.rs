@@ -139,7 +139,10 @@ impl Batch {
         let mut raw = [0.0; uavroute_sim::sim::observation::MAX_RAW_DIM];
         for e in &self.out.finished {
             self.outcome[e.env] = e.outcome.code() as i8;
-            self.env.task.observer.raw(e.north, e.east, e.psi, &mut raw);
+            self.env
+                .task
+                .observer
+                .raw(e.north, e.east, e.psi, &e.cond, &mut raw);
             for (dst, &src) in self.final_raw[e.env * r..(e.env + 1) * r]
                 .iter_mut()
                 .zip(&raw)

@@ -211,6 +211,8 @@ pub struct EpisodeEnd {
     pub north: f64,
     pub east: f64,
     pub psi: f64,
+    /// The episode's scenario conditions (ψ_f, wind).
+    pub cond: Conditions,
 }
 
 /// Per-env results of one lockstep step. Rows of idle envs are left untouched
@@ -582,6 +584,7 @@ impl EnvBatch {
                 north: self.state.x[i],
                 east: self.state.z[i],
                 psi: self.state.psi[i],
+                cond: self.state.cond[i],
             });
             match self.autoreset {
                 Autoreset::SameStep => self.reset(i),
