@@ -26,6 +26,8 @@ reward:
   v_max: 200.0          # m/s
   step_cost: 0.8        # subtracted from every non-terminal step: minimum time made explicit;
                         # without it circling the target is free and learning collapses
+  potential: distance   # progress measured in: distance (eq. 8) | dubins (approach scenario:
+                        # the shortest Dubins path to the approach line, which sees psi_f)
 
 observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]

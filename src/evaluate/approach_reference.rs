@@ -15,7 +15,7 @@
 //! at T (the disk centred at −W·T), scanned and bisected over T; the area test uses the
 //! ground positions `air + W·t`.
 
-use crate::evaluate::dubins::{all_paths, shortest_length, Path, Pose};
+use crate::sim::dubins::{all_paths, shortest_length, Path, Pose};
 use crate::sim::env::{Start, Task};
 
 /// Names the search in the cache key (see `reference::ALGORITHM`).
@@ -57,17 +57,11 @@ impl ApproachReference {
     /// From the task; `None` without the approach scenario.
     pub fn new(task: &Task) -> Option<ApproachReference> {
         let a = task.scenario.approach?;
-        let omega = task
-            .maneuvers
-            .maneuvers
-            .iter()
-            .map(|m| (m.turn_accel / task.v0).abs())
-            .fold(0.0, f64::max);
         Some(ApproachReference {
             half: task.half,
             d_min: task.d_min,
             v: task.v0,
-            radius: task.v0 / omega,
+            radius: task.turn_radius,
             tolerance: a.tolerance,
             wind_on: task.scenario.wind.is_some(),
             t_max: task.max_steps as f64 * task.dt,

@@ -4,7 +4,6 @@
 pub mod approach_reference;
 #[cfg(test)]
 mod brute_force;
-pub mod dubins;
 pub mod eval;
 pub mod load;
 pub mod policy;

@@ -1,10 +1,11 @@
 //! The policy interface shared by the learned critic and the baselines (SPEC §9).
 
 use crate::config::ConfigError;
-use crate::evaluate::dubins::{shortest, Path, Pose};
 use crate::seeding::{stream_rng, Domain};
+use crate::sim::dubins::{shortest, Path, Pose};
 use crate::sim::env::Task;
 use crate::sim::observation::{bearing, Observations};
+use crate::sim::scenario::Approach;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -140,9 +141,8 @@ impl Policy for WindPursuitPolicy {
 }
 
 /// The Dubins follower of the approach scenario (SPEC §10.1): at reset it plans the
-/// shortest Dubins path (hard-turn radius) to a point of the approach line — 0.9·D_min
-/// before the target, heading ψ_f, so the path's last metres run inside the disk on
-/// ψ_f — and tracks it with the discrete maneuvers: each decision it turns like
+/// shortest Dubins path (hard-turn radius) to the approach line's aim point
+/// ([`Approach::aim`]: 0.9·D_min before the target, heading ψ_f) and tracks it with the discrete maneuvers: each decision it turns like
 /// [`PursuitPolicy`] towards the plan's heading one decision ahead. Whole-decision
 /// switching (and any wind) makes the UAV drift off the plan; when it is more than
 /// [`DubinsPolicy::REPLAN_M`] from where the plan says, it replans from where it is.
@@ -151,8 +151,7 @@ pub struct DubinsPolicy {
     radius: f64,
     /// Ground covered per decision, m.
     step: f64,
-    /// Distance of the aim point before the target on the approach line, m.
-    lead: f64,
+    d_min: f64,
     psi_f_at: usize,
     /// Per env: the plan and the decision it was made at.
     plans: Vec<Option<(Path, u32)>>,
@@ -169,17 +168,11 @@ impl DubinsPolicy {
                 "dubins needs the approach scenario: set scenario.approach.enabled=true (e.g. --config configs/approach.yaml)".into(),
             ));
         }
-        let omega = task
-            .maneuvers
-            .maneuvers
-            .iter()
-            .map(|m| (m.turn_accel / task.v0).abs())
-            .fold(0.0, f64::max);
         Ok(DubinsPolicy {
             pursuit: PursuitPolicy::new(task),
-            radius: task.v0 / omega,
+            radius: task.turn_radius,
             step: task.v0 * task.dt,
-            lead: 0.9 * task.d_min,
+            d_min: task.d_min,
             psi_f_at: task.observer.psi_f_at(),
             plans: vec![],
         })
@@ -194,12 +187,7 @@ impl DubinsPolicy {
             z: d * psi_t.sin(),
             psi,
         };
-        let aim = Pose {
-            x: -self.lead * psi_f.cos(),
-            z: self.lead * psi_f.sin(),
-            psi: psi_f,
-        };
-        shortest(from, aim, self.radius)
+        shortest(from, Approach::aim(psi_f, self.d_min), self.radius)
     }
 
     /// Action of env i at decision `k` of its episode, from its raw fields.

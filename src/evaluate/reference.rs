@@ -67,12 +67,7 @@ impl Reference {
     /// maneuver's rate at θ = 0, level or not; config validation refuses a library
     /// that cannot turn).
     pub fn new(task: &Task) -> Reference {
-        let omega = task
-            .maneuvers
-            .maneuvers
-            .iter()
-            .map(|m| (m.turn_accel / task.v0).abs())
-            .fold(0.0, f64::max);
+        let omega = task.maneuvers.max_turn_rate(task.v0);
         Reference {
             half: task.half,
             d_min: task.d_min,

@@ -110,6 +110,21 @@ pub struct RewardConfig {
     /// task is minimum time, and without it a step of delay costs only (1 − γ)·V, an
     /// action gap too small for the critic to resolve (docs/stability.md). 0 = the paper.
     pub step_cost: f64,
+    /// What the shaping measures progress in: the distance to the target (eq. 8), or,
+    /// with the approach scenario, the length of the shortest Dubins path to the
+    /// approach line (a time-to-go that sees the required heading).
+    pub potential: Potential,
+}
+
+/// The quantity whose decrease eq. 8 rewards. Either way the shaping telescopes
+/// (potential-based, Ng et al. 1999), so the task's optimum is unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Potential {
+    /// Distance to the target, D_T.
+    Distance,
+    /// Shortest Dubins path (hard-turn radius) to the approach-line aim point on ψ_f.
+    Dubins,
 }
 
 /// Per-step shaping of eq. 8.
@@ -383,6 +398,7 @@ impl Default for RewardConfig {
             failure: 0.0,
             v_max: 200.0,
             step_cost: 0.8,
+            potential: Potential::Distance,
         }
     }
 }
@@ -565,6 +581,11 @@ impl Config {
                 "reward.step_cost = {} must be in [0, 1): flying straight at the target earns at most 1 per step",
                 r.step_cost
             )));
+        }
+        if r.potential == Potential::Dubins && !self.scenario.approach.enabled {
+            return Err(bad(
+                "reward.potential = dubins measures the path to the approach line: it needs scenario.approach.enabled = true (or use distance)",
+            ));
         }
         self.validate_scenario()?;
         self.validate_agent()?;

@@ -6,12 +6,13 @@
 //! finished episode apart from the first observation of the next one, with
 //! termination and time-limit truncation kept apart.
 
-use crate::config::{Config, Integrator, Shaping};
+use crate::config::{Config, Integrator, Potential, Shaping};
 use crate::seeding::{stream_rng, Domain};
+use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
 use crate::sim::maneuvers::ManeuverLibrary;
 use crate::sim::observation::{wrap_2pi, Observations, Observer};
-use crate::sim::scenario::{Conditions, Scenario};
+use crate::sim::scenario::{Approach, Conditions, Scenario};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -101,6 +102,10 @@ pub struct Task {
     pub step_scale: f64,
     /// Cost of every non-terminal decision.
     pub step_cost: f64,
+    /// What the shaping's progress is measured in.
+    pub potential: Potential,
+    /// Hard-turn radius v0/|ω_max|, m (the Dubins potential's curvature bound).
+    pub turn_radius: f64,
     /// Raw fields and their encoding (SPEC §4, §10).
     pub observer: Observer,
     /// Approach heading and wind (SPEC §10), when on.
@@ -113,6 +118,7 @@ impl Task {
     pub fn from_config(cfg: &Config) -> Task {
         let e = &cfg.env;
         let scenario = Scenario::from_config(&cfg.scenario);
+        let maneuvers = ManeuverLibrary::from_config(&cfg.maneuvers, e.g);
         Task {
             half: e.area_size / 2.0,
             d_min: e.d_min,
@@ -127,9 +133,24 @@ impl Task {
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
             step_cost: cfg.reward.step_cost,
+            potential: cfg.reward.potential,
+            turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
             observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
             scenario,
-            maneuvers: ManeuverLibrary::from_config(&cfg.maneuvers, e.g),
+            maneuvers,
+        }
+    }
+
+    /// The potential of eq. 8's shaping at a pose: D_T, or the shortest Dubins path
+    /// to the approach line's aim point.
+    pub fn to_go(&self, x: f64, z: f64, psi: f64, cond: &Conditions) -> f64 {
+        match self.potential {
+            Potential::Distance => x.hypot(z),
+            Potential::Dubins => shortest_length(
+                Pose { x, z, psi },
+                Approach::aim(cond.psi_f, self.d_min),
+                self.turn_radius,
+            ),
         }
     }
 
@@ -238,6 +259,10 @@ pub struct BatchState {
     pub theta: Vec<f64>,
     pub psi: Vec<f64>,
     pub dist: Vec<f64>,
+    /// Potential of the shaping ([`Task::to_go`]); absent from checkpoints written
+    /// before it existed, where it is the distance.
+    #[serde(default)]
+    pub togo: Vec<f64>,
     pub steps: Vec<u32>,
     pub ret: Vec<f64>,
     pub active: Vec<bool>,
@@ -303,6 +328,7 @@ impl EnvBatch {
             theta: z(),
             psi: z(),
             dist: z(),
+            togo: z(),
             steps: vec![0; n],
             ret: z(),
             active: vec![false; n],
@@ -320,6 +346,9 @@ impl EnvBatch {
     /// Restores a batch from saved state (checkpoint resume).
     pub fn from_state(task: Task, mut state: BatchState) -> EnvBatch {
         state.cond.resize(state.x.len(), Conditions::default());
+        if state.togo.len() != state.x.len() {
+            state.togo = state.dist.clone();
+        }
         let mut b = Self::with_state(task, state);
         for i in 0..b.len() {
             b.write_obs(i);
@@ -450,6 +479,7 @@ impl EnvBatch {
         self.set_flight_state(i, &f);
         let s = &mut self.state;
         s.dist[i] = start.x.hypot(start.z);
+        s.togo[i] = self.task.to_go(start.x, start.z, start.psi, &start.cond);
         s.cond[i] = start.cond;
         s.steps[i] = 0;
         s.ret[i] = 0.0;
@@ -547,9 +577,13 @@ impl EnvBatch {
         let in_envelope = self.fly(i, a);
         let t = &self.task;
         let s = &mut self.state;
-        let d_prev = s.dist[i];
         let d = s.x[i].hypot(s.z[i]);
         s.dist[i] = d;
+        let togo_prev = s.togo[i];
+        s.togo[i] = match t.potential {
+            Potential::Distance => d,
+            Potential::Dubins => t.to_go(s.x[i], s.z[i], s.psi[i], &s.cond[i]),
+        };
         s.steps[i] += 1;
         let outcome = if !in_envelope {
             Some(Outcome::LeftEnvelope)
@@ -565,7 +599,7 @@ impl EnvBatch {
         let r = match outcome {
             Some(Outcome::Success) => t.r_success,
             Some(Outcome::LeftArea | Outcome::LeftEnvelope) => t.r_failure,
-            _ => t.shaping_reward(d_prev, d),
+            _ => t.shaping_reward(togo_prev, s.togo[i]),
         };
         s.ret[i] += r;
         out.reward[i] = r as f32;
@@ -771,6 +805,7 @@ mod tests {
             theta: vec![s.theta[i]],
             psi: vec![s.psi[i]],
             dist: vec![s.dist[i]],
+            togo: vec![s.togo[i]],
             steps: vec![s.steps[i]],
             ret: vec![s.ret[i]],
             active: vec![s.active[i]],
@@ -921,7 +956,16 @@ mod tests {
             b.step(&act, &mut ob);
             assert_eq!(a.obs, b.obs);
             assert_eq!(oa.reward, ob.reward);
-            assert_eq!(oa.finished, ob.finished);
+            // The same ends; only the recorded (calm) wind direction differs.
+            let plain: Vec<_> = ob
+                .finished
+                .iter()
+                .map(|e| EpisodeEnd {
+                    cond: Conditions::default(),
+                    ..*e
+                })
+                .collect();
+            assert_eq!(oa.finished, plain);
         }
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a.state.x), bits(&b.state.x));
@@ -1004,5 +1048,42 @@ mod tests {
                 "ψ_f = {psi_f}°"
             );
         }
+    }
+
+    #[test]
+    fn the_dubins_potential_telescopes_along_an_episode() {
+        let t = scenario_task(|c| {
+            c.scenario.approach.enabled = true;
+            c.reward.potential = Potential::Dubins;
+            c.reward.step_cost = 0.3;
+        });
+        let mut start = Start::at(-9000.0, 4000.0, 2.0);
+        start.cond.psi_f = 1.0;
+        let l0 = t.to_go(start.x, start.z, start.psi, &start.cond);
+        let mut b = EnvBatch::with_starts(t.clone(), 1, vec![start]);
+        let mut out = StepOut::default();
+        let mut sum = 0.0;
+        for k in 0..30 {
+            b.step(&[(k / 4) % 3], &mut out);
+            sum += out.reward[0] as f64;
+        }
+        let s = &b.state;
+        let l = t.to_go(s.x[0], s.z[0], s.psi[0], &s.cond[0]);
+        assert!((s.togo[0] - l).abs() < 1e-9);
+        let want = (l0 - l) / t.step_scale - 30.0 * 0.3;
+        assert!((sum - want).abs() < 1e-3, "{sum} vs {want}");
+        // On the approach line, heading ψ_f: the potential is the distance to the aim.
+        let c = Conditions {
+            psi_f: 0.0,
+            ..Default::default()
+        };
+        assert!((t.to_go(-5000.0, 0.0, 0.0, &c) - 4100.0).abs() < 1e-6);
+        let mut bad = Config::default();
+        bad.reward.potential = Potential::Dubins;
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .0
+            .contains("scenario.approach.enabled"));
     }
 }

@@ -77,6 +77,16 @@ impl ManeuverLibrary {
         self.maneuvers.is_empty()
     }
 
+    /// The fastest horizontal turn rate of the library at speed `v`, rad/s: every
+    /// maneuver's rate at θ = 0, level or not (validation refuses a library that cannot
+    /// turn). Fixes the hard-turn radius of the references and Dubins paths.
+    pub fn max_turn_rate(&self, v: f64) -> f64 {
+        self.maneuvers
+            .iter()
+            .map(|m| (m.turn_accel / v).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// Action names in order.
     pub fn names(&self) -> Vec<String> {
         self.maneuvers.iter().map(|m| m.name.clone()).collect()

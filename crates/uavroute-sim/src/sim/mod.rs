@@ -2,6 +2,7 @@
 //! library (Table I as corrected), the observation encodings (eq. 4–5) and the
 //! vectorised route-guidance environment (reward eq. 8–9, termination).
 
+pub mod dubins;
 pub mod env;
 pub mod flight;
 pub mod maneuvers;

@@ -4,6 +4,7 @@
 //! lists, checkpoints and Python resets carry it.
 
 use crate::config::ScenarioConfig;
+use crate::sim::dubins::Pose;
 use crate::sim::observation::wrap_pi;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -60,6 +61,20 @@ impl Conditions {
     pub fn wind_velocity(&self) -> (f64, f64) {
         let (s, c) = self.wind_dir.sin_cos();
         (self.wind_speed * c, -self.wind_speed * s)
+    }
+}
+
+impl Approach {
+    /// Where approach guidance aims: the point of the approach line 0.9·D_min before
+    /// the target, heading ψ_f, so a path to it runs its last metres inside the disk
+    /// on ψ_f (used by the Dubins follower and the Dubins potential).
+    pub fn aim(psi_f: f64, d_min: f64) -> Pose {
+        let lead = 0.9 * d_min;
+        Pose {
+            x: -lead * psi_f.cos(),
+            z: lead * psi_f.sin(),
+            psi: psi_f,
+        }
     }
 }
 
