@@ -14,7 +14,10 @@ observation:
 agent:
   hidden: [128, 128]
   lr_decay_steps: 200000
+  n_step: 3               # the arrival heading is decided long before the disk: n-step
+                          # targets carry it back faster (docs/results.md)
 
 training:
   episodes: 6000
   heldout_every: 100
+  best_by: success_then_steps   # once held-out success saturates, keep the fastest network

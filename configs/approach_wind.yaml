@@ -11,16 +11,15 @@ scenario:
     max_speed: 50.0
     observed: true
 
-reward:
-  potential: dubins
-
 observation:
   encoding: area
 
 agent:
   hidden: [128, 128]
   lr_decay_steps: 200000
+  n_step: 3
 
 training:
   episodes: 6000
   heldout_every: 100
+  best_by: success_then_steps

@@ -82,6 +82,8 @@ training:
   heldout_every: 250       # greedy held-out evaluation every N episodes (0 = never)
   heldout_episodes: 500
   heldout_seed: 777
+  best_by: success        # best.pt: success (first to the top held-out success) | success_then_steps
+                          # (and among equal success the fewest mean decisions)
 
 logging:
   runs_dir: runs

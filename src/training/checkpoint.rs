@@ -38,6 +38,10 @@ pub struct Progress {
     pub recent: VecDeque<u8>,
     /// Best held-out success rate so far and the episode it was reached at.
     pub best_heldout: Option<(f64, usize)>,
+    /// Mean decisions per held-out episode of that evaluation (`training.best_by`'s
+    /// tie-break); absent from checkpoints written before it existed.
+    #[serde(default)]
+    pub best_heldout_steps: Option<f64>,
     /// Learner scalars summed since the last `learner.csv` row.
     pub learn_acc: LearnAcc,
 }

@@ -7,7 +7,7 @@
 use crate::agent::learner::{LearnStats, Learner};
 use crate::agent::nstep::NStep;
 use crate::agent::replay::{Batch, Replay};
-use crate::config::{Config, ConfigError};
+use crate::config::{BestBy, Config, ConfigError};
 use crate::evaluate::rollout;
 use crate::seeding::Domain;
 use crate::sim::env::episode_starts;
@@ -498,6 +498,20 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     Ok(summary)
 }
 
+/// Whether a held-out result (success rate, mean decisions per episode) beats the best
+/// so far under `training.best_by`.
+fn better_heldout(p: &Progress, by: BestBy, success: f64, steps: f64) -> bool {
+    match p.best_heldout {
+        None => true,
+        Some((b, _)) if success > b => true,
+        Some((b, _)) => {
+            by == BestBy::SuccessThenSteps
+                && success == b
+                && p.best_heldout_steps.is_some_and(|s| steps < s)
+        }
+    }
+}
+
 /// Greedy evaluation on the held-out set; keeps the best network as `best.pt`.
 fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path) -> Result<()> {
     let (success, steps) = run.heldout(starts)?;
@@ -510,9 +524,33 @@ fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path)
         let p = snaps.join(format!("ep{ep:06}.pt"));
         checkpoint::save_policy(&p, &run.cfg, &run.progress, &run.learner.online)?;
     }
-    if run.progress.best_heldout.is_none_or(|(b, _)| success > b) {
+    if better_heldout(&run.progress, run.cfg.training.best_by, success, steps) {
         run.progress.best_heldout = Some((success, ep));
+        run.progress.best_heldout_steps = Some(steps);
         run.save_best(dir)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn best_by_success_then_steps_breaks_ties_by_fewer_steps_only() {
+        let mut p = Progress::default();
+        assert!(better_heldout(&p, BestBy::Success, 0.5, 100.0));
+        p.best_heldout = Some((0.9, 100));
+        p.best_heldout_steps = Some(120.0);
+        for by in [BestBy::Success, BestBy::SuccessThenSteps] {
+            assert!(better_heldout(&p, by, 0.92, 200.0), "higher success wins");
+            assert!(
+                !better_heldout(&p, by, 0.88, 50.0),
+                "lower success never does"
+            );
+        }
+        assert!(!better_heldout(&p, BestBy::Success, 0.9, 100.0));
+        assert!(better_heldout(&p, BestBy::SuccessThenSteps, 0.9, 110.0));
+        assert!(!better_heldout(&p, BestBy::SuccessThenSteps, 0.9, 120.0));
+    }
 }

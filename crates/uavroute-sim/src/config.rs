@@ -317,6 +317,20 @@ pub struct TrainingConfig {
     pub heldout_episodes: usize,
     /// Seed of the held-out set (kept apart from training and the final eval).
     pub heldout_seed: u64,
+    /// Which held-out evaluation `best.pt` keeps.
+    pub best_by: BestBy,
+}
+
+/// How `best.pt` is chosen among the held-out evaluations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BestBy {
+    /// The first network with the highest held-out success.
+    Success,
+    /// The highest held-out success; among equal ones the fewest mean decisions per
+    /// episode: once several networks reach the ceiling of winnable episodes, the
+    /// fastest of them.
+    SuccessThenSteps,
 }
 
 /// Output folders and logging cadence (SPEC §8).
@@ -460,6 +474,7 @@ impl Default for TrainingConfig {
             heldout_every: 250,
             heldout_episodes: 500,
             heldout_seed: 777,
+            best_by: BestBy::Success,
         }
     }
 }
