@@ -154,6 +154,7 @@ def test_scenario_envs_pass_the_checker_and_stay_in_their_spaces(observed):
         assert all(vec.single_observation_space.contains(o) for o in obs)
     starts = vec.episode_starts(50)
     assert starts.shape == (50, 6)
+    assert vec.start_fields == ["north_m", "east_m", "heading_rad", "psi_f_rad", "wind_mps", "wind_dir_rad"]
     assert (starts[:, 4] >= 0).all() and (starts[:, 4] < 50).all()
 
 

@@ -52,6 +52,7 @@ class UavRouteEnv(gym.Env):
         self.action_space = spaces.Discrete(len(self._core.action_names))
         self.action_names: list[str] = self._core.action_names
         self.raw_fields: list[str] = self._core.raw_fields
+        self.start_fields: list[str] = self._core.start_fields
         self.config_yaml: str = self._core.config_yaml
 
     def reset(
@@ -137,6 +138,7 @@ class UavRouteVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.action_names: list[str] = self._core.action_names
         self.raw_fields: list[str] = self._core.raw_fields
+        self.start_fields: list[str] = self._core.start_fields
         self.config_yaml: str = self._core.config_yaml
         self._same_step = mode == AutoresetMode.SAME_STEP
         self._n_actions = self.single_action_space.n
