@@ -13,6 +13,8 @@ env:
   integrator: auto      # auto: exact arcs for level maneuvers | rk4: always RK4
   v0: 200.0             # speed, m/s
   g: 9.81
+  near_start_fraction: 0.0  # share of training episodes starting near the target (0: uniform starts)
+  near_start_radius: 5000.0 # ... between d_min and this radius, m
 
 maneuvers:
   ny_max: 3.0           # hard-turn load; the default library is SPEC §2's corrected Table I

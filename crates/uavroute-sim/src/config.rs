@@ -61,6 +61,14 @@ pub struct EnvConfig {
     pub v0: f64,
     /// Gravity, m/s².
     pub g: f64,
+    /// Share of training episodes (env streams) that start near the target, between
+    /// D_min and `near_start_radius`: close starts are rare under uniform starts (3 %
+    /// within 5 km of a 50 km area) but are where the approach scenario's tight turns
+    /// into the heading window are learned. Evaluation and held-out episodes always
+    /// start uniformly. 0 = uniform training starts (the paper).
+    pub near_start_fraction: f64,
+    /// Outer radius of the near starts, m.
+    pub near_start_radius: f64,
 }
 
 /// How the flight model is advanced over one decision period.
@@ -391,6 +399,8 @@ impl Default for EnvConfig {
             integrator: Integrator::Auto,
             v0: 200.0,
             g: 9.81,
+            near_start_fraction: 0.0,
+            near_start_radius: 5000.0,
         }
     }
 }
@@ -558,6 +568,15 @@ impl Config {
         positive("env.substeps", e.substeps as f64)?;
         positive("env.v0", e.v0)?;
         positive("env.g", e.g)?;
+        unit_interval("env.near_start_fraction", e.near_start_fraction)?;
+        if !(e.near_start_radius > e.d_min && e.near_start_radius <= e.area_size / 2.0) {
+            return Err(bad(format!(
+                "env.near_start_radius = {} must be in (env.d_min, env.area_size / 2] = ({}, {}]",
+                e.near_start_radius,
+                e.d_min,
+                e.area_size / 2.0
+            )));
+        }
         let m = &self.maneuvers;
         if !(m.ny_max.is_finite() && m.ny_max > 1.0) {
             return Err(bad(format!(

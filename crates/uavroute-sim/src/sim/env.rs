@@ -102,6 +102,8 @@ pub struct Task {
     pub step_scale: f64,
     /// Cost of every non-terminal decision.
     pub step_cost: f64,
+    /// Share of stream (training) starts drawn near the target, and their radius, m.
+    pub near_start: (f64, f64),
     /// What the shaping's progress is measured in.
     pub potential: Potential,
     /// Hard-turn radius v0/|ω_max|, m (the Dubins potential's curvature bound).
@@ -133,6 +135,7 @@ impl Task {
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
             step_cost: cfg.reward.step_cost,
+            near_start: (e.near_start_fraction, e.near_start_radius),
             potential: cfg.reward.potential,
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
             observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
@@ -168,6 +171,28 @@ impl Task {
         Start {
             x,
             z,
+            psi,
+            cond: self.scenario.draw(rng),
+        }
+    }
+
+    /// Start of a training (stream) episode: with probability `env.near_start_fraction`
+    /// uniform over the annulus D_min < D < `near_start_radius` (uniform heading, then
+    /// the scenarios' draws), else [`Task::sample_start`]. Draws nothing extra when the
+    /// fraction is 0, so default streams are unchanged.
+    pub fn sample_training_start(&self, rng: &mut ChaCha8Rng) -> Start {
+        let (frac, radius) = self.near_start;
+        if frac == 0.0 || rng.gen::<f64>() >= frac {
+            return self.sample_start(rng);
+        }
+        let (r0, r1) = (self.d_min, radius);
+        // Uniform over the annulus area: r² uniform in [r0², r1²].
+        let r = (r0 * r0 + rng.gen::<f64>() * (r1 * r1 - r0 * r0)).sqrt();
+        let bearing = rng.gen_range(0.0..TAU);
+        let psi = rng.gen_range(0.0..TAU);
+        Start {
+            x: r * bearing.cos(),
+            z: r * bearing.sin(),
             psi,
             cond: self.scenario.draw(rng),
         }
@@ -423,7 +448,7 @@ impl EnvBatch {
     fn reset(&mut self, i: usize) {
         let next = match &mut self.state.starts {
             Starts::Streams(rngs) => {
-                let s = self.task.sample_start(&mut rngs[i]);
+                let s = self.task.sample_training_start(&mut rngs[i]);
                 self.state.episode[i] += usize::from(self.state.active[i]);
                 Some(s)
             }
@@ -1085,5 +1110,40 @@ mod tests {
             .unwrap_err()
             .0
             .contains("scenario.approach.enabled"));
+    }
+
+    #[test]
+    fn near_training_starts_fill_the_annulus_in_their_share_and_eval_starts_stay_uniform() {
+        let t = scenario_task(|c| c.env.near_start_fraction = 0.3);
+        let mut rng = stream_rng(4, Domain::TrainEnvs, 0);
+        let n = 20_000;
+        let near = (0..n)
+            .map(|_| t.sample_training_start(&mut rng))
+            .filter(|s| {
+                let d = s.x.hypot(s.z);
+                assert!(d > t.d_min && s.x.abs() <= t.half && s.z.abs() <= t.half);
+                d < 5000.0
+            })
+            .count() as f64
+            / n as f64;
+        // 30 % near, plus the uniform draws that happen to fall within 5 km (≈ 3 %).
+        let want = 0.3 + 0.7 * std::f64::consts::PI * (25e6 - 1e6) / 2.5e9;
+        assert!((near - want).abs() < 0.015, "{near} vs {want}");
+        let plain = Task::from_config(&Config::default());
+        let (mut a, mut b) = (
+            stream_rng(4, Domain::TrainEnvs, 0),
+            stream_rng(4, Domain::TrainEnvs, 0),
+        );
+        for _ in 0..100 {
+            assert_eq!(
+                plain.sample_training_start(&mut a),
+                plain.sample_start(&mut b)
+            );
+        }
+        assert_eq!(
+            episode_starts(&t, 9, Domain::Eval, 50),
+            episode_starts(&plain, 9, Domain::Eval, 50),
+            "evaluation lists ignore the training share"
+        );
     }
 }
