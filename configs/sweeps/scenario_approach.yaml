@@ -1,10 +1,12 @@
-# docs/results.md, section "Approach heading": configs/approach.yaml with the shaping's
-# progress measured as distance (eq. 8) and as the Dubins time-to-go, three seeds each,
-# each run's best.pt (chosen on the held-out episodes) on the 5000 evaluation episodes.
+# docs/results.md, section "Approach heading": the learner settings tried for
+# configs/approach.yaml, three seeds each; each run's best.pt (chosen on the held-out
+# episodes) on the 5000 evaluation episodes (docs/results.md also lists the final
+# networks, uavroute eval --policy <trial>/run/checkpoint.pt).
 base_config: configs/approach.yaml
 variants:
-  distance: {reward.potential: distance}
-  dubins: {reward.potential: dubins}
+  n1_uniform: {agent.n_step: 1, env.near_start_fraction: 0.0, training.best_by: success}
+  n3_uniform: {env.near_start_fraction: 0.0}
+  n3_near: {}
 seeds: [1, 2, 3]
 metric: eval_success_winnable
 mode: max
