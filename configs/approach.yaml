@@ -16,12 +16,12 @@ observation:
   encoding: area
 
 agent:
-  hidden: [128, 128]
-  lr_decay_steps: 200000
+  hidden: [256, 256]
+  lr_decay_steps: 400000
   n_step: 3               # the arrival heading is decided long before the disk: n-step
                           # targets carry it back faster (docs/results.md)
 
 training:
-  episodes: 6000
+  episodes: 12000
   heldout_every: 100
   best_by: success_then_steps   # once held-out success saturates, keep the fastest network
