@@ -569,7 +569,11 @@ impl Config {
         positive("env.v0", e.v0)?;
         positive("env.g", e.g)?;
         unit_interval("env.near_start_fraction", e.near_start_fraction)?;
-        if !(e.near_start_radius > e.d_min && e.near_start_radius <= e.area_size / 2.0) {
+        // The radius only matters when some starts are near (small test areas keep the
+        // default radius and no near starts).
+        if e.near_start_fraction > 0.0
+            && !(e.near_start_radius > e.d_min && e.near_start_radius <= e.area_size / 2.0)
+        {
             return Err(bad(format!(
                 "env.near_start_radius = {} must be in (env.d_min, env.area_size / 2] = ({}, {}]",
                 e.near_start_radius,
@@ -887,6 +891,26 @@ mod tests {
             assert!(e.contains(key), "{o}: {e}");
         }
         assert!(err("", &["scenario.wind.speed_max=3"]).contains("speed_max"));
+        let near = |r: &str| {
+            vec![
+                "env.near_start_fraction=0.3".to_string(),
+                format!("env.near_start_radius={r}"),
+            ]
+        };
+        assert!(Config::from_yaml("", &near("800"))
+            .unwrap_err()
+            .0
+            .contains("env.near_start_radius"));
+        assert!(Config::from_yaml("", &near("30000"))
+            .unwrap_err()
+            .0
+            .contains("env.near_start_radius"));
+        assert!(err("", &["env.near_start_fraction=1.5"]).contains("env.near_start_fraction"));
+        let small = [
+            "env.area_size=5000".to_string(),
+            "env.d_min=400".to_string(),
+        ];
+        Config::from_yaml("", &small).expect("no near starts: the radius is not checked");
         let ok = [
             "scenario.approach.tolerance_deg=179.9",
             "scenario.wind.max_speed=199.9",
