@@ -36,12 +36,12 @@ scenario:
     observed: true
 agent:
   hidden:
-  - 128
-  - 128
+  - 256
+  - 256
   gamma: 0.99
   lr: 0.001
   lr_end: 0.0001
-  lr_decay_steps: 200000
+  lr_decay_steps: 400000
   batch_size: 64
   train_every: 4
   warmup_steps: 2000
@@ -65,7 +65,7 @@ replay:
   beta_inc: 0.0001
   priority_eps: 0.001
 training:
-  episodes: 6000
+  episodes: 12000
   max_env_steps: null
   checkpoint_every: 500
   heldout_every: 100
