@@ -142,8 +142,9 @@ impl Policy for WindPursuitPolicy {
 
 /// The Dubins follower of the approach scenario (SPEC §10.1): at reset it plans the
 /// shortest Dubins path (hard-turn radius) to the approach line's aim point
-/// ([`Approach::aim`]: 0.9·D_min before the target, heading ψ_f) and tracks it with the discrete maneuvers: each decision it turns like
-/// [`PursuitPolicy`] towards the plan's heading one decision ahead. Whole-decision
+/// ([`Approach::aim`]: 0.9·D_min before the target, heading ψ_f) and tracks it with the
+/// discrete maneuvers: each decision it turns like [`PursuitPolicy`] towards the plan's
+/// heading one decision ahead. Whole-decision
 /// switching (and any wind) makes the UAV drift off the plan; when it is more than
 /// [`DubinsPolicy::REPLAN_M`] from where the plan says, it replans from where it is.
 pub struct DubinsPolicy {

@@ -405,11 +405,30 @@ mod tests {
         Task::from_config(&c)
     }
 
+    /// The reference against turn / opposite turn / straight sequences on `near` and
+    /// against every sequence on `ahead` (starts whose optimum is within 14 steps).
+    fn check_against_brute_force(t: &Task, near: &[Start], ahead: &[Start]) {
+        let r = Reference::new(t);
+        for &s in near {
+            let bf = brute_force_structured(t, s);
+            check(
+                r.solve(s).map(|p| p.time),
+                bf,
+                t.dt,
+                "structured brute force",
+                s,
+            );
+        }
+        for &s in ahead {
+            let bf = brute_force_full(t, s, 14);
+            check(r.solve(s).map(|p| p.time), bf, t.dt, "full brute force", s);
+        }
+    }
+
     #[test]
     fn matches_brute_force_on_small_cases() {
         // A 12 km area keeps the cases small and makes the walls matter.
         let t = task(12_000.0);
-        let r = Reference::new(&t);
         let starts = episode_starts(&t, 5, Domain::Eval, 400);
         let near: Vec<Start> = starts
             .into_iter()
@@ -417,15 +436,6 @@ mod tests {
             .take(16)
             .collect();
         assert!(near.len() >= 12);
-        for &s in &near {
-            check(
-                r.solve(s).map(|p| p.time),
-                brute_force_structured(&t, s),
-                t.dt,
-                "structured brute force",
-                s,
-            );
-        }
         // Every sequence, for starts the target is ahead of (optimum within 14 steps):
         // a dedicated set, so the count of cases checked is known.
         let ahead: Vec<Start> = episode_starts(&t, 11, Domain::Eval, 20_000)
@@ -437,15 +447,7 @@ mod tests {
             .take(10)
             .collect();
         assert_eq!(ahead.len(), 10, "enough cases for the full brute force");
-        for &s in &ahead {
-            check(
-                r.solve(s).map(|p| p.time),
-                brute_force_full(&t, s, 14),
-                t.dt,
-                "full brute force",
-                s,
-            );
-        }
+        check_against_brute_force(&t, &near, &ahead);
     }
 
     #[test]
@@ -461,15 +463,6 @@ mod tests {
             .take(12)
             .collect();
         assert_eq!(near.len(), 12);
-        for &s in &near {
-            check(
-                r.solve(s).map(|p| p.time),
-                brute_force_structured(&t, s),
-                t.dt,
-                "structured brute force in wind",
-                s,
-            );
-        }
         let ahead: Vec<Start> = episode_starts(&t, 12, Domain::Eval, 20_000)
             .into_iter()
             .filter(|s| {
@@ -481,15 +474,7 @@ mod tests {
             .take(8)
             .collect();
         assert_eq!(ahead.len(), 8);
-        for &s in &ahead {
-            check(
-                r.solve(s).map(|p| p.time),
-                brute_force_full(&t, s, 14),
-                t.dt,
-                "full brute force in wind",
-                s,
-            );
-        }
+        check_against_brute_force(&t, &near, &ahead);
     }
 
     #[test]

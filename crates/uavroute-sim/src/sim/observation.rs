@@ -103,11 +103,6 @@ impl Observer {
         }
     }
 
-    /// The paper task's observer (no scenario).
-    pub fn plain(encoding: Encoding, area_size: f64) -> Observer {
-        Observer::new(encoding, area_size, 1.0, &Scenario::default())
-    }
-
     /// Names of the raw fields, in order (the sidecar's `raw_fields`).
     pub fn raw_fields(&self) -> Vec<&'static str> {
         let mut f = self.encoding.raw_fields().to_vec();
@@ -271,6 +266,11 @@ mod tests {
 
     const AREA: f64 = 50_000.0;
 
+    /// The paper task's observer (no scenario).
+    fn plain(encoding: Encoding) -> Observer {
+        Observer::new(encoding, AREA, 1.0, &Scenario::default())
+    }
+
     #[test]
     fn azimuth_points_at_the_target_in_heading_convention() {
         // The target is at the origin; the UAV sits on the opposite side.
@@ -304,7 +304,7 @@ mod tests {
 
     fn enc(e: Encoding, raw: &[f64]) -> Vec<f32> {
         let mut out = vec![0.0; e.dim()];
-        Observer::plain(e, AREA).encode(raw, &mut out);
+        plain(e).encode(raw, &mut out);
         out
     }
 
@@ -362,7 +362,7 @@ mod tests {
 
     #[test]
     fn raw_fields_come_from_the_position() {
-        let o = Observer::plain(Encoding::Area, AREA);
+        let o = plain(Encoding::Area);
         let mut raw = [0.0; MAX_RAW_DIM];
         o.raw(-5000.0, 2000.0, -0.5, &Conditions::default(), &mut raw);
         assert!((raw[0] - 5000f64.hypot(2000.0)).abs() < 1e-9);
