@@ -15,6 +15,8 @@ env:
   g: 9.81
   near_start_fraction: 0.0  # share of training episodes starting near the target (0: uniform starts)
   near_start_radius: 5000.0 # ... between d_min and this radius, m
+  edge_start_fraction: 0.0  # share of training episodes starting in the band along the walls
+  edge_start_width: 3000.0  # ... within this distance of the edge, m
 
 maneuvers:
   ny_max: 3.0           # hard-turn load; the default library is SPEC §2's corrected Table I

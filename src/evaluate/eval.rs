@@ -60,6 +60,10 @@ pub struct RefGap {
     pub success_among_winnable: f64,
     /// `steps·Ts / reference time` over the policy's wins on winnable episodes.
     pub time_ratio: Option<Dist>,
+    /// Mean of `⌈t/Ts⌉·Ts / t` over the same wins: success is checked at decision
+    /// steps and the reference time t is continuous, so this is the least mean time
+    /// ratio any policy could have on these wins (1.006 on the default evaluation set).
+    pub time_ratio_floor: Option<f64>,
     /// Wins on episodes the reference calls unwinnable. Non-zero means the reference
     /// is wrong (it missed a path), never that the policy is better than optimal.
     pub wins_on_unwinnable: usize,
@@ -143,12 +147,15 @@ pub fn report(
             .copied()
             .filter(|&i| ends[i].outcome == Outcome::Success)
             .collect();
-        let ratios: Vec<f64> = won
+        let won_times: Vec<(f64, f64)> = won
             .iter()
-            .filter_map(|&i| {
-                r[i].filter(|&t| t > 0.0)
-                    .map(|t| ends[i].steps as f64 * dt / t)
-            })
+            .filter_map(|&i| r[i].filter(|&t| t > 0.0).map(|t| (ends[i].steps as f64, t)))
+            .collect();
+        let ratios: Vec<f64> = won_times.iter().map(|&(k, t)| k * dt / t).collect();
+        // 1e-9 of slack: a reference time of exactly k decisions needs k of them.
+        let floors: Vec<f64> = won_times
+            .iter()
+            .map(|&(_, t)| (t / dt - 1e-9).ceil() * dt / t)
             .collect();
         RefGap {
             winnable: winnable.len(),
@@ -160,6 +167,8 @@ pub fn report(
             // Decision times are whole steps, the reference's continuous: 1e-9 of slack.
             faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
             time_ratio: dist(ratios),
+            time_ratio_floor: (!floors.is_empty())
+                .then(|| floors.iter().sum::<f64>() / floors.len() as f64),
         }
     });
     Report {
@@ -281,6 +290,13 @@ pub fn table(reports: &[Report]) -> String {
             .map(|g| opt(g.time_ratio, &|d| d.p90, 4))
             .unwrap_or("-".into())
     });
+    add("  floor (whole decisions)", &|r| {
+        r.reference
+            .as_ref()
+            .and_then(|g| g.time_ratio_floor)
+            .map(|f| format!("{f:.4}"))
+            .unwrap_or("-".into())
+    });
     add("latency p50 (µs)", &|r| {
         r.latency
             .as_ref()
@@ -377,6 +393,29 @@ mod tests {
         assert_eq!((g.wins_on_unwinnable, g.faster_than_reference), (1, 1));
         assert_eq!(g.winnable, 3);
         assert!((g.success_among_winnable - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_time_floor_rounds_each_win_up_to_whole_decisions() {
+        // Wins in 13 and 26 decisions of 1 s on references of 12.5 s and 25 s: the
+        // floors are 13/12.5 and 25/25 (an integral reference needs no rounding); the
+        // loss and the unwinnable win do not count.
+        let ends = [
+            end(Outcome::Success, 13),
+            end(Outcome::Success, 26),
+            end(Outcome::LeftArea, 5),
+            end(Outcome::Success, 30),
+        ];
+        let refs = [Some(12.5), Some(25.0), Some(3.0), None];
+        let g = report("x", &ends, 1.0, Some(&refs)).reference.unwrap();
+        let want = (13.0 / 12.5 + 1.0) / 2.0;
+        assert!((g.time_ratio_floor.unwrap() - want).abs() < 1e-12);
+        assert!((g.time_ratio.unwrap().mean - (13.0 / 12.5 + 26.0 / 25.0) / 2.0).abs() < 1e-12);
+        // With Ts = 0.5 s the same reference of 12.5 s is 25 whole decisions.
+        let half = report("x", &ends[..1], 0.5, Some(&refs[..1]))
+            .reference
+            .unwrap();
+        assert!((half.time_ratio_floor.unwrap() - 1.0).abs() < 1e-12);
     }
 
     /// Every baseline of the task on 300 fixed episodes against its reference: no win

@@ -69,6 +69,13 @@ pub struct EnvConfig {
     pub near_start_fraction: f64,
     /// Outer radius of the near starts, m.
     pub near_start_radius: f64,
+    /// Share of training episodes that start in the band along the walls, within
+    /// `edge_start_width` of the area's edge: the episodes where the turn towards the
+    /// target leaves the area and the other turn wins are ~0.4 % of uniform starts, too
+    /// rare for the critic to learn the walls from. 0 = uniform training starts.
+    pub edge_start_fraction: f64,
+    /// Width of the wall band of the edge starts, m.
+    pub edge_start_width: f64,
 }
 
 /// How the flight model is advanced over one decision period.
@@ -401,6 +408,8 @@ impl Default for EnvConfig {
             g: 9.81,
             near_start_fraction: 0.0,
             near_start_radius: 5000.0,
+            edge_start_fraction: 0.0,
+            edge_start_width: 3000.0,
         }
     }
 }
@@ -579,6 +588,23 @@ impl Config {
                 e.near_start_radius,
                 e.d_min,
                 e.area_size / 2.0
+            )));
+        }
+        unit_interval("env.edge_start_fraction", e.edge_start_fraction)?;
+        if e.near_start_fraction + e.edge_start_fraction > 1.0 {
+            return Err(bad(format!(
+                "env.near_start_fraction + env.edge_start_fraction = {} + {} must be at most 1 (they are shares of the training starts)",
+                e.near_start_fraction, e.edge_start_fraction
+            )));
+        }
+        // Like the radius, the width only matters when some starts are on the edge.
+        if e.edge_start_fraction > 0.0
+            && !(e.edge_start_width > 0.0 && e.edge_start_width < e.area_size / 2.0 - e.d_min)
+        {
+            return Err(bad(format!(
+                "env.edge_start_width = {} must be in (0, env.area_size / 2 - env.d_min) = (0, {})",
+                e.edge_start_width,
+                e.area_size / 2.0 - e.d_min
             )));
         }
         let m = &self.maneuvers;
@@ -906,6 +932,17 @@ mod tests {
             .0
             .contains("env.near_start_radius"));
         assert!(err("", &["env.near_start_fraction=1.5"]).contains("env.near_start_fraction"));
+        assert!(err("", &["env.edge_start_fraction=-0.1"]).contains("env.edge_start_fraction"));
+        assert!(err(
+            "",
+            &["env.edge_start_fraction=0.6", "env.near_start_fraction=0.5"]
+        )
+        .contains("must be at most 1"));
+        for w in ["0", "24000", ".nan"] {
+            let width = format!("env.edge_start_width={w}");
+            let e = err("", &["env.edge_start_fraction=0.3", &width]);
+            assert!(e.contains("env.edge_start_width"), "{w}: {e}");
+        }
         let small = [
             "env.area_size=5000".to_string(),
             "env.d_min=400".to_string(),

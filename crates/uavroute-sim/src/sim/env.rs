@@ -104,6 +104,8 @@ pub struct Task {
     pub step_cost: f64,
     /// Share of stream (training) starts drawn near the target, and their radius, m.
     pub near_start: (f64, f64),
+    /// Share of stream starts drawn in the band along the walls, and its width, m.
+    pub edge_start: (f64, f64),
     /// What the shaping's progress is measured in.
     pub potential: Potential,
     /// Hard-turn radius v0/|ω_max|, m (the Dubins potential's curvature bound).
@@ -136,6 +138,7 @@ impl Task {
             step_scale: cfg.reward.v_max * e.dt,
             step_cost: cfg.reward.step_cost,
             near_start: (e.near_start_fraction, e.near_start_radius),
+            edge_start: (e.edge_start_fraction, e.edge_start_width),
             potential: cfg.reward.potential,
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
             observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
@@ -177,24 +180,50 @@ impl Task {
     }
 
     /// Start of a training (stream) episode: with probability `env.near_start_fraction`
-    /// uniform over the annulus D_min < D < `near_start_radius` (uniform heading, then
-    /// the scenarios' draws), else [`Task::sample_start`]. Draws nothing extra when the
-    /// fraction is 0, so default streams are unchanged.
+    /// near the target, with probability `env.edge_start_fraction` in the band along
+    /// the walls, else [`Task::sample_start`]. Draws nothing extra when both shares are
+    /// 0, so default streams are unchanged.
     pub fn sample_training_start(&self, rng: &mut ChaCha8Rng) -> Start {
-        let (frac, radius) = self.near_start;
-        if frac == 0.0 || rng.gen::<f64>() >= frac {
+        let ((near, radius), (edge, width)) = (self.near_start, self.edge_start);
+        if near == 0.0 && edge == 0.0 {
             return self.sample_start(rng);
         }
+        let u = rng.gen::<f64>();
+        let (x, z, psi) = if u < near {
+            self.near_pose(radius, rng)
+        } else if u < near + edge {
+            self.edge_pose(width, rng)
+        } else {
+            return self.sample_start(rng);
+        };
+        Start {
+            x,
+            z,
+            psi,
+            cond: self.scenario.draw(rng),
+        }
+    }
+
+    /// Uniform over the annulus D_min < D < `radius`, uniform heading.
+    fn near_pose(&self, radius: f64, rng: &mut ChaCha8Rng) -> (f64, f64, f64) {
         let (r0, r1) = (self.d_min, radius);
         // Uniform over the annulus area: r² uniform in [r0², r1²].
         let r = (r0 * r0 + rng.gen::<f64>() * (r1 * r1 - r0 * r0)).sqrt();
         let bearing = rng.gen_range(0.0..TAU);
         let psi = rng.gen_range(0.0..TAU);
-        Start {
-            x: r * bearing.cos(),
-            z: r * bearing.sin(),
-            psi,
-            cond: self.scenario.draw(rng),
+        (r * bearing.cos(), r * bearing.sin(), psi)
+    }
+
+    /// Uniform over the band within `width` of the walls (rejection from the square:
+    /// a 3 km band is 23 % of a 50 km area), uniform heading.
+    fn edge_pose(&self, width: f64, rng: &mut ChaCha8Rng) -> (f64, f64, f64) {
+        let inner = self.half - width;
+        loop {
+            let x = rng.gen_range(-self.half..self.half);
+            let z = rng.gen_range(-self.half..self.half);
+            if x.abs().max(z.abs()) > inner {
+                return (x, z, rng.gen_range(0.0..TAU));
+            }
         }
     }
 
@@ -1110,6 +1139,30 @@ mod tests {
             .unwrap_err()
             .0
             .contains("scenario.approach.enabled"));
+    }
+
+    #[test]
+    fn edge_training_starts_fill_the_wall_band_in_their_share() {
+        let t = scenario_task(|c| {
+            c.env.edge_start_fraction = 0.4;
+            c.env.near_start_fraction = 0.2;
+        });
+        let mut rng = stream_rng(4, Domain::TrainEnvs, 0);
+        let n = 20_000;
+        let (mut band, mut near) = (0, 0);
+        for _ in 0..n {
+            let s = t.sample_training_start(&mut rng);
+            assert!(s.x.hypot(s.z) > t.d_min && s.x.abs() <= t.half && s.z.abs() <= t.half);
+            band += usize::from(s.x.abs().max(s.z.abs()) > t.half - 3000.0);
+            near += usize::from(s.x.hypot(s.z) < 5000.0);
+        }
+        // The band is 1 − (22/25)² = 22.6 % of the area; near starts never fall in it.
+        let uniform_band = 1.0 - (22.0f64 / 25.0).powi(2);
+        let want_band = 0.4 + 0.4 * uniform_band;
+        let want_near = 0.2 + 0.4 * std::f64::consts::PI * (25e6 - 1e6) / 2.5e9;
+        let (band, near) = (band as f64 / n as f64, near as f64 / n as f64);
+        assert!((band - want_band).abs() < 0.015, "{band} vs {want_band}");
+        assert!((near - want_near).abs() < 0.015, "{near} vs {want_near}");
     }
 
     #[test]
