@@ -21,6 +21,10 @@ agent:
   n_step: 3               # the arrival heading is decided long before the disk: n-step
                           # targets carry it back faster (docs/results.md)
 
+replay:
+  capacity: 100000        # ~1000 episodes of memory: the rare short-range arrivals where the
+                          # loops were stay in it (docs/results.md)
+
 training:
   episodes: 12000
   heldout_every: 100
