@@ -54,7 +54,8 @@ agent:
   gamma: 0.99
   lr: 0.001             # Adam learning rate at the first gradient step
   lr_end: 0.0001        # ... decayed linearly to this
-  lr_decay_steps: 100000  # over this many gradient steps (0 = constant lr)
+  lr_decay_steps: 60000   # over this many gradient steps (0 = constant lr); a 3000-episode
+                          # run takes ~73 000, so its last ~13 000 steps run at lr_end
   batch_size: 64        # k
   train_every: 4        # K: one gradient step per K env steps
   warmup_steps: 2000

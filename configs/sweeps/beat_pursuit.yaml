@@ -2,6 +2,8 @@
 # learned policy beat pursuit?"): the area encoding, n-step returns and twice the
 # training, 3 seeds each, best.pt evaluated on the 5000 evaluation episodes.
 base_config: configs/default.yaml
+set:
+  agent.lr_decay_steps: 100000   # the default when these were measured (now 60000)
 variants:
   area: {observation.encoding: area}
   area_n3: {observation.encoding: area, agent.n_step: 3}

@@ -1,4 +1,4 @@
-seed: 7
+seed: 1
 env:
   num_envs: 16
   area_size: 50000.0
@@ -9,6 +9,10 @@ env:
   integrator: auto
   v0: 200.0
   g: 9.81
+  near_start_fraction: 0.0
+  near_start_radius: 5000.0
+  edge_start_fraction: 0.0
+  edge_start_width: 3000.0
 maneuvers:
   ny_max: 3.0
   list: null
@@ -18,8 +22,20 @@ reward:
   failure: 0.0
   v_max: 200.0
   step_cost: 0.8
+  potential: distance
 observation:
   encoding: relative
+scenario:
+  approach:
+    enabled: false
+    heading_deg: null
+    tolerance_deg: 30.0
+  wind:
+    enabled: false
+    max_speed: 50.0
+    speed: null
+    direction_deg: null
+    observed: true
 agent:
   hidden:
   - 64
@@ -27,7 +43,7 @@ agent:
   gamma: 0.99
   lr: 0.001
   lr_end: 0.0001
-  lr_decay_steps: 100000
+  lr_decay_steps: 60000
   batch_size: 64
   train_every: 4
   warmup_steps: 2000
@@ -57,9 +73,11 @@ training:
   heldout_every: 100
   heldout_episodes: 500
   heldout_seed: 777
+  best_by: success
 logging:
   runs_dir: runs
   learner_every: 100
+  progress_every: 100
   rolling_window: 100
   heldout_snapshots: false
 eval:

@@ -248,7 +248,9 @@ pub struct AgentConfig {
     /// Learning rate reached after `lr_decay_steps` gradient steps, linearly from `lr`
     /// (then held): late updates move the final network less.
     pub lr_end: f64,
-    /// Gradient steps of the linear decay (0 = constant `lr`).
+    /// Gradient steps of the linear decay (0 = constant `lr`). The decay should end
+    /// inside the run: the final network is only as steady as its last updates are small
+    /// (docs/stability.md).
     pub lr_decay_steps: usize,
     /// Minibatch k.
     pub batch_size: usize,
@@ -451,7 +453,7 @@ impl Default for AgentConfig {
             gamma: 0.99,
             lr: 1e-3,
             lr_end: 1e-4,
-            lr_decay_steps: 100_000,
+            lr_decay_steps: 60_000,
             batch_size: 64,
             train_every: 4,
             warmup_steps: 2000,
