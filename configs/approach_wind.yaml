@@ -19,6 +19,9 @@ agent:
   lr_decay_steps: 200000
   n_step: 3
 
+replay:
+  capacity: 100000        # as configs/approach.yaml: keeps the rare arrivals (docs/results.md)
+
 training:
   episodes: 6000
   heldout_every: 100

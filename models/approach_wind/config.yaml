@@ -1,4 +1,4 @@
-seed: 3
+seed: 2
 env:
   num_envs: 16
   area_size: 50000.0
@@ -9,6 +9,10 @@ env:
   integrator: auto
   v0: 200.0
   g: 9.81
+  near_start_fraction: 0.0
+  near_start_radius: 5000.0
+  edge_start_fraction: 0.0
+  edge_start_width: 3000.0
 maneuvers:
   ny_max: 3.0
   list: null
@@ -57,7 +61,7 @@ agent:
   threads: 1
 replay:
   kind: prioritized
-  capacity: 10000
+  capacity: 100000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
