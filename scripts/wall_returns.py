@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""What the reward says about the walls (docs/stability.md, "The walls").
+
+    .venv/bin/python scripts/wall_returns.py [--config configs/default.yaml] [--episodes 5000]
+
+Flies the pursuit rule on the evaluation episodes through the Python env, takes the
+episodes it loses by leaving the area, and tries on each the simplest wall rule: turn
+hard one way for k decisions (k = 1..40, either side), then pursuit. For every such
+episode it prints pursuit's outcome and discounted return (γ of the config) against the
+fastest win of the wall rule and its discounted return, for the config's failure reward:
+where leaving is worth about as much as winning, the critic has nothing to learn from.
+"""
+import argparse
+import math
+
+import uavroute
+import yaml
+
+
+def wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def step_turns(env):
+    """Heading change of each maneuver over one decision, rad (measured, not assumed)."""
+    out = []
+    for a in range(env.action_space.n):
+        env.reset(options={"start": (10000.0, 0.0, 0.0)})
+        psi0 = env.flight_state()[5]
+        env.step(a)
+        out.append(wrap(env.flight_state()[5] - psi0))
+    return out
+
+
+def fly(env, start, gamma, pursuit, first=None, k=0):
+    """(outcome, decisions, discounted return) of `first` for k decisions, then pursuit."""
+    _, info = env.reset(options={"start": tuple(start)})
+    ret, disc, n = 0.0, 1.0, 0
+    while True:
+        raw = info["raw_obs"]
+        a = first if n < k else pursuit(wrap(raw[1] - raw[2]))
+        _, r, term, trunc, info = env.step(a)
+        ret += disc * r
+        disc *= gamma
+        n += 1
+        if term or trunc:
+            return info["outcome"], n, ret
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/default.yaml")
+    ap.add_argument("--episodes", type=int, default=5000)
+    ap.add_argument("--set", action="append", default=[], help="config override, e.g. reward.failure=-20")
+    args = ap.parse_args()
+    sets = dict(kv.split("=", 1) for kv in args.set)
+    env = uavroute.make_env(args.config, **{k: yaml.safe_load(v) for k, v in sets.items()})
+    gamma = yaml.safe_load(env.config_yaml)["agent"]["gamma"]
+    turns = step_turns(env)
+    names = env.action_names
+    hard = [names.index("left"), names.index("right")]
+
+    def pursuit(dpsi):
+        return min(range(len(turns)), key=lambda a: abs(dpsi - turns[a]))
+
+    starts = env.episode_starts(args.episodes)
+    print("| episode | pursuit: outcome, decisions, return | wall rule: decisions, return (first turn × k) |")
+    print("|---|---|---|")
+    worse = total = 0
+    for i, s in enumerate(starts):
+        base = fly(env, s, gamma, pursuit)
+        if base[0] != "left_area":
+            continue
+        wins = [fly(env, s, gamma, pursuit, a, k) + (names[a], k) for a in hard for k in range(1, 41)]
+        wins = [w for w in wins if w[0] == "success"]
+        if not wins:
+            continue
+        best = min(wins, key=lambda w: w[1])
+        total += 1
+        worse += best[2] < base[2]
+        print(f"| {i} | {base[0]}, {base[1]}, {base[2]:.1f} | {best[1]}, {best[2]:.1f} ({best[3]} × {best[4]}) |")
+    print(f"\n{total} episodes pursuit loses at a wall and the wall rule wins; "
+          f"in {worse} of them the win is worth less than leaving (γ = {gamma})")
+
+
+if __name__ == "__main__":
+    main()
