@@ -47,14 +47,10 @@ def fly(env, start, gamma, pursuit, first=None, k=0):
             return info["outcome"], n, ret
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="configs/default.yaml")
-    ap.add_argument("--episodes", type=int, default=5000)
-    ap.add_argument("--set", action="append", default=[], help="config override, e.g. reward.failure=-20")
-    args = ap.parse_args()
-    sets = dict(kv.split("=", 1) for kv in args.set)
-    env = uavroute.make_env(args.config, **{k: yaml.safe_load(v) for k, v in sets.items()})
+def wall_episodes(env, n):
+    """Rows (episode, pursuit (outcome, decisions, return), fastest wall-rule win (outcome,
+    decisions, return, first turn, k)) for the first n evaluation episodes that pursuit
+    loses by leaving the area and the wall rule wins."""
     gamma = yaml.safe_load(env.config_yaml)["agent"]["gamma"]
     turns = step_turns(env)
     names = env.action_names
@@ -63,23 +59,33 @@ def main():
     def pursuit(dpsi):
         return min(range(len(turns)), key=lambda a: abs(dpsi - turns[a]))
 
-    starts = env.episode_starts(args.episodes)
-    print("| episode | pursuit: outcome, decisions, return | wall rule: decisions, return (first turn × k) |")
-    print("|---|---|---|")
-    worse = total = 0
-    for i, s in enumerate(starts):
+    rows = []
+    for i, s in enumerate(env.episode_starts(n)):
         base = fly(env, s, gamma, pursuit)
         if base[0] != "left_area":
             continue
         wins = [fly(env, s, gamma, pursuit, a, k) + (names[a], k) for a in hard for k in range(1, 41)]
         wins = [w for w in wins if w[0] == "success"]
-        if not wins:
-            continue
-        best = min(wins, key=lambda w: w[1])
-        total += 1
-        worse += best[2] < base[2]
+        if wins:
+            rows.append((i, base, min(wins, key=lambda w: w[1])))
+    return rows, gamma
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/default.yaml")
+    ap.add_argument("--episodes", type=int, default=5000)
+    ap.add_argument("--set", action="append", default=[], help="config override, e.g. reward.failure=-20")
+    args = ap.parse_args()
+    sets = dict(kv.split("=", 1) for kv in args.set)
+    env = uavroute.make_env(args.config, **{k: yaml.safe_load(v) for k, v in sets.items()})
+    rows, gamma = wall_episodes(env, args.episodes)
+    print("| episode | pursuit: outcome, decisions, return | wall rule: decisions, return (first turn × k) |")
+    print("|---|---|---|")
+    for i, base, best in rows:
         print(f"| {i} | {base[0]}, {base[1]}, {base[2]:.1f} | {best[1]}, {best[2]:.1f} ({best[3]} × {best[4]}) |")
-    print(f"\n{total} episodes pursuit loses at a wall and the wall rule wins; "
+    worse = sum(best[2] < base[2] for _, base, best in rows)
+    print(f"\n{len(rows)} episodes pursuit loses at a wall and the wall rule wins; "
           f"in {worse} of them the win is worth less than leaving (γ = {gamma})")
 
 
