@@ -11,18 +11,23 @@ the folder layout and the cluster commands are in docs/sweeps.md.
 Each trial runs `target/release/uavroute train --progress-json - --out <trial>/run` as a
 subprocess and turns its progress lines into `tune.report` calls (the run folder's
 checkpoint.pt as the trial's checkpoint), so schedulers such as ASHA stop poor trials
-early (the trainer gets SIGTERM and leaves a consistent, resumable run folder). After
-the sweep: `<root>/<name>/table.csv` and `table.md` (every trial's values and final
-metrics, plus IQM and a 95 % stratified-bootstrap CI across seeds for each group),
-`best_config.yaml` (accepted by `uavroute train --config`) and `manifest.tsv`.
-Exit codes: 0 all trials finished or were stopped by the scheduler, 1 a trial failed,
-2 a bad sweep file or command line (nothing started).
+early (the trainer gets SIGTERM and leaves a consistent, resumable run folder). A
+trainer interrupted by anything but the driver (a signal from elsewhere, a lost
+worker) is retried by Tune (`max_failures`) and continues from its run folder
+(`uavroute train --resume`), as does every unfinished, interrupted or failed trial
+after `--resume`. After the sweep: `<root>/<name>/table.csv` and `table.md` (every
+trial's values and final metrics, plus IQM and a 95 % stratified-bootstrap CI across
+seeds for each group), `best_config.yaml` (accepted by `uavroute train --config`) and
+`manifest.tsv`.
+Exit codes: 0 all trials finished or were stopped by the scheduler, 1 a trial failed
+or stayed interrupted after its retries, 2 a bad sweep file or command line (nothing
+started), 130 the sweep itself was interrupted (Ctrl-C, SIGINT: the shell's
+convention, 128 + SIGINT; continue with `--resume`).
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import ctypes
 import json
 import math
 import os
@@ -31,6 +36,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from typing import Any
 
 import yaml
@@ -53,8 +59,19 @@ EVAL_METRICS = (
 SWEEP_KEYS = {
     "name", "base_config", "set", "space", "variants", "seeds", "metric", "mode",
     "num_samples", "scheduler", "search", "resources", "evaluate", "max_concurrent",
+    "max_failures",
 }
 SPACE_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
+#: Tune's retries of a trial whose trainer was interrupted or failed (sweep key
+#: max_failures); each retry resumes from the trial's run folder.
+MAX_FAILURES = 2
+#: Exit code after Ctrl-C (SIGINT): the shell's 128 + signal number.
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+#: In a trial folder: the driver itself stopped the trainer (e.g. ASHA), as opposed to
+#: a signal from elsewhere. Written by `cleanup` before its SIGTERM.
+STOPPED_BY_DRIVER = "stopped_by_driver"
+#: Starts each attempt's command line in the trial's trainer.stderr.
+START = "sweep.py: "
 
 
 class SweepError(Exception):
@@ -141,6 +158,10 @@ def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | Non
         ev.setdefault("episodes", 5000)
         ev.setdefault("reference", True)
     spec["num_samples"] = int(spec.get("num_samples", 1))
+    spec.setdefault("max_failures", MAX_FAILURES)
+    mf = spec["max_failures"]
+    if not isinstance(mf, int) or isinstance(mf, bool) or mf < 0:
+        raise SweepError(f"{path}: max_failures must be an integer >= 0")
     spec["resources"] = {"cpu": 1, **(spec.get("resources") or {})}
     return spec
 
@@ -204,12 +225,98 @@ def param_space(spec: dict) -> dict:
 # ---------------------------------------------------------------- one trial
 
 
-def _die_with_parent() -> None:
-    """The trainer gets SIGTERM (and checkpoints) if the trial's worker dies."""
+#: Runs between the fork and the trainer's exec, in a fresh single-threaded Python:
+#: asks the kernel for SIGTERM when the parent (the trial's Ray worker) dies, undoes
+#: the SIGINT block that Ray's processes pass on, then execs the trainer, which keeps
+#: the pid and both settings (PR_SET_PDEATHSIG survives exec).
+_LAUNCHER = """
+import ctypes, os, signal, sys
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+try:
+    ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+except (AttributeError, OSError):
+    pass  # not Linux: a lost worker's trainer runs on to its next progress line
+if os.getppid() != int(sys.argv[1]):
+    sys.exit(1)  # the worker died before prctl: nobody is left to read the trainer
+os.execv(sys.argv[2], sys.argv[2:])
+"""
+
+
+def spawn_trainer(cmd: list[str], stdout, stderr) -> subprocess.Popen:
+    """Starts `cmd` so that it gets SIGTERM (and checkpoints) if the trial's worker dies.
+
+    No `preexec_fn`: Python runs it in the child between fork and exec, and in a
+    multithreaded parent such as a Ray worker that child may deadlock on a lock
+    another thread held at the fork (the subprocess docs say so), whatever the
+    function does; loading libc with ctypes there allocates and takes the loader's
+    locks. The parent-death signal is therefore set by `_LAUNCHER`, a separate,
+    single-threaded interpreter that execs the trainer. The signal follows the
+    forking thread, and Tune runs a trial's methods on the worker's main thread, so
+    it fires when the worker process dies. `start_new_session`: a Ctrl-C in the
+    terminal goes to the driver only, which stops each trainer itself (`cleanup`),
+    rather than to every trainer at once as a stop from elsewhere."""
+    return subprocess.Popen(
+        [sys.executable, "-I", "-S", "-c", _LAUNCHER, str(os.getpid()), *cmd],
+        stdout=stdout, stderr=stderr, text=True, start_new_session=True,
+    )
+
+
+def wait_for_previous_trainer(pid_file: pathlib.Path, node_id: str, run_dir: pathlib.Path,
+                              timeout: float = 120.0) -> None:
+    """A retry after a lost worker waits until that worker's trainer (which got SIGTERM
+    from the kernel) has checkpointed and exited, so that two trainers never write one
+    run folder. Only on the node that ran it (its pid means nothing elsewhere); on
+    another node the old trainer stops by itself on the same SIGTERM."""
     try:
-        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        old_node, pid = pid_file.read_text().split()
+        pid = int(pid)
+    except (OSError, ValueError):
+        return
+    deadline = time.monotonic() + timeout
+    while old_node == node_id and runs_trainer(pid, run_dir):
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            return
+        time.sleep(0.2)
+
+
+def runs_trainer(pid: int, run_dir: pathlib.Path) -> bool:
+    """Whether process `pid` is alive and a trainer of `run_dir` (a zombie has no
+    command line; without /proc, not Linux, nothing is known)."""
+    try:
+        cmdline = pathlib.Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
-        pass
+        return False
+    return str(run_dir).encode() in cmdline.split(b"\0")
+
+
+class TrainerInterrupted(RuntimeError):
+    """The trainer stopped on a signal that the driver did not send: a `kill` from
+    elsewhere, the kernel after its worker died, or a shutdown. Its run folder is
+    consistent, so Tune's retry (or `--resume`) continues it."""
+
+
+def check_exit(rc: int, last: dict, stderr_path: pathlib.Path) -> None:
+    """Raises unless the trainer ran to its end. A trainer that exits 0 with
+    `interrupted` was stopped by a signal from elsewhere: the driver's own stop
+    (`cleanup`) never runs while a `step` reads the trainer."""
+    if rc < 0:
+        raise TrainerInterrupted(f"uavroute train was killed by signal {-rc} ({signal.strsignal(-rc)}) "
+                                 f"after episode {last.get('episode', 0)}")
+    if rc != 0:
+        tail = attempt_stderr(stderr_path)[-5:]
+        raise RuntimeError(f"uavroute train exited with {rc}: " + " | ".join(tail))
+    if last.get("event") != "done" or last.get("interrupted"):
+        raise TrainerInterrupted(f"uavroute train was interrupted at episode {last.get('episode', 0)} "
+                                 "by a signal the sweep did not send")
+
+
+def attempt_stderr(stderr_path: pathlib.Path) -> list[str]:
+    """The lines the last trainer wrote to the trial's stderr file, which holds every
+    attempt of a retried trial, each after its `START` line."""
+    lines = stderr_path.read_text().strip().splitlines()
+    starts = [i for i, line in enumerate(lines) if line.startswith(START)]
+    return lines[starts[-1] + 1:] if starts else lines
 
 
 def trial_overrides(params: dict, spec: dict) -> list[str]:
@@ -229,7 +336,9 @@ def trainer_trial_class():
     class TrainerTrial(tune.Trainable):
         """One `uavroute train` subprocess; each `step` returns its next progress line
         that holds the sweep's metric. `cleanup` (Tune's graceful stop, e.g. by ASHA)
-        sends the trainer SIGTERM and waits, so it writes its checkpoint and exits."""
+        sends the trainer SIGTERM and waits, so it writes its checkpoint and exits.
+        Any other end short of the last episode raises, so Tune retries the trial
+        and the retry resumes from the run folder."""
 
         def setup(self, config: dict, spec: dict) -> None:
             self.spec, self.params = spec, dict(config)
@@ -240,10 +349,15 @@ def trainer_trial_class():
             self.last: dict[str, Any] = {}
             import ray
 
-            self.node = ray.get_runtime_context().get_node_id()[:12]
+            self.node_id = ray.get_runtime_context().get_node_id()
+            self.node = self.node_id[:12]
 
         def start(self) -> None:
             spec = self.spec
+            self.trial_dir.mkdir(parents=True, exist_ok=True)
+            pid_file = self.trial_dir / "trainer.pid"
+            wait_for_previous_trainer(pid_file, self.node_id, self.run_dir)
+            (self.trial_dir / STOPPED_BY_DRIVER).unlink(missing_ok=True)
             if (self.run_dir / "checkpoint.pt").is_file():
                 cmd = [str(BIN), "train", "--quiet", "--resume", str(self.run_dir)]
             else:
@@ -252,11 +366,13 @@ def trainer_trial_class():
                 for s in trial_overrides(self.params, spec):
                     cmd += ["--set", s]
             cmd += ["--progress-json", "-"]
-            self.trial_dir.mkdir(parents=True, exist_ok=True)
             self.stderr_path = self.trial_dir / "trainer.stderr"
             self.err = open(self.stderr_path, "a")
-            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.err, text=True,
-                                         preexec_fn=_die_with_parent)
+            # One line per start: a retried or resumed trial shows each attempt.
+            self.err.write(f"{START}{' '.join(cmd)}\n")
+            self.err.flush()
+            self.proc = spawn_trainer(cmd, stdout=subprocess.PIPE, stderr=self.err)
+            pid_file.write_text(f"{self.node_id} {self.proc.pid}\n")
 
         def step(self) -> dict:
             if self.proc is None:
@@ -271,9 +387,7 @@ def trainer_trial_class():
                     return {**metrics_of(self.last, event == "checkpoint"), "node": self.node}
             rc = self.proc.wait()
             self.err.close()
-            if rc != 0:
-                tail = self.stderr_path.read_text().strip().splitlines()[-5:]
-                raise RuntimeError(f"uavroute train exited with {rc}: " + " | ".join(tail))
+            check_exit(rc, self.last, self.stderr_path)
             final = metrics_of(self.last, should_checkpoint=True)
             if self.spec.get("evaluate"):
                 final.update(evaluate(self.run_dir, self.spec["evaluate"]))
@@ -289,12 +403,14 @@ def trainer_trial_class():
                         shutil.copyfileobj(f, g)
 
         def load_checkpoint(self, checkpoint_dir: str) -> None:
-            # The run folder normally survives; this rebuilds it where it did not.
+            # The run folder normally survives, and its checkpoint.pt (written when the
+            # trainer was stopped) is newer than Tune's copy; this rebuilds it where not.
             if not (self.run_dir / "checkpoint.pt").is_file():
                 shutil.copytree(checkpoint_dir, self.run_dir, dirs_exist_ok=True)
 
         def cleanup(self) -> None:
             if self.proc is not None and self.proc.poll() is None:
+                (self.trial_dir / STOPPED_BY_DRIVER).write_text(f"{self.last.get('episode', 0)}\n")
                 self.proc.send_signal(signal.SIGTERM)
                 try:
                     self.proc.wait(timeout=120)
@@ -346,8 +462,10 @@ def build_tuner(spec: dict, exp_dir: pathlib.Path, resume: bool):
         tune.with_parameters(trainer_trial_class(), spec=spec), {"cpu": spec["resources"]["cpu"]}
     )
     if resume:
+        # Errored trials too: an interrupted or failed trainer left a consistent run
+        # folder, and the trainable continues from it (`train --resume`), not from zero.
         return tune.Tuner.restore(str(exp_dir), trainable, resume_unfinished=True,
-                                  resume_errored=False, restart_errored=False)
+                                  resume_errored=True, restart_errored=False)
     scheduler = None
     if spec.get("scheduler"):
         a = {"time_attr": "episode", "grace_period": 500, "reduction_factor": 2,
@@ -369,7 +487,9 @@ def build_tuner(spec: dict, exp_dir: pathlib.Path, resume: bool):
     )
     run_config = tune.RunConfig(
         name=exp_dir.name, storage_path=str(exp_dir.parent),
-        failure_config=tune.FailureConfig(max_failures=0),
+        # A retry resumes the trial's run folder: a trainer interrupted from elsewhere
+        # or a lost worker costs only the episodes since the last checkpoint.
+        failure_config=tune.FailureConfig(max_failures=spec["max_failures"]),
         checkpoint_config=tune.CheckpointConfig(num_to_keep=1, checkpoint_at_end=True),
         verbose=1,
     )
@@ -390,7 +510,7 @@ def trial_rows(results, spec: dict) -> list[dict]:
     for r, state in zip(results, states):
         m = r.metrics or {}
         trial_dir = pathlib.Path(r.path)
-        status, note = run_status(trial_dir / "run", r.error, state)
+        status, note = run_status(trial_dir, r.error, state)
         df = r.metrics_dataframe
         best_heldout = None
         if df is not None and "heldout_success" in df:
@@ -412,11 +532,16 @@ def trial_rows(results, spec: dict) -> list[dict]:
     return rows
 
 
-def run_status(run_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
-    """finished | stopped early (by the scheduler) | failed | unfinished (interrupted
-    with the sweep), from Ray's trial state and the run folder itself."""
+def run_status(trial_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
+    """finished | stopped early (by the driver's scheduler) | interrupted (by a signal
+    from elsewhere, retries used up) | failed | unfinished (interrupted with the
+    sweep), from Ray's trial state and the trial folder itself."""
+    run_dir = trial_dir / "run"
     if error is not None:
-        return "failed", str(error).strip().splitlines()[-1][:300]
+        last = str(error).strip().splitlines()[-1][:300]
+        if TrainerInterrupted.__name__ in str(error):
+            return "interrupted", f"{last}; no retries left: continue with --resume"
+        return "failed", last
     if state != "TERMINATED":
         return "unfinished", "interrupted with the sweep: continue with --resume"
     try:
@@ -428,7 +553,10 @@ def run_status(run_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
     except (OSError, KeyError, TypeError):
         planned = None
     if summary.get("interrupted") and (planned is None or summary["episodes"] < planned):
-        return "stopped early", f"stopped by the scheduler at episode {summary['episodes']}"
+        if (trial_dir / STOPPED_BY_DRIVER).is_file():
+            return "stopped early", f"stopped by the scheduler at episode {summary['episodes']}"
+        return "interrupted", (f"interrupted at episode {summary['episodes']} by a signal the "
+                               "sweep did not send: uavroute train --resume continues it")
     return "finished", ""
 
 
@@ -541,7 +669,11 @@ def main(argv=None) -> int:
     except SweepError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2
-    results = tuner.fit()
+    try:
+        results = tuner.fit()
+    except KeyboardInterrupt:  # a second Ctrl-C while Tune was saving
+        print("sweep: interrupted; continue with --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
     rows = trial_rows(results, spec)
     ok = [r for r in results if r.error is None and r.metrics
           and not math.isnan(r.metrics.get(spec["metric"], math.nan))]
@@ -552,8 +684,12 @@ def main(argv=None) -> int:
     print((exp_dir / "table.md").read_text())
     if any(r["status"] == "unfinished" for r in rows):
         print("sweep: interrupted; continue with --resume", file=sys.stderr)
-        return 130
-    return 1 if results.num_errors else 0
+        return EXIT_INTERRUPTED
+    if results.num_errors or any(r["status"] == "interrupted" for r in rows):
+        print("sweep: a trial failed or stayed interrupted (see the table's notes); "
+              "--resume retries it from its run folder", file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,23 +1,26 @@
 //! uavroute: route guidance for a fixed-wing UAV by PER-DDQN on libtorch.
 //!
-//! Data flows one way: [`config`] → [`sim`] (flight model, maneuvers, environment
-//! batch; no torch: the crate `uavroute-sim`, shared with the Python module) →
-//! [`agent`] (replay memory, critic, learner) → [`training`] (training loop, logging,
-//! checkpoints) → [`evaluate`] / [`export`]; [`cli`] parses, calls and prints.
+//! Every dependency points down this list:
+//! - the crate `uavroute-sim` (no torch; shared with the Python module): [`config`],
+//!   [`seeding`], [`sim`] (flight model, task, env batch), [`policy`] (the `Policy`
+//!   trait and the baselines), [`evaluate`] (rollouts, references, the report);
+//! - [`agent`]: replay memory, the critic (one more `Policy`), the learner;
+//! - [`io`]: the file formats — checkpoints, the exported TorchScript policy, and
+//!   loading whatever `--policy` names;
+//! - [`training`]: the training loop and its logs;
+//! - [`cli`]: parses, calls and prints.
 
 pub mod agent;
-pub mod atomic;
 pub mod cli;
-pub mod evaluate;
-pub mod export;
-pub mod fingerprint;
+pub mod io;
 pub mod runtime;
 pub mod training;
 
-/// The torch-free task (crate `uavroute-sim`), re-exported under its old paths.
-pub use uavroute_sim::{config, seeding, sim};
+/// The torch-free layers below the trainer (crate `uavroute-sim`).
+pub use uavroute_sim::{atomic, config, evaluate, fingerprint, policy, seeding, sim};
 
 pub use agent::replay::Replay;
 pub use config::{Config, ConfigError};
-pub use evaluate::policy::{Policy, PursuitPolicy, RandomPolicy};
-pub use sim::env::{EnvBatch, Outcome, StepOut, Task};
+pub use policy::{Policy, PursuitPolicy, RandomPolicy};
+pub use sim::batch::{EnvBatch, StepOut};
+pub use sim::task::{Outcome, Task};

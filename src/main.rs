@@ -8,12 +8,6 @@
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    // Behave like other command-line tools when the reader of stdout goes away
-    // (`uavroute eval ... | head`): end quietly instead of panicking on a write.
-    // SAFETY: restoring the default disposition of one signal before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
     let code = match uavroute::cli::run() {
         Ok(()) => 0,
         Err(e) => {

@@ -286,3 +286,122 @@ fn the_progress_stream_has_one_line_per_event_in_order() {
         "env steps never go back"
     );
 }
+
+/// A learned policy's inputs mean what they meant in training: overrides that keep the
+/// input width but change its meaning (encoding, area scale, maneuvers, the scenario
+/// switches) are refused, exit 2, naming the key; a `--config` that is not read says so.
+#[test]
+fn learned_policies_refuse_overrides_that_change_what_their_inputs_mean() {
+    for (set, key) in [
+        ("observation.encoding=paper", "'observation'"),
+        ("env.area_size=30000", "'env.area_size'"),
+        ("maneuvers.ny_max=4", "'maneuvers'"),
+        ("scenario.wind.enabled=true", "'scenario.wind.enabled'"),
+    ] {
+        for policy in ["models/default/best.pt", "models/default/policy.pt"] {
+            assert_usage_error(
+                &[
+                    "eval",
+                    "--policy",
+                    policy,
+                    "--episodes",
+                    "5",
+                    "--no-reference",
+                    "--set",
+                    set,
+                ],
+                key,
+            );
+        }
+    }
+    // A change of the task that keeps the inputs' meaning is allowed, and an explicit
+    // --config is reported as not read.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("eval.json");
+    let o = uavroute(&[
+        "eval",
+        "--policy",
+        "models/default/best.pt",
+        "--config",
+        "configs/wind.yaml",
+        "--episodes",
+        "5",
+        "--no-reference",
+        "--set",
+        "env.max_steps=300",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--config configs/wind.yaml is ignored"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn eval_help_lists_every_baseline() {
+    let o = uavroute(&["eval", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    for b in uavroute::policy::BASELINES {
+        assert!(help.contains(&format!("`{b}`")), "{b} missing from: {help}");
+    }
+}
+
+/// `train --progress-json -`: stdout is the JSON stream and nothing else (the human
+/// summary goes to stderr).
+#[test]
+fn progress_json_on_stdout_is_pure_json_lines() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    let o = uavroute(&[
+        "train",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--progress-json",
+        "-",
+        "--set",
+        "training.episodes=8",
+        "--set",
+        "training.heldout_every=0",
+        "--set",
+        "env.max_steps=100",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.lines().count() >= 2);
+    for line in text.lines() {
+        serde_json::from_str::<serde_json::Value>(line)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
+    }
+    assert!(stderr(&o).contains("train done"), "{}", stderr(&o));
+}
+
+/// `simulate --plot` finds the plotting script at run time, not where the binary was
+/// compiled: from a copy of the binary outside the repository, with UAVROUTE_ROOT.
+#[test]
+fn simulate_finds_the_plot_script_from_uavroute_root() {
+    let d = tempfile::tempdir().unwrap();
+    let exe = d.path().join("uavroute");
+    std::fs::copy(env!("CARGO_BIN_EXE_uavroute"), &exe).unwrap();
+    let run = |root: Option<&str>| {
+        let mut c = std::process::Command::new(&exe);
+        c.args(["simulate", "--policy", "pursuit", "--plot"])
+            .arg(d.path().join("t.png"))
+            .arg("--out")
+            .arg(d.path().join("t.csv"))
+            .current_dir(d.path());
+        if let Some(r) = root {
+            c.env("UAVROUTE_ROOT", r);
+        }
+        c.output().unwrap()
+    };
+    let lost = run(None);
+    assert_eq!(lost.status.code(), Some(1));
+    assert!(stderr(&lost).contains("UAVROUTE_ROOT"), "{}", stderr(&lost));
+    let found = run(Some(env!("CARGO_MANIFEST_DIR")));
+    assert!(found.status.success(), "{}", stderr(&found));
+    assert!(d.path().join("t.png").is_file());
+}

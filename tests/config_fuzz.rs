@@ -1,8 +1,8 @@
 //! Property test: whatever YAML a user writes, the loader answers Ok or a ConfigError,
-//! never a panic.
+//! never a panic; and what it accepts validates and builds a task that steps.
 
 use proptest::prelude::*;
-use uavroute::Config;
+use uavroute::{Config, EnvBatch, StepOut, Task};
 
 const KEYS: &[&str] = &[
     "seed",
@@ -69,22 +69,49 @@ fn document() -> impl Strategy<Value = String> {
     prop::collection::vec(line, 0..6).prop_map(|l| l.concat())
 }
 
+/// What the reader promises for any input: an error with a message, or a config that
+/// validates and builds a task whose envs step (finite observations, a reward each).
+fn accepted_configs_are_usable(
+    r: Result<Config, uavroute::ConfigError>,
+) -> Result<(), TestCaseError> {
+    match r {
+        Err(e) => prop_assert!(!e.to_string().is_empty()),
+        Ok(c) => {
+            prop_assert!(
+                c.validate().is_ok(),
+                "accepted but invalid: {:?}",
+                c.validate()
+            );
+            let task = Task::from_config(&c);
+            let last = task.maneuvers.len() - 1;
+            let mut b = EnvBatch::with_streams(task, 2, c.seed);
+            let mut out = StepOut::default();
+            for _ in 0..3 {
+                b.step(&[0, last], &mut out);
+                prop_assert!(out.next_obs.iter().all(|v| v.is_finite()));
+                prop_assert!(out.reward.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 
     #[test]
     fn structured_documents_never_panic(doc in document()) {
-        let _ = Config::from_yaml(&doc, &[]);
+        accepted_configs_are_usable(Config::from_yaml(&doc, &[]))?;
     }
 
     #[test]
     fn arbitrary_text_never_panics(doc in "\\PC{0,200}") {
-        let _ = Config::from_yaml(&doc, &[]);
+        accepted_configs_are_usable(Config::from_yaml(&doc, &[]))?;
     }
 
     #[test]
     fn arbitrary_overrides_never_panic(key in "[a-z_.]{0,20}", value in "\\PC{0,20}") {
-        let _ = Config::from_yaml("", &[format!("{key}={value}")]);
+        accepted_configs_are_usable(Config::from_yaml("", &[format!("{key}={value}")]))?;
     }
 }
 

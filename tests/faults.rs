@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use uavroute::training::checkpoint;
+use uavroute::io::checkpoint;
 
 fn spawn_train(out: &Path, extra: &[&str]) -> std::process::Child {
     let mut args = vec![
@@ -144,4 +144,88 @@ fn unwritable_output_folder_fails_before_training() {
         "{}",
         common::stderr(&o)
     );
+}
+
+/// The settings of the signalled-resume runs: held-out evaluations every 10 episodes
+/// (so best.pt and the best score are part of what must match), checkpoints every 5.
+const HELDOUT_RUN: [&str; 12] = [
+    "--set",
+    "training.episodes=60",
+    "--set",
+    "training.heldout_every=10",
+    "--set",
+    "training.heldout_episodes=20",
+    "--set",
+    "eval.num_envs=20",
+    "--set",
+    "agent.n_step=3",
+    "--set",
+    "logging.learner_every=20",
+];
+
+#[test]
+fn a_signalled_and_resumed_run_is_bit_identical_to_an_uninterrupted_one_held_out_included() {
+    let d = tempfile::tempdir().unwrap();
+    let (full, cut) = (d.path().join("full"), d.path().join("cut"));
+    let o = spawn_train(&full, &HELDOUT_RUN).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let child = spawn_train(&cut, &HELDOUT_RUN);
+    wait_for(&cut.join("checkpoint.pt"));
+    signal(&child, "-TERM");
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success());
+    let stopped_at = episodes_of(&cut.join("checkpoint.pt"));
+    assert!(stopped_at < 60, "stopped mid-run, at {stopped_at}");
+    let mut args = vec!["train", "--quiet", "--resume", cut.to_str().unwrap()];
+    args.extend(HELDOUT_RUN.iter().copied());
+    let o = common::uavroute(&args);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let read = |dir: &Path, f: &str| std::fs::read(dir.join(f)).unwrap();
+    for f in ["episodes.csv", "heldout.csv", "best.pt", "checkpoint.pt"] {
+        assert!(read(&full, f) == read(&cut, f), "{f} differs");
+    }
+    let best = |dir: &Path| {
+        let s: serde_json::Value = serde_json::from_slice(&read(dir, "summary.json")).unwrap();
+        s["best_heldout"].clone()
+    };
+    assert!(best(&full).is_array());
+    assert_eq!(best(&full), best(&cut));
+}
+
+/// A reader of `--progress-json -` that goes away (a broken pipe) stops the run like a
+/// signal: exit 0, `interrupted`, a checkpoint that matches the log.
+#[test]
+fn a_dead_progress_reader_is_a_clean_stop_that_checkpoints() {
+    use std::io::BufRead;
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    let mut child = spawn_train(
+        &out,
+        &["--progress-json", "-", "--set", "logging.progress_every=1"],
+    );
+    let stdout = child.stdout.take().unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(stdout)
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with('{'), "{first}");
+    // The reader (and with it the pipe's only read end) is dropped here.
+    let o = child.wait_with_output().unwrap();
+    assert!(
+        o.status.success(),
+        "{:?} {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["interrupted"], true);
+    let episodes = episodes_of(&out.join("checkpoint.pt"));
+    let logged = std::fs::read_to_string(out.join("episodes.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert!(episodes >= 1);
+    assert_eq!(logged, episodes, "the final checkpoint matches the log");
 }

@@ -75,7 +75,7 @@ fn solve(kind: ReplayKind) -> Vec<f32> {
         replay.update_priorities(&b.index, &td).unwrap();
     }
     let all: Vec<f32> = (0..N - 1).flat_map(obs).collect();
-    learner.online.q_values(&all)
+    learner.online().q_values(&all)
 }
 
 fn check(q: &[f32]) {

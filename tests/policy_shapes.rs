@@ -3,8 +3,8 @@
 mod common;
 use common::{stderr, tiny_config, uavroute};
 use uavroute::agent::critic::Critic;
-use uavroute::export::{export, sidecar_path, ScriptPolicy};
-use uavroute::training::checkpoint::{self, Checkpoint};
+use uavroute::io::checkpoint::{self, Checkpoint};
+use uavroute::io::export::{export, sidecar_path, ScriptPolicy};
 use uavroute::training::train::{train, TrainOptions};
 
 fn trained(dir: &std::path::Path) -> std::path::PathBuf {

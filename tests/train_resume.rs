@@ -7,7 +7,7 @@ use std::path::Path;
 use uavroute::agent::learner::Learner;
 use uavroute::agent::nstep::NStep;
 use uavroute::agent::replay::{Batch, Replay};
-use uavroute::training::checkpoint::{self, Checkpoint, RunState};
+use uavroute::io::checkpoint::{self, Checkpoint, RunState};
 use uavroute::training::train::{train, TrainOptions};
 use uavroute::{EnvBatch, Task};
 
@@ -121,7 +121,10 @@ fn save_then_load_gives_the_in_memory_network_and_state() {
     checkpoint::save_full(&path, &state).unwrap();
     let (critic, back_cfg) = checkpoint::load_critic(&path).unwrap();
     assert_eq!(back_cfg, cfg);
-    assert_eq!(critic.q_values(&probe()), learner.online.q_values(&probe()));
+    assert_eq!(
+        critic.q_values(&probe()),
+        learner.online().q_values(&probe())
+    );
     let Checkpoint::Full(back) = checkpoint::load(&path).unwrap() else {
         panic!("full checkpoint expected")
     };
@@ -205,7 +208,7 @@ fn an_interrupted_and_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     let rows = |text: String| -> Vec<String> {
         // Every column but the wall-clock rates.
         text.lines()
-            .map(|l| l.split(',').take(6).collect::<Vec<_>>().join(","))
+            .map(|l| l.split(',').take(7).collect::<Vec<_>>().join(","))
             .collect()
     };
     let full_dir = d.path().join("full");
@@ -239,6 +242,12 @@ fn resume_refuses_overrides_that_contradict_the_saved_state() {
         ("observation", "observation.encoding=paper"),
         ("maneuvers", "maneuvers.ny_max=4"),
         ("agent.n_step", "agent.n_step=4"),
+        ("scenario", "scenario.wind.observed=false"),
+        ("scenario", "scenario.approach.enabled=true"),
+        ("scenario", "scenario.wind.max_speed=20"),
+        ("replay.beta0", "replay.beta0=0.9"),
+        ("training.heldout_seed", "training.heldout_seed=5"),
+        ("training.best_by", "training.best_by=success_then_steps"),
     ] {
         let bad = uavroute::Config::from_yaml(&cfg.to_yaml(), &[change.to_string()]).unwrap();
         let e = train(&bad, &o).unwrap_err();
@@ -251,12 +260,81 @@ fn resume_refuses_overrides_that_contradict_the_saved_state() {
             "untouched"
         );
     }
-    // Keys the saved state does not depend on may change.
+    // Keys the saved state does not depend on may change, and take effect: the new
+    // learning rate in every learner row after the checkpoint, ε = 0 in every episode.
+    let saved_grads = {
+        let text = std::fs::read_to_string(out.join("learner.csv")).unwrap();
+        text.lines().count()
+    };
     let mut more = cfg.clone();
-    more.training.episodes = 8;
+    more.training.episodes = 12;
     more.agent.lr = 5e-4;
+    more.agent.lr_decay_steps = 0;
+    more.agent.eps_start = 0.0;
     more.agent.eps_end = 0.0;
-    assert_eq!(train(&more, &o).unwrap().episodes, 8);
+    assert_eq!(train(&more, &o).unwrap().episodes, 12);
+    let col = |file: &str, name: &str| -> Vec<(u64, f64)> {
+        let text = std::fs::read_to_string(out.join(file)).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let j = header.iter().position(|h| *h == name).unwrap();
+        lines
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (f[0].parse().unwrap(), f[j].parse().unwrap())
+            })
+            .collect()
+    };
+    let eps = col("episodes.csv", "epsilon");
+    assert!(eps[..5].iter().all(|&(_, e)| e > 0.0), "{eps:?}");
+    assert!(eps[5..].iter().all(|&(_, e)| e == 0.0), "{eps:?}");
+    let lr = col("learner.csv", "lr");
+    assert!(lr.len() > saved_grads, "rows after the resume: {lr:?}");
+    assert!(
+        lr[saved_grads - 1..].iter().all(|&(_, r)| r == 5e-4),
+        "{lr:?}"
+    );
+    assert!(
+        lr[..saved_grads - 1].iter().all(|&(_, r)| r != 5e-4),
+        "{lr:?}"
+    );
+}
+
+/// The episode of the first 90 % rolling success is part of the saved progress: a run
+/// that reached it before an interruption reports the same episode after the resume
+/// (not the first episode after it) and no seconds for it.
+#[test]
+fn the_episode_that_reached_90_percent_survives_a_resume() {
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config();
+    // A small area and a one-episode window: the first success is the "90 %" point.
+    cfg.env.area_size = 5000.0;
+    cfg.logging.rolling_window = 1;
+    cfg.training.heldout_every = 0;
+    let full = train(&cfg, &opts(&d.path().join("full"))).unwrap();
+    let first = full.episodes_to_90.expect("a success in 30 episodes");
+    let rows = std::fs::read_to_string(d.path().join("full/episodes.csv")).unwrap();
+    let at: u64 = rows
+        .lines()
+        .nth(first)
+        .unwrap()
+        .split(',')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    // Stopped a few lockstep steps after that episode, then resumed.
+    let mut half = cfg.clone();
+    half.training.max_env_steps = Some(at + 8);
+    let out = d.path().join("resumed");
+    let h = train(&half, &opts(&out)).unwrap();
+    assert_eq!(h.episodes_to_90, Some(first));
+    assert!(h.episodes < full.episodes);
+    let mut o = opts(&out);
+    o.resume = true;
+    let r = train(&cfg, &o).unwrap();
+    assert_eq!(r.episodes_to_90, Some(first));
+    assert_eq!(r.seconds_to_90, None, "reached before this process started");
 }
 
 #[test]

@@ -45,7 +45,7 @@ def test_scalar_names(run_dir):
     expected = {
         "episode/return", "episode/length", "episode/outcome", "episode/success",
         "episode/rolling_success", "episode/epsilon", "learner/loss", "learner/mean_abs_td",
-        "learner/mean_q", "learner/beta", "learner/epsilon", "perf/env_steps_per_s",
+        "learner/mean_q", "learner/beta", "learner/lr", "learner/epsilon", "perf/env_steps_per_s",
         "perf/grad_steps_per_s", "heldout/success_rate", "heldout/mean_steps",
     }
     assert expected <= tags, expected - tags

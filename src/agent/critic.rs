@@ -9,7 +9,7 @@
 //! the gradients), inference uses fixed views. [`PairedCritics`] evaluates the online and
 //! the target critic as one batched pass (the Double-DQN target needs both on `s'`).
 
-use crate::evaluate::policy::Policy;
+use crate::policy::Policy;
 use crate::sim::observation::Observations;
 use tch::{nn, Device, Kind, Tensor};
 
@@ -79,20 +79,31 @@ fn mlp_stacked(x: &Tensor, layers: &[Layer], dueling: bool) -> Tensor {
 /// An MLP critic whose parameters are one flat tensor `flat` in its VarStore.
 #[derive(Debug)]
 pub struct Critic {
-    pub vs: nn::VarStore,
+    /// The parameters; the learner (same module tree) steps and copies them.
+    pub(crate) vs: nn::VarStore,
     flat: Tensor,
     layers: Vec<Layer>,
     /// `(in, out)` of every layer, in order.
     shapes: Vec<(i64, i64)>,
     /// Input width: the encoded observation.
-    pub obs_dim: usize,
+    obs_dim: usize,
     /// Output width: the number of maneuvers.
-    pub n_actions: usize,
+    n_actions: usize,
     /// Dueling head: the last layer has `n_actions + 1` outputs, `[V, A…]`.
-    pub dueling: bool,
+    dueling: bool,
 }
 
 impl Critic {
+    /// Input width: the encoded observation.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Output width: the number of maneuvers.
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
     /// A freshly initialised critic: torch's default Linear init
     /// (weights and biases uniform in ±1/√fan_in) from torch's global generator.
     pub fn new(

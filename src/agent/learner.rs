@@ -35,8 +35,8 @@ pub struct LearnStats {
 
 /// Online and target critics with their optimiser.
 pub struct Learner {
-    pub online: Critic,
-    pub target: Critic,
+    online: Critic,
+    target: Critic,
     /// Both critics stacked for the batched target pass; reloaded every step.
     pair: PairedCritics,
     opt: Adam,
@@ -121,13 +121,47 @@ fn loss_and_slope(loss: Loss, d: f32) -> (f32, f32) {
     }
 }
 
+/// The PER-DDQN loss (SPEC §6, paper eq. 19–21) as plain tensor ops: the definition
+/// that [`Learner::learn`]'s fast path computes (one forward pass of both critics on
+/// the stacked batch, ∂loss/∂Q derived by hand), and the oracle its test checks the
+/// gradient against. Double-DQN target `y = r + discount·Q(s', argmax_a Q(s', a; θ); θ⁻)`
+/// (no gradient through y), importance-weighted mean of `ℓ(Q(s, a; θ) − y)`.
+///
+/// # Shapes
+/// `b.obs`, `b.next_obs`: `[k, obs_dim]` row-major; `b.action`, `b.reward`,
+/// `b.discount`, `b.weight`: `[k]`; returns a scalar.
+pub fn ddqn_loss(online: &Critic, target: &Critic, b: &Batch, loss: Loss) -> Tensor {
+    let k = b.index.len() as i64;
+    let t = |v: &[f32]| Tensor::from_slice(v);
+    let d = b.obs.len() as i64 / k.max(1);
+    let (obs, next) = (t(&b.obs).view([k, d]), t(&b.next_obs).view([k, d]));
+    let y = tch::no_grad(|| {
+        let a_star = online.forward(&next).argmax(1, true);
+        let q_next = target
+            .forward(&next)
+            .gather(1, &a_star, false)
+            .squeeze_dim(1);
+        t(&b.reward) + t(&b.discount) * q_next
+    });
+    let action = Tensor::from_slice(&b.action).unsqueeze(1);
+    let q = online
+        .forward_train(&obs)
+        .gather(1, &action, false)
+        .squeeze_dim(1);
+    let per_sample = match loss {
+        Loss::Mse => (&q - &y).square(),
+        Loss::Huber => q.huber_loss(&y, tch::Reduction::None, 1.0),
+    };
+    (per_sample * t(&b.weight)).mean(Kind::Float)
+}
+
 impl Learner {
     /// Builds both critics from the run seed and an Adam optimiser at `agent.lr`.
     pub fn new(cfg: &Config, n_actions: usize) -> Result<Learner, ConfigError> {
         let a = &cfg.agent;
         let dev = device(a)?;
         crate::runtime::configure_torch(a.threads);
-        let obs_dim = crate::sim::env::Task::from_config(cfg).obs_dim();
+        let obs_dim = crate::sim::task::Task::from_config(cfg).obs_dim();
         // torch's generator is global: hold a lock from seeding to the last draw so
         // learners built on other threads cannot interleave (reproducible init).
         let (online, mut target) = {
@@ -180,6 +214,16 @@ impl Learner {
         }
     }
 
+    /// The online critic: the policy being learned.
+    pub fn online(&self) -> &Critic {
+        &self.online
+    }
+
+    /// The online critic, to act with (a [`crate::policy::Policy`] takes `&mut`).
+    pub fn online_mut(&mut self) -> &mut Critic {
+        &mut self.online
+    }
+
     /// Gradient steps taken so far.
     pub fn grad_steps(&self) -> u64 {
         self.grad_steps
@@ -215,7 +259,7 @@ impl Learner {
         }
         for (a, &e) in actions.iter_mut().zip(explore.iter()) {
             if e {
-                *a = self.rng.gen_range(0..self.online.n_actions);
+                *a = self.rng.gen_range(0..self.online.n_actions());
             }
         }
     }
@@ -231,9 +275,9 @@ impl Learner {
     /// error stops before the weights are touched.
     pub fn learn(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> anyhow::Result<LearnStats> {
         let k = b.index.len();
-        let n_a = self.online.n_actions;
+        let n_a = self.online.n_actions();
         let dev = self.online.vs.device();
-        let (k64, d) = (k as i64, self.online.obs_dim as i64);
+        let (k64, d) = (k as i64, self.online.obs_dim() as i64);
         self.stage(b);
         let states = Tensor::from_slice(&self.buf.states).to_device(dev);
         let obs = states.narrow(0, 0, k64 * d).view([k64, d]);
@@ -268,7 +312,7 @@ impl Learner {
     /// derivative with respect to every Q-value into `buf.dq`.
     fn td_and_slopes(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
         let k = b.index.len();
-        let n_a = self.online.n_actions;
+        let n_a = self.online.n_actions();
         let Buffers { q_next, q, dq, .. } = &mut self.buf;
         let (online_next, target_next) = q_next.split_at(k * n_a);
         dq.clear();
@@ -396,29 +440,9 @@ mod tests {
         }
     }
 
-    /// The loss of eq. 21 written directly as tensor ops, differentiated by autograd.
+    /// The gradient of [`ddqn_loss`] by autograd, w.r.t. the online net's weights.
     fn reference_grad(l: &Learner, b: &Batch) -> Tensor {
-        let k = b.index.len() as i64;
-        let t = |v: &[f32]| Tensor::from_slice(v);
-        let (obs, next) = (t(&b.obs).view([k, 3]), t(&b.next_obs).view([k, 3]));
-        let a_star = l.online.forward(&next).argmax(1, true);
-        let q_next = l
-            .target
-            .forward(&next)
-            .gather(1, &a_star, false)
-            .squeeze_dim(1);
-        let y = t(&b.reward) + t(&b.discount) * q_next;
-        let action = Tensor::from_slice(&b.action).unsqueeze(1);
-        let q = l
-            .online
-            .forward_train(&obs)
-            .gather(1, &action, false)
-            .squeeze_dim(1);
-        let per_sample = match l.cfg.loss {
-            Loss::Mse => (&q - &y).square(),
-            Loss::Huber => q.huber_loss(&y, tch::Reduction::None, 1.0),
-        };
-        let loss = (per_sample * t(&b.weight)).mean(Kind::Float);
+        let loss = ddqn_loss(&l.online, &l.target, b, l.cfg.loss);
         let flat = &l.online.vs.trainable_variables()[0];
         Tensor::run_backward(&[loss], &[flat], false, false).remove(0)
     }

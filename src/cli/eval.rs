@@ -2,14 +2,13 @@
 
 use super::ConfigArgs;
 use crate::config::Config;
-use crate::evaluate::eval::{self, EvalDoc, Report};
-use crate::evaluate::load::LoadedPolicy;
-use crate::evaluate::policy::{applicable_baselines, baseline, Policy};
 use crate::evaluate::reference;
+use crate::evaluate::report::{self, EvalDoc, Report};
 use crate::evaluate::rollout;
+use crate::io::load::LoadedPolicy;
+use crate::policy::{applicable_baselines, baseline, Policy};
 use crate::seeding::Domain;
-use crate::sim::env::episode_starts;
-use crate::sim::env::{Start, Task};
+use crate::sim::task::{episode_starts, Start, Task};
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -22,7 +21,8 @@ pub struct EvalArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
-    /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind).
+    /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind),
+    /// `dubins` (tasks with an approach heading).
     #[arg(long)]
     pub policy: String,
     /// Episodes (default: eval.episodes).
@@ -32,7 +32,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Also evaluate every baseline that applies to the task on the same episodes
-    /// (pursuit and random; wind_pursuit with wind).
+    /// (pursuit and random; wind_pursuit with wind; dubins with an approach heading),
+    /// each compared with the policy episode by episode (McNemar's exact test).
     #[arg(long)]
     pub baselines: bool,
     /// Skip the minimum-time reference.
@@ -56,9 +57,9 @@ fn evaluate(
     record: &[usize],
 ) -> Result<(Report, rollout::Rollout)> {
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
-    let mut rep = eval::report(&policy.name(), &r.ends, task.dt, refs);
+    let mut rep = report::report(&policy.name(), &r.ends, task.dt, refs);
     crate::runtime::configure_torch(1);
-    rep.latency = Some(eval::latency(
+    rep.latency = Some(report::latency(
         task,
         policy,
         starts,
@@ -97,14 +98,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
         &cfg,
         &record,
     )?;
+    let name = rep.policy.clone();
     reports.push(rep);
     if a.baselines {
-        for name in applicable_baselines(&task) {
-            let mut p = baseline(name, &task, cfg.eval.seed)?.expect("a listed baseline");
-            reports.push(evaluate(p.as_mut(), &task, &starts, refs.as_deref(), &cfg, &[])?.0);
+        for b in applicable_baselines(&task) {
+            let mut p = baseline(b, &task, cfg.eval.seed)?.expect("a listed baseline");
+            let (mut rep, r) = evaluate(p.as_mut(), &task, &starts, refs.as_deref(), &cfg, &[])?;
+            rep.paired = Some(report::paired(&name, &roll.ends, &r.ends));
+            reports.push(rep);
         }
     }
-    print!("{}", eval::table(&reports));
+    print!("{}", report::table(&reports));
     let doc = EvalDoc::new(&a.policy, &cfg, reports);
     crate::atomic::write(&a.out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     println!("report: {}", a.out.display());

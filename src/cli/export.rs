@@ -1,6 +1,6 @@
 //! `uavroute export`: a checkpoint's critic as TorchScript for Python.
 
-use crate::export::{export, sidecar_path};
+use crate::io::export::{export, sidecar_path};
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;

@@ -2,11 +2,10 @@
 //! trajectory, and optionally draw it (`scripts/plot_trajectories.py`).
 
 use super::ConfigArgs;
-use crate::evaluate::load::LoadedPolicy;
 use crate::evaluate::rollout;
+use crate::io::load::LoadedPolicy;
 use crate::seeding::Domain;
-use crate::sim::env::episode_starts;
-use crate::sim::env::{Start, Task};
+use crate::sim::task::{episode_starts, Start, Task};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::Write;
@@ -18,7 +17,7 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub cfg: ConfigArgs,
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
-    /// sidecar), `pursuit` or `random`.
+    /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit`, `dubins`.
     #[arg(long, default_value = "pursuit")]
     pub policy: String,
     /// Seed of the random start (ignored with --start).
@@ -138,15 +137,42 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// The plotting script's path inside the repository.
+const PLOT_SCRIPT: &str = "scripts/plot_trajectories.py";
+
+/// The repository that holds the plotting script, found at run time (a binary may have
+/// been built elsewhere or moved): `UAVROUTE_ROOT`, else the nearest folder above the
+/// executable, else above the working directory, that holds [`PLOT_SCRIPT`].
+fn project_root() -> Result<PathBuf> {
+    if let Some(root) = std::env::var_os("UAVROUTE_ROOT") {
+        return Ok(PathBuf::from(root));
+    }
+    let exe = std::env::current_exe().ok();
+    let cwd = std::env::current_dir().ok();
+    [exe, cwd]
+        .into_iter()
+        .flatten()
+        .find_map(|p| {
+            p.ancestors()
+                .find(|d| d.join(PLOT_SCRIPT).is_file())
+                .map(Path::to_path_buf)
+        })
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "--plot cannot find {PLOT_SCRIPT} above the executable or the working directory: run from the repository, or set UAVROUTE_ROOT to it"
+            )
+        })
+}
+
 /// Draws a trajectories file with the project's plotting script.
 fn plot(json: &Path, png: &Path) -> Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = project_root()?;
     let python = std::env::var_os("UAVROUTE_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join(".venv/bin/python"));
     let stem = png.with_extension("");
     let out = std::process::Command::new(&python)
-        .arg(root.join("scripts/plot_trajectories.py"))
+        .arg(root.join(PLOT_SCRIPT))
         .arg(json)
         .arg("--out")
         .arg(&stem)

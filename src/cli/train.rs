@@ -2,10 +2,10 @@
 
 use super::ConfigArgs;
 use crate::config::Config;
-use crate::training::train::{train, TrainOptions};
+use crate::training::train::{train, TrainOptions, TrainSummary};
 use anyhow::Result;
 use clap::Args;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 /// Arguments of `train`.
@@ -35,51 +35,83 @@ pub struct TrainArgs {
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
-    let (cfg, out) = match &a.resume {
-        Some(dir) => (
-            Config::load(&dir.join("config.yaml"), &a.cfg.set)?,
-            dir.clone(),
-        ),
+    let (cfg, out_dir) = match &a.resume {
+        Some(dir) => {
+            a.cfg.note_ignored(
+                "--resume continues the run with its own config.yaml; change it with --set",
+            );
+            (
+                Config::load(&dir.join("config.yaml"), &a.cfg.set)?,
+                dir.clone(),
+            )
+        }
         None => {
             let cfg = a.cfg.load()?;
             let out = a
                 .out
                 .clone()
-                .unwrap_or_else(|| default_out(&cfg, &a.cfg.config));
+                .unwrap_or_else(|| default_out(&cfg, &a.cfg.path()));
             (cfg, out)
         }
     };
     let opts = TrainOptions {
-        out: out.clone(),
+        out: out_dir.clone(),
         resume: a.resume.is_some(),
         force: a.force,
         progress: !a.quiet && std::io::stderr().is_terminal(),
         progress_json: a.progress_json.clone(),
     };
     let s = train(&cfg, &opts)?;
+    // With `--progress-json -` stdout carries only JSON lines: the summary goes to
+    // stderr. A closed stdout or stderr does not fail a run whose files are written.
+    let mut out: Box<dyn Write> = match &a.progress_json {
+        Some(p) if p.as_os_str() == "-" => Box::new(std::io::stderr()),
+        _ => Box::new(std::io::stdout()),
+    };
+    let _ = write_summary(&mut out, &s, &out_dir, cfg.logging.rolling_window);
+    Ok(())
+}
+
+/// The human summary of a finished (or interrupted) run.
+fn write_summary(
+    w: &mut dyn Write,
+    s: &TrainSummary,
+    dir: &std::path::Path,
+    window: usize,
+) -> std::io::Result<()> {
     let verb = if s.interrupted {
         "interrupted; checkpoint written"
     } else {
         "done"
     };
-    println!("train {verb}: {}", out.display());
-    println!(
+    writeln!(w, "train {verb}: {}", dir.display())?;
+    writeln!(
+        w,
         "  episodes {} | env steps {} | gradient steps {} | {:.1} s | {:.0} env steps/s | {:.0} grad steps/s",
         s.episodes, s.env_steps, s.grad_steps, s.wall_s, s.env_steps_per_s, s.grad_steps_per_s
-    );
-    println!(
-        "  rolling success (last {} episodes): {:.1}%",
-        cfg.logging.rolling_window,
+    )?;
+    writeln!(
+        w,
+        "  rolling success (last {window} episodes): {:.1}%",
         100.0 * s.rolling_success
-    );
-    if let (Some(e), Some(t)) = (s.episodes_to_90, s.seconds_to_90) {
-        println!("  reached 90% rolling success at episode {e} after {t:.1} s");
+    )?;
+    match (s.episodes_to_90, s.seconds_to_90) {
+        (Some(e), Some(t)) => writeln!(
+            w,
+            "  reached 90% rolling success at episode {e} after {t:.1} s"
+        )?,
+        (Some(e), None) => writeln!(
+            w,
+            "  reached 90% rolling success at episode {e} (before the resume)"
+        )?,
+        _ => {}
     }
     if let Some((b, e)) = s.best_heldout {
-        println!(
+        writeln!(
+            w,
             "  best held-out greedy success {:.1}% at episode {e} -> best.pt",
             100.0 * b
-        );
+        )?;
     }
     Ok(())
 }

@@ -18,7 +18,7 @@ use tensorboard_rs::summary_writer::FileWriter;
 pub const EPISODE_HEADER: &str = "episode,env_steps,outcome,return,length,rolling_success,epsilon";
 /// Header of `learner.csv`.
 pub const LEARNER_HEADER: &str =
-    "grad_step,env_steps,loss,mean_abs_td,mean_q,beta,env_steps_per_s,grad_steps_per_s";
+    "grad_step,env_steps,loss,mean_abs_td,mean_q,beta,lr,env_steps_per_s,grad_steps_per_s";
 /// Header of `heldout.csv`.
 pub const HELDOUT_HEADER: &str = "episode,env_steps,success_rate,mean_steps";
 
@@ -70,6 +70,12 @@ pub fn truncate_csv(path: &Path, keep_upto: u64) -> Result<()> {
     crate::atomic::write(path, kept.as_bytes())
 }
 
+/// Whether a scalar tag's step is the gradient step (`learner/…`, `perf/…`) rather
+/// than the episode (`episode/…`, `heldout/…`).
+pub fn counts_gradient_steps(tag: &str) -> bool {
+    tag.starts_with("learner/") || tag.starts_with("perf/")
+}
+
 impl Recorder {
     /// Opens (or, on resume, appends to) the logs of the run folder `dir`; a fresh run
     /// (`resumed` false) also logs `cfg` as text and as HParams. `progress` also gets
@@ -95,6 +101,11 @@ impl Recorder {
             heldout: open_csv(&dir.join("heldout.csv"), HELDOUT_HEADER)?,
             progress,
         })
+    }
+
+    /// True once the reader of the progress stream has gone away.
+    pub fn progress_reader_gone(&self) -> bool {
+        self.progress.as_ref().is_some_and(|p| p.reader_gone())
     }
 
     /// One scalar into TensorBoard.
@@ -147,6 +158,7 @@ impl Recorder {
         mean_abs_td: f64,
         mean_q: f64,
         beta: f64,
+        lr: f64,
         env_sps: f64,
         grad_sps: f64,
     ) -> Result<()> {
@@ -154,11 +166,12 @@ impl Recorder {
         self.scalar("learner/mean_abs_td", mean_abs_td, grad_step);
         self.scalar("learner/mean_q", mean_q, grad_step);
         self.scalar("learner/beta", beta, grad_step);
+        self.scalar("learner/lr", lr, grad_step);
         self.scalar("perf/env_steps_per_s", env_sps, grad_step);
         self.scalar("perf/grad_steps_per_s", grad_sps, grad_step);
         writeln!(
             self.learner,
-            "{grad_step},{env_steps},{loss:.6},{mean_abs_td:.6},{mean_q:.6},{beta:.6},{env_sps:.1},{grad_sps:.1}"
+            "{grad_step},{env_steps},{loss:.6},{mean_abs_td:.6},{mean_q:.6},{beta:.6},{lr:.3e},{env_sps:.1},{grad_sps:.1}"
         )?;
         if let Some(p) = &mut self.progress {
             p.learner(grad_step, loss);

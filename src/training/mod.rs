@@ -1,7 +1,6 @@
-//! Training runs: the training loop (paper Table II), its logs (TensorBoard and CSV)
-//! and its checkpoints (the `.pt` format).
+//! Training runs: the training loop (paper Table II) and its logs (TensorBoard and
+//! CSV); their checkpoints are [`crate::io::checkpoint`]'s.
 
-pub mod checkpoint;
 pub mod logging;
 pub mod progress;
 pub mod tensorboard;

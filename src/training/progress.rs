@@ -40,6 +40,9 @@ pub struct ProgressStream {
     every: u64,
     latest: ProgressLine,
     start: Instant,
+    /// The reader closed its end (a broken pipe): nothing more is written, and the
+    /// trainer stops cleanly, checkpoint included, as on SIGTERM.
+    reader_gone: bool,
 }
 
 impl ProgressStream {
@@ -58,16 +61,29 @@ impl ProgressStream {
             every: every as u64,
             latest: ProgressLine::default(),
             start: Instant::now(),
+            reader_gone: false,
         })
     }
 
+    /// True once the reader has gone away (the run should stop and checkpoint).
+    pub fn reader_gone(&self) -> bool {
+        self.reader_gone
+    }
+
     fn emit(&mut self, event: &'static str) -> Result<()> {
+        if self.reader_gone {
+            return Ok(());
+        }
         self.latest.event = event;
         self.latest.wall_s = self.start.elapsed().as_secs_f64();
         let line = serde_json::to_string(&self.latest)?;
-        writeln!(self.out, "{line}")?;
-        self.out.flush()?;
-        Ok(())
+        match writeln!(self.out, "{line}").and_then(|()| self.out.flush()) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                self.reader_gone = true;
+                Ok(())
+            }
+            r => Ok(r.context("cannot write the progress stream")?),
+        }
     }
 
     /// A finished training episode; emits `episodes` on multiples of the period.

@@ -5,8 +5,11 @@
 //! `text` and `hparams`).
 
 use crate::config::Config;
+use anyhow::{Context, Result};
 use protobuf::well_known_types::Value;
 use protobuf::{Message, RepeatedField};
+use std::path::Path;
+use tensorboard_proto::event::Event;
 use tensorboard_proto::plugin_hparams::{HParamsPluginData, SessionStartInfo};
 use tensorboard_proto::summary::{
     Summary, SummaryMetadata, SummaryMetadata_PluginData, Summary_Value,
@@ -113,6 +116,66 @@ pub fn hparams(cfg: &Config, group: &str) -> Summary {
         metadata("hparams", content),
         string_tensor(vec![]),
     )
+}
+
+/// On resume after a crash: rewrites every event file in `dir` without the scalars
+/// logged after the checkpoint, as the CSV mirrors are truncated, so TensorBoard shows
+/// each episode and gradient step once. `keep(tag, step)` decides per scalar (tags of
+/// different families count different steps); events without a summary (the file
+/// header) and the step-0 config summaries are kept. Records are copied byte for byte,
+/// CRCs included; a torn last record (a crash mid-write) is dropped.
+pub fn truncate_events(dir: &Path, keep: impl Fn(&str, u64) -> bool) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let is_events = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("events.out.tfevents."));
+        if !is_events {
+            continue;
+        }
+        let bytes =
+            std::fs::read(&path).with_context(|| format!("cannot read '{}'", path.display()))?;
+        let kept = kept_records(&bytes, &keep);
+        if kept.len() != bytes.len() {
+            crate::atomic::write(&path, &kept)?;
+        }
+    }
+    Ok(())
+}
+
+/// The records of one event file that `keep` keeps, concatenated.
+fn kept_records(bytes: &[u8], keep: &impl Fn(&str, u64) -> bool) -> Vec<u8> {
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut at = 0;
+    // A record: u64 length, u32 CRC of the length, the data, u32 CRC of the data.
+    while at + 12 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes")) as usize;
+        let end = at + 12 + len + 4;
+        if end > bytes.len() {
+            break;
+        }
+        let data = &bytes[at + 12..at + 12 + len];
+        let wanted = match Event::parse_from_bytes(data) {
+            Ok(e) if e.has_summary() => {
+                let step = e.get_step().max(0) as u64;
+                e.get_summary()
+                    .get_value()
+                    .iter()
+                    .all(|v| step == 0 || keep(v.get_tag(), step))
+            }
+            Ok(_) => true,
+            Err(_) => false,
+        };
+        if wanted {
+            out.extend_from_slice(&bytes[at..end]);
+        }
+        at = end;
+    }
+    out
 }
 
 #[cfg(test)]

@@ -10,11 +10,13 @@ use crate::agent::replay::{Batch, Replay};
 use crate::config::{BestBy, Config, ConfigError};
 use crate::evaluate::rollout;
 use crate::seeding::Domain;
-use crate::sim::env::episode_starts;
-use crate::sim::env::{EnvBatch, Outcome, Start, StepOut, Task};
-use crate::training::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
+use crate::sim::batch::{EnvBatch, StepOut};
+
+use crate::io::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
+use crate::sim::task::{episode_starts, Outcome, Start, Task};
 use crate::training::logging::{self, Recorder};
 use crate::training::progress::ProgressStream;
+use crate::training::tensorboard;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -57,9 +59,11 @@ pub struct TrainSummary {
     pub grad_steps_per_s: f64,
     /// Success rate over the last `rolling_window` training episodes.
     pub rolling_success: f64,
-    /// First episode at which the rolling success reached 90% over a full window.
+    /// First episode at which the rolling success reached 90% over a full window
+    /// (also when that was before a resume).
     pub episodes_to_90: Option<usize>,
-    /// Wall-clock seconds of this process until then (held-out evaluations included).
+    /// Wall-clock seconds of this process until then (held-out evaluations included);
+    /// `None` when it was reached before a resume.
     pub seconds_to_90: Option<f64>,
     pub best_heldout: Option<(f64, usize)>,
     pub interrupted: bool,
@@ -116,37 +120,28 @@ const BAKED_KEYS: &[&str] = &[
     "replay.capacity",
     "replay.alpha",
     "replay.priority_eps",
+    // β is part of the saved sampler state (it anneals from β0 by β_inc per batch):
+    // a new β0 could not take effect, so it is refused rather than ignored.
+    "replay.beta0",
     "replay.beta_inc",
+    // The task: its starts, conditions and observation fields are in the saved env
+    // streams and the replay memory.
+    "scenario",
+    // The held-out episodes and the rule that keeps best.pt: the saved best score was
+    // measured with them.
+    "training.heldout_seed",
+    "training.heldout_episodes",
+    "training.best_by",
 ];
-
-/// The value at a dotted key of a config's YAML tree.
-fn yaml_at(cfg: &Config, key: &str) -> serde_yaml::Value {
-    let mut v = serde_yaml::to_value(cfg).expect("config serialises");
-    for part in key.split('.') {
-        v = v.get(part).cloned().unwrap_or(serde_yaml::Value::Null);
-    }
-    v
-}
 
 /// Refuses a resume config that contradicts the checkpoint's in any baked-in key.
 pub fn check_resume_config(saved: &Config, wanted: &Config) -> Result<(), ConfigError> {
-    for key in BAKED_KEYS {
-        let (a, b) = (yaml_at(saved, key), yaml_at(wanted, key));
-        if a != b {
-            let show = |v: &serde_yaml::Value| {
-                serde_yaml::to_string(v)
-                    .unwrap_or_default()
-                    .trim()
-                    .replace('\n', " ")
-            };
-            return Err(ConfigError(format!(
-                "cannot resume with a different '{key}' (checkpoint: {}, asked: {}): it is baked into the saved replay memory, networks or env streams; drop that --set, or start a new run",
-                show(&a),
-                show(&b)
-            )));
-        }
+    match saved.first_difference(wanted, BAKED_KEYS) {
+        None => Ok(()),
+        Some((key, was, asked)) => Err(ConfigError(format!(
+            "cannot resume with a different '{key}' (checkpoint: {was}, asked: {asked}): it is baked into the saved replay memory, networks or env streams; drop that --set, or start a new run"
+        ))),
     }
-    Ok(())
 }
 
 /// The mutable pieces of a run; each component owns its state.
@@ -230,7 +225,7 @@ impl Run {
             &dir.join("best.pt"),
             &self.cfg,
             &self.progress,
-            &self.learner.online,
+            self.learner.online(),
         )
     }
 
@@ -246,7 +241,7 @@ impl Run {
     fn heldout(&mut self, starts: &[Start]) -> Result<(f64, f64)> {
         let r = rollout::run(
             &self.envs.task,
-            &mut self.learner.online,
+            self.learner.online_mut(),
             starts.to_vec(),
             self.cfg.eval.num_envs,
             &[],
@@ -322,6 +317,14 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
             logging::truncate_csv(&dir.join("episodes.csv"), r.progress.episodes as u64)?;
             logging::truncate_csv(&dir.join("learner.csv"), r.learner.grad_steps())?;
             logging::truncate_csv(&dir.join("heldout.csv"), r.progress.episodes as u64)?;
+            let (episodes, grads) = (r.progress.episodes as u64, r.learner.grad_steps());
+            tensorboard::truncate_events(dir, |tag, step| {
+                step <= if logging::counts_gradient_steps(tag) {
+                    grads
+                } else {
+                    episodes
+                }
+            })?;
             r
         }
         None => Run::fresh(cfg)?,
@@ -345,7 +348,6 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     let mut out = StepOut::default();
     let mut batch = Batch::default();
     let mut td = Vec::with_capacity(a.batch_size);
-    let mut episodes_to_90 = None;
     let mut seconds_to_90 = None;
     let mut last_heldout = None;
     let pb = progress_bar(t.episodes, opts.progress);
@@ -358,6 +360,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     while run.progress.episodes < t.episodes
         && t.max_env_steps.is_none_or(|m| run.progress.env_steps < m)
         && !STOP.load(Ordering::SeqCst)
+        && !rec.progress_reader_gone()
     {
         let eps = run.learner.epsilon(run.progress.env_steps);
         prev_obs.copy_from_slice(&run.envs.obs);
@@ -400,6 +403,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
                         acc.td / k,
                         acc.q / k,
                         run.replay.beta(),
+                        run.learner.learning_rate(grads.saturating_sub(1)),
                         env_sps,
                         grad_sps,
                     )?;
@@ -425,8 +429,8 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
             }
             let full_window = recent.len() == cfg.logging.rolling_window;
             let rolling = run.rolling_success();
-            if episodes_to_90.is_none() && full_window && rolling >= 0.9 {
-                episodes_to_90 = Some(ep);
+            if run.progress.reached_90.is_none() && full_window && rolling >= 0.9 {
+                run.progress.reached_90 = Some(ep);
                 seconds_to_90 = Some(start.elapsed().as_secs_f64());
             }
             let code = e.outcome.code();
@@ -463,7 +467,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
             rec.checkpoint_written()?;
         }
     }
-    let interrupted = STOP.load(Ordering::SeqCst);
+    let interrupted = STOP.load(Ordering::SeqCst) || rec.progress_reader_gone();
     // Whatever ended the run (episodes or env steps), its final network is evaluated.
     if !interrupted && t.heldout_every > 0 && last_heldout != Some(run.progress.episodes) {
         heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
@@ -485,7 +489,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         env_steps_per_s: (run.progress.env_steps - steps0) as f64 / wall.max(1e-9),
         grad_steps_per_s: (grads - grads0) as f64 / wall.max(1e-9),
         rolling_success: run.rolling_success(),
-        episodes_to_90,
+        episodes_to_90: run.progress.reached_90,
         seconds_to_90,
         best_heldout: run.progress.best_heldout,
         interrupted,
@@ -522,7 +526,7 @@ fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path)
         std::fs::create_dir_all(&snaps)
             .with_context(|| format!("cannot create '{}'", snaps.display()))?;
         let p = snaps.join(format!("ep{ep:06}.pt"));
-        checkpoint::save_policy(&p, &run.cfg, &run.progress, &run.learner.online)?;
+        checkpoint::save_policy(&p, &run.cfg, &run.progress, run.learner.online())?;
     }
     if better_heldout(&run.progress, run.cfg.training.best_by, success, steps) {
         run.progress.best_heldout = Some((success, ep));

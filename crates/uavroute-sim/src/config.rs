@@ -129,10 +129,17 @@ pub struct RewardConfig {
     /// with the approach scenario, the length of the shortest Dubins path to the
     /// approach line (a time-to-go that sees the required heading).
     pub potential: Potential,
+    /// Discount the potential as Ng et al. (1999) do: progress `(Φ_k − γ·Φ_k+1)/(v_max·Ts)`
+    /// instead of SPEC §5's `(Φ_k − Φ_k+1)/(v_max·Ts)` (γ = `agent.gamma`). SPEC §5's
+    /// form telescopes in the undiscounted return but, discounted, adds
+    /// `−(1−γ)·Φ_k+1/(v_max·Ts)` a step (≈ −1.8 at the far corner of the default area,
+    /// more than the step cost): a state-dependent pressure to get close, not a pure
+    /// time cost. `true` leaves the optimal policy of the discounted task unchanged.
+    pub potential_based: bool,
 }
 
-/// The quantity whose decrease eq. 8 rewards. Either way the shaping telescopes
-/// (potential-based, Ng et al. 1999), so the task's optimum is unchanged.
+/// The quantity whose decrease eq. 8 rewards (with `potential_based`, a true potential:
+/// Ng et al. 1999).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Potential {
@@ -434,6 +441,7 @@ impl Default for RewardConfig {
             v_max: 200.0,
             step_cost: 0.8,
             potential: Potential::Distance,
+            potential_based: false,
         }
     }
 }
@@ -558,6 +566,35 @@ impl Config {
     }
 
     /// The config as YAML, as written into run folders.
+    /// The value at a dotted key (`"replay.alpha"`, or a whole section: `"env"`) of
+    /// the config's YAML tree; `Null` for a key that does not exist.
+    pub fn value_at(&self, key: &str) -> serde_yaml::Value {
+        let mut v = serde_yaml::to_value(self).expect("config serialises");
+        for part in key.split('.') {
+            v = v.get(part).cloned().unwrap_or(serde_yaml::Value::Null);
+        }
+        v
+    }
+
+    /// The first of `keys` whose value differs between `self` and `other`, with both
+    /// values as one-line YAML.
+    pub fn first_difference(
+        &self,
+        other: &Config,
+        keys: &[&str],
+    ) -> Option<(String, String, String)> {
+        let show = |v: &serde_yaml::Value| {
+            serde_yaml::to_string(v)
+                .unwrap_or_default()
+                .trim()
+                .replace('\n', " ")
+        };
+        keys.iter().find_map(|&k| {
+            let (a, b) = (self.value_at(k), other.value_at(k));
+            (a != b).then(|| (k.to_string(), show(&a), show(&b)))
+        })
+    }
+
     pub fn to_yaml(&self) -> String {
         serde_yaml::to_string(self).expect("config serialises")
     }

@@ -1,11 +1,25 @@
-//! The uavroute task, free of torch: the one config tree ([`config`]), reproducible
-//! RNG streams ([`seeding`]) and the simulation ([`sim`]: flight model, maneuvers,
-//! observations, vectorised environment batch).
+//! The uavroute task and everything that judges it, free of torch.
 //!
-//! Both the trainer (`uavroute`, on libtorch) and the Python module (`uavroute-py`,
-//! Gymnasium envs) build on this crate, so `import uavroute` in Python never needs
-//! libtorch and both see the same task, bit for bit.
+//! Layers, each using only those above it in this list: [`config`] (the one config
+//! tree) and [`seeding`] (named RNG streams) → [`sim`] (flight model, maneuvers,
+//! observations, scenarios, the task, the env batch) → [`policy`] (the `Policy`
+//! trait and the classical baselines) → [`evaluate`] (rollouts, minimum-time
+//! references, the report); [`atomic`] and [`fingerprint`] are leaf helpers.
+//!
+//! The trainer (`uavroute`, on libtorch) builds its critic as one more [`Policy`] on
+//! top of this crate, and the Python module (`uavroute-py`) exposes the same task,
+//! baselines and references, so `import uavroute` never needs libtorch and both see
+//! the same numbers, bit for bit.
 
+pub mod atomic;
 pub mod config;
+pub mod evaluate;
+pub mod fingerprint;
+pub mod policy;
 pub mod seeding;
 pub mod sim;
+
+pub use config::{Config, ConfigError};
+pub use policy::Policy;
+pub use sim::batch::{EnvBatch, StepOut};
+pub use sim::task::{Outcome, Task};

@@ -308,7 +308,7 @@ impl Path {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::observation::wrap_pi;
+    use crate::sim::angles::wrap_pi;
     use rand::{Rng, SeedableRng};
     use std::f64::consts::{FRAC_PI_2, PI};
 

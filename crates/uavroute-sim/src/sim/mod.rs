@@ -1,10 +1,12 @@
-//! The simulation, free of torch: the flight model (paper eq. 3), the maneuver
-//! library (Table I as corrected), the observation encodings (eq. 4–5) and the
-//! vectorised route-guidance environment (reward eq. 8–9, termination).
+//! The simulation: the flight model (paper eq. 3), the maneuver library (Table I as
+//! corrected), the observation encodings (eq. 4–5), the scenarios (SPEC §10), the
+//! task (reward eq. 8–9, termination) and the vectorised env batch (SPEC §7).
 
+pub mod angles;
+pub mod batch;
 pub mod dubins;
-pub mod env;
 pub mod flight;
 pub mod maneuvers;
 pub mod observation;
 pub mod scenario;
+pub mod task;

@@ -9,8 +9,9 @@
 //! (rad, where it blows to). Angles may come in any range: every encoding wraps them.
 
 use crate::config::Encoding;
+use crate::sim::angles::{wrap_2pi, wrap_pi};
 use crate::sim::scenario::{Conditions, Scenario};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 /// The widest raw observation (`area` with both scenarios).
 pub const MAX_RAW_DIM: usize = 8;
@@ -42,26 +43,6 @@ impl Encoding {
 /// heading convention (`atan2(−Δz, Δx)`; eq. 5's arccos would lose the side).
 pub fn target_azimuth(x: f64, z: f64) -> f64 {
     wrap_2pi(z.atan2(-x))
-}
-
-/// Angle wrapped to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
-/// Angle wrapped to (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = PI - (PI - a).rem_euclid(TAU);
-    if w <= -PI {
-        w + TAU
-    } else {
-        w
-    }
 }
 
 /// Relative bearing Δψ = wrap(ψ_T − ψ) ∈ (−π, π]; > 0 means the target is to the left.
@@ -263,6 +244,7 @@ impl Observations<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     const AREA: f64 = 50_000.0;
 
@@ -299,7 +281,6 @@ mod tests {
         assert!((bearing(0.1, TAU - 0.1) - 0.2).abs() < 1e-12);
         assert!((bearing(TAU - 0.1, 0.1) + 0.2).abs() < 1e-12);
         assert!((bearing(PI, 0.0) - PI).abs() < 1e-12, "dead astern is +π");
-        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
     }
 
     fn enc(e: Encoding, raw: &[f64]) -> Vec<f32> {

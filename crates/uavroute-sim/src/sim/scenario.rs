@@ -4,8 +4,8 @@
 //! lists, checkpoints and Python resets carry it.
 
 use crate::config::ScenarioConfig;
+use crate::sim::angles::wrap_pi;
 use crate::sim::dubins::Pose;
-use crate::sim::observation::wrap_pi;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -1,10 +1,12 @@
 //! Running a policy on a fixed list of episodes, batched across envs: the core of
 //! `eval`, of the held-out evaluation during training and of `simulate`.
 
-use crate::evaluate::policy::Policy;
+use crate::policy::Policy;
 
-use crate::sim::env::{EnvBatch, EpisodeEnd, Start, StepOut, Task};
+use crate::sim::batch::{EnvBatch, EpisodeEnd, StepOut};
+
 use crate::sim::scenario::Conditions;
+use crate::sim::task::{Start, Task};
 use anyhow::Result;
 use std::collections::HashMap;
 
@@ -57,12 +59,18 @@ pub fn run(
         }
     };
     note_starts(&batch, &mut traj);
+    for i in 0..n {
+        policy.begin_episode(i);
+    }
     while batch.any_active() {
         policy.act(&batch.observations(), &mut actions)?;
         let before: Vec<usize> = batch.state.episode.clone();
         batch.step(&actions, &mut out);
         if !record.is_empty() {
             record_steps(&batch, &out, &before, &actions, &mut traj);
+        }
+        for e in &out.finished {
+            policy.begin_episode(e.env);
         }
         ends.extend_from_slice(&out.finished);
         note_starts(&batch, &mut traj);

@@ -3,10 +3,10 @@
 //! and the config of the task it was made for (plus the caller's overrides).
 
 use crate::config::{Config, ConfigError};
-use crate::evaluate::policy::{baseline, Policy, BASELINES};
-use crate::export::{sidecar_path, ScriptPolicy};
-use crate::sim::env::Task;
-use crate::training::checkpoint;
+use crate::io::checkpoint;
+use crate::io::export::{sidecar_path, ScriptPolicy};
+use crate::policy::{baseline, Policy, BASELINES};
+use crate::sim::task::Task;
 use anyhow::Result;
 use std::path::Path;
 
@@ -16,11 +16,38 @@ pub struct LoadedPolicy {
     pub config: Config,
 }
 
+/// Keys that fix what a learned policy's inputs and outputs mean: the encoding and its
+/// scales (the area for D_max and positions, v0 for the wind), which raw fields exist
+/// (the scenarios' switches) and the maneuver each output is. An override of one keeps
+/// the network's input width but feeds it numbers of another meaning, so it is refused.
+pub const POLICY_MEANING_KEYS: &[&str] = &[
+    "observation",
+    "env.area_size",
+    "env.v0",
+    "env.dt",
+    "maneuvers",
+    "scenario.approach.enabled",
+    "scenario.wind.enabled",
+    "scenario.wind.observed",
+];
+
+/// The learned policy's own config with the caller's `--set` overrides, refusing those
+/// that change what its inputs or outputs mean.
+fn policy_config(own: Config, overrides: &[String]) -> Result<Config> {
+    let cfg = Config::from_yaml(&own.to_yaml(), overrides)?;
+    if let Some((key, was, asked)) = own.first_difference(&cfg, POLICY_MEANING_KEYS) {
+        return Err(ConfigError(format!(
+            "a learned policy cannot fly with a different '{key}' (trained with: {was}, asked: {asked}): its network reads its inputs and names its actions in the trained meaning; drop that --set, or train a policy for that task"
+        ))
+        .into());
+    }
+    Ok(cfg)
+}
+
 /// Resolves `spec`. Baselines fly the task of `base` (the caller's config); learned
 /// policies fly their own run's task with `overrides` applied on top.
 pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<LoadedPolicy> {
-    let with_overrides =
-        |c: Config| -> Result<Config> { Ok(Config::from_yaml(&c.to_yaml(), overrides)?) };
+    let with_overrides = |c: Config| policy_config(c, overrides);
     if let Some(policy) = baseline(spec, &Task::from_config(base), base.eval.seed)? {
         return Ok(LoadedPolicy {
             policy,

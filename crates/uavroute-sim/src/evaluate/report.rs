@@ -2,8 +2,10 @@
 //! success with a Wilson interval, failures by cause, steps to success, decision
 //! latency, and the gap to the minimum-time reference.
 
-use crate::evaluate::policy::Policy;
-use crate::sim::env::{EnvBatch, EpisodeEnd, Outcome, Start, Task};
+use crate::policy::Policy;
+use crate::sim::batch::{EnvBatch, EpisodeEnd};
+
+use crate::sim::task::{Outcome, Start, Task};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -95,6 +97,71 @@ pub struct Report {
     pub mean_return: f64,
     pub reference: Option<RefGap>,
     pub latency: Option<Latency>,
+    /// For a baseline evaluated beside a policy: the policy against it, episode by
+    /// episode (`eval --baselines`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paired: Option<Paired>,
+}
+
+/// Two policies on the same episodes (SPEC §11): the episodes only one of them wins,
+/// McNemar's exact test on those, and the times on the episodes both win.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Paired {
+    /// The policy (`a`) the row compares with (`b`, the report's own policy).
+    pub against: String,
+    pub both_win: usize,
+    pub only_a_wins: usize,
+    pub only_b_wins: usize,
+    /// Two-sided exact p-value of "a and b win equally often" given the discordant
+    /// episodes.
+    pub mcnemar_p: f64,
+    /// Mean decisions to success of a and of b on the episodes both win.
+    pub mean_steps_both: Option<(f64, f64)>,
+}
+
+/// Two-sided exact McNemar p-value for `b` and `c` discordant episodes: under the null
+/// each discordant episode goes either way with probability ½, so it is the binomial
+/// test `min(1, 2·P(X ≤ min(b, c)))`, X ~ Bin(b + c, ½).
+pub fn mcnemar_exact(b: usize, c: usize) -> f64 {
+    let n = b + c;
+    if n == 0 {
+        return 1.0;
+    }
+    // P(X = k) in logs: ln C(n, k) − n ln 2, summed from k = 0.
+    let ln_fact = |m: usize| (1..=m).map(|i| (i as f64).ln()).sum::<f64>();
+    let (ln_n, ln2) = (ln_fact(n), std::f64::consts::LN_2);
+    let tail: f64 = (0..=b.min(c))
+        .map(|k| (ln_n - ln_fact(k) - ln_fact(n - k) - n as f64 * ln2).exp())
+        .sum();
+    (2.0 * tail).min(1.0)
+}
+
+/// Policy `a` (`a_name`) against `b` on the same episodes, in list order.
+pub fn paired(a_name: &str, a: &[EpisodeEnd], b: &[EpisodeEnd]) -> Paired {
+    assert_eq!(a.len(), b.len(), "paired episodes");
+    let won = |e: &EpisodeEnd| e.outcome == Outcome::Success;
+    let both: Vec<(u32, u32)> = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| won(x) && won(y))
+        .map(|(x, y)| (x.steps, y.steps))
+        .collect();
+    let only_a = a.iter().zip(b).filter(|(x, y)| won(x) && !won(y)).count();
+    let only_b = a.iter().zip(b).filter(|(x, y)| !won(x) && won(y)).count();
+    let k = both.len() as f64;
+    Paired {
+        against: a_name.to_string(),
+        both_win: both.len(),
+        only_a_wins: only_a,
+        only_b_wins: only_b,
+        mcnemar_p: mcnemar_exact(only_a, only_b),
+        mean_steps_both: (!both.is_empty()).then(|| {
+            (
+                both.iter().map(|p| f64::from(p.0)).sum::<f64>() / k,
+                both.iter().map(|p| f64::from(p.1)).sum::<f64>() / k,
+            )
+        }),
+    }
 }
 
 /// The `eval.json` document: which policy, on which episodes, and one report per policy.
@@ -182,6 +249,7 @@ pub fn report(
         mean_return: ends.iter().map(|e| e.ret).sum::<f64>() / n.max(1) as f64,
         reference: gap,
         latency: None,
+        paired: None,
     }
 }
 
@@ -297,6 +365,21 @@ pub fn table(reports: &[Report]) -> String {
             .map(|f| format!("{f:.4}"))
             .unwrap_or("-".into())
     });
+    let paired =
+        |r: &Report, f: &dyn Fn(&Paired) -> String| r.paired.as_ref().map(f).unwrap_or("-".into());
+    add("paired: policy-only / this-only wins", &|r| {
+        paired(r, &|p| format!("{} / {}", p.only_a_wins, p.only_b_wins))
+    });
+    add("  McNemar exact p", &|r| {
+        paired(r, &|p| format!("{:.3}", p.mcnemar_p))
+    });
+    add("  steps on both-won: policy / this", &|r| {
+        paired(r, &|p| {
+            p.mean_steps_both
+                .map(|(a, b)| format!("{a:.2} / {b:.2}"))
+                .unwrap_or("-".into())
+        })
+    });
     add("latency p50 (µs)", &|r| {
         r.latency
             .as_ref()
@@ -359,6 +442,38 @@ mod tests {
     }
 
     #[test]
+    fn mcnemar_matches_the_binomial_test() {
+        // scipy.stats.binomtest(k, n, 0.5).pvalue: (2, 10) -> 0.109375 (= 2·56/1024),
+        // (0, 5) -> 0.0625, (8, 12) -> 0.5034446716308594.
+        assert!((mcnemar_exact(2, 8) - 0.109375).abs() < 1e-12);
+        assert!((mcnemar_exact(8, 2) - 0.109375).abs() < 1e-12, "symmetric");
+        assert!((mcnemar_exact(0, 5) - 0.0625).abs() < 1e-12);
+        assert!((mcnemar_exact(8, 12) - 0.503_444_671_630_859_4).abs() < 1e-12);
+        assert_eq!(mcnemar_exact(0, 0), 1.0);
+        assert_eq!(mcnemar_exact(5, 5), 1.0);
+    }
+
+    #[test]
+    fn paired_counts_the_discordant_episodes_and_the_shared_wins() {
+        let a = [
+            end(Outcome::Success, 10),
+            end(Outcome::Success, 20),
+            end(Outcome::LeftArea, 5),
+            end(Outcome::Timeout, 1000),
+        ];
+        let b = [
+            end(Outcome::Success, 12),
+            end(Outcome::LeftArea, 7),
+            end(Outcome::Success, 30),
+            end(Outcome::Timeout, 1000),
+        ];
+        let p = paired("a", &a, &b);
+        assert_eq!((p.both_win, p.only_a_wins, p.only_b_wins), (1, 1, 1));
+        assert_eq!(p.mean_steps_both, Some((10.0, 12.0)));
+        assert_eq!(p.mcnemar_p, 1.0);
+    }
+
+    #[test]
     fn quantiles_use_nearest_rank() {
         let v: Vec<f64> = (1..=10).map(f64::from).collect();
         assert_eq!(quantile(&v, 0.5), 5.0);
@@ -418,18 +533,22 @@ mod tests {
         assert!((half.time_ratio_floor.unwrap() - 1.0).abs() < 1e-12);
     }
 
-    /// Every baseline of the task on 300 fixed episodes against its reference: no win
-    /// on an episode the reference calls unwinnable, no time ratio below 1.
-    fn no_baseline_beats_the_reference(cfg: &crate::config::Config) {
-        use crate::evaluate::policy::{applicable_baselines, baseline};
+    /// Every baseline of the task on 300 fixed episodes against its reference, both
+    /// ways: no win on an episode the reference calls unwinnable and no time ratio
+    /// below 1 (the reference is a lower bound), and the best baseline wins nearly
+    /// every winnable episode at most `slack`× the reference time on average (the
+    /// bound is tight, not merely low: a reference that called hopeless episodes
+    /// winnable or times far too long would fail here).
+    fn the_reference_bounds_every_baseline_tightly(cfg: &crate::config::Config, slack: f64) {
         use crate::evaluate::rollout;
+        use crate::policy::{applicable_baselines, baseline};
         use crate::seeding::Domain;
-        use crate::sim::env::episode_starts;
+        use crate::sim::task::episode_starts;
         let task = Task::from_config(cfg);
         let starts = episode_starts(&task, 4242, Domain::Eval, 300);
         let refs = crate::evaluate::reference::times(&task, &starts, |_| {});
-        let names = applicable_baselines(&task);
-        for name in &names {
+        let mut best: Option<RefGap> = None;
+        for name in &applicable_baselines(&task) {
             let mut p = baseline(name, &task, 7).unwrap().unwrap();
             let r = rollout::run(&task, p.as_mut(), starts.clone(), 100, &[]).unwrap();
             let g = report(name, &r.ends, task.dt, Some(&refs))
@@ -437,13 +556,25 @@ mod tests {
                 .unwrap();
             assert_eq!(g.wins_on_unwinnable, 0, "{name}");
             assert_eq!(g.faster_than_reference, 0, "{name}");
-            assert!(r.ends.iter().any(|e| e.outcome == Outcome::Success));
+            if best
+                .as_ref()
+                .is_none_or(|b| g.success_among_winnable > b.success_among_winnable)
+            {
+                best = Some(g);
+            }
         }
+        let best = best.expect("a baseline");
+        assert!(best.success_among_winnable >= 0.95, "{best:?}");
+        let ratio = best.time_ratio.expect("wins").mean;
+        assert!(
+            ratio <= slack,
+            "best baseline at {ratio}× the reference: {best:?}"
+        );
     }
 
     #[test]
     fn no_baseline_beats_the_reference_on_a_fixed_set() {
-        no_baseline_beats_the_reference(&crate::config::Config::default());
+        the_reference_bounds_every_baseline_tightly(&crate::config::Config::default(), 1.03);
     }
 
     #[test]
@@ -451,15 +582,15 @@ mod tests {
         let mut c = crate::config::Config::default();
         c.scenario.wind.enabled = true;
         c.scenario.wind.max_speed = 90.0;
-        no_baseline_beats_the_reference(&c);
+        the_reference_bounds_every_baseline_tightly(&c, 1.05);
     }
 
     #[test]
     fn no_baseline_beats_the_approach_reference_on_a_fixed_set() {
         let mut c = crate::config::Config::default();
         c.scenario.approach.enabled = true;
-        no_baseline_beats_the_reference(&c);
+        the_reference_bounds_every_baseline_tightly(&c, 1.25);
         c.scenario.wind.enabled = true;
-        no_baseline_beats_the_reference(&c);
+        the_reference_bounds_every_baseline_tightly(&c, 1.25);
     }
 }

@@ -17,8 +17,8 @@
 
 use crate::config::Config;
 use crate::evaluate::approach_reference::{ApproachReference, ALGORITHM as APPROACH_ALGORITHM};
-use crate::sim::env::{Start, Task};
 use crate::sim::flight::{level_arc, FlightState};
+use crate::sim::task::{Start, Task};
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -396,8 +396,8 @@ mod tests {
     use crate::config::Config;
     use crate::evaluate::brute_force::{brute_force_full, brute_force_structured, check};
     use crate::seeding::Domain;
-    use crate::sim::env::episode_starts;
     use crate::sim::observation::{bearing, target_azimuth};
+    use crate::sim::task::episode_starts;
 
     fn task(area: f64) -> Task {
         let mut c = Config::default();

@@ -17,7 +17,9 @@ use crate::agent::nstep::NStep;
 use crate::agent::replay::{ReplayMeta, ReplayState, Transitions};
 use crate::config::Config;
 use crate::fingerprint::{fnv1a_update, FNV1A_START};
-use crate::sim::env::{BatchState, Task};
+use crate::sim::batch::BatchState;
+
+use crate::sim::task::Task;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
@@ -44,6 +46,10 @@ pub struct Progress {
     pub best_heldout_steps: Option<f64>,
     /// Learner scalars summed since the last `learner.csv` row.
     pub learn_acc: LearnAcc,
+    /// The episode at which the rolling success first reached 90 % over a full window
+    /// (kept across a resume, so it is reported once); absent from older checkpoints.
+    #[serde(default)]
+    pub reached_90: Option<usize>,
 }
 
 /// Running sums of learner scalars between two log rows (part of the progress, so a

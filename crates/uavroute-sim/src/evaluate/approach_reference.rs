@@ -16,7 +16,7 @@
 //! ground positions `air + W·t`.
 
 use crate::sim::dubins::{all_paths, shortest_length, Path, Pose};
-use crate::sim::env::{Start, Task};
+use crate::sim::task::{Start, Task};
 
 /// Names the search in the cache key (see `reference::ALGORITHM`).
 pub const ALGORITHM: &str = "approach-dubins-edge3x11-in10x36-zoom3+3x6-windscan1s-v4";
@@ -86,8 +86,7 @@ impl ApproachReference {
             at: 0.0,
         };
         let inside = start.x.hypot(start.z) <= self.d_min;
-        let aligned =
-            crate::sim::observation::wrap_pi(start.psi - ep.psi_f).abs() <= self.tolerance;
+        let aligned = crate::sim::angles::wrap_pi(start.psi - ep.psi_f).abs() <= self.tolerance;
         if inside && aligned {
             return Some(0.0);
         }
@@ -326,7 +325,7 @@ mod tests {
     use crate::config::Config;
     use crate::evaluate::brute_force::{brute_force_full, brute_force_structured};
     use crate::seeding::Domain;
-    use crate::sim::env::episode_starts;
+    use crate::sim::task::episode_starts;
 
     fn task(area: f64, wind: bool) -> Task {
         let mut c = Config::default();

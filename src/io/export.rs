@@ -8,12 +8,12 @@
 
 use crate::agent::critic::Critic;
 use crate::config::{Config, ConfigError, Encoding, ManeuverSpec};
-use crate::evaluate::policy::Policy;
 use crate::fingerprint::fnv1a;
-use crate::sim::env::Task;
+use crate::io::checkpoint;
+use crate::policy::Policy;
 use crate::sim::maneuvers::default_table;
 use crate::sim::observation::{Observations, Observer};
-use crate::training::checkpoint;
+use crate::sim::task::Task;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -101,7 +101,7 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
         let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
         o.encode(&r64, out);
     }
-    let a = critic.n_actions;
+    let a = critic.n_actions();
     let q = critic
         .q_values(&enc)
         .chunks(a)
@@ -302,7 +302,7 @@ impl Policy for ScriptPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::training::checkpoint::{save_policy, Progress};
+    use crate::io::checkpoint::{save_policy, Progress};
     use std::f32::consts::TAU as TAU32;
 
     /// Raw rows with angles far outside [0, 2π), positions inside the area, and the

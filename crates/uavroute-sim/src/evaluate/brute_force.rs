@@ -2,7 +2,9 @@
 //! discrete action sequences, flown in the real environment batch (so scenarios —
 //! wind, the approach heading — apply as they do to any policy).
 
-use crate::sim::env::{EnvBatch, Outcome, Start, StepOut, Task};
+use crate::sim::batch::{EnvBatch, StepOut};
+
+use crate::sim::task::{Outcome, Start, Task};
 
 /// Steps of one discrete action sequence, success checked at each step.
 pub fn fly(task: &Task, start: Start, actions: &[usize]) -> Option<u32> {

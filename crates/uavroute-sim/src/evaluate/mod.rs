@@ -1,0 +1,9 @@
+//! Evaluation (SPEC §9, paper §IV.C): rollouts of any [`crate::policy::Policy`] over
+//! fixed episodes, the minimum-time references, and the report.
+
+pub mod approach_reference;
+#[cfg(test)]
+mod brute_force;
+pub mod reference;
+pub mod report;
+pub mod rollout;

@@ -1,0 +1,68 @@
+//! The `pursuit` baseline (SPEC §9): turn towards the target by bearing thresholds.
+
+use crate::policy::Policy;
+use crate::sim::observation::{bearing, Observations};
+use crate::sim::task::Task;
+
+/// Geometric pursuit: the maneuver whose one-step heading change best matches the
+/// bearing to the target. With the default library this turns hard while
+/// |Δψ| exceeds ¾ of a hard step, slightly down to ¼ of one, and flies level inside.
+pub struct PursuitPolicy {
+    /// Heading change of each maneuver over one decision at v0, rad.
+    step_turn: Vec<f64>,
+}
+
+impl PursuitPolicy {
+    pub fn new(task: &Task) -> PursuitPolicy {
+        let step_turn = task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .map(|m| m.turn_accel / task.v0 * task.dt)
+            .collect();
+        PursuitPolicy { step_turn }
+    }
+
+    /// Action for bearing Δψ (rad, > 0 = target to the left).
+    pub fn action_for(&self, dpsi: f64) -> usize {
+        let mut best = 0;
+        for (a, &turn) in self.step_turn.iter().enumerate() {
+            if (dpsi - turn).abs() < (dpsi - self.step_turn[best]).abs() {
+                best = a;
+            }
+        }
+        best
+    }
+}
+
+impl Policy for PursuitPolicy {
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        for (i, a) in actions.iter_mut().enumerate() {
+            let o = obs.raw_row(i);
+            *a = self.action_for(bearing(o[1] as f64, o[2] as f64));
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "pursuit".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn pursuit_turns_towards_the_target_by_thresholds() {
+        let p = PursuitPolicy::new(&Task::from_config(&Config::default()));
+        let hard = 9.81 * 8f64.sqrt() / 200.0; // rad per 1 s step
+        assert_eq!(p.action_for(0.0), 0, "on course: level");
+        assert_eq!(p.action_for(1.0), 2, "far left: hard left");
+        assert_eq!(p.action_for(-1.0), 1, "far right: hard right");
+        assert_eq!(p.action_for(0.5 * hard), 4, "a little left: slight left");
+        assert_eq!(p.action_for(-0.5 * hard), 3);
+        assert_eq!(p.action_for(0.2 * hard), 0);
+    }
+}

@@ -1,0 +1,268 @@
+//! The route-guidance task (SPEC §3–5): starts, termination, success and reward —
+//! everything about one episode that does not depend on how many envs fly at once.
+//! [`crate::sim::batch`] steps many of them in lockstep.
+
+use crate::config::{Config, Integrator, Potential, Shaping};
+use crate::seeding::{stream_rng, Domain};
+use crate::sim::dubins::{shortest_length, Pose};
+use crate::sim::maneuvers::ManeuverLibrary;
+use crate::sim::observation::Observer;
+use crate::sim::scenario::{Approach, Conditions, Scenario};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Reached D_min.
+    Success,
+    /// Left the square flight area (terminal failure).
+    LeftArea,
+    /// Left the domain of eq. 3 (v ≤ 0 or |θ| ≥ 90°): only custom libraries with climbs
+    /// or dives can do this; a terminal failure.
+    LeftEnvelope,
+    /// `max_steps` decisions without success (a failure, but a time limit for learning).
+    Timeout,
+}
+
+impl Outcome {
+    /// All outcomes, in report order.
+    pub const ALL: [Outcome; 4] = [
+        Outcome::Success,
+        Outcome::LeftArea,
+        Outcome::LeftEnvelope,
+        Outcome::Timeout,
+    ];
+
+    /// Index in [`Outcome::ALL`]: the code logged in TensorBoard and returned to Python.
+    pub fn code(self) -> usize {
+        Outcome::ALL
+            .iter()
+            .position(|&o| o == self)
+            .expect("every outcome is listed")
+    }
+
+    /// Name used in logs and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::LeftArea => "left_area",
+            Outcome::LeftEnvelope => "left_envelope",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Start of an episode: horizontal position (North, East) and heading, θ = 0, v = v0,
+/// and what the scenarios drew for it (ψ_f, wind; zero without scenarios).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    pub x: f64,
+    pub z: f64,
+    pub psi: f64,
+    #[serde(default, flatten)]
+    pub cond: Conditions,
+}
+
+impl Start {
+    /// A start at North `x`, East `z`, heading ψ, without scenario conditions.
+    pub fn at(x: f64, z: f64, psi: f64) -> Start {
+        Start {
+            x,
+            z,
+            psi,
+            cond: Conditions::default(),
+        }
+    }
+}
+
+/// Everything about the task that the config fixes, precomputed for the hot loop.
+#[derive(Debug, Clone)]
+pub struct Task {
+    pub half: f64,
+    pub d_min: f64,
+    pub max_steps: u32,
+    pub dt: f64,
+    pub substeps: u32,
+    pub integrator: Integrator,
+    pub v0: f64,
+    pub g: f64,
+    pub shaping: Shaping,
+    pub r_success: f64,
+    pub r_failure: f64,
+    /// `v_max·Ts` of eq. 8.
+    pub step_scale: f64,
+    /// Cost of every non-terminal decision.
+    pub step_cost: f64,
+    /// Share of stream (training) starts drawn near the target, and their radius, m.
+    pub near_start: (f64, f64),
+    /// Share of stream starts drawn in the band along the walls, and its width, m.
+    pub edge_start: (f64, f64),
+    /// What the shaping's progress is measured in.
+    pub potential: Potential,
+    /// γ of the potential-based form (`reward.potential_based`), else 1: the next
+    /// potential's weight in the progress.
+    pub potential_discount: f64,
+    /// Hard-turn radius v0/|ω_max|, m (the Dubins potential's curvature bound).
+    pub turn_radius: f64,
+    /// Raw fields and their encoding (SPEC §4, §10).
+    pub observer: Observer,
+    /// Approach heading and wind (SPEC §10), when on.
+    pub scenario: Scenario,
+    pub maneuvers: ManeuverLibrary,
+}
+
+impl Task {
+    /// Derives the task from a validated config.
+    pub fn from_config(cfg: &Config) -> Task {
+        let e = &cfg.env;
+        let scenario = Scenario::from_config(&cfg.scenario);
+        let maneuvers = ManeuverLibrary::from_config(&cfg.maneuvers, e.g);
+        Task {
+            half: e.area_size / 2.0,
+            d_min: e.d_min,
+            max_steps: e.max_steps,
+            dt: e.dt,
+            substeps: e.substeps,
+            integrator: e.integrator,
+            v0: e.v0,
+            g: e.g,
+            shaping: cfg.reward.shaping,
+            r_success: cfg.reward.success,
+            r_failure: cfg.reward.failure,
+            step_scale: cfg.reward.v_max * e.dt,
+            step_cost: cfg.reward.step_cost,
+            near_start: (e.near_start_fraction, e.near_start_radius),
+            edge_start: (e.edge_start_fraction, e.edge_start_width),
+            potential: cfg.reward.potential,
+            potential_discount: if cfg.reward.potential_based {
+                cfg.agent.gamma
+            } else {
+                1.0
+            },
+            turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
+            observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
+            scenario,
+            maneuvers,
+        }
+    }
+
+    /// The potential of eq. 8's shaping at a pose: D_T, or the shortest Dubins path
+    /// to the approach line's aim point.
+    pub fn to_go(&self, x: f64, z: f64, psi: f64, cond: &Conditions) -> f64 {
+        match self.potential {
+            Potential::Distance => x.hypot(z),
+            Potential::Dubins => shortest_length(
+                Pose { x, z, psi },
+                Approach::aim(cond.psi_f, self.d_min),
+                self.turn_radius,
+            ),
+        }
+    }
+
+    /// Uniform start in the area outside the D_min disk, uniform heading (SPEC §3),
+    /// then the scenarios' draws (none for the paper task).
+    pub fn sample_start(&self, rng: &mut ChaCha8Rng) -> Start {
+        let (x, z, psi) = loop {
+            let x = rng.gen_range(-self.half..self.half);
+            let z = rng.gen_range(-self.half..self.half);
+            let psi = rng.gen_range(0.0..TAU);
+            if x.hypot(z) > self.d_min {
+                break (x, z, psi);
+            }
+        };
+        Start {
+            x,
+            z,
+            psi,
+            cond: self.scenario.draw(rng),
+        }
+    }
+
+    /// Start of a training (stream) episode: with probability `env.near_start_fraction`
+    /// near the target, with probability `env.edge_start_fraction` in the band along
+    /// the walls, else [`Task::sample_start`]. Draws nothing extra when both shares are
+    /// 0, so default streams are unchanged.
+    pub fn sample_training_start(&self, rng: &mut ChaCha8Rng) -> Start {
+        let ((near, radius), (edge, width)) = (self.near_start, self.edge_start);
+        if near == 0.0 && edge == 0.0 {
+            return self.sample_start(rng);
+        }
+        let u = rng.gen::<f64>();
+        let (x, z, psi) = if u < near {
+            self.near_pose(radius, rng)
+        } else if u < near + edge {
+            self.edge_pose(width, rng)
+        } else {
+            return self.sample_start(rng);
+        };
+        Start {
+            x,
+            z,
+            psi,
+            cond: self.scenario.draw(rng),
+        }
+    }
+
+    /// Uniform over the annulus D_min < D < `radius`, uniform heading.
+    fn near_pose(&self, radius: f64, rng: &mut ChaCha8Rng) -> (f64, f64, f64) {
+        let (r0, r1) = (self.d_min, radius);
+        // Uniform over the annulus area: r² uniform in [r0², r1²].
+        let r = (r0 * r0 + rng.gen::<f64>() * (r1 * r1 - r0 * r0)).sqrt();
+        let bearing = rng.gen_range(0.0..TAU);
+        let psi = rng.gen_range(0.0..TAU);
+        (r * bearing.cos(), r * bearing.sin(), psi)
+    }
+
+    /// Uniform over the band within `width` of the walls (rejection from the square:
+    /// a 3 km band is 23 % of a 50 km area), uniform heading.
+    fn edge_pose(&self, width: f64, rng: &mut ChaCha8Rng) -> (f64, f64, f64) {
+        let inner = self.half - width;
+        loop {
+            let x = rng.gen_range(-self.half..self.half);
+            let z = rng.gen_range(-self.half..self.half);
+            if x.abs().max(z.abs()) > inner {
+                return (x, z, rng.gen_range(0.0..TAU));
+            }
+        }
+    }
+
+    /// Success rule (SPEC §3, §10.1): inside the D_min disk, and on the required
+    /// heading when the approach scenario is on.
+    pub fn succeeded(&self, dist: f64, psi: f64, cond: &Conditions) -> bool {
+        dist <= self.d_min && self.scenario.heading_ok(psi, cond)
+    }
+
+    /// Reward of one non-terminal step: the shaping of paper eq. 8 (SPEC §5) minus the
+    /// step cost; with `reward.potential_based` the next potential is discounted by γ.
+    pub fn shaping_reward(&self, d_prev: f64, d_next: f64) -> f64 {
+        // 1.0·d_next is d_next exactly: the SPEC §5 form is unchanged bit for bit.
+        let progress = (d_prev - self.potential_discount * d_next) / self.step_scale;
+        let shaped = match self.shaping {
+            Shaping::Paper => (progress + 1.0) / 2.0,
+            Shaping::Centered => progress,
+        };
+        shaped - self.step_cost
+    }
+
+    /// Width of the raw observation.
+    pub fn raw_dim(&self) -> usize {
+        self.observer.raw_dim()
+    }
+
+    /// Width of the encoded observation (the critic's input).
+    pub fn obs_dim(&self) -> usize {
+        self.observer.dim()
+    }
+}
+
+/// Episode `j`'s start comes from stream `j` of `(seed, domain)`, so the list is the
+/// same whatever the batch size and whichever policy runs on it.
+pub fn episode_starts(task: &Task, seed: u64, domain: Domain, n: usize) -> Vec<Start> {
+    (0..n)
+        .map(|j| task.sample_start(&mut stream_rng(seed, domain, j as u64)))
+        .collect()
+}
