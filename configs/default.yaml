@@ -50,6 +50,13 @@ scenario:               # beyond the paper (docs/scenarios.md); both off = the p
     speed: null           # or a fixed speed, m/s
     direction_deg: null   # fixed direction the wind blows to, deg (null: uniform per episode)
     observed: true        # the critic sees the wind in its own frame (false: hidden)
+  roll:                   # roll dynamics (docs/jsbsim.md): the bank follows each maneuver's
+    enabled: false        # bank through a delay, a lag and a rate limit (false: instant bank)
+    tau_s: [0.12, 0.12]   # lag time constant, s: a range [lo, hi] drawn per episode
+    max_rate_deg_s: [97.0, 97.0]  # roll-rate limit, deg/s (fit to the JSBSim F-16)
+    delay_s: [0.27, 0.27] # delay of a new bank command, s, < env.dt
+    observed: true        # the critic sees the bank and the roll rate (false: hidden)
+    step_s: 0.25          # integration substep while the bank moves, s (settled: exact arcs)
 
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]

@@ -388,11 +388,14 @@ fn simulate_finds_the_plot_script_from_uavroute_root() {
     std::fs::copy(env!("CARGO_BIN_EXE_uavroute"), &exe).unwrap();
     let run = |root: Option<&str>| {
         let mut c = std::process::Command::new(&exe);
-        c.args(["simulate", "--policy", "pursuit", "--plot"])
-            .arg(d.path().join("t.png"))
-            .arg("--out")
-            .arg(d.path().join("t.csv"))
-            .current_dir(d.path());
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.yaml");
+        c.args([
+            "simulate", "--config", config, "--policy", "pursuit", "--plot",
+        ])
+        .arg(d.path().join("t.png"))
+        .arg("--out")
+        .arg(d.path().join("t.csv"))
+        .current_dir(d.path());
         if let Some(r) = root {
             c.env("UAVROUTE_ROOT", r);
         }

@@ -85,13 +85,18 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
                 (2.1 * f) % 9.0 - 4.0,
                 (o.v0 as f32 * 0.06 * f) % (o.v0 as f32 * 0.9),
                 5.0 - 0.83 * f,
+                (0.37 * f) % 2.4 - 1.2,
+                (0.61 * f) % 3.4 - 1.7,
             ];
             let mut row = all[..o.encoding.raw_dim()].to_vec();
             if o.approach {
                 row.push(scenario[0]);
             }
             if o.wind {
-                row.extend(&scenario[1..]);
+                row.extend(&scenario[1..3]);
+            }
+            if o.roll {
+                row.extend(&scenario[3..]);
             }
             row
         })
@@ -148,6 +153,13 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
         let w = &cols[o.wind_at()] / o.v0;
         let rel = &cols[o.wind_at() + 1] - &cols[2];
         out.extend([&w * rel.cos(), &w * rel.sin()]);
+    }
+    if o.roll_observed {
+        let quarter_turn = std::f64::consts::FRAC_PI_2;
+        out.extend([
+            &cols[o.bank_at()] / quarter_turn,
+            &cols[o.bank_at() + 1] / quarter_turn,
+        ]);
     }
     Tensor::cat(&out, 1)
 }
@@ -325,6 +337,9 @@ mod tests {
                 if o.wind {
                     row.extend([1.2 * f, -6.0 + 0.37 * f]);
                 }
+                if o.roll {
+                    row.extend([-1.2 + 0.06 * f, 1.7 - 0.085 * f]);
+                }
                 row
             })
             .collect()
@@ -345,6 +360,15 @@ mod tests {
                 c.scenario.approach.enabled = approach;
                 c.scenario.wind.enabled = wind;
                 c.scenario.wind.observed = observed;
+                out.push(c);
+            }
+            // Roll dynamics, alone and with wind.
+            for (wind, observed) in [(false, true), (true, true), (false, false)] {
+                let mut c = Config::default();
+                c.observation.encoding = enc;
+                c.scenario.roll.enabled = true;
+                c.scenario.roll.observed = observed;
+                c.scenario.wind.enabled = wind;
                 out.push(c);
             }
         }

@@ -186,6 +186,43 @@ pub enum Encoding {
 pub struct ScenarioConfig {
     pub approach: ApproachConfig,
     pub wind: WindConfig,
+    pub roll: RollConfig,
+}
+
+/// Roll dynamics (SPEC §12.1): the bank follows each maneuver's bank through a pure
+/// delay, a first-order lag and a roll-rate limit instead of jumping at the decision.
+/// Each range `[lo, hi]` is drawn uniformly per episode (domain randomisation; `lo =
+/// hi` fixes the value). Needs a library of level coordinated turns (the default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RollConfig {
+    pub enabled: bool,
+    /// Time constant τ of the lag, s (0: rate limit only).
+    pub tau_s: [f64; 2],
+    /// Roll-rate limit p_max, deg/s.
+    pub max_rate_deg_s: [f64; 2],
+    /// Delay between the decision and the new bank command taking effect, s, < env.dt.
+    pub delay_s: [f64; 2],
+    /// The critic sees the bank and the roll rate (`false`: hidden; the raw fields
+    /// still carry them).
+    pub observed: bool,
+    /// Integration substep while the bank moves, s (error O(step⁵) per substep; the
+    /// settled part of a decision is an exact arc).
+    pub step_s: f64,
+}
+
+impl Default for RollConfig {
+    /// The fit to the JSBSim F-16 under the project's autopilot (docs/jsbsim.md).
+    fn default() -> Self {
+        RollConfig {
+            enabled: false,
+            tau_s: [0.12, 0.12],
+            max_rate_deg_s: [97.0, 97.0],
+            delay_s: [0.27, 0.27],
+            observed: true,
+            step_s: 0.25,
+        }
+    }
 }
 
 /// Approach heading (SPEC §10.1): success needs `D_T ≤ D_min` and the heading within
@@ -751,6 +788,52 @@ impl Config {
         }
         if let Some(d) = w.direction_deg {
             finite("scenario.wind.direction_deg", d)?;
+        }
+        self.validate_roll()
+    }
+
+    fn validate_roll(&self) -> Result<(), ConfigError> {
+        let r = &self.scenario.roll;
+        if !r.enabled {
+            return Ok(());
+        }
+        let range = |key: &str, [lo, hi]: [f64; 2], ok: &dyn Fn(f64) -> bool, what: &str| {
+            if lo.is_finite() && hi.is_finite() && lo <= hi && ok(lo) && ok(hi) {
+                Ok(())
+            } else {
+                Err(bad(format!(
+                    "scenario.roll.{key} = [{lo}, {hi}] must be a range [lo, hi] with lo <= hi, {what}"
+                )))
+            }
+        };
+        range("tau_s", r.tau_s, &|v| v >= 0.0, "in seconds, >= 0")?;
+        range(
+            "max_rate_deg_s",
+            r.max_rate_deg_s,
+            &|v| v > 0.0,
+            "in deg/s, > 0",
+        )?;
+        let dt = self.env.dt;
+        range(
+            "delay_s",
+            r.delay_s,
+            &|v| (0.0..dt).contains(&v),
+            &format!("in seconds, in [0, env.dt = {dt})"),
+        )?;
+        if !(r.step_s > 0.0 && r.step_s <= dt) {
+            return Err(bad(format!(
+                "scenario.roll.step_s = {} must be in (0, env.dt = {dt}] s",
+                r.step_s
+            )));
+        }
+        let coordinated = self.maneuvers.list.as_ref().is_none_or(|lib| {
+            lib.iter()
+                .all(|m| m.nx == 0.0 && (m.ny * m.gamma_deg.to_radians().cos() - 1.0).abs() < 1e-9)
+        });
+        if !coordinated {
+            return Err(bad(
+                "scenario.roll needs a library of level coordinated turns (nx = 0, ny·cos γ = 1, as the default library): the bank model turns a maneuver into a bank command",
+            ));
         }
         Ok(())
     }

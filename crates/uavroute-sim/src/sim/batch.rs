@@ -12,6 +12,7 @@ use crate::seeding::{stream_rng, Domain};
 use crate::sim::angles::wrap_2pi;
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
 use crate::sim::observation::Observations;
+use crate::sim::roll::BankedPose;
 use crate::sim::scenario::Conditions;
 use crate::sim::task::{Outcome, Start, Task};
 use rand_chacha::ChaCha8Rng;
@@ -79,6 +80,12 @@ pub struct BatchState {
     /// before the scenarios existed, where they are zero.
     #[serde(default)]
     pub cond: Vec<Conditions>,
+    /// Bank φ and the bank command in flight, rad (roll dynamics, SPEC §12.1; zero
+    /// without, and absent from checkpoints written before it existed).
+    #[serde(default)]
+    pub bank: Vec<f64>,
+    #[serde(default)]
+    pub bank_cmd: Vec<f64>,
     pub starts: Starts,
 }
 
@@ -142,6 +149,8 @@ impl EnvBatch {
             active: vec![false; n],
             episode: vec![0; n],
             cond: vec![Conditions::default(); n],
+            bank: z(),
+            bank_cmd: z(),
             starts,
         };
         let mut b = Self::with_state(task, state);
@@ -153,7 +162,10 @@ impl EnvBatch {
 
     /// Restores a batch from saved state (checkpoint resume).
     pub fn from_state(task: Task, mut state: BatchState) -> EnvBatch {
-        state.cond.resize(state.x.len(), Conditions::default());
+        let n = state.x.len();
+        state.cond.resize(n, Conditions::default());
+        state.bank.resize(n, 0.0);
+        state.bank_cmd.resize(n, 0.0);
         if state.togo.len() != state.x.len() {
             state.togo = state.dist.clone();
         }
@@ -288,7 +300,8 @@ impl EnvBatch {
         let s = &mut self.state;
         s.dist[i] = start.x.hypot(start.z);
         s.togo[i] = self.task.to_go(start.x, start.z, start.psi, &start.cond);
-        s.cond[i] = start.cond;
+        s.cond[i] = self.task.scenario.complete(start.cond);
+        (s.bank[i], s.bank_cmd[i]) = (0.0, 0.0);
         s.steps[i] = 0;
         s.ret[i] = 0.0;
         s.active[i] = true;
@@ -298,8 +311,14 @@ impl EnvBatch {
     fn write_obs(&mut self, i: usize) {
         let (r, d) = (self.task.raw_dim(), self.task.obs_dim());
         let s = &self.state;
+        let roll_rate = if self.task.scenario.roll.is_some() {
+            s.cond[i].roll_model().roll_rate(s.bank[i], s.bank_cmd[i])
+        } else {
+            0.0
+        };
         self.task.observer.observe(
             (s.x[i], s.z[i], s.psi[i]),
+            (s.bank[i], roll_rate),
             &s.cond[i],
             &mut self.obs_raw[i * r..(i + 1) * r],
             &mut self.obs[i * d..(i + 1) * d],
@@ -320,9 +339,14 @@ impl EnvBatch {
         ok
     }
 
-    /// The air-relative part of [`Self::fly`]: an exact arc for level maneuvers, RK4
-    /// otherwise.
+    /// The air-relative part of [`Self::fly`]: with roll dynamics the bank follows the
+    /// maneuver's bank ([`crate::sim::roll`]); else an exact arc for level maneuvers,
+    /// RK4 otherwise.
     fn fly_air(&mut self, i: usize, a: usize) -> bool {
+        if self.task.scenario.roll.is_some() {
+            self.fly_rolling(i, a);
+            return true;
+        }
         let t = &self.task;
         let m = &t.maneuvers.maneuvers[a];
         let s = &mut self.state;
@@ -345,6 +369,29 @@ impl EnvBatch {
             }
             Err(_) => false,
         }
+    }
+
+    /// One decision under roll dynamics: the previous command for the delay, then
+    /// maneuver `a`'s bank (a level coordinated turn: validated with the config).
+    fn fly_rolling(&mut self, i: usize, a: usize) {
+        let t = &self.task;
+        let s = &mut self.state;
+        let m = s.cond[i].roll_model();
+        let cmd = t.maneuvers.maneuvers[a].controls.gamma;
+        let mut pose = BankedPose {
+            x: s.x[i],
+            z: s.z[i],
+            psi: s.psi[i],
+            bank: s.bank[i],
+        };
+        let h = t.scenario.roll.map_or(t.dt, |r| r.step);
+        let delay = m.delay.min(t.dt);
+        if delay > 0.0 {
+            m.fly(&mut pose, s.bank_cmd[i], s.v[i], t.g, delay, h);
+        }
+        m.fly(&mut pose, cmd, s.v[i], t.g, t.dt - delay, h);
+        (s.x[i], s.z[i], s.psi[i]) = (pose.x, pose.z, wrap_2pi(pose.psi));
+        (s.bank[i], s.bank_cmd[i]) = (pose.bank, cmd);
     }
 
     /// One lockstep step: env i flies `actions[i]`; finished envs reset themselves.
@@ -482,6 +529,86 @@ mod tests {
         assert_eq!(out.finished[0].outcome, Outcome::Success);
         assert_eq!(out.reward[0], 1.0);
         assert!((out.finished[0].ret - 1.4).abs() < 1e-9);
+    }
+
+    /// Roll dynamics in the instant limit (no lag, no delay, a rate limit far above
+    /// any bank change in one substep) fly SPEC §1's trajectories to within 1 m over
+    /// whole episodes; the realistic F-16 fit drifts from them.
+    #[test]
+    fn instant_roll_dynamics_reproduce_the_point_mass_within_a_metre() {
+        let plain = Task::from_config(&Config::default());
+        let rolling = |tau: f64, rate: f64, delay: f64| {
+            let mut c = Config::default();
+            c.scenario.roll.enabled = true;
+            c.scenario.roll.tau_s = [tau, tau];
+            c.scenario.roll.max_rate_deg_s = [rate, rate];
+            c.scenario.roll.delay_s = [delay, delay];
+            Task::from_config(&c)
+        };
+        let starts: Vec<Start> = (0..8)
+            .map(|k| {
+                Start::at(
+                    -20_000.0 + 5000.0 * k as f64,
+                    15_000.0 - 4000.0 * k as f64,
+                    k as f64,
+                )
+            })
+            .collect();
+        let fly = |t: Task| {
+            let mut b = EnvBatch::with_starts(t, 8, starts.clone());
+            let mut out = StepOut::default();
+            let mut track = vec![];
+            for k in 0..150 {
+                let actions: Vec<usize> = (0..8).map(|i| (k / 7 + i) % 5).collect();
+                b.step(&actions, &mut out);
+                track.push((b.state.x.clone(), b.state.z.clone(), b.state.active.clone()));
+            }
+            track
+        };
+        let (a, b) = (fly(plain), fly(rolling(0.0, 1e9, 0.0)));
+        let mut worst: f64 = 0.0;
+        for (p, q) in a.iter().zip(&b) {
+            assert_eq!(p.2, q.2, "the same episodes end");
+            for i in 0..8 {
+                worst = worst.max((p.0[i] - q.0[i]).hypot(p.1[i] - q.1[i]));
+            }
+        }
+        assert!(worst < 1.0, "{worst} m");
+        let f16 = fly(rolling(0.12, 97.0, 0.27));
+        let drift = (0..8).map(|i| (a[20].0[i] - f16[20].0[i]).hypot(a[20].1[i] - f16[20].1[i]));
+        assert!(
+            drift.fold(0.0, f64::max) > 50.0,
+            "a real roll lag moves the track"
+        );
+    }
+
+    #[test]
+    fn the_bank_and_roll_rate_are_observed_and_reset_each_episode() {
+        let mut c = Config::default();
+        c.scenario.roll.enabled = true;
+        let t = Task::from_config(&c);
+        let at = t.observer.bank_at();
+        assert_eq!(
+            &t.observer.raw_fields()[at..],
+            ["bank_rad", "roll_rate_rad_s"]
+        );
+        let mut b = EnvBatch::with_starts(t, 1, vec![Start::at(-10_000.0, 0.0, 0.0)]);
+        let hard = (1.0f64 / 3.0).acos();
+        let mut out = StepOut::default();
+        b.step(&[1], &mut out);
+        // After 1 s of hard right from level: 0.27 s of delay, then the ramp at 97°/s.
+        let bank = b.obs_raw[at] as f64;
+        assert!(bank > 0.5 * hard && bank < hard, "{bank}");
+        let rate = b.obs_raw[at + 1] as f64;
+        assert!(rate > 0.0 && rate <= 97f64.to_radians() + 1e-6, "{rate}");
+        let d = b.task.obs_dim();
+        assert!((out.next_obs[d - 2] as f64 - bank / std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        b.restart(0, Some(Start::at(5000.0, 0.0, 1.0)));
+        assert_eq!(
+            (b.state.bank[0], b.state.bank_cmd[0]),
+            (0.0, 0.0),
+            "level at a start"
+        );
     }
 
     #[test]
@@ -657,6 +784,8 @@ mod tests {
             active: vec![s.active[i]],
             episode: vec![s.episode[i]],
             cond: vec![s.cond[i]],
+            bank: vec![s.bank[i]],
+            bank_cmd: vec![s.bank_cmd[i]],
             starts: Starts::Streams(vec![rngs[i].clone()]),
         }
     }

@@ -8,5 +8,6 @@ pub mod dubins;
 pub mod flight;
 pub mod maneuvers;
 pub mod observation;
+pub mod roll;
 pub mod scenario;
 pub mod task;

@@ -11,10 +11,10 @@
 use crate::config::Encoding;
 use crate::sim::angles::{wrap_2pi, wrap_pi};
 use crate::sim::scenario::{Conditions, Scenario};
-use std::f64::consts::TAU;
+use std::f64::consts::{FRAC_PI_2, TAU};
 
-/// The widest raw observation (`area` with both scenarios).
-pub const MAX_RAW_DIM: usize = 8;
+/// The widest raw observation (`area` with every scenario).
+pub const MAX_RAW_DIM: usize = 10;
 
 impl Encoding {
     /// Names of the raw fields the base encoding reads, in order.
@@ -67,6 +67,10 @@ pub struct Observer {
     pub wind: bool,
     /// Wind in the encoding (`scenario.wind.observed`).
     pub wind_observed: bool,
+    /// Bank and roll-rate raw fields (roll dynamics).
+    pub roll: bool,
+    /// Bank and roll rate in the encoding (`scenario.roll.observed`).
+    pub roll_observed: bool,
 }
 
 impl Observer {
@@ -81,6 +85,8 @@ impl Observer {
             approach: scenario.approach.is_some(),
             wind: scenario.wind.is_some(),
             wind_observed: scenario.wind.is_some_and(|w| w.observed),
+            roll: scenario.roll.is_some(),
+            roll_observed: scenario.roll.is_some_and(|r| r.observed),
         }
     }
 
@@ -93,17 +99,26 @@ impl Observer {
         if self.wind {
             f.extend(["wind_mps", "wind_dir_rad"]);
         }
+        if self.roll {
+            f.extend(["bank_rad", "roll_rate_rad_s"]);
+        }
         f
     }
 
     /// Width of the raw observation.
     pub fn raw_dim(&self) -> usize {
-        self.encoding.raw_dim() + usize::from(self.approach) + 2 * usize::from(self.wind)
+        self.encoding.raw_dim()
+            + usize::from(self.approach)
+            + 2 * usize::from(self.wind)
+            + 2 * usize::from(self.roll)
     }
 
     /// Width of the encoded observation (the critic's input).
     pub fn dim(&self) -> usize {
-        self.encoding.dim() + 4 * usize::from(self.approach) + 2 * usize::from(self.wind_observed)
+        self.encoding.dim()
+            + 4 * usize::from(self.approach)
+            + 2 * usize::from(self.wind_observed)
+            + 2 * usize::from(self.roll_observed)
     }
 
     /// Index of ψ_f in the raw fields (approach scenario).
@@ -116,9 +131,20 @@ impl Observer {
         self.encoding.raw_dim() + usize::from(self.approach)
     }
 
-    /// Raw fields (eq. 4 and SPEC §10) of a UAV at North `x`, East `z` with heading ψ
-    /// under conditions `c`, into `raw` (`raw_dim` values).
-    pub fn raw(&self, x: f64, z: f64, psi: f64, c: &Conditions, raw: &mut [f64]) {
+    /// Index of the bank in the raw fields (roll dynamics; the roll rate follows).
+    pub fn bank_at(&self) -> usize {
+        self.wind_at() + 2 * usize::from(self.wind)
+    }
+
+    /// Raw fields (eq. 4, SPEC §10, §12.1) of a UAV at North `x`, East `z` with heading
+    /// ψ, bank φ and roll rate p under conditions `c`, into `raw` (`raw_dim` values).
+    pub fn raw(
+        &self,
+        (x, z, psi): (f64, f64, f64),
+        (bank, roll_rate): (f64, f64),
+        c: &Conditions,
+        raw: &mut [f64],
+    ) {
         raw[0] = x.hypot(z);
         raw[1] = target_azimuth(x, z);
         raw[2] = wrap_2pi(psi);
@@ -133,6 +159,10 @@ impl Observer {
             raw[self.wind_at()] = c.wind_speed;
             raw[self.wind_at() + 1] = wrap_2pi(c.wind_dir);
         }
+        if self.roll {
+            raw[self.bank_at()] = bank;
+            raw[self.bank_at() + 1] = roll_rate;
+        }
     }
 
     /// Encodes raw fields (any angle range) into `out` (`dim` values):
@@ -141,7 +171,8 @@ impl Observer {
     /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible;
     ///
     /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
-    /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame).
+    /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
+    /// with observed roll dynamics `φ/(π/2)` and `p/(π/2 per s)`.
     pub fn encode(&self, raw: &[f64], out: &mut [f32]) {
         out[0] = (raw[0] / self.d_max) as f32;
         match self.encoding {
@@ -174,19 +205,25 @@ impl Observer {
             let (s, c) = (dir - raw[2]).sin_cos();
             out[k] = (w / self.v0 * c) as f32;
             out[k + 1] = (w / self.v0 * s) as f32;
+            k += 2;
+        }
+        if self.roll_observed {
+            out[k] = (raw[self.bank_at()] / FRAC_PI_2) as f32;
+            out[k + 1] = (raw[self.bank_at() + 1] / FRAC_PI_2) as f32;
         }
     }
 
     /// Raw fields and encoding of one UAV, into the rows of a batch's two arrays.
     pub fn observe(
         &self,
-        (x, z, psi): (f64, f64, f64),
+        pose: (f64, f64, f64),
+        attitude: (f64, f64),
         c: &Conditions,
         raw_row: &mut [f32],
         enc_row: &mut [f32],
     ) {
         let mut raw = [0.0; MAX_RAW_DIM];
-        self.raw(x, z, psi, c, &mut raw);
+        self.raw(pose, attitude, c, &mut raw);
         self.encode(&raw, enc_row);
         for (dst, &src) in raw_row.iter_mut().zip(&raw) {
             *dst = src as f32;
@@ -212,6 +249,8 @@ impl Observer {
                 "wind_dir_rad" => {
                     "any angle in rad, where the wind blows to (wrapped inside the graph)".into()
                 }
+                "bank_rad" => "bank, rad, > 0 right wing down, in (-pi/2, pi/2)".into(),
+                "roll_rate_rad_s" => "roll rate, rad/s, > 0 rolling right".into(),
                 _ => format!("[-{h}, {h}] m (inside the area)", h = self.half),
             })
             .collect()
@@ -345,7 +384,12 @@ mod tests {
     fn raw_fields_come_from_the_position() {
         let o = plain(Encoding::Area);
         let mut raw = [0.0; MAX_RAW_DIM];
-        o.raw(-5000.0, 2000.0, -0.5, &Conditions::default(), &mut raw);
+        o.raw(
+            (-5000.0, 2000.0, -0.5),
+            (0.0, 0.0),
+            &Conditions::default(),
+            &mut raw,
+        );
         assert!((raw[0] - 5000f64.hypot(2000.0)).abs() < 1e-9);
         assert!((raw[1] - target_azimuth(-5000.0, 2000.0)).abs() < 1e-12);
         assert!((raw[2] - (TAU - 0.5)).abs() < 1e-12);
@@ -380,10 +424,11 @@ mod tests {
             psi_f: 1.0,
             wind_speed: 50.0,
             wind_dir: PI,
+            ..Conditions::default()
         };
         let mut raw = [0.0; MAX_RAW_DIM];
         // 5 km South of the target (ψ_T = 0), heading West (ψ = π/2).
-        o.raw(-5000.0, 0.0, PI / 2.0, &c, &mut raw);
+        o.raw((-5000.0, 0.0, PI / 2.0), (0.0, 0.0), &c, &mut raw);
         assert_eq!(&raw[3..6], &[1.0, 50.0, PI]);
         let mut enc = vec![0.0; o.dim()];
         o.encode(&raw[..o.raw_dim()], &mut enc);

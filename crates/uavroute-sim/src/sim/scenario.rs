@@ -33,15 +33,31 @@ pub struct Wind {
     pub observed: bool,
 }
 
+/// Roll dynamics (SPEC §12.1): ranges of the per-episode draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Roll {
+    /// Lag time constant τ, s.
+    pub tau: [f64; 2],
+    /// Roll-rate limit, rad/s.
+    pub max_rate: [f64; 2],
+    /// Command delay, s.
+    pub delay: [f64; 2],
+    /// Whether the critic's encoding contains the bank and the roll rate.
+    pub observed: bool,
+    /// Integration substep while the bank moves, s.
+    pub step: f64,
+}
+
 /// The scenarios a task runs with.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Scenario {
     pub approach: Option<Approach>,
     pub wind: Option<Wind>,
+    pub roll: Option<Roll>,
 }
 
-/// What one episode draws beyond its start pose: ψ_f and the wind. All zero when the
-/// scenarios are off.
+/// What one episode draws beyond its start pose: ψ_f, the wind and the roll
+/// parameters. All zero when the scenarios are off.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Conditions {
     /// Required arrival heading ψ_f, rad.
@@ -53,9 +69,25 @@ pub struct Conditions {
     /// Direction ψ_W the wind blows towards, rad (heading convention).
     #[serde(default)]
     pub wind_dir: f64,
+    /// Roll dynamics of the episode: lag τ (s), rate limit (rad/s), delay (s).
+    #[serde(default)]
+    pub roll_tau: f64,
+    #[serde(default)]
+    pub roll_rate: f64,
+    #[serde(default)]
+    pub roll_delay: f64,
 }
 
 impl Conditions {
+    /// The episode's roll model (meaningful with the roll scenario on).
+    pub fn roll_model(&self) -> crate::sim::roll::RollModel {
+        crate::sim::roll::RollModel {
+            tau: self.roll_tau,
+            max_rate: self.roll_rate,
+            delay: self.roll_delay,
+        }
+    }
+
     /// Ground velocity of the wind (North, East), m/s: `W·(cos ψ_W, −sin ψ_W)`, the
     /// heading convention of eq. 3.
     pub fn wind_velocity(&self) -> (f64, f64) {
@@ -94,6 +126,13 @@ impl Scenario {
                 direction: w.direction_deg.map(f64::to_radians),
                 observed: w.observed,
             }),
+            roll: cfg.roll.enabled.then(|| Roll {
+                tau: cfg.roll.tau_s,
+                max_rate: cfg.roll.max_rate_deg_s.map(f64::to_radians),
+                delay: cfg.roll.delay_s,
+                observed: cfg.roll.observed,
+                step: cfg.roll.step_s,
+            }),
         }
     }
 
@@ -108,6 +147,26 @@ impl Scenario {
         if let Some(w) = self.wind {
             c.wind_speed = w.speed.unwrap_or_else(|| rng.gen::<f64>() * w.max_speed);
             c.wind_dir = w.direction.unwrap_or_else(|| rng.gen_range(0.0..TAU));
+        }
+        if let Some(r) = self.roll {
+            let mut draw = |[lo, hi]: [f64; 2]| if lo < hi { rng.gen_range(lo..hi) } else { lo };
+            c.roll_tau = draw(r.tau);
+            c.roll_rate = draw(r.max_rate);
+            c.roll_delay = draw(r.delay);
+        }
+        c
+    }
+
+    /// `c` with roll parameters where it has none (a start made by hand, not drawn:
+    /// `Start::at`, `simulate --start`, a Python reset to a given start): the centre of
+    /// each configured range. Unchanged without roll dynamics.
+    pub fn complete(&self, mut c: Conditions) -> Conditions {
+        if let Some(r) = self.roll {
+            if c.roll_rate <= 0.0 {
+                let mid = |[lo, hi]: [f64; 2]| 0.5 * (lo + hi);
+                (c.roll_tau, c.roll_rate, c.roll_delay) =
+                    (mid(r.tau), mid(r.max_rate), mid(r.delay));
+            }
         }
         c
     }
