@@ -16,7 +16,9 @@ and writes
                  (what the replay memory of 10 000 transitions holds) next to the
                  held-out success;
   OUT.json       the numbers behind the figures.
-Works for the `paper`, `relative` and `area` encodings of the run's config.
+Works for every encoding and scenario of the run's config: the states, flights and
+outcomes come from the trainer's Rust task through the Python module (`uavroute`); only
+the network's forward pass is computed here, in torch, from the snapshot's weights.
 """
 import argparse
 import csv
@@ -26,80 +28,58 @@ import pathlib
 
 import numpy as np
 import torch
+import uavroute
 import yaml
 
-G = 9.81
 
-
-def load_net(path):
+def load_net(path, dueling):
+    """The online network of a snapshot (snapshots/epN.pt) as a function from encoded
+    observations (numpy, (n, obs_dim)) to Q-values (numpy, (n, actions)): the
+    trainer's critic, relu(x W + b) per layer and, with agent.dueling, Q = V + A - mean A."""
     sd = torch.jit.load(str(path)).state_dict()
     layers = []
     k = 0
     while f"online|l{k}|weight" in sd or f"online.l{k}.weight" in sd:
-        w = sd.get(f"online|l{k}|weight", sd.get(f"online.l{k}.weight")).numpy().astype(np.float64)
-        b = sd.get(f"online|l{k}|bias", sd.get(f"online.l{k}.bias")).numpy().astype(np.float64)
+        w = sd.get(f"online|l{k}|weight", sd.get(f"online.l{k}.weight")).float()
+        b = sd.get(f"online|l{k}|bias", sd.get(f"online.l{k}.bias")).float()
         layers.append((w, b))
         k += 1
-    return layers
+
+    def q_values(obs):
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        with torch.no_grad():
+            for i, (w, b) in enumerate(layers):
+                x = torch.nn.functional.linear(x, w, b)
+                if i < len(layers) - 1:
+                    x = x.relu()
+            if dueling:
+                v, adv = x[:, :1], x[:, 1:]
+                x = v + adv - adv.mean(dim=1, keepdim=True)
+        return x.numpy().astype(np.float64)
+
+    return q_values
 
 
-def q_values(layers, x):
-    for i, (w, b) in enumerate(layers):
-        x = x @ w.T + b
-        if i < len(layers) - 1:
-            x = np.maximum(x, 0.0)
-    return x
+def start_rows(env, poses):
+    """Start rows (env.start_fields) for (north, east, heading) poses; the scenarios'
+    columns (psi_f, wind), if any, are 0."""
+    rows = np.zeros((len(poses), len(env.start_fields)))
+    rows[:, :3] = poses
+    return rows
 
 
-class Task:
-    def __init__(self, cfg):
-        env = cfg.get("env", {})
-        self.area = env.get("area_size", 50000.0)
-        self.half = self.area / 2
-        self.d_max = self.area * math.sqrt(2)
-        self.d_min = env.get("d_min", 1000.0)
-        self.v = env.get("v0", 200.0)
-        self.max_steps = env.get("max_steps", 1000)
-        self.encoding = cfg.get("observation", {}).get("encoding", "relative")
-        ny = cfg.get("maneuvers", {}).get("ny_max", 3.0)
-        hard = G * math.sqrt(ny * ny - 1) / self.v
-        # level, right, left, slight right, slight left (SPEC §2); left raises psi.
-        self.omega = [0.0, -hard, hard, -hard / 2, hard / 2]
-        self.gamma = cfg.get("agent", {}).get("gamma", 0.99)
-        self.step_cost = cfg.get("reward", {}).get("step_cost", 0.0)
-
-    def encode(self, x, z, psi):
-        d = math.hypot(x, z)
-        psi_t = math.atan2(z, -x) % (2 * math.pi)
-        if self.encoding == "paper":
-            return [d / self.d_max, psi_t / (2 * math.pi), (psi % (2 * math.pi)) / (2 * math.pi)]
-        dpsi = psi_t - psi
-        out = [d / self.d_max, math.sin(dpsi), math.cos(dpsi)]
-        if self.encoding == "area":
-            out += [x / self.half, z / self.half]
-        return out
-
-    def fly(self, layers, x, z, psi):
-        """Greedy episode; returns the distances and the outcome."""
-        dist = [math.hypot(x, z)]
-        for _ in range(self.max_steps):
-            a = int(np.argmax(q_values(layers, np.array([self.encode(x, z, psi)]))[0]))
-            w = self.omega[a]
-            if w == 0.0:
-                x += self.v * math.cos(psi)
-                z -= self.v * math.sin(psi)
-            else:
-                p1 = psi + w
-                x += self.v / w * (math.sin(p1) - math.sin(psi))
-                z += self.v / w * (math.cos(p1) - math.cos(psi))
-                psi = p1
-            d = math.hypot(x, z)
-            dist.append(d)
-            if d <= self.d_min:
-                return dist, "success"
-            if abs(x) > self.half or abs(z) > self.half:
-                return dist, "left_area"
-        return dist, "timeout"
+def fly(env, q_values, start):
+    """Greedy episode of the network in the env (the trainer's flight model, encoding
+    and termination); returns the distances to the target and the outcome."""
+    obs, _ = env.reset(options={"start": start})
+    dist = [math.hypot(start[0], start[1])]
+    while True:
+        a = int(np.argmax(q_values(obs[None])[0]))
+        obs, _, terminated, truncated, info = env.step(a)
+        north, east = env.flight_state()[:2]
+        dist.append(math.hypot(north, east))
+        if terminated or truncated:
+            return dist, info["outcome"]
 
 
 def main():
@@ -112,7 +92,12 @@ def main():
     import matplotlib.pyplot as plt
 
     cfg = yaml.safe_load((a.run / "config.yaml").read_text())
-    task = Task(cfg)
+    env = uavroute.make_env(a.run / "config.yaml")
+    task = env._core.task
+    half, d_min = task["area_half_m"], task["d_min_m"]
+    gamma = cfg.get("agent", {}).get("gamma", 0.99)
+    step_cost = cfg.get("reward", {}).get("step_cost", 0.0)
+    dueling = bool(cfg.get("agent", {}).get("dueling", False))
     with open(a.run / "heldout.csv") as f:
         rows = [(int(r["episode"]), float(r["success_rate"])) for r in csv.DictReader(f)]
     snaps = {int(p.stem[2:]): p for p in (a.run / "snapshots").glob("ep*.pt")}
@@ -121,24 +106,24 @@ def main():
         raise SystemExit(f"{a.run}: no collapse (no held-out evaluation < 90 % after one >= 95 %)")
     before_i = max(i for i in range(after_i) if rows[i][1] >= 0.95)
     (eb, sb), (ea, sa) = rows[before_i], rows[after_i]
-    nets = {"before": load_net(snaps[eb]), "after": load_net(snaps[ea])}
-    names = ["level", "right", "left", "slight right", "slight left"]
+    nets = {"before": load_net(snaps[eb], dueling), "after": load_net(snaps[ea], dueling)}
+    names = [n.replace("_", " ") for n in env.action_names]
 
     # 1. Q along the abeam line: the UAV d East of the target heading North, so the
     #    target lies 90 deg to the left; at d = the hard-turn radius a hard left turn
     #    circles the target forever (the relative encoding sees the whole circle as
     #    this one state).
     dists = np.linspace(1000.0, 4000.0, 61)
-    states = np.array([task.encode(0.0, d, 0.0) for d in dists])
-    qs = {k: q_values(v, states) for k, v in nets.items()}
-    orbit_value = -task.step_cost / (1 - task.gamma)
+    abeam = uavroute.make_vec_env(len(dists), a.run / "config.yaml")
+    states, _ = abeam.reset(options={"starts": start_rows(abeam, [(0.0, d, 0.0) for d in dists])})
+    qs = {k: q(states) for k, q in nets.items()}
+    orbit_value = -step_cost / (1 - gamma)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, (k, q) in zip(axes, qs.items()):
         for j in range(q.shape[1]):
             ax.plot(dists / 1000, q[:, j], label=names[j] if j < len(names) else f"a{j}")
         ax.axhline(orbit_value, color="k", ls=":", lw=1, label="true value of orbiting")
-        r = (task.v ** 2) / (G * math.sqrt(cfg.get("maneuvers", {}).get("ny_max", 3.0) ** 2 - 1))
-        ax.axvline(r / 1000, color="grey", ls="--", lw=1, label="hard-turn radius")
+        ax.axvline(task["turn_radius_m"] / 1000, color="grey", ls="--", lw=1, label="hard-turn radius")
         ax.set_title(f"{k} the collapse: episode {eb if k == 'before' else ea} "
                      f"(held-out {100 * (sb if k == 'before' else sa):.1f} %)", fontsize=9)
         ax.set_xlabel("distance to the target, target 90° to the left (km)")
@@ -149,18 +134,18 @@ def main():
 
     # 2. Fly both from the same starts.
     rng = np.random.default_rng(0)
-    starts = [(rng.uniform(-task.half, task.half), rng.uniform(-task.half, task.half), rng.uniform(0, 2 * math.pi))
-              for _ in range(12)]
+    starts = start_rows(env, [(rng.uniform(-half, half), rng.uniform(-half, half), rng.uniform(0, 2 * math.pi))
+                              for _ in range(12)])
     fig, ax = plt.subplots(figsize=(7, 3.8))
     outcomes = {}
     for k, style in [("before", "-"), ("after", "--")]:
         outcomes[k] = []
         for s in starts:
-            d, o = task.fly(nets[k], *s)
+            d, o = fly(env, nets[k], s)
             outcomes[k].append(o)
             ax.plot(np.array(d) / 1000, style, lw=0.8, color="C0" if k == "before" else "C3")
     ax.set_yscale("log")
-    ax.axhline(task.d_min / 1000, color="g", lw=1)
+    ax.axhline(d_min / 1000, color="g", lw=1)
     ax.set_xlabel("decision step")
     ax.set_ylabel("distance to the target (km)")
     ax.set_title("12 starts flown by the network before (blue) and after (red, dashed) the collapse", fontsize=9)

@@ -11,34 +11,18 @@ fastest win of the wall rule and its discounted return, for the config's failure
 where leaving is worth about as much as winning, the critic has nothing to learn from.
 """
 import argparse
-import math
 
 import uavroute
 import yaml
 
 
-def wrap(a):
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def step_turns(env):
-    """Heading change of each maneuver over one decision, rad (measured, not assumed)."""
-    out = []
-    for a in range(env.action_space.n):
-        env.reset(options={"start": (10000.0, 0.0, 0.0)})
-        psi0 = env.flight_state()[5]
-        env.step(a)
-        out.append(wrap(env.flight_state()[5] - psi0))
-    return out
-
-
 def fly(env, start, gamma, pursuit, first=None, k=0):
-    """(outcome, decisions, discounted return) of `first` for k decisions, then pursuit."""
+    """(outcome, decisions, discounted return) of `first` for k decisions, then `pursuit`
+    (a uavroute.BaselinePolicy: the trainer's pursuit rule)."""
     _, info = env.reset(options={"start": tuple(start)})
     ret, disc, n = 0.0, 1.0, 0
     while True:
-        raw = info["raw_obs"]
-        a = first if n < k else pursuit(wrap(raw[1] - raw[2]))
+        a = first if n < k else pursuit.act(info["raw_obs"], env.episode_steps())
         _, r, term, trunc, info = env.step(a)
         ret += disc * r
         disc *= gamma
@@ -52,13 +36,9 @@ def wall_episodes(env, n):
     decisions, return, first turn, k)) for the first n evaluation episodes that pursuit
     loses by leaving the area and the wall rule wins."""
     gamma = yaml.safe_load(env.config_yaml)["agent"]["gamma"]
-    turns = step_turns(env)
+    pursuit = uavroute.BaselinePolicy("pursuit", env)
     names = env.action_names
     hard = [names.index("left"), names.index("right")]
-
-    def pursuit(dpsi):
-        return min(range(len(turns)), key=lambda a: abs(dpsi - turns[a]))
-
     rows = []
     for i, s in enumerate(env.episode_starts(n)):
         base = fly(env, s, gamma, pursuit)

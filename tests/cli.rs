@@ -408,3 +408,36 @@ fn simulate_finds_the_plot_script_from_uavroute_root() {
     assert!(found.status.success(), "{}", stderr(&found));
     assert!(d.path().join("t.png").is_file());
 }
+
+/// `--seed` reaches the random baseline: `--policy random` and its `--baselines` row
+/// are the same stream on the same episodes.
+#[test]
+fn eval_seed_reaches_the_random_baseline() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("eval.json");
+    let o = uavroute(&[
+        "eval",
+        "--policy",
+        "random",
+        "--seed",
+        "7",
+        "--episodes",
+        "300",
+        "--baselines",
+        "--no-reference",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let reports = v["reports"].as_array().unwrap();
+    let random_row = reports
+        .iter()
+        .skip(1)
+        .find(|r| r["policy"] == "random")
+        .unwrap();
+    assert_eq!(reports[0]["successes"], random_row["successes"]);
+    assert_eq!(random_row["paired"]["only_a_wins"], 0);
+    assert_eq!(v["seed"], 7);
+}

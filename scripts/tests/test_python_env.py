@@ -261,15 +261,86 @@ def test_sb3_adapter_equals_the_same_step_vector_env():
     assert ended > 10
 
 
-def test_sb3_dqn_trains_on_the_adapter():
+def greedy_success(predict, n):
+    """Success rate of `predict(obs) -> actions` on the first n evaluation episodes."""
+    vec = uavroute.make_vec_env(n)
+    obs, _ = vec.reset(options={"starts": vec.episode_starts(n)})
+    live, wins = np.ones(n, bool), np.zeros(n, bool)
+    while live.any():
+        obs, _, term, trunc, info = vec.step(predict(obs))
+        done = live & (term | trunc)
+        wins |= done & info.get("is_success", np.zeros(n, bool))
+        live &= ~done
+    return wins.mean()
+
+
+def test_sb3_dqn_learns_on_the_adapter():
+    """12 000 env steps of SB3's DQN (a few seconds of CPU) take the greedy policy far
+    above the random baseline (1.5 % on these 200 evaluation episodes) and above its own
+    untrained network (61 %: a fresh network's preference already depends on the side
+    the target is on): the adapter's observations, rewards, terminal observations and
+    time-out flags are what a learner needs. Seed 0 reaches 97 %; seeds 0-7 91-98.5 %."""
+    import torch
     from stable_baselines3 import DQN
     from uavroute.sb3 import make_sb3_vec_env
 
-    env = make_sb3_vec_env(8)
-    model = DQN("MlpPolicy", env, learning_starts=500, buffer_size=5000, train_freq=4, seed=0, verbose=0)
-    model.learn(total_timesteps=3000)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a 64x64 network: threads only add overhead
+    try:
+        learned, random, untrained = dqn_greedy_successes(DQN, make_sb3_vec_env)
+    finally:
+        torch.set_num_threads(threads)
+    assert learned >= 0.8 and learned >= random + 0.7 and learned >= untrained + 0.2, (learned, random, untrained)
+
+
+def dqn_greedy_successes(DQN, make_sb3_vec_env):
+    """Greedy success after DQN learning, of the random baseline and of the untrained network."""
+    n = 200
+    random = uavroute.evaluate("random", episodes=n, reference=False)["success_rate"]
+    assert random < 0.1
+    env = make_sb3_vec_env(16)
+    env.seed(0)
+    model = DQN(
+        "MlpPolicy", env, learning_rate=1e-3, buffer_size=10_000, learning_starts=1000,
+        batch_size=64, gamma=0.99, train_freq=4, target_update_interval=1000,
+        exploration_fraction=0.3, exploration_final_eps=0.02, max_grad_norm=10,
+        policy_kwargs={"net_arch": [64, 64]}, seed=0, verbose=0, device="cpu",
+    )
+    untrained = greedy_success(lambda o: model.predict(o, deterministic=True)[0], n)
+    model.learn(total_timesteps=12_000)
     actions, _ = model.predict(env.reset(), deterministic=True)
-    assert actions.shape == (8,) and actions.dtype.kind in "iu"
+    assert actions.shape == (16,) and actions.dtype.kind in "iu"
+    learned = greedy_success(lambda o: model.predict(o, deterministic=True)[0], n)
+    return learned, random, untrained
+
+
+def test_observation_layout_is_the_rust_observers():
+    """Field names, widths and space bounds come from the native side (the Rust
+    observer), for every encoding and scenario."""
+    env = uavroute.make_env(observation__encoding="area", **SCENARIOS)
+    assert env.obs_fields == [
+        "d_t_norm", "sin_dpsi", "cos_dpsi", "dx_north_norm", "dz_east_norm",
+        "sin_psi_f_minus_psi", "cos_psi_f_minus_psi", "sin_psi_f_minus_psi_t", "cos_psi_f_minus_psi_t",
+        "wind_tail", "wind_left",
+    ]
+    assert env.observation_space.shape == (len(env.obs_fields),)
+    assert env.raw_observation_space.shape == (len(env.raw_fields),)
+    # One decision's flight (v0 + the strongest wind) beyond the 50 km area, 50 m/s wind.
+    p = np.float32((25_000.0 + 250.0) * (1 + 1e-6))
+    assert env.raw_observation_space.high[3] == p and env.raw_observation_space.low[4] == -p
+    assert env.raw_observation_space.high[-2] == 50.0
+    assert env.observation_space.high[-1] == np.float32(50.0 / 200.0)
+    paper = uavroute.make_env(observation__encoding="paper")
+    assert paper.obs_fields == ["d_t_norm", "psi_t_turns", "psi_turns"]
+    assert np.array_equal(paper.observation_space.low, np.zeros(3, np.float32))
+    # A library that climbs or changes speed has unbounded distances and positions.
+    climbing = uavroute.make_env(maneuvers__list=[
+        {"name": "level", "nx": 0.0, "ny": 1.0, "gamma_deg": 0.0},
+        {"name": "turn", "nx": 0.0, "ny": 3.0, "gamma_deg": 70.5},
+        {"name": "climb", "nx": 0.3, "ny": 1.2, "gamma_deg": 0.0},
+    ])
+    assert np.isinf(climbing.observation_space.high[0]) and np.isinf(climbing.raw_observation_space.high[0])
+    assert climbing.observation_space.high[1] == 1.0
 
 
 def test_bad_config_is_a_value_error_naming_the_key():

@@ -70,16 +70,19 @@ fn evaluate(
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let LoadedPolicy {
-        mut policy,
-        config: mut cfg,
-    } = a.cfg.policy(&a.policy)?;
+    // --episodes and --seed are overrides like any --set, applied before the policy is
+    // built, so a seeded baseline (random) draws from the asked seed too.
+    let mut args = a.cfg.clone();
     if let Some(n) = a.episodes {
-        cfg.eval.episodes = n;
+        args.set.push(format!("eval.episodes={n}"));
     }
     if let Some(s) = a.seed {
-        cfg.eval.seed = s;
+        args.set.push(format!("eval.seed={s}"));
     }
+    let LoadedPolicy {
+        mut policy,
+        config: cfg,
+    } = args.policy(&a.policy)?;
     cfg.validate()?;
     let task = Task::from_config(&cfg);
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);

@@ -182,6 +182,55 @@ fn kept_records(bytes: &[u8], keep: &impl Fn(&str, u64) -> bool) -> Vec<u8> {
 mod tests {
     use super::*;
 
+    /// (tag, step) of every scalar in the event files of `dir`, in file order.
+    fn scalars(dir: &Path) -> Vec<(String, u64)> {
+        let mut out = vec![];
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let bytes = std::fs::read(e.path()).unwrap();
+            let mut at = 0;
+            while at + 12 <= bytes.len() {
+                let len = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+                let ev = Event::parse_from_bytes(&bytes[at + 12..at + 12 + len]).unwrap();
+                for v in ev.get_summary().get_value() {
+                    out.push((v.get_tag().to_string(), ev.get_step() as u64));
+                }
+                at += 16 + len;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn truncating_events_keeps_each_step_once() {
+        use tensorboard_rs::summary::scalar;
+        use tensorboard_rs::summary_writer::FileWriter;
+        let d = tempfile::tempdir().unwrap();
+        {
+            let mut w = FileWriter::new(d.path());
+            w.add_summary(config_text(&Config::default()), 0);
+            for k in 1..=10 {
+                w.add_summary(scalar("episode/return", k as f32), k);
+                w.add_summary(scalar("learner/loss", k as f32), 100 * k);
+            }
+            w.flush();
+        }
+        // A checkpoint at episode 6 and gradient step 300: later scalars go.
+        truncate_events(d.path(), |tag, step| {
+            step <= if tag.starts_with("learner/") { 300 } else { 6 }
+        })
+        .unwrap();
+        let kept = scalars(d.path());
+        let of =
+            |t: &str| -> Vec<u64> { kept.iter().filter(|(n, _)| n == t).map(|p| p.1).collect() };
+        assert_eq!(of("episode/return"), (1..=6).collect::<Vec<_>>());
+        assert_eq!(of("learner/loss"), vec![100, 200, 300]);
+        assert_eq!(of(CONFIG_TAG), vec![0], "the step-0 config is kept");
+        // Truncating again changes nothing.
+        let before = scalars(d.path());
+        truncate_events(d.path(), |_, _| true).unwrap();
+        assert_eq!(scalars(d.path()), before);
+    }
+
     #[test]
     fn hparams_cover_every_config_leaf_with_its_value() {
         let cfg = Config::default();

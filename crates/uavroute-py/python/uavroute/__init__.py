@@ -1,13 +1,18 @@
-"""uavroute: fixed-wing UAV route guidance (the PER-DDQN task) as Gymnasium envs.
+"""uavroute: fixed-wing UAV route guidance (the PER-DDQN task) as Gymnasium envs, with
+the trainer's baselines, evaluation report and minimum-time references.
 
-The environment batch is the trainer's own Rust code (crate ``uavroute-sim``), so an
-episode here is the episode ``uavroute train`` / ``uavroute eval`` fly, bit for bit.
+The environment batch, the baselines and the evaluation are the trainer's own Rust
+code (crate ``uavroute-sim``), so an episode here is the episode ``uavroute train`` /
+``uavroute eval`` fly, and a report the report ``uavroute eval`` writes, bit for bit.
 No torch is needed to import or use this module.
 
 >>> import uavroute
 >>> env = uavroute.make_env(reward__step_cost=0.5)            # a gymnasium.Env
 >>> venv = uavroute.make_vec_env(1024, "configs/default.yaml")  # a gymnasium VectorEnv
 >>> from uavroute.sb3 import make_sb3_vec_env                # Stable-Baselines3 VecEnv
+>>> uavroute.evaluate("pursuit", episodes=1000)["success_rate"]   # uavroute eval's report
+>>> uavroute.reference_times(episodes=1000)                  # minimum-time references, s
+>>> uavroute.BaselinePolicy("pursuit").act(info["raw_obs"])  # the baselines, step by step
 """
 
 from __future__ import annotations
@@ -17,9 +22,22 @@ from typing import Any
 import gymnasium
 from gymnasium.vector import AutoresetMode
 
+from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times
 from .envs import OUTCOMES, UavRouteEnv, UavRouteVectorEnv
 
-__all__ = ["ENV_ID", "OUTCOMES", "UavRouteEnv", "UavRouteVectorEnv", "make_env", "make_vec_env"]
+__all__ = [
+    "BASELINES",
+    "ENV_ID",
+    "OUTCOMES",
+    "BaselinePolicy",
+    "UavRouteEnv",
+    "UavRouteVectorEnv",
+    "baselines",
+    "evaluate",
+    "make_env",
+    "make_vec_env",
+    "reference_times",
+]
 __version__ = "0.1.0"
 
 ENV_ID = "uavroute/RouteGuidance-v0"

@@ -38,7 +38,8 @@ class UavRouteEnv(gym.Env):
 
     Observation: the encoded observation the critic reads (``observation.encoding``);
     ``info["raw_obs"]`` holds the raw fields (``raw_fields``) for classical controllers
-    and exported TorchScript policies. Action: a maneuver index (``action_names``).
+    (:class:`uavroute.BaselinePolicy`) and exported TorchScript policies; ``obs_fields``
+    names the entries of the encoded observation. Action: a maneuver index (``action_names``).
     ``info["outcome"]`` and ``info["is_success"]`` appear on the step that ends an
     episode; ``terminated`` is success or failure, ``truncated`` the time limit.
     ``reset(options={"start": (north_m, east_m, heading_rad)})`` starts at a given point.
@@ -52,6 +53,7 @@ class UavRouteEnv(gym.Env):
         self.action_space = spaces.Discrete(len(self._core.action_names))
         self.action_names: list[str] = self._core.action_names
         self.raw_fields: list[str] = self._core.raw_fields
+        self.obs_fields: list[str] = self._core.obs_fields
         self.start_fields: list[str] = self._core.start_fields
         self.config_yaml: str = self._core.config_yaml
 
@@ -82,6 +84,11 @@ class UavRouteEnv(gym.Env):
     def flight_state(self) -> np.ndarray:
         """``[north_m, east_m, altitude_m, speed_mps, theta_rad, psi_rad]`` now."""
         return self._core.flight_states()[0]
+
+    def episode_steps(self) -> int:
+        """Decisions taken in the current episode (0 right after a reset): the ``steps``
+        of :meth:`uavroute.BaselinePolicy.act`."""
+        return int(self._core.episode_steps()[0])
 
     def episode_starts(self, n: int, seed: int | None = None, domain: str = "eval") -> np.ndarray:
         """Starts ``(n, len(start_fields))`` of ``domain`` ("eval", "heldout", "train"):
@@ -138,6 +145,7 @@ class UavRouteVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.action_names: list[str] = self._core.action_names
         self.raw_fields: list[str] = self._core.raw_fields
+        self.obs_fields: list[str] = self._core.obs_fields
         self.start_fields: list[str] = self._core.start_fields
         self.config_yaml: str = self._core.config_yaml
         self._same_step = mode == AutoresetMode.SAME_STEP
@@ -213,6 +221,13 @@ class UavRouteVectorEnv(VectorEnv):
     def flight_states(self) -> np.ndarray:
         """``(num_envs, 6)``: north_m, east_m, altitude_m, speed_mps, theta_rad, psi_rad."""
         return self._core.flight_states()
+
+    def episode_steps(self) -> np.ndarray:
+        """``(num_envs,)`` uint32: decisions taken in each env's current episode (0 on
+        an episode's first observation; under NEXT_STEP a finished env keeps its final
+        count until the step that resets it). The ``steps`` of
+        :meth:`uavroute.BaselinePolicy.act`."""
+        return np.asarray(self._core.episode_steps(), dtype=np.uint32)
 
     def episode_starts(self, n: int, seed: int | None = None, domain: str = "eval") -> np.ndarray:
         """Starts of ``domain``; see :meth:`UavRouteEnv.episode_starts`."""

@@ -27,6 +27,9 @@ class UavRouteVecEnv(VecEnv):
         self.render_mode = None
         super().__init__(num_envs, obs_space, spaces.Discrete(len(self._core.action_names)))
         self.action_names: list[str] = self._core.action_names
+        self.raw_fields: list[str] = self._core.raw_fields
+        self.obs_fields: list[str] = self._core.obs_fields
+        self.config_yaml: str = self._core.config_yaml
         self._actions = np.zeros(num_envs, dtype=np.int64)
 
     def reset(self) -> np.ndarray:

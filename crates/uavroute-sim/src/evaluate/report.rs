@@ -492,6 +492,7 @@ mod tests {
             east: 0.0,
             psi: 0.0,
             cond: Default::default(),
+            attitude: (0.0, 0.0),
         }
     }
 

@@ -43,6 +43,8 @@ pub struct EpisodeEnd {
     pub psi: f64,
     /// The episode's scenario conditions (ψ_f, wind).
     pub cond: Conditions,
+    /// Final bank and roll rate, rad and rad/s (zero without roll dynamics).
+    pub attitude: (f64, f64),
 }
 
 /// Per-env results of one lockstep step. Rows of idle envs are left untouched
@@ -308,17 +310,23 @@ impl EnvBatch {
         self.write_obs(i);
     }
 
+    /// Bank and roll rate of env i (zero without roll dynamics).
+    pub fn attitude(&self, i: usize) -> (f64, f64) {
+        let s = &self.state;
+        if self.task.scenario.roll.is_none() {
+            return (0.0, 0.0);
+        }
+        let rate = s.cond[i].roll_model().roll_rate(s.bank[i], s.bank_cmd[i]);
+        (s.bank[i], rate)
+    }
+
     fn write_obs(&mut self, i: usize) {
         let (r, d) = (self.task.raw_dim(), self.task.obs_dim());
+        let attitude = self.attitude(i);
         let s = &self.state;
-        let roll_rate = if self.task.scenario.roll.is_some() {
-            s.cond[i].roll_model().roll_rate(s.bank[i], s.bank_cmd[i])
-        } else {
-            0.0
-        };
         self.task.observer.observe(
             (s.x[i], s.z[i], s.psi[i]),
-            (s.bank[i], roll_rate),
+            attitude,
             &s.cond[i],
             &mut self.obs_raw[i * r..(i + 1) * r],
             &mut self.obs[i * d..(i + 1) * d],
@@ -474,6 +482,7 @@ impl EnvBatch {
                 east: self.state.z[i],
                 psi: self.state.psi[i],
                 cond: self.state.cond[i],
+                attitude: self.attitude(i),
             });
             match self.autoreset {
                 Autoreset::SameStep => self.reset(i),
