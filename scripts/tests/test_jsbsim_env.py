@@ -1,0 +1,213 @@
+"""The JSBSim check's task side (uavroute._native.TaskCore, uavroute.jsbsim.env and
+.eval, python -m uavroute.jsbsim eval). TaskCore against the Rust batch needs no JSBSim;
+the rest is skipped without it. Needs the built module (scripts/build_python.sh)."""
+import json
+import math
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uavroute
+from uavroute import _native
+from conftest import ROOT
+
+# Small area and time limit: pursuit and fixed patterns end by every outcome.
+SMALL = {"env__area_size": 10000.0, "env__max_steps": 30}
+CONFIGS = {
+    "default": {},
+    "small": SMALL,
+    "area_paper_cost": {"observation__encoding": "area", "reward__shaping": "paper", "reward__step_cost": 0.3},
+    "approach_dubins": {"scenario__approach__enabled": True, "reward__potential": "dubins", **SMALL},
+    "roll": {"scenario__roll__enabled": True, "scenario__roll__tau_s": [0.05, 0.3], **SMALL},
+    "potential_based": {"reward__potential_based": True, "observation__encoding": "paper"},
+}
+
+
+def core_of(overrides):
+    return _native.TaskCore(None, None, uavroute._config.override_strings(overrides))
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_task_core_gives_the_batchs_observations_rewards_and_outcomes(name):
+    """Fly the point-mass env (the Rust batch), feed every pose to TaskCore: the same raw
+    and encoded observations, the same (float32) rewards, the same outcomes."""
+    over = CONFIGS[name]
+    env = uavroute.make_env(**over)
+    core = core_of(over)
+    assert core.raw_fields == env.raw_fields and core.obs_fields == env.obs_fields
+    assert core.action_names == env.action_names and core.start_fields == env.start_fields
+    task = env._core.task
+    assert (core.dt, core.v0, core.half, core.d_min, core.max_steps) == (
+        task["dt_s"], task["v0_mps"], task["area_half_m"], task["d_min_m"], task["max_steps"])
+    banks = core.maneuver_banks()
+    assert banks[0] == 0.0 and banks[1] == pytest.approx(math.acos(1 / 3)) and banks[2] == -banks[1]
+    assert core.maneuver_turn_rates()[1] == pytest.approx(-9.81 * math.tan(banks[1]) / 200.0)
+    starts = env.episode_starts(12)
+    roll = "roll" in core.scenarios
+    fields = env.raw_fields
+    attitude = (lambda raw: (float(raw[fields.index("bank_rad")]), float(raw[fields.index("roll_rate_rad_s")]))) \
+        if roll else (lambda raw: (0.0, 0.0))
+    policy = uavroute.BaselinePolicy("pursuit", env)
+    seen, steps_total = set(), 0
+    for j, row in enumerate(starts):
+        obs, info = env.reset(options={"start": row})
+        x, z, _, _, _, psi = env.flight_state()
+        raw_c, obs_c = core.observe(x, z, psi, 0.0, 0.0, row)
+        np.testing.assert_array_equal(raw_c, info["raw_obs"])
+        np.testing.assert_array_equal(obs_c, obs)
+        for k in range(1, 2000):
+            # Pursuit, broken by a fixed pattern on odd episodes (wrong turns, walls).
+            a = policy.act(info["raw_obs"], k - 1) if j % 2 == 0 or k % 9 < 5 else (k // 9 + j) % 5
+            obs, r, term, trunc, info = env.step(a)
+            nx, nz, _, _, _, npsi = env.flight_state()
+            r_c, outcome = core.reward_and_outcome(x, z, nx, nz, npsi, k, row, prev_psi=psi)
+            assert outcome == info.get("outcome"), (name, j, k)
+            assert np.float32(r_c) == np.float32(r), (name, j, k, r_c, r)
+            bank, rate = attitude(info["raw_obs"])
+            raw_c, obs_c = core.observe(nx, nz, npsi, bank, rate, row)
+            np.testing.assert_array_equal(raw_c, info["raw_obs"])
+            if roll:
+                np.testing.assert_allclose(obs_c, obs, rtol=0, atol=1e-6)
+            else:
+                np.testing.assert_array_equal(obs_c, obs)
+            x, z, psi = nx, nz, npsi
+            steps_total += 1
+            if term or trunc:
+                assert term == (outcome != "timeout")
+                seen.add(outcome)
+                break
+    assert steps_total > 100
+    if name in ("small", "approach_dubins", "roll"):
+        assert {"success", "left_area", "timeout"} <= seen, seen
+    # The batch's rule order: a failed flight first, then success before the walls.
+    r, o = core.reward_and_outcome(-1500.0, 0.0, -800.0, 0.0, 0.0, 5, starts[0][:len(core.start_fields)],
+                                   prev_psi=0.0, in_envelope=False)
+    assert o == "left_envelope" and r == core.r_failure
+
+
+def test_task_core_reports_as_uavroute_evaluate():
+    """The report of episodes flown elsewhere is uavroute eval's (Rust report code)."""
+    ev = uavroute.evaluate("pursuit", episodes=40, **SMALL)
+    rnd = uavroute.evaluate("random", episodes=40, **SMALL)
+    core = core_of(SMALL)
+    runs = [(r["policy"], list(r["outcomes"]), r["steps"].tolist(), r["returns"].tolist()) for r in (ev, rnd)]
+    reports, table = core.evaluation_report(runs, ev["reference_times"].tolist())
+    for rep, want in zip(reports, (ev, rnd)):
+        for key in ("policy", "episodes", "successes", "success_rate", "failures", "steps_to_success",
+                    "mean_return", "reference"):
+            assert rep[key] == want[key], key
+        assert tuple(rep["success_ci95"]) == tuple(want["success_ci95"])
+    p = reports[1]["paired"]
+    won = lambda r: r["outcomes"] == "success"  # noqa: E731
+    assert p["against"] == "pursuit"
+    assert (p["only_a_wins"], p["only_b_wins"]) == (int((won(ev) & ~won(rnd)).sum()), int((~won(ev) & won(rnd)).sum()))
+    assert "McNemar" in table and "pursuit" in table
+    with pytest.raises(ValueError, match="outcome 'crashed'"):
+        core.evaluation_report([("x", ["crashed"], [1], [0.0])])
+    with pytest.raises(ValueError, match="prev_psi"):
+        core_of(CONFIGS["approach_dubins"]).reward_and_outcome(0.0, 5e3, 0.0, 4.8e3, 0.0, 1, [0.0, 5e3, 0.0, 1.0])
+    with pytest.raises(ValueError, match="start_row"):
+        core.observe(0.0, 5e3, 0.0, 0.0, 0.0, [0.0, 5e3])
+
+
+# -- JSBSim ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def jsb():
+    pytest.importorskip("jsbsim")
+    from uavroute import jsbsim as J
+
+    return J
+
+
+def test_jsbsim_env_passes_the_checker_and_flies_an_episode(jsb):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(jsb.JSBSIM_ENV_ID).unwrapped
+    pm = uavroute.make_env()
+    assert env.observation_space == pm.observation_space and env.action_space == pm.action_space
+    assert (env.raw_fields, env.obs_fields, env.action_names) == (pm.raw_fields, pm.obs_fields, pm.action_names)
+    check_env(env, skip_render_check=True)
+    # Default starts: the evaluation episodes in order; the first observation is the point mass's.
+    env = jsb.make_env()
+    starts = pm.episode_starts(2)
+    obs, info = env.reset()
+    np.testing.assert_array_equal(env.start, starts[0])
+    obs_pm, info_pm = pm.reset(options={"start": starts[0]})
+    np.testing.assert_array_equal(obs, obs_pm)
+    np.testing.assert_array_equal(info["raw_obs"], info_pm["raw_obs"])
+    policy = uavroute.BaselinePolicy("pursuit")
+    ret, k = 0.0, 0
+    while True:
+        a = policy.act(info["raw_obs"], env.episode_steps())
+        obs, r, term, trunc, info = env.step(a)
+        k += 1
+        ret += r
+        assert obs.dtype == np.float32 and isinstance(r, float)
+        assert env.observation_space.contains(obs) and env.episode_steps() == k
+        s = env.state
+        assert abs(s.altitude_m - 15000 * 0.3048) < 10.0 and abs(s.tas_mps - 200.0) < 3.0
+        assert math.isclose(info["raw_obs"][0], math.hypot(s.north_m, s.east_m), rel_tol=1e-6)
+        if term or trunc:
+            break
+    assert info["outcome"] == "success" and info["is_success"] and term and not trunc
+    assert 20 < k < 200 and ret > 0
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+    # Seeds: the point-mass env's stream; explicit starts and evaluation episode indices.
+    env.reset(seed=5)
+    pm.reset(seed=5)
+    np.testing.assert_allclose(env.start, pm.flight_state()[[0, 1, 5]], rtol=0, atol=1e-9)
+    env.reset(options={"episode": 1})
+    np.testing.assert_array_equal(env.start, starts[1])
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(7)
+    with pytest.raises(ValueError, match="wind"):
+        jsb.make_env(scenario__wind__enabled=True)
+    with pytest.raises(ValueError, match="heading"):
+        jsb.make_env(heading="nose")
+
+
+def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
+    from uavroute.jsbsim import eval as jeval
+
+    doc = jeval.evaluate("pursuit", episodes=3, jobs=1, reference_cache=tmp_path / "refs")
+    jsb_rep, pm_rep = doc["reports"]
+    assert (jsb_rep["simulator"], pm_rep["simulator"]) == ("jsbsim", "point_mass")
+    assert jsb_rep["episodes"] == 3 and jsb_rep["successes"] == 3
+    assert jsb_rep["reference"]["winnable"] == 3
+    ratio = jsb_rep["reference"]["time_ratio"]
+    assert 1.0 <= ratio["mean"] < 1.05
+    # The point-mass column is uavroute.evaluate's, episode by episode.
+    want = uavroute.evaluate("pursuit", episodes=3)
+    got = doc["detail"]["runs"]["pursuit (point mass)"]
+    assert got["outcomes"] == list(want["outcomes"]) and got["steps"] == want["steps"].tolist()
+    assert pm_rep["successes"] == want["successes"]
+    assert pm_rep["paired"]["against"] == "pursuit"
+    # Flying the decisions takes a little longer than the point mass (the roll-in).
+    jsb_steps = doc["detail"]["runs"]["pursuit"]["steps"]
+    assert all(0 <= a - b <= 3 for a, b in zip(jsb_steps, got["steps"])), (jsb_steps, got["steps"])
+
+
+def test_eval_cli_flies_an_exported_policy_and_writes_the_report(jsb, tmp_path):
+    pytest.importorskip("torch")
+    out = tmp_path / "eval.json"
+    res = subprocess.run(
+        [sys.executable, "-m", "uavroute.jsbsim", "eval", "--policy", "models/default/policy.pt",
+         "--episodes", "2", "--jobs", "1", "--out", str(out), "--quiet",
+         "--reference-cache", str(tmp_path / "refs")],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "success" in res.stdout and "McNemar" in res.stdout and f"report: {out}" in res.stdout
+    doc = json.loads(out.read_text())
+    assert doc["episodes"] == 2 and doc["seed"] == 20240607 and doc["simulator"] == "jsbsim"
+    names = [r["policy"] for r in doc["reports"]]
+    assert names == ["policy.pt", "policy.pt (point mass)"]
+    assert all(o in uavroute.OUTCOMES for o in doc["detail"]["runs"]["policy.pt"]["outcomes"])
+    bad = subprocess.run([sys.executable, "-m", "uavroute.jsbsim", "eval", "--policy", "nonsense",
+                          "--episodes", "1", "--jobs", "1", "--out", str(tmp_path / "x.json")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "neither a baseline" in bad.stderr
