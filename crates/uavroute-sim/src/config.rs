@@ -319,9 +319,11 @@ pub struct AgentConfig {
     pub eps_start: f64,
     pub eps_end: f64,
     pub eps_decay_steps: usize,
-    /// `cpu` or `cuda`.
+    /// `cpu` or `cuda`. Trainer-only: read by the libtorch crate; inert in this crate
+    /// and in the Python module (kept here so one config tree holds every key).
     pub device: String,
     /// torch intra-op threads (set deliberately: tiny ops are slower on many threads).
+    /// Trainer-only, inert here like `device`.
     pub threads: usize,
 }
 
