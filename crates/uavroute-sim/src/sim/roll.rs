@@ -1,7 +1,9 @@
 //! Roll dynamics (SPEC §12.1): the bank φ follows the maneuver's bank command φ_c
 //! through a pure delay δ, a first-order lag τ and a roll-rate limit p_max,
 //!
-//!     φ̇ = clamp((φ_c − φ)/τ, −p_max, p_max),
+//! ```text
+//! φ̇ = clamp((φ_c − φ)/τ, −p_max, p_max),
+//! ```
 //!
 //! and the heading turns at the actual bank, `ψ̇ = −g·tan φ / v` (a coordinated level
 //! turn; γ > 0 turns right, SPEC §1). The model and its fit to the JSBSim F-16 are in
