@@ -15,6 +15,7 @@
 mod batch;
 mod common;
 mod policies;
+mod task_core;
 
 use pyo3::prelude::*;
 
@@ -22,6 +23,7 @@ use pyo3::prelude::*;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::Batch>()?;
     m.add_class::<policies::Baseline>()?;
+    m.add_class::<task_core::TaskCore>()?;
     m.add_function(wrap_pyfunction!(policies::baselines, m)?)?;
     m.add_function(wrap_pyfunction!(policies::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(policies::reference_times, m)?)?;

@@ -50,6 +50,13 @@ gymnasium.register(
     disable_env_checker=False,
 )
 
+gymnasium.register(
+    "uavroute/RouteGuidanceJSBSim-v0",
+    entry_point="uavroute.jsbsim.env:JSBSimRouteEnv",
+    disable_env_checker=False,
+)
+"""The same task flown by JSBSim's F-16 (``uavroute.jsbsim.make_env``; needs ``jsbsim``)."""
+
 
 def make_env(config: Any = None, **overrides: Any) -> UavRouteEnv:
     """One env. ``config``: None (built-in defaults), a YAML file path, or a dict of

@@ -10,6 +10,12 @@ needs neither torch nor uavroute's Rust extension, so it can be used on its own:
     ap = Autopilot(fdm)
     states = fly_maneuver(fdm, ap, math.acos(1 / 3), 1.0)   # one decision: hard right
 
+The task flown by the F-16 (needs the Rust extension, imported on first use)::
+
+    from uavroute.jsbsim import make_env            # or gymnasium.make(JSBSIM_ENV_ID)
+    env = make_env("configs/default.yaml")          # the point-mass env's spaces and rewards
+    python -m uavroute.jsbsim eval --policy pursuit --episodes 200   # uavroute eval's report
+
 JSBSim is free software under the GNU LGPL 2.1; its licence is in ``LICENSE-JSBSim``
 beside this file (the generated aircraft is a modified copy of JSBSim's).
 """
@@ -17,8 +23,24 @@ from . import aircraft, autopilot
 from .aircraft import AIRCRAFT, new_fdm, prepare_f16, trimmed_fdm
 from .autopilot import G, Autopilot, FlightState, Gains, fly_maneuver
 
+JSBSIM_ENV_ID = "uavroute/RouteGuidanceJSBSim-v0"
+"""Gymnasium id of :func:`make_env`'s env (registered by ``import uavroute``)."""
+
+
+def make_env(config=None, **overrides):
+    """The route-guidance task flown by the fixed F-16: a ``gymnasium.Env``
+    (:class:`uavroute.jsbsim.env.JSBSimRouteEnv`) with the point-mass env's spaces,
+    rewards, outcomes and episode starts. ``config`` and ``overrides`` as in
+    :func:`uavroute.make_env`, plus the env's own keywords (``heading="track"`` or
+    ``"body"``, ``altitude_ft``, ``fdm_hz``, ``gains``, ``root_dir``)."""
+    from .env import JSBSimRouteEnv
+
+    return JSBSimRouteEnv(config, **overrides)
+
+
 __all__ = [
     "AIRCRAFT",
+    "JSBSIM_ENV_ID",
     "Autopilot",
     "FlightState",
     "G",
@@ -26,6 +48,7 @@ __all__ = [
     "aircraft",
     "autopilot",
     "fly_maneuver",
+    "make_env",
     "new_fdm",
     "prepare_f16",
     "trimmed_fdm",

@@ -1,0 +1,371 @@
+"""``uavroute eval`` with JSBSim's F-16 as the flight model: a policy on the evaluation
+episodes, flown by :class:`uavroute.jsbsim.env.JSBSimRouteEnv` in parallel processes,
+reported by the Rust report of ``uavroute eval`` (:meth:`uavroute._native.TaskCore.evaluation_report`).
+
+    python -m uavroute.jsbsim eval --policy pursuit --episodes 200 --seed 20240607
+    python -m uavroute.jsbsim eval --policy models/default/policy.pt --episodes 200 --baselines
+
+``--policy``: a baseline (``pursuit``, ``random``, ``wind_pursuit``, ``dubins``: the Rust
+policies on the raw fields, :class:`uavroute.BaselinePolicy`) or an exported TorchScript
+policy ``.pt`` with its ``.json`` sidecar (torch is imported only then, in the workers;
+the sidecar's config is the task, and the env must produce its raw fields). The report
+is ``uavroute eval``'s: success with its Wilson 95 % interval, failures by cause, steps to
+success, mean return, and against the point-mass minimum-time reference
+(:func:`uavroute.reference_times`, cached in ``runs/.reference-cache``) the success among
+the episodes the point mass can win and the time over that minimum. ``--baselines`` adds
+every baseline that applies to the task, flown in JSBSim on the same episodes, each with
+a paired McNemar exact test against the policy (the episodes only one of them wins); the
+policy flown in the point mass on the same episodes is added as a column too (paired
+likewise) unless ``--no-point-mass``.
+
+The random baseline draws from a stream of its own per episode (seed: the evaluation
+seed and the episode's index), so its episodes do not depend on ``--jobs``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import pathlib
+import sys
+import time
+import types
+from typing import Any
+
+import numpy as np
+
+POLICY_MEANING_KEYS = (
+    "observation",
+    "env.area_size",
+    "env.v0",
+    "env.dt",
+    "maneuvers",
+    "scenario.approach.enabled",
+    "scenario.wind.enabled",
+    "scenario.wind.observed",
+)
+"""Keys a learned policy's task may not be overridden on (``uavroute eval``'s list)."""
+
+
+def fnv1a(data: bytes) -> str:
+    """FNV-1a, 64 bit, as 16 hex digits: the ``config_hash`` of ``uavroute eval``."""
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return f"{h:016x}"
+
+
+def _is_script(spec: str) -> bool:
+    """An exported policy file (anything but a baseline's name that ends in .pt or exists)."""
+    from uavroute import BASELINES
+
+    return spec not in BASELINES and (spec.endswith(".pt") or os.path.isfile(spec))
+
+
+def sidecar_of(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``.json`` sidecar of an exported policy (``uavroute export``)."""
+    p = pathlib.Path(path)
+    side = p.with_suffix(".json")
+    if not p.is_file():
+        raise FileNotFoundError(f"--policy {path}: no such file")
+    if not side.is_file():
+        raise FileNotFoundError(
+            f"--policy {path}: no sidecar {side} (an exported policy is the .pt and its .json, from uavroute export)"
+        )
+    doc = json.loads(side.read_text())
+    if doc.get("format") != "uavroute-policy" or not isinstance(doc.get("config"), str):
+        raise ValueError(f"{side} is not a uavroute-policy sidecar with a config (re-export with uavroute export)")
+    return doc
+
+
+def task_config(policy: str, config: str | None, overrides: list[str], episodes: int | None,
+                seed: int | None) -> tuple[str, list[str]]:
+    """The effective config YAML of the evaluation, and notes for the user: a baseline
+    flies ``config`` (a YAML path; default: the built-in defaults), an exported policy
+    its sidecar's config; ``overrides`` (``key=value``) and ``--episodes``/``--seed``
+    (``eval.episodes``, ``eval.seed``) on top, validated by the Rust config reader."""
+    from uavroute import _native
+
+    notes = []
+    sets = list(overrides)
+    if episodes is not None:
+        sets.append(f"eval.episodes={int(episodes)}")
+    if seed is not None:
+        sets.append(f"eval.seed={int(seed)}")
+    if _is_script(policy):
+        side = sidecar_of(policy)
+        import importlib.util
+
+        if importlib.util.find_spec("torch") is None:
+            raise ValueError(f"--policy {policy}: an exported TorchScript policy needs torch (pip install torch)")
+        if config is not None:
+            notes.append(f"--config {config} is not used: an exported policy flies the task of its sidecar")
+        for s in overrides:
+            key = s.split("=", 1)[0].strip()
+            if any(key == k or key.startswith(k + ".") for k in POLICY_MEANING_KEYS):
+                raise ValueError(
+                    f"a learned policy cannot fly with a different '{key}': its network reads its "
+                    f"inputs and names its actions in the trained meaning; drop that --set"
+                )
+        core = _native.TaskCore(None, side["config"], sets)
+        if list(core.raw_fields) != list(side["raw_fields"]):
+            raise ValueError(f"the task's raw fields {core.raw_fields} are not the policy's {side['raw_fields']}")
+        if list(core.action_names) != list(side["actions"]):
+            raise ValueError(f"the task's actions {core.action_names} are not the policy's {side['actions']}")
+    else:
+        core = _native.TaskCore(config, None, sets)
+    return core.config_yaml, notes
+
+
+# -- policies (built in the workers) ----------------------------------------------------
+class _Baseline:
+    """A Rust baseline on raw observations; ``random`` reseeded per episode."""
+
+    def __init__(self, name: str, cfg: Any, eval_seed: int) -> None:
+        from uavroute import BaselinePolicy
+
+        self.name, self._cfg, self._seed = name, cfg, eval_seed
+        self._p = BaselinePolicy(name, cfg, seed=eval_seed)
+
+    def begin(self, episode: int) -> None:
+        if self.name == "random":
+            from uavroute import BaselinePolicy
+
+            s = (self._seed * 0x9E3779B97F4A7C15 + episode + 1) % (1 << 64)
+            self._p = BaselinePolicy("random", self._cfg, seed=s)
+        self._p.begin_episode(0)
+
+    def act(self, raw: np.ndarray, steps: int) -> int:
+        return self._p.act(raw, steps)
+
+
+class _Script:
+    """An exported TorchScript policy: Q-values of ``[1, raw_dim]`` float32 raw rows, argmax."""
+
+    def __init__(self, path: str) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+        self._torch = torch
+        self._m = torch.jit.load(str(path), map_location="cpu").eval()
+
+    def begin(self, episode: int) -> None:
+        pass
+
+    def act(self, raw: np.ndarray, steps: int) -> int:
+        x = self._torch.from_numpy(np.ascontiguousarray(raw, dtype=np.float32).reshape(1, -1))
+        with self._torch.inference_mode():
+            q = self._m(x)
+        return int(q.argmax(dim=1)[0])
+
+
+def _make_policy(spec: str, cfg: Any, eval_seed: int):
+    return _Script(spec) if _is_script(spec) else _Baseline(spec, cfg, eval_seed)
+
+
+def fly_episode(env, policy, start: np.ndarray, episode: int = 0) -> tuple[str, int, float]:
+    """One episode of ``policy`` in ``env`` (JSBSim or point mass) from ``start``:
+    (outcome name, decisions, return)."""
+    _, info = env.reset(options={"start": start})
+    policy.begin(episode)
+    steps, ret = 0, 0.0
+    while True:
+        a = policy.act(info["raw_obs"], steps)
+        _, r, terminated, truncated, info = env.step(a)
+        steps += 1
+        ret += r
+        if terminated or truncated:
+            return info["outcome"], steps, ret
+
+
+# -- workers -----------------------------------------------------------------------------
+_W: dict[str, Any] = {}
+
+
+def _init(cfg_text: str, specs: list[tuple[str, str]], eval_seed: int, env_kw: dict[str, Any]) -> None:
+    """Per worker: the JSBSim env, the point-mass env and the policies, built once."""
+    import uavroute
+
+    from .env import JSBSimRouteEnv
+
+    cfg = types.SimpleNamespace(config_yaml=cfg_text)
+    _W["envs"] = {"jsbsim": JSBSimRouteEnv(cfg, **env_kw), "point_mass": uavroute.UavRouteEnv(cfg)}
+    _W["policies"] = [(sim, _make_policy(spec, cfg, eval_seed)) for sim, spec in specs]
+
+
+def _run(task: tuple[int, int, list[float]]) -> tuple[int, int, str, int, float]:
+    """Run ``k`` on episode ``j`` from its start row; returns (k, j, outcome, steps, return).
+    Point-mass returns are summed from the env's float32 rewards; JSBSim's from TaskCore's
+    float64 ones (the Rust batch's return)."""
+    k, j, start = task
+    sim, policy = _W["policies"][k]
+    outcome, steps, ret = fly_episode(_W["envs"][sim], policy, np.asarray(start), j)
+    return k, j, outcome, steps, ret
+
+
+def run_episodes(cfg_text: str, specs: list[tuple[str, str]], starts: np.ndarray, eval_seed: int,
+                 jobs: int, env_kw: dict[str, Any] | None = None, progress=None):
+    """Flies every (simulator, policy spec) of ``specs`` on every start: ``jobs`` spawned
+    worker processes (in this process when 1). Returns, per spec, (outcomes, steps,
+    returns) in start order."""
+    env_kw = env_kw or {}
+    n = len(starts)
+    tasks = [(k, j, [float(v) for v in starts[j]]) for j in range(n) for k in range(len(specs))]
+    out = [([None] * n, [0] * n, [0.0] * n) for _ in specs]
+    done = 0
+
+    def record(res):
+        nonlocal done
+        k, j, o, s, r = res
+        out[k][0][j], out[k][1][j], out[k][2][j] = o, s, r
+        done += 1
+        if progress is not None:
+            progress(done, len(tasks))
+
+    if jobs <= 1:
+        _init(cfg_text, specs, eval_seed, env_kw)
+        for t in tasks:
+            record(_run(t))
+    else:
+        ctx = mp.get_context("spawn")  # no fork of a process that may hold Rust threads
+        with ctx.Pool(jobs, initializer=_init, initargs=(cfg_text, specs, eval_seed, env_kw)) as pool:
+            for res in pool.imap_unordered(_run, tasks, chunksize=1):
+                record(res)
+    return out
+
+
+def evaluate(policy: str, config: str | None = None, *, episodes: int | None = None,
+             seed: int | None = None, overrides: list[str] | None = None, baselines: bool = False,
+             point_mass: bool = True, reference: bool = True,
+             reference_cache: str | os.PathLike[str] | None = "runs/.reference-cache",
+             jobs: int | None = None, heading: str = "track", quiet: bool = True) -> dict[str, Any]:
+    """The evaluation of ``python -m uavroute.jsbsim eval``, as a function: returns the
+    JSON document (``policy``, ``seed``, ``episodes``, ``config_hash``, ``reports`` —
+    ``uavroute eval``'s report per column — the table text and the episodes)."""
+    import uavroute
+    from uavroute import _native
+
+    t0 = time.perf_counter()
+    cfg_text, notes = task_config(policy, config, overrides or [], episodes, seed)
+    core = _native.TaskCore(None, cfg_text, [])
+    cfg = types.SimpleNamespace(config_yaml=cfg_text)
+    pm = uavroute.UavRouteEnv(cfg)
+    eval_seed = core.eval_seed
+    ep = core.eval_episodes
+    starts = pm.episode_starts(ep, eval_seed, "eval")
+    name = pathlib.Path(policy).name if _is_script(policy) else policy
+    if not _is_script(policy) and policy not in uavroute.baselines(cfg):
+        raise ValueError(
+            f"--policy '{policy}' is neither a baseline of this task ({', '.join(uavroute.baselines(cfg))}) "
+            f"nor an exported policy file (.pt with its .json sidecar)"
+        )
+    specs = [("jsbsim", policy)]
+    names = [name]
+    if baselines:
+        for b in uavroute.baselines(cfg):
+            if b == policy:
+                notes.append(f"--baselines: {b} is the policy; flown once")
+                continue
+            specs.append(("jsbsim", b))
+            names.append(b)
+    if point_mass:
+        specs.append(("point_mass", policy))
+        names.append(f"{name} (point mass)")
+    refs = None
+    if reference:
+        refs = uavroute.reference_times(cfg, episodes=ep, seed=eval_seed, cache_dir=reference_cache)
+    jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
+    jobs = max(1, min(jobs, len(starts) * len(specs)))
+
+    last = [0.0]
+
+    def progress(done, total):
+        now = time.perf_counter()
+        if not quiet and (done == total or now - last[0] > 10.0):
+            last[0] = now
+            print(f"  {done}/{total} episodes flown ({now - t0:.0f} s)", file=sys.stderr, flush=True)
+
+    results = run_episodes(cfg_text, specs, starts, eval_seed, jobs, {"heading": heading}, progress)
+    runs = [(nm, list(o), list(s), list(r)) for nm, (o, s, r) in zip(names, results)]
+    reports, table = core.evaluation_report(runs, None if refs is None else [float(t) for t in refs])
+    # No decision latency here (uavroute eval measures the policy's in the point mass).
+    table = "".join(line for line in table.splitlines(keepends=True)
+                    if not line.startswith(("latency", "batched decisions")))
+    for rep, (sim, _) in zip(reports, specs):
+        rep["simulator"] = sim
+    doc = {
+        "policy": policy,
+        "simulator": "jsbsim",
+        "aircraft": "f16_uavroute (JSBSim 1.3.3's F-16, fixed: uavroute.jsbsim.aircraft)",
+        "heading": heading,
+        "seed": eval_seed,
+        "episodes": len(starts),
+        "config_hash": fnv1a(cfg_text.encode()),
+        "reports": reports,
+        "table": table,
+        "notes": notes,
+        "jobs": jobs,
+        "wall_s": time.perf_counter() - t0,
+        "detail": {
+            "start_fields": list(core.start_fields),
+            "starts": np.asarray(starts).tolist(),
+            "reference_times": None if refs is None else [None if not np.isfinite(t) else float(t) for t in refs],
+            "runs": {nm: {"simulator": sim, "outcomes": o, "steps": s, "returns": r}
+                     for (sim, _), (nm, o, s, r) in zip(specs, runs)},
+        },
+    }
+    return doc
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m uavroute.jsbsim eval",
+        description="uavroute eval with JSBSim's F-16 (fixed) as the flight model: the evaluation "
+        "episodes flown by the autopilot, reported as uavroute eval reports.",
+    )
+    add_arguments(ap)
+    return run(ap.parse_args(argv))
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--policy", required=True,
+                    help="pursuit, wind_pursuit, dubins, random, or an exported policy .pt (with its .json sidecar)")
+    ap.add_argument("--episodes", type=int, help="episodes (default: eval.episodes)")
+    ap.add_argument("--seed", type=int, help="evaluation seed (default: eval.seed)")
+    ap.add_argument("--config", help="YAML config of the task (baselines; an exported policy flies its sidecar's)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override, as uavroute eval --set (repeatable)")
+    ap.add_argument("--baselines", action="store_true",
+                    help="also fly every baseline of the task in JSBSim on the same episodes, paired with the policy")
+    ap.add_argument("--no-point-mass", action="store_true",
+                    help="leave out the column of the policy flown in the point mass on the same episodes")
+    ap.add_argument("--no-reference", action="store_true", help="skip the point-mass minimum-time reference")
+    ap.add_argument("--reference-cache", default="runs/.reference-cache",
+                    help="reference cache folder (uavroute eval's; default runs/.reference-cache)")
+    ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    ap.add_argument("--heading", choices=("track", "body"), default="track",
+                    help="observed heading: the ground track (default, the point mass's ψ) or the nose")
+    ap.add_argument("--out", default="eval.json", help="report file (default eval.json)")
+    ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    doc = evaluate(
+        args.policy, args.config, episodes=args.episodes, seed=args.seed, overrides=args.overrides,
+        baselines=args.baselines, point_mass=not args.no_point_mass, reference=not args.no_reference,
+        reference_cache=args.reference_cache, jobs=args.jobs, heading=args.heading, quiet=args.quiet,
+    )
+    for note in doc["notes"]:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"JSBSim F-16 ({doc['heading']} heading), {doc['episodes']} evaluation episodes, seed "
+          f"{doc['seed']}, {doc['jobs']} job(s), {doc['wall_s']:.0f} s")
+    print(doc["table"], end="")
+    out = pathlib.Path(args.out)
+    if out.parent != pathlib.Path(""):
+        out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, out)
+    print(f"report: {out}")
+    return 0

@@ -1,0 +1,427 @@
+//! The PyO3 class [`TaskCore`]: the task of one UAV (observation, reward, outcome and
+//! the evaluation report) without its flight model, for simulators outside Rust.
+//!
+//! `uavroute.jsbsim` flies JSBSim's F-16 and hands every decision's pose to this
+//! class, so the JSBSim check observes, rewards and ends episodes with the project's
+//! own code ([`Observer`], [`Task::succeeded`], [`Task::shaping_reward`], the area test,
+//! `max_steps`) in the order [`uavroute_sim::sim::batch::EnvBatch::step`] applies them,
+//! and reports with `uavroute eval`'s [`report::report`] and [`report::paired`].
+
+use crate::common::{load_config, obs_fields, start_fields};
+use numpy::PyArray1;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use uavroute_sim::config::{Config, Potential};
+use uavroute_sim::evaluate::report;
+use uavroute_sim::sim::angles::wrap_2pi;
+use uavroute_sim::sim::batch::EpisodeEnd;
+use uavroute_sim::sim::scenario::Conditions;
+use uavroute_sim::sim::task::{Outcome, Task};
+
+/// Raw (`raw_dim`) and encoded (`obs_dim`) observation of one UAV, float32.
+type ObsPair<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
+
+/// One policy's episodes for [`TaskCore::evaluation_report`]: name, outcome names,
+/// decisions per episode, return per episode.
+type Run = (String, Vec<String>, Vec<u32>, Vec<f64>);
+
+/// The task of one UAV: what the Rust batch does around its flight model.
+#[pyclass(module = "uavroute._native", frozen)]
+pub struct TaskCore {
+    task: Task,
+    config: Config,
+}
+
+fn outcome_of(name: &str) -> PyResult<Outcome> {
+    Outcome::ALL
+        .iter()
+        .copied()
+        .find(|o| o.name() == name)
+        .ok_or_else(|| {
+            let names: Vec<&str> = Outcome::ALL.iter().map(|o| o.name()).collect();
+            PyValueError::new_err(format!(
+                "outcome '{name}' is not one of {}",
+                names.join(", ")
+            ))
+        })
+}
+
+/// Episode ends carrying what the report reads (outcome, steps, return).
+fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
+    let (name, outcomes, steps, returns) = run;
+    if outcomes.len() != steps.len() || outcomes.len() != returns.len() {
+        return Err(PyValueError::new_err(format!(
+            "policy '{name}': {} outcomes, {} steps, {} returns; give one of each per episode",
+            outcomes.len(),
+            steps.len(),
+            returns.len()
+        )));
+    }
+    outcomes
+        .iter()
+        .zip(steps)
+        .zip(returns)
+        .enumerate()
+        .map(|(i, ((o, &s), &r))| {
+            Ok(EpisodeEnd {
+                env: 0,
+                outcome: outcome_of(o)?,
+                ret: r,
+                steps: s,
+                episode: i,
+                north: 0.0,
+                east: 0.0,
+                psi: 0.0,
+                cond: Conditions::default(),
+                attitude: (0.0, 0.0),
+            })
+        })
+        .collect()
+}
+
+impl TaskCore {
+    /// The episode conditions of a start row (`start_fields` columns), checked as a
+    /// reset to that start is, completed as the batch completes a start made by hand.
+    fn conditions(&self, row: &[f64]) -> PyResult<Conditions> {
+        let t = &self.task;
+        let fields = start_fields(t);
+        if row.len() != fields.len() || !row.iter().all(|v| v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "start_row = {row:?}: give {} finite values ({})",
+                fields.len(),
+                fields.join(", ")
+            )));
+        }
+        let mut c = Conditions::default();
+        let mut k = 3;
+        if t.scenario.approach.is_some() {
+            c.psi_f = row[k];
+            k += 1;
+        }
+        if t.scenario.wind.is_some() {
+            if !(0.0..t.v0).contains(&row[k]) {
+                return Err(PyValueError::new_err(format!(
+                    "start_row: wind_mps = {} must be in [0, v0 = {})",
+                    row[k], t.v0
+                )));
+            }
+            c.wind_speed = row[k];
+            c.wind_dir = row[k + 1];
+        }
+        Ok(t.scenario.complete(c))
+    }
+}
+
+#[pymethods]
+impl TaskCore {
+    /// `TaskCore(config_path=None, config_text=None, overrides=[])`: the task of the
+    /// config, validated as `uavroute train --config … --set …` does.
+    #[new]
+    #[pyo3(signature = (config_path=None, config_text=None, overrides=vec![]))]
+    fn new(
+        config_path: Option<&str>,
+        config_text: Option<&str>,
+        overrides: Vec<String>,
+    ) -> PyResult<TaskCore> {
+        let config = load_config(config_path, config_text, &overrides)?;
+        Ok(TaskCore {
+            task: Task::from_config(&config),
+            config,
+        })
+    }
+
+    /// Raw fields and encoded observation of a UAV at North `north`, East `east` (m)
+    /// with heading `psi` (rad, from North, positive West), bank (rad, > 0 right wing
+    /// down) and roll rate (rad/s; both read only with roll dynamics) in the episode
+    /// of `start_row`: float32 arrays of `raw_dim` and `obs_dim`, exactly as the batch
+    /// writes them.
+    #[pyo3(signature = (north, east, psi, bank, roll_rate, start_row))]
+    #[allow(clippy::too_many_arguments)]
+    fn observe<'py>(
+        &self,
+        py: Python<'py>,
+        north: f64,
+        east: f64,
+        psi: f64,
+        bank: f64,
+        roll_rate: f64,
+        start_row: Vec<f64>,
+    ) -> PyResult<ObsPair<'py>> {
+        let c = self.conditions(&start_row)?;
+        let t = &self.task;
+        let mut raw = vec![0.0f32; t.raw_dim()];
+        let mut enc = vec![0.0f32; t.obs_dim()];
+        t.observer.observe(
+            (north, east, psi),
+            (bank, roll_rate),
+            &c,
+            &mut raw,
+            &mut enc,
+        );
+        Ok((PyArray1::from_vec(py, raw), PyArray1::from_vec(py, enc)))
+    }
+
+    /// Reward and outcome of one decision from (`prev_north`, `prev_east`) to (`north`,
+    /// `east`, `psi`), the `steps`-th of its episode (1 on the first), in the episode
+    /// of `start_row`: the batch's step rule, in its order — `left_envelope` when
+    /// `in_envelope` is false, then `success` (D_min, and the approach heading), then
+    /// `left_area` (|x| or |z| beyond half the side), then `timeout` at `max_steps`;
+    /// the reward is `reward.success` on success, `reward.failure` on leaving, else the
+    /// shaping reward of the potential's change (`prev_psi` is needed with
+    /// `reward.potential: dubins`). Returns (reward as float64, outcome name or None).
+    #[pyo3(signature = (prev_north, prev_east, north, east, psi, steps, start_row, prev_psi=None, in_envelope=true))]
+    #[allow(clippy::too_many_arguments)]
+    fn reward_and_outcome(
+        &self,
+        prev_north: f64,
+        prev_east: f64,
+        north: f64,
+        east: f64,
+        psi: f64,
+        steps: u32,
+        start_row: Vec<f64>,
+        prev_psi: Option<f64>,
+        in_envelope: bool,
+    ) -> PyResult<(f64, Option<&'static str>)> {
+        let c = self.conditions(&start_row)?;
+        let t = &self.task;
+        let psi = wrap_2pi(psi);
+        let d = north.hypot(east);
+        let (togo_prev, togo) = match t.potential {
+            Potential::Distance => (prev_north.hypot(prev_east), d),
+            Potential::Dubins => {
+                let p = prev_psi.ok_or_else(|| {
+                    PyValueError::new_err(
+                        "reward.potential is dubins: give prev_psi, the heading before the decision",
+                    )
+                })?;
+                (
+                    t.to_go(prev_north, prev_east, wrap_2pi(p), &c),
+                    t.to_go(north, east, psi, &c),
+                )
+            }
+        };
+        let outcome = if !in_envelope {
+            Some(Outcome::LeftEnvelope)
+        } else if t.succeeded(d, psi, &c) {
+            Some(Outcome::Success)
+        } else if north.abs() > t.half || east.abs() > t.half {
+            Some(Outcome::LeftArea)
+        } else if steps >= t.max_steps {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        };
+        let r = match outcome {
+            Some(Outcome::Success) => t.r_success,
+            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => t.r_failure,
+            _ => t.shaping_reward(togo_prev, togo),
+        };
+        Ok((r, outcome.map(Outcome::name)))
+    }
+
+    /// Bank γ of every action (rad, > 0 a right turn), in action order.
+    fn maneuver_banks(&self) -> Vec<f64> {
+        self.task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .map(|m| m.controls.gamma)
+            .collect()
+    }
+
+    /// Whether each action is a level coordinated turn (nx = 0, ny·cos γ = 1): the
+    /// maneuvers an autopilot holding a bank at constant altitude and speed can fly.
+    fn maneuver_level(&self) -> Vec<bool> {
+        self.task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .map(|m| m.level)
+            .collect()
+    }
+
+    /// Point-mass turn rate of every action at speed v0, rad/s (task sign: < 0 right).
+    fn maneuver_turn_rates(&self) -> Vec<f64> {
+        let v0 = self.task.v0;
+        self.task
+            .maneuvers
+            .maneuvers
+            .iter()
+            .map(|m| m.turn_accel / v0)
+            .collect()
+    }
+
+    /// Reports of `uavroute eval` on episodes flown elsewhere: `runs` is a list of
+    /// `(name, outcome names, steps, returns)`, one per policy, episodes in the same
+    /// order for all; `reference_times` (s, NaN = unwinnable) the minimum-time
+    /// reference of each episode. Every run after the first is paired with the first
+    /// (McNemar's exact test), as `uavroute eval --baselines` pairs the baselines with
+    /// the policy. Returns (list of report dicts, the terminal table).
+    #[pyo3(signature = (runs, reference_times=None))]
+    fn evaluation_report<'py>(
+        &self,
+        py: Python<'py>,
+        runs: Vec<Run>,
+        reference_times: Option<Vec<f64>>,
+    ) -> PyResult<(Bound<'py, PyList>, String)> {
+        let Some(first) = runs.first() else {
+            return Err(PyValueError::new_err(
+                "runs is empty: give one run per policy",
+            ));
+        };
+        let n = first.1.len();
+        let refs: Option<Vec<Option<f64>>> =
+            reference_times.map(|v| v.iter().map(|&t| t.is_finite().then_some(t)).collect());
+        if let Some(r) = &refs {
+            if r.len() != n {
+                return Err(PyValueError::new_err(format!(
+                    "{} reference times for {n} episodes",
+                    r.len()
+                )));
+            }
+        }
+        let first_ends = ends_of(first)?;
+        let mut reports = vec![];
+        for (k, run) in runs.iter().enumerate() {
+            let ends = ends_of(run)?;
+            if ends.len() != n {
+                return Err(PyValueError::new_err(format!(
+                    "policy '{}' has {} episodes, '{}' {n}: pair runs on the same episodes",
+                    run.0,
+                    ends.len(),
+                    first.0
+                )));
+            }
+            let mut rep = report::report(&run.0, &ends, self.task.dt, refs.as_deref());
+            if k > 0 {
+                rep.paired = Some(report::paired(&first.0, &first_ends, &ends));
+            }
+            reports.push(rep);
+        }
+        let table = report::table(&reports);
+        let json = py.import("json")?;
+        let list = PyList::empty(py);
+        for rep in &reports {
+            let text = serde_json::to_string(rep)
+                .map_err(|e| PyRuntimeError::new_err(format!("report: {e}")))?;
+            list.append(json.call_method1("loads", (text,))?.cast_into::<PyDict>()?)?;
+        }
+        Ok((list, table))
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.task.dt
+    }
+
+    #[getter]
+    fn v0(&self) -> f64 {
+        self.task.v0
+    }
+
+    #[getter]
+    fn g(&self) -> f64 {
+        self.task.g
+    }
+
+    /// Half the side of the square flight area, m.
+    #[getter]
+    fn half(&self) -> f64 {
+        self.task.half
+    }
+
+    #[getter]
+    fn d_min(&self) -> f64 {
+        self.task.d_min
+    }
+
+    #[getter]
+    fn max_steps(&self) -> u32 {
+        self.task.max_steps
+    }
+
+    #[getter]
+    fn r_success(&self) -> f64 {
+        self.task.r_success
+    }
+
+    #[getter]
+    fn r_failure(&self) -> f64 {
+        self.task.r_failure
+    }
+
+    #[getter]
+    fn raw_dim(&self) -> usize {
+        self.task.raw_dim()
+    }
+
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.task.obs_dim()
+    }
+
+    #[getter]
+    fn raw_fields(&self) -> Vec<&'static str> {
+        self.task.observer.raw_fields()
+    }
+
+    /// Names of the encoded observation's entries, in order.
+    #[getter]
+    fn obs_fields(&self) -> Vec<&'static str> {
+        obs_fields(&self.task)
+    }
+
+    /// Columns of a start row (`start_row` of `observe` and `reward_and_outcome`).
+    #[getter(start_fields)]
+    fn start_fields_py(&self) -> Vec<&'static str> {
+        start_fields(&self.task)
+    }
+
+    #[getter]
+    fn action_names(&self) -> Vec<String> {
+        self.task.maneuvers.names()
+    }
+
+    /// `reward.potential`: "distance" or "dubins".
+    #[getter]
+    fn potential(&self) -> &'static str {
+        match self.task.potential {
+            Potential::Distance => "distance",
+            Potential::Dubins => "dubins",
+        }
+    }
+
+    /// Scenarios on: approach, wind, roll.
+    #[getter]
+    fn scenarios(&self) -> Vec<&'static str> {
+        let s = &self.task.scenario;
+        [
+            (s.approach.is_some(), "approach"),
+            (s.wind.is_some(), "wind"),
+            (s.roll.is_some(), "roll"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
+    }
+
+    /// `eval.seed` of the config.
+    #[getter]
+    fn eval_seed(&self) -> u64 {
+        self.config.eval.seed
+    }
+
+    /// `eval.episodes` of the config.
+    #[getter]
+    fn eval_episodes(&self) -> usize {
+        self.config.eval.episodes
+    }
+
+    /// The validated config tree, as YAML (every key, defaults filled in).
+    #[getter]
+    fn config_yaml(&self) -> String {
+        self.config.to_yaml()
+    }
+}
