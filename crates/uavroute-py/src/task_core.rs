@@ -202,22 +202,8 @@ impl TaskCore {
                 )
             }
         };
-        let outcome = if !in_envelope {
-            Some(Outcome::LeftEnvelope)
-        } else if t.succeeded(d, psi, &c) {
-            Some(Outcome::Success)
-        } else if north.abs() > t.half || east.abs() > t.half {
-            Some(Outcome::LeftArea)
-        } else if steps >= t.max_steps {
-            Some(Outcome::Timeout)
-        } else {
-            None
-        };
-        let r = match outcome {
-            Some(Outcome::Success) => t.r_success,
-            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => t.r_failure,
-            _ => t.shaping_reward(togo_prev, togo),
-        };
+        let outcome = t.outcome(in_envelope, north, east, psi, steps, &c);
+        let r = t.reward(outcome, togo_prev, togo);
         Ok((r, outcome.map(Outcome::name)))
     }
 

@@ -448,22 +448,15 @@ impl EnvBatch {
             Potential::Dubins => t.to_go(s.x[i], s.z[i], s.psi[i], &s.cond[i]),
         };
         s.steps[i] += 1;
-        let outcome = if !in_envelope {
-            Some(Outcome::LeftEnvelope)
-        } else if t.succeeded(d, s.psi[i], &s.cond[i]) {
-            Some(Outcome::Success)
-        } else if s.x[i].abs() > t.half || s.z[i].abs() > t.half {
-            Some(Outcome::LeftArea)
-        } else if s.steps[i] >= t.max_steps {
-            Some(Outcome::Timeout)
-        } else {
-            None
-        };
-        let r = match outcome {
-            Some(Outcome::Success) => t.r_success,
-            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => t.r_failure,
-            _ => t.shaping_reward(togo_prev, s.togo[i]),
-        };
+        let outcome = t.outcome(
+            in_envelope,
+            s.x[i],
+            s.z[i],
+            s.psi[i],
+            s.steps[i],
+            &s.cond[i],
+        );
+        let r = t.reward(outcome, togo_prev, s.togo[i]);
         s.ret[i] += r;
         out.reward[i] = r as f32;
         out.terminated[i] = matches!(outcome, Some(o) if o != Outcome::Timeout);

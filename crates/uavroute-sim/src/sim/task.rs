@@ -236,6 +236,42 @@ impl Task {
         dist <= self.d_min && self.scenario.heading_ok(psi, cond)
     }
 
+    /// How a decision that ended at North `x`, East `z`, heading ψ after `steps`
+    /// decisions ends the episode, if it does (SPEC §3): leaving the model's domain,
+    /// then success, then leaving the area, then the time limit.
+    pub fn outcome(
+        &self,
+        in_envelope: bool,
+        x: f64,
+        z: f64,
+        psi: f64,
+        steps: u32,
+        cond: &Conditions,
+    ) -> Option<Outcome> {
+        if !in_envelope {
+            Some(Outcome::LeftEnvelope)
+        } else if self.succeeded(x.hypot(z), psi, cond) {
+            Some(Outcome::Success)
+        } else if x.abs() > self.half || z.abs() > self.half {
+            Some(Outcome::LeftArea)
+        } else if steps >= self.max_steps {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        }
+    }
+
+    /// The reward of a decision with `outcome` whose shaping potential went from
+    /// `togo_prev` to `togo` (eq. 8–9): the terminal reward, else the shaping (a
+    /// time-out keeps the shaping: it is a time limit, not a failure state).
+    pub fn reward(&self, outcome: Option<Outcome>, togo_prev: f64, togo: f64) -> f64 {
+        match outcome {
+            Some(Outcome::Success) => self.r_success,
+            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => self.r_failure,
+            _ => self.shaping_reward(togo_prev, togo),
+        }
+    }
+
     /// Reward of one non-terminal step: the shaping of paper eq. 8 (SPEC §5) minus the
     /// step cost; with `reward.potential_based` the next potential is discounted by γ.
     pub fn shaping_reward(&self, d_prev: f64, d_next: f64) -> f64 {
