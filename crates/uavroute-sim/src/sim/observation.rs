@@ -1,6 +1,6 @@
 //! Observations (paper eq. 4–5, Table III): the raw fields of a UAV's situation and
 //! the encodings the critic reads. One home for both, used by the environment batch,
-//! the exported TorchScript graph (`export::encode_tensor`, tested equal to
+//! the exported TorchScript graph (the trainer's `io::export::encode_tensor`, tested equal to
 //! [`Observer::encode`]) and the export sidecar (field names and ranges).
 //!
 //! Raw fields, in this order: `D_T` (m), `ψ_T` (rad), `ψ` (rad); for the `area`
