@@ -3,10 +3,8 @@
 airspeed), a fixed sequence of decisions against the point mass's closed-form arcs,
 the task frame's conventions, and the two FCS fixes. Needs jsbsim (skipped without it);
 loads the subpackage from the source tree, so no build of the Rust module is needed."""
-import importlib.util
 import math
 import pathlib
-import sys
 
 import numpy as np
 import pytest
@@ -17,16 +15,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 SRC = ROOT / "crates" / "uavroute-py" / "python" / "uavroute" / "jsbsim"
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location(
-        "uavroute_jsbsim", SRC / "__init__.py", submodule_search_locations=[str(SRC)])
-    pkg = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = pkg
-    spec.loader.exec_module(pkg)
-    return pkg
-
-
-J = _load()
+import uavroute.jsbsim as J  # noqa: E402  (installed by scripts/setup.sh, rebuilt when its sources change)
 G = 9.81
 V0 = 200.0
 NY_MAX = 3.0
