@@ -39,7 +39,7 @@ observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
                         # | area: relative + [dx/(L/2), dz/(L/2)] (sees the walls)
 
-scenario:               # beyond the paper (docs/scenarios.md); both off = the paper's task
+scenario:               # beyond the paper (docs/scenarios.md); all off = the paper's task
   approach:
     enabled: false
     heading_deg: null     # required arrival heading psi_f, deg from North, positive West (null: uniform per episode)
@@ -57,6 +57,19 @@ scenario:               # beyond the paper (docs/scenarios.md); both off = the p
     delay_s: [0.27, 0.27] # delay of a new bank command, s, < env.dt
     observed: true        # the critic sees the bank and the roll rate (false: hidden)
     step_s: 0.25          # integration substep while the bank moves, s (settled: exact arcs)
+  route:                  # waypoint routes (docs/scenarios.md): capture N waypoints in order,
+    enabled: false        # the last one at the centre of the area (false: one target)
+    waypoints: 3          # N, 2..8 (the start is not one)
+    leg_m: [5000.0, 15000.0]  # leg lengths, start -> first waypoint and between waypoints, m
+    turn_deg: [0.0, 150.0]    # the route's turn at each waypoint but the last, deg, random side
+    capture_m: null       # capture radius of every waypoint, m (null: env.d_min)
+    lookahead: 1          # waypoints after the current one in the observation
+    bonus: 1.0            # reward for each waypoint before the last (the last earns reward.success)
+  zones:                  # no-fly zones (docs/scenarios.md): entering one ends the episode
+    enabled: false        # as a failure, entered_zone
+    count: 3              # zones per episode, 1..8
+    radius_m: [2000.0, 5000.0]  # radius drawn per zone, m
+    observed: 3           # nearest zones in the observation (padded when fewer)
 
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]

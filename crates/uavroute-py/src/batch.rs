@@ -121,10 +121,13 @@ impl Batch {
             }
             // Reset already: the final pose from the episode's end record. It has no
             // attitude, so with roll dynamics the final bank and roll rate read 0.
-            self.env
-                .task
-                .observer
-                .raw((e.north, e.east, e.psi), e.attitude, &e.cond, &mut raw);
+            self.env.task.observer.raw(
+                (e.north, e.east, e.psi),
+                e.attitude,
+                &e.cond,
+                e.leg,
+                &mut raw,
+            );
             for (dst, &src) in self.final_raw[row].iter_mut().zip(&raw) {
                 *dst = src as f32;
             }

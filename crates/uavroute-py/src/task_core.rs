@@ -75,6 +75,7 @@ fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
                 psi: 0.0,
                 cond: Conditions::default(),
                 attitude: (0.0, 0.0),
+                leg: 0,
             })
         })
         .collect()
@@ -125,6 +126,11 @@ impl TaskCore {
         overrides: Vec<String>,
     ) -> PyResult<TaskCore> {
         let config = load_config(config_path, config_text, &overrides)?;
+        if config.scenario.route.enabled || config.scenario.zones.enabled {
+            return Err(PyValueError::new_err(
+                "the JSBSim env flies single-target tasks: scenario.route and scenario.zones are not supported there yet (set their enabled to false)",
+            ));
+        }
         Ok(TaskCore {
             task: Task::from_config(&config),
             config,
@@ -156,6 +162,7 @@ impl TaskCore {
             (north, east, psi),
             (bank, roll_rate),
             &c,
+            0,
             &mut raw,
             &mut enc,
         );
@@ -202,7 +209,7 @@ impl TaskCore {
                 )
             }
         };
-        let outcome = t.outcome(in_envelope, north, east, psi, steps, &c);
+        let outcome = t.outcome(in_envelope, false, (north, east, psi), 0, steps, &c);
         let r = t.reward(outcome, togo_prev, togo);
         Ok((r, outcome.map(Outcome::name)))
     }

@@ -8,6 +8,9 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+mod mission;
+pub use mission::{RouteConfig, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
+
 /// A config problem the user can fix: names the file or key and the allowed values.
 /// The binary maps it to exit code 2.
 #[derive(Debug, thiserror::Error)]
@@ -187,6 +190,8 @@ pub struct ScenarioConfig {
     pub approach: ApproachConfig,
     pub wind: WindConfig,
     pub roll: RollConfig,
+    pub route: RouteConfig,
+    pub zones: ZonesConfig,
 }
 
 /// Roll dynamics (SPEC §12.1): the bank follows each maneuver's bank through a pure
@@ -791,7 +796,8 @@ impl Config {
         if let Some(d) = w.direction_deg {
             finite("scenario.wind.direction_deg", d)?;
         }
-        self.validate_roll()
+        self.validate_roll()?;
+        self.validate_missions()
     }
 
     fn validate_roll(&self) -> Result<(), ConfigError> {

@@ -493,6 +493,7 @@ mod tests {
             psi: 0.0,
             cond: Default::default(),
             attitude: (0.0, 0.0),
+            leg: 0,
         }
     }
 

@@ -45,6 +45,9 @@ pub struct EpisodeEnd {
     pub cond: Conditions,
     /// Final bank and roll rate, rad and rad/s (zero without roll dynamics).
     pub attitude: (f64, f64),
+    /// The waypoint the episode was flying to at its end (0 without a route): the
+    /// waypoints captured before it, and the last one too on a success.
+    pub leg: usize,
 }
 
 /// Per-env results of one lockstep step. Rows of idle envs are left untouched
@@ -88,6 +91,10 @@ pub struct BatchState {
     pub bank: Vec<f64>,
     #[serde(default)]
     pub bank_cmd: Vec<f64>,
+    /// The current waypoint of each env's route (SPEC §13.1; zero without a route,
+    /// and absent from checkpoints written before routes existed).
+    #[serde(default)]
+    pub leg: Vec<usize>,
     pub starts: Starts,
 }
 
@@ -153,6 +160,7 @@ impl EnvBatch {
             cond: vec![Conditions::default(); n],
             bank: z(),
             bank_cmd: z(),
+            leg: vec![0; n],
             starts,
         };
         let mut b = Self::with_state(task, state);
@@ -168,6 +176,7 @@ impl EnvBatch {
         state.cond.resize(n, Conditions::default());
         state.bank.resize(n, 0.0);
         state.bank_cmd.resize(n, 0.0);
+        state.leg.resize(n, 0);
         if state.togo.len() != state.x.len() {
             state.togo = state.dist.clone();
         }
@@ -300,9 +309,12 @@ impl EnvBatch {
         };
         self.set_flight_state(i, &f);
         let s = &mut self.state;
-        s.dist[i] = start.x.hypot(start.z);
-        s.togo[i] = self.task.to_go(start.x, start.z, start.psi, &start.cond);
+        let (gx, gz) = self.task.goal(&start.cond, 0);
+        let (dx, dz) = (start.x - gx, start.z - gz);
+        s.dist[i] = dx.hypot(dz);
+        s.togo[i] = self.task.to_go(dx, dz, start.psi, &start.cond);
         s.cond[i] = self.task.scenario.complete(start.cond);
+        s.leg[i] = 0;
         (s.bank[i], s.bank_cmd[i]) = (0.0, 0.0);
         s.steps[i] = 0;
         s.ret[i] = 0.0;
@@ -328,6 +340,7 @@ impl EnvBatch {
             (s.x[i], s.z[i], s.psi[i]),
             attitude,
             &s.cond[i],
+            s.leg[i],
             &mut self.obs_raw[i * r..(i + 1) * r],
             &mut self.obs[i * d..(i + 1) * d],
         );
@@ -436,27 +449,61 @@ impl EnvBatch {
         out.next_obs[i * d..(i + 1) * d].copy_from_slice(&self.obs[i * d..(i + 1) * d]);
     }
 
+    /// True when env i's decision under maneuver `a` from `pose` (before it) came
+    /// inside a no-fly zone anywhere along the flown arc (SPEC §13.2): exact for a
+    /// level arc, chords of 25 m when the arc drifts in wind. Zones need a library of
+    /// level maneuvers and no roll dynamics (validated with the config).
+    fn entered_zone(&self, i: usize, a: usize, pose: (f64, f64, f64)) -> bool {
+        let s = &self.state;
+        let zones = s.cond[i].mission.zones();
+        if zones.is_empty() {
+            return false;
+        }
+        let t = &self.task;
+        let omega = t.maneuvers.maneuvers[a].turn_accel / s.v[i];
+        let wind = t.scenario.wind.map(|_| s.cond[i].wind_velocity());
+        zones.iter().any(|z| match wind {
+            None => z.arc_enters(pose, s.v[i], omega, t.dt),
+            Some(w) => z.drifting_arc_enters(pose, s.v[i], omega, t.dt, w, 25.0),
+        })
+    }
+
     fn step_one(&mut self, i: usize, a: usize, out: &mut StepOut) {
+        let before = (self.state.x[i], self.state.z[i], self.state.psi[i]);
         let in_envelope = self.fly(i, a);
+        let entered_zone = self.entered_zone(i, a, before);
         let t = &self.task;
         let s = &mut self.state;
-        let d = s.x[i].hypot(s.z[i]);
+        let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
+        let (dx, dz) = (s.x[i] - gx, s.z[i] - gz);
+        let d = dx.hypot(dz);
         s.dist[i] = d;
         let togo_prev = s.togo[i];
         s.togo[i] = match t.potential {
             Potential::Distance => d,
-            Potential::Dubins => t.to_go(s.x[i], s.z[i], s.psi[i], &s.cond[i]),
+            Potential::Dubins => t.to_go(dx, dz, s.psi[i], &s.cond[i]),
         };
         s.steps[i] += 1;
         let outcome = t.outcome(
             in_envelope,
-            s.x[i],
-            s.z[i],
-            s.psi[i],
+            entered_zone,
+            (s.x[i], s.z[i], s.psi[i]),
+            s.leg[i],
             s.steps[i],
             &s.cond[i],
         );
-        let r = t.reward(outcome, togo_prev, s.togo[i]);
+        let mut r = t.reward(outcome, togo_prev, s.togo[i]);
+        if t.captures(s.leg[i], d) {
+            // The progress towards the captured waypoint is paid, then the bonus; the
+            // potential restarts at the next waypoint (SPEC §13.1).
+            if matches!(outcome, None | Some(Outcome::Timeout)) {
+                r += t.scenario.route.map_or(0.0, |route| route.bonus);
+            }
+            s.leg[i] += 1;
+            let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
+            s.dist[i] = (s.x[i] - gx).hypot(s.z[i] - gz);
+            s.togo[i] = s.dist[i];
+        }
         s.ret[i] += r;
         out.reward[i] = r as f32;
         out.terminated[i] = matches!(outcome, Some(o) if o != Outcome::Timeout);
@@ -476,6 +523,7 @@ impl EnvBatch {
                 psi: self.state.psi[i],
                 cond: self.state.cond[i],
                 attitude: self.attitude(i),
+                leg: self.state.leg[i],
             });
             match self.autoreset {
                 Autoreset::SameStep => self.reset(i),
@@ -788,6 +836,7 @@ mod tests {
             cond: vec![s.cond[i]],
             bank: vec![s.bank[i]],
             bank_cmd: vec![s.bank_cmd[i]],
+            leg: vec![s.leg[i]],
             starts: Starts::Streams(vec![rngs[i].clone()]),
         }
     }

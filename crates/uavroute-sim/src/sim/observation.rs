@@ -6,15 +6,47 @@
 //! Raw fields, in this order: `D_T` (m), `ψ_T` (rad), `ψ` (rad); for the `area`
 //! encoding the UAV's position relative to the target `Δx_north`, `Δz_east` (m); with
 //! the approach scenario ψ_f (rad); with wind its speed W (m/s) and direction ψ_W
-//! (rad, where it blows to). Angles may come in any range: every encoding wraps them.
+//! (rad, where it blows to); with roll dynamics the bank and roll rate; on a route
+//! (where `D_T`, `ψ_T` are those of the current waypoint and the position is the
+//! UAV's from the area's centre, the last waypoint) the distance and azimuth of the
+//! next `lookahead` waypoints (the last repeated past the end) and the count of
+//! waypoints left; with no-fly zones, for the `M` nearest, the distance to the edge,
+//! the azimuth of the centre and the radius (a missing zone reads as a zero-radius
+//! zone `d_max` away, dead ahead). Angles may come in any range: every encoding wraps
+//! them.
 
 use crate::config::Encoding;
+use crate::config::{MAX_WAYPOINTS, MAX_ZONES};
 use crate::sim::angles::{wrap_2pi, wrap_pi};
 use crate::sim::scenario::{Conditions, Scenario};
 use std::f64::consts::{FRAC_PI_2, TAU};
 
-/// The widest raw observation (`area` with every scenario).
-pub const MAX_RAW_DIM: usize = 10;
+/// The widest raw observation (`area` with every scenario, the longest lookahead and
+/// the most zones).
+pub const MAX_RAW_DIM: usize = 10 + 2 * (MAX_WAYPOINTS - 1) + 1 + 3 * MAX_ZONES;
+
+/// Raw field names of the lookahead waypoints: distance and azimuth of each.
+const LOOKAHEAD_FIELDS: [[&str; 2]; MAX_WAYPOINTS - 1] = [
+    ["wp1_d_m", "wp1_psi_t_rad"],
+    ["wp2_d_m", "wp2_psi_t_rad"],
+    ["wp3_d_m", "wp3_psi_t_rad"],
+    ["wp4_d_m", "wp4_psi_t_rad"],
+    ["wp5_d_m", "wp5_psi_t_rad"],
+    ["wp6_d_m", "wp6_psi_t_rad"],
+    ["wp7_d_m", "wp7_psi_t_rad"],
+];
+
+/// Raw field names of the observed zones: edge distance, azimuth, radius.
+const ZONE_FIELDS: [[&str; 3]; MAX_ZONES] = [
+    ["zone1_edge_m", "zone1_psi_t_rad", "zone1_radius_m"],
+    ["zone2_edge_m", "zone2_psi_t_rad", "zone2_radius_m"],
+    ["zone3_edge_m", "zone3_psi_t_rad", "zone3_radius_m"],
+    ["zone4_edge_m", "zone4_psi_t_rad", "zone4_radius_m"],
+    ["zone5_edge_m", "zone5_psi_t_rad", "zone5_radius_m"],
+    ["zone6_edge_m", "zone6_psi_t_rad", "zone6_radius_m"],
+    ["zone7_edge_m", "zone7_psi_t_rad", "zone7_radius_m"],
+    ["zone8_edge_m", "zone8_psi_t_rad", "zone8_radius_m"],
+];
 
 impl Encoding {
     /// Names of the raw fields the base encoding reads, in order.
@@ -71,6 +103,12 @@ pub struct Observer {
     pub roll: bool,
     /// Bank and roll rate in the encoding (`scenario.roll.observed`).
     pub roll_observed: bool,
+    /// Lookahead waypoints (route scenario).
+    pub lookahead: usize,
+    /// Waypoints of a route (0 without one).
+    pub waypoints: usize,
+    /// Zones in the observation (0 without zones).
+    pub zones: usize,
 }
 
 impl Observer {
@@ -87,6 +125,9 @@ impl Observer {
             wind_observed: scenario.wind.is_some_and(|w| w.observed),
             roll: scenario.roll.is_some(),
             roll_observed: scenario.roll.is_some_and(|r| r.observed),
+            lookahead: scenario.route.map_or(0, |r| r.lookahead),
+            waypoints: scenario.route.map_or(0, |r| r.waypoints),
+            zones: scenario.zones.map_or(0, |z| z.observed),
         }
     }
 
@@ -102,6 +143,11 @@ impl Observer {
         if self.roll {
             f.extend(["bank_rad", "roll_rate_rad_s"]);
         }
+        if self.waypoints > 0 {
+            f.extend(LOOKAHEAD_FIELDS[..self.lookahead].iter().flatten());
+            f.push("waypoints_left");
+        }
+        f.extend(ZONE_FIELDS[..self.zones].iter().flatten());
         f
     }
 
@@ -111,6 +157,17 @@ impl Observer {
             + usize::from(self.approach)
             + 2 * usize::from(self.wind)
             + 2 * usize::from(self.roll)
+            + self.route_raw_dim()
+            + 3 * self.zones
+    }
+
+    /// Raw width of the route fields.
+    fn route_raw_dim(&self) -> usize {
+        if self.waypoints > 0 {
+            2 * self.lookahead + 1
+        } else {
+            0
+        }
     }
 
     /// Width of the encoded observation (the critic's input).
@@ -119,6 +176,12 @@ impl Observer {
             + 4 * usize::from(self.approach)
             + 2 * usize::from(self.wind_observed)
             + 2 * usize::from(self.roll_observed)
+            + if self.waypoints > 0 {
+                3 * self.lookahead + 1
+            } else {
+                0
+            }
+            + 4 * self.zones
     }
 
     /// Index of ψ_f in the raw fields (approach scenario).
@@ -136,17 +199,38 @@ impl Observer {
         self.wind_at() + 2 * usize::from(self.wind)
     }
 
-    /// Raw fields (eq. 4, SPEC §10, §12.1) of a UAV at North `x`, East `z` with heading
-    /// ψ, bank φ and roll rate p under conditions `c`, into `raw` (`raw_dim` values).
+    /// Index of the first lookahead waypoint's distance in the raw fields (route
+    /// scenario; its azimuth follows, then the next waypoint's, then
+    /// `waypoints_left`).
+    pub fn lookahead_at(&self) -> usize {
+        self.bank_at() + 2 * usize::from(self.roll)
+    }
+
+    /// Index of `waypoints_left` in the raw fields (route scenario).
+    pub fn waypoints_left_at(&self) -> usize {
+        self.lookahead_at() + 2 * self.lookahead
+    }
+
+    /// Index of the nearest zone's edge distance in the raw fields (zones scenario;
+    /// azimuth and radius follow, then the next zone's).
+    pub fn zones_at(&self) -> usize {
+        self.lookahead_at() + self.route_raw_dim()
+    }
+
+    /// Raw fields (eq. 4, SPEC §10, §12.1, §13) of a UAV at North `x`, East `z` with
+    /// heading ψ, bank φ and roll rate p under conditions `c`, flying to waypoint
+    /// `leg` (0 without a route), into `raw` (`raw_dim` values).
     pub fn raw(
         &self,
         (x, z, psi): (f64, f64, f64),
         (bank, roll_rate): (f64, f64),
         c: &Conditions,
+        leg: usize,
         raw: &mut [f64],
     ) {
-        raw[0] = x.hypot(z);
-        raw[1] = target_azimuth(x, z);
+        let (gx, gz) = c.mission.waypoint(leg);
+        raw[0] = (x - gx).hypot(z - gz);
+        raw[1] = target_azimuth(x - gx, z - gz);
         raw[2] = wrap_2pi(psi);
         if self.encoding == Encoding::Area {
             raw[3] = x;
@@ -163,6 +247,35 @@ impl Observer {
             raw[self.bank_at()] = bank;
             raw[self.bank_at() + 1] = roll_rate;
         }
+        if self.waypoints > 0 {
+            let at = self.lookahead_at();
+            for k in 0..self.lookahead {
+                let (wx, wz) = c.mission.waypoint(leg + 1 + k);
+                raw[at + 2 * k] = (x - wx).hypot(z - wz);
+                raw[at + 2 * k + 1] = target_azimuth(x - wx, z - wz);
+            }
+            raw[self.waypoints_left_at()] = self.waypoints.saturating_sub(leg) as f64;
+        }
+        if self.zones > 0 {
+            self.zone_raw((x, z, psi), c, &mut raw[self.zones_at()..]);
+        }
+    }
+
+    /// The nearest zones' raw fields, padded with zero-radius zones `d_max` ahead.
+    fn zone_raw(&self, (x, z, psi): (f64, f64, f64), c: &Conditions, raw: &mut [f64]) {
+        let (order, n) = c.mission.nearest_zones(x, z, self.zones);
+        let zones = c.mission.zones();
+        for k in 0..self.zones {
+            let f = &mut raw[3 * k..3 * k + 3];
+            if k < n {
+                let zone = &zones[order[k]];
+                f[0] = zone.edge_distance(x, z);
+                f[1] = target_azimuth(x - zone.north, z - zone.east);
+                f[2] = zone.radius;
+            } else {
+                f.copy_from_slice(&[self.d_max, wrap_2pi(psi), 0.0]);
+            }
+        }
     }
 
     /// Encodes raw fields (any angle range) into `out` (`dim` values):
@@ -172,7 +285,9 @@ impl Observer {
     ///
     /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
     /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
-    /// with observed roll dynamics `φ/(π/2)` and `p/(π/2 per s)`.
+    /// with observed roll dynamics `φ/(π/2)` and `p/(π/2 per s)`; on a route, per
+    /// lookahead waypoint `[D/D_max, sin, cos of ψ_T − ψ]` and the share of waypoints
+    /// left; per observed zone `[edge/(L/2), sin, cos of ψ_T − ψ, radius/(L/2)]`.
     pub fn encode(&self, raw: &[f64], out: &mut [f32]) {
         out[0] = (raw[0] / self.d_max) as f32;
         match self.encoding {
@@ -210,6 +325,33 @@ impl Observer {
         if self.roll_observed {
             out[k] = (raw[self.bank_at()] / FRAC_PI_2) as f32;
             out[k + 1] = (raw[self.bank_at() + 1] / FRAC_PI_2) as f32;
+            k += 2;
+        }
+        if self.waypoints > 0 {
+            let at = self.lookahead_at();
+            for j in 0..self.lookahead {
+                let (s, c) = (raw[at + 2 * j + 1] - raw[2]).sin_cos();
+                out[k..k + 3].copy_from_slice(&[
+                    (raw[at + 2 * j] / self.d_max) as f32,
+                    s as f32,
+                    c as f32,
+                ]);
+                k += 3;
+            }
+            out[k] = (raw[self.waypoints_left_at()] / self.waypoints as f64) as f32;
+            k += 1;
+        }
+        let at = self.zones_at();
+        for j in 0..self.zones {
+            let f = &raw[at + 3 * j..at + 3 * j + 3];
+            let (s, c) = (f[1] - raw[2]).sin_cos();
+            out[k..k + 4].copy_from_slice(&[
+                (f[0] / self.half) as f32,
+                s as f32,
+                c as f32,
+                (f[2] / self.half) as f32,
+            ]);
+            k += 4;
         }
     }
 
@@ -219,11 +361,12 @@ impl Observer {
         pose: (f64, f64, f64),
         attitude: (f64, f64),
         c: &Conditions,
+        leg: usize,
         raw_row: &mut [f32],
         enc_row: &mut [f32],
     ) {
         let mut raw = [0.0; MAX_RAW_DIM];
-        self.raw(pose, attitude, c, &mut raw);
+        self.raw(pose, attitude, c, leg, &mut raw);
         self.encode(&raw, enc_row);
         for (dst, &src) in raw_row.iter_mut().zip(&raw) {
             *dst = src as f32;
@@ -251,6 +394,19 @@ impl Observer {
                 }
                 "bank_rad" => "bank, rad, > 0 right wing down, in (-pi/2, pi/2)".into(),
                 "roll_rate_rad_s" => "roll rate, rad/s, > 0 rolling right".into(),
+                "waypoints_left" => format!(
+                    "waypoints still to capture, the current one included, 1..={}",
+                    self.waypoints
+                ),
+                f if f.ends_with("_psi_t_rad") => {
+                    "any angle in rad (wrapped inside the graph)".into()
+                }
+                f if f.starts_with("wp") => format!("[0, {}] m", self.d_max),
+                f if f.ends_with("_edge_m") => format!(
+                    "distance to the zone's edge, m, [0, {}] ({} for a missing zone)",
+                    self.d_max, self.d_max
+                ),
+                f if f.ends_with("_radius_m") => "zone radius, m (0 for a missing zone)".into(),
                 _ => format!("[-{h}, {h}] m (inside the area)", h = self.half),
             })
             .collect()
@@ -388,6 +544,7 @@ mod tests {
             (-5000.0, 2000.0, -0.5),
             (0.0, 0.0),
             &Conditions::default(),
+            0,
             &mut raw,
         );
         assert!((raw[0] - 5000f64.hypot(2000.0)).abs() < 1e-9);
@@ -402,7 +559,7 @@ mod tests {
         c.approach.enabled = true;
         c.wind.enabled = true;
         c.wind.observed = observed;
-        Observer::new(encoding, AREA, 200.0, &Scenario::from_config(&c))
+        Observer::new(encoding, AREA, 200.0, &Scenario::from_config(&c, 1000.0))
     }
 
     #[test]
@@ -428,7 +585,7 @@ mod tests {
         };
         let mut raw = [0.0; MAX_RAW_DIM];
         // 5 km South of the target (ψ_T = 0), heading West (ψ = π/2).
-        o.raw((-5000.0, 0.0, PI / 2.0), (0.0, 0.0), &c, &mut raw);
+        o.raw((-5000.0, 0.0, PI / 2.0), (0.0, 0.0), &c, 0, &mut raw);
         assert_eq!(&raw[3..6], &[1.0, 50.0, PI]);
         let mut enc = vec![0.0; o.dim()];
         o.encode(&raw[..o.raw_dim()], &mut enc);

@@ -1,11 +1,13 @@
-//! Scenarios beyond the paper (SPEC §10): a required approach heading and a constant
-//! wind. Both are config data (`scenario:`), off by default and combinable; what they
-//! draw per episode travels with the episode's start ([`Conditions`]), so evaluation
-//! lists, checkpoints and Python resets carry it.
+//! Scenarios beyond the paper (SPEC §10, §12, §13): a required approach heading, a
+//! constant wind, roll dynamics, routes and no-fly zones. All are config data
+//! (`scenario:`), off by default and combinable; what they draw per episode travels
+//! with the episode's start ([`Conditions`]), so evaluation lists, checkpoints and
+//! Python resets carry it.
 
 use crate::config::ScenarioConfig;
 use crate::sim::angles::wrap_pi;
 use crate::sim::dubins::Pose;
+use crate::sim::mission::{Mission, Route, Zones};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -54,10 +56,12 @@ pub struct Scenario {
     pub approach: Option<Approach>,
     pub wind: Option<Wind>,
     pub roll: Option<Roll>,
+    pub route: Option<Route>,
+    pub zones: Option<Zones>,
 }
 
-/// What one episode draws beyond its start pose: ψ_f, the wind and the roll
-/// parameters. All zero when the scenarios are off.
+/// What one episode draws beyond its start pose: ψ_f, the wind, the roll parameters,
+/// the route and the zones. All zero when the scenarios are off.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Conditions {
     /// Required arrival heading ψ_f, rad.
@@ -76,6 +80,9 @@ pub struct Conditions {
     pub roll_rate: f64,
     #[serde(default)]
     pub roll_delay: f64,
+    /// Waypoints and no-fly zones (SPEC §13).
+    #[serde(default, skip_serializing_if = "Mission::is_empty")]
+    pub mission: Mission,
 }
 
 impl Conditions {
@@ -111,8 +118,9 @@ impl Approach {
 }
 
 impl Scenario {
-    /// The scenarios of a validated config (degrees become radians).
-    pub fn from_config(cfg: &ScenarioConfig) -> Scenario {
+    /// The scenarios of a validated config (degrees become radians); `capture` is the
+    /// waypoints' capture radius.
+    pub fn from_config(cfg: &ScenarioConfig, capture: f64) -> Scenario {
         let a = &cfg.approach;
         let w = &cfg.wind;
         Scenario {
@@ -133,6 +141,11 @@ impl Scenario {
                 observed: cfg.roll.observed,
                 step: cfg.roll.step_s,
             }),
+            route: cfg
+                .route
+                .enabled
+                .then(|| Route::from_config(&cfg.route, capture)),
+            zones: cfg.zones.enabled.then(|| Zones::from_config(&cfg.zones)),
         }
     }
 
@@ -189,7 +202,7 @@ mod tests {
         let mut c = Config::default().scenario;
         c.approach.enabled = true;
         c.approach.tolerance_deg = tol_deg;
-        Scenario::from_config(&c)
+        Scenario::from_config(&c, 1000.0)
     }
 
     #[test]
@@ -225,7 +238,7 @@ mod tests {
         let mut c = Config::default().scenario;
         c.approach.enabled = true;
         c.wind.enabled = true;
-        let s = Scenario::from_config(&c);
+        let s = Scenario::from_config(&c, 1000.0);
         let mut rng = stream_rng(1, Domain::TrainEnvs, 0);
         for _ in 0..2000 {
             let d = s.draw(&mut rng);
@@ -235,7 +248,7 @@ mod tests {
         c.approach.heading_deg = Some(90.0);
         c.wind.speed = Some(20.0);
         c.wind.direction_deg = Some(180.0);
-        let s = Scenario::from_config(&c);
+        let s = Scenario::from_config(&c, 1000.0);
         let mut a = stream_rng(1, Domain::TrainEnvs, 0);
         let b = a.clone();
         let d = s.draw(&mut a);

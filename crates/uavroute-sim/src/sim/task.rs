@@ -6,6 +6,7 @@ use crate::config::{Config, Integrator, Potential, Shaping};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;
+use crate::sim::mission::Mission;
 use crate::sim::observation::Observer;
 use crate::sim::scenario::{Approach, Conditions, Scenario};
 use rand::Rng;
@@ -26,15 +27,19 @@ pub enum Outcome {
     LeftEnvelope,
     /// `max_steps` decisions without success (a failure, but a time limit for learning).
     Timeout,
+    /// Flew into a no-fly zone (SPEC §13.2; a terminal failure).
+    EnteredZone,
 }
 
 impl Outcome {
     /// All outcomes, in report order.
-    pub const ALL: [Outcome; 4] = [
+    /// The zone failure comes last so the older codes keep their numbers.
+    pub const ALL: [Outcome; 5] = [
         Outcome::Success,
         Outcome::LeftArea,
         Outcome::LeftEnvelope,
         Outcome::Timeout,
+        Outcome::EnteredZone,
     ];
 
     /// Index in [`Outcome::ALL`]: the code logged in TensorBoard and returned to Python.
@@ -52,6 +57,7 @@ impl Outcome {
             Outcome::LeftArea => "left_area",
             Outcome::LeftEnvelope => "left_envelope",
             Outcome::Timeout => "timeout",
+            Outcome::EnteredZone => "entered_zone",
         }
     }
 }
@@ -84,6 +90,11 @@ impl Start {
 pub struct Task {
     pub half: f64,
     pub d_min: f64,
+    /// Radius of the disk that ends the episode: D_min, or the waypoints' capture
+    /// radius on a route.
+    pub goal_radius: f64,
+    /// Decisions before a time-out: `env.max_steps`, times N on a route of N
+    /// waypoints (SPEC §13.1).
     pub max_steps: u32,
     pub dt: f64,
     pub substeps: u32,
@@ -119,12 +130,14 @@ impl Task {
     /// Derives the task from a validated config.
     pub fn from_config(cfg: &Config) -> Task {
         let e = &cfg.env;
-        let scenario = Scenario::from_config(&cfg.scenario);
+        let scenario = Scenario::from_config(&cfg.scenario, cfg.capture_radius());
         let maneuvers = ManeuverLibrary::from_config(&cfg.maneuvers, e.g);
+        let legs = scenario.route.map_or(1, |r| r.waypoints as u32);
         Task {
             half: e.area_size / 2.0,
             d_min: e.d_min,
-            max_steps: e.max_steps,
+            goal_radius: scenario.route.map_or(e.d_min, |r| r.capture),
+            max_steps: e.max_steps * legs,
             dt: e.dt,
             substeps: e.substeps,
             integrator: e.integrator,
@@ -150,8 +163,8 @@ impl Task {
         }
     }
 
-    /// The potential of eq. 8's shaping at a pose: D_T, or the shortest Dubins path
-    /// to the approach line's aim point.
+    /// The potential of eq. 8's shaping at a pose relative to the current goal: D_T,
+    /// or the shortest Dubins path to the approach line's aim point.
     pub fn to_go(&self, x: f64, z: f64, psi: f64, cond: &Conditions) -> f64 {
         match self.potential {
             Potential::Distance => x.hypot(z),
@@ -164,8 +177,14 @@ impl Task {
     }
 
     /// Uniform start in the area outside the D_min disk, uniform heading (SPEC §3),
-    /// then the scenarios' draws (none for the paper task).
+    /// then the scenarios' draws (none for the paper task). On a route the start is
+    /// the route's first point ([`crate::sim::mission::Route::draw`]).
     pub fn sample_start(&self, rng: &mut ChaCha8Rng) -> Start {
+        if let Some(route) = self.scenario.route {
+            let ((x, z), mission) = route.draw(self.half, rng);
+            let psi = rng.gen_range(0.0..TAU);
+            return self.with_conditions(x, z, psi, mission, rng);
+        }
         let (x, z, psi) = loop {
             let x = rng.gen_range(-self.half..self.half);
             let z = rng.gen_range(-self.half..self.half);
@@ -174,12 +193,7 @@ impl Task {
                 break (x, z, psi);
             }
         };
-        Start {
-            x,
-            z,
-            psi,
-            cond: self.scenario.draw(rng),
-        }
+        self.with_conditions(x, z, psi, Mission::default(), rng)
     }
 
     /// Start of a training (stream) episode: with probability `env.near_start_fraction`
@@ -199,12 +213,25 @@ impl Task {
         } else {
             return self.sample_start(rng);
         };
-        Start {
-            x,
-            z,
-            psi,
-            cond: self.scenario.draw(rng),
+        self.with_conditions(x, z, psi, Mission::default(), rng)
+    }
+
+    /// A start at (x, z, ψ) with the scenarios' draws after the pose: ψ_f, wind and
+    /// roll ([`Scenario::draw`]), then the zones, which must clear the start.
+    fn with_conditions(
+        &self,
+        x: f64,
+        z: f64,
+        psi: f64,
+        mut mission: Mission,
+        rng: &mut ChaCha8Rng,
+    ) -> Start {
+        let mut cond = self.scenario.draw(rng);
+        if let Some(zones) = self.scenario.zones {
+            zones.draw(self.half, (x, z), self.goal_radius, &mut mission, rng);
         }
+        cond.mission = mission;
+        Start { x, z, psi, cond }
     }
 
     /// Uniform over the annulus D_min < D < `radius`, uniform heading.
@@ -230,27 +257,48 @@ impl Task {
         }
     }
 
-    /// Success rule (SPEC §3, §10.1): inside the D_min disk, and on the required
-    /// heading when the approach scenario is on.
+    /// Success rule (SPEC §3, §10.1, §13.1): `dist` from the target (the last
+    /// waypoint) inside the goal disk, and on the required heading when the approach
+    /// scenario is on.
     pub fn succeeded(&self, dist: f64, psi: f64, cond: &Conditions) -> bool {
-        dist <= self.d_min && self.scenario.heading_ok(psi, cond)
+        dist <= self.goal_radius && self.scenario.heading_ok(psi, cond)
     }
 
-    /// How a decision that ended at North `x`, East `z`, heading ψ after `steps`
-    /// decisions ends the episode, if it does (SPEC §3): leaving the model's domain,
-    /// then success, then leaving the area, then the time limit.
+    /// Index of the route's last waypoint (0 without a route: the target).
+    pub fn last_leg(&self) -> usize {
+        self.scenario.route.map_or(0, |r| r.waypoints - 1)
+    }
+
+    /// The position of the current waypoint `leg` (the target at the origin without
+    /// a route).
+    pub fn goal(&self, cond: &Conditions, leg: usize) -> (f64, f64) {
+        cond.mission.waypoint(leg)
+    }
+
+    /// True when a decision ending `dist` from waypoint `leg` captures it and the
+    /// route goes on (SPEC §13.1; the last waypoint ends the episode instead).
+    pub fn captures(&self, leg: usize, dist: f64) -> bool {
+        leg < self.last_leg() && dist <= self.goal_radius
+    }
+
+    /// How a decision that ended at `(x, z, ψ)` (North, East, heading) on waypoint
+    /// `leg` after `steps` decisions ends the episode, if it does (SPEC §3, §13):
+    /// leaving the model's domain, then entering a zone on the way, then success,
+    /// then leaving the area, then the time limit.
     pub fn outcome(
         &self,
         in_envelope: bool,
-        x: f64,
-        z: f64,
-        psi: f64,
+        entered_zone: bool,
+        (x, z, psi): (f64, f64, f64),
+        leg: usize,
         steps: u32,
         cond: &Conditions,
     ) -> Option<Outcome> {
         if !in_envelope {
             Some(Outcome::LeftEnvelope)
-        } else if self.succeeded(x.hypot(z), psi, cond) {
+        } else if entered_zone {
+            Some(Outcome::EnteredZone)
+        } else if leg == self.last_leg() && self.succeeded(x.hypot(z), psi, cond) {
             Some(Outcome::Success)
         } else if x.abs() > self.half || z.abs() > self.half {
             Some(Outcome::LeftArea)
@@ -267,7 +315,9 @@ impl Task {
     pub fn reward(&self, outcome: Option<Outcome>, togo_prev: f64, togo: f64) -> f64 {
         match outcome {
             Some(Outcome::Success) => self.r_success,
-            Some(Outcome::LeftArea | Outcome::LeftEnvelope) => self.r_failure,
+            Some(Outcome::LeftArea | Outcome::LeftEnvelope | Outcome::EnteredZone) => {
+                self.r_failure
+            }
             _ => self.shaping_reward(togo_prev, togo),
         }
     }

@@ -1,0 +1,146 @@
+//! Mission scenarios (SPEC §13): waypoint routes and no-fly zones, the `scenario.route`
+//! and `scenario.zones` sections. Both off by default; with both off nothing is drawn
+//! and the task is the paper's, bit for bit.
+
+use super::{bad, finite, Config, ConfigError};
+use serde::{Deserialize, Serialize};
+
+/// Most waypoints of a route (and so most lookahead + 1).
+pub const MAX_WAYPOINTS: usize = 8;
+/// Most no-fly zones of an episode.
+pub const MAX_ZONES: usize = 8;
+
+/// Waypoint routes (SPEC §13.1): N ordered waypoints, the last one at the centre of
+/// the area (the target of the paper's task), captured in order within `capture_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RouteConfig {
+    pub enabled: bool,
+    /// Waypoints N per route, 2..=8 (the start is not one).
+    pub waypoints: usize,
+    /// Leg lengths (start → first waypoint, then between waypoints), uniform per leg, m.
+    pub leg_m: [f64; 2],
+    /// Turn of the route at each waypoint but the last (the change of leg direction),
+    /// uniform in this range, degrees, to a random side.
+    pub turn_deg: [f64; 2],
+    /// Capture radius of every waypoint, m (`null`: env.d_min).
+    pub capture_m: Option<f64>,
+    /// Waypoints after the current one in the observation, 0..N−1.
+    pub lookahead: usize,
+    /// Reward for each waypoint reached before the last (whose reward is
+    /// reward.success).
+    pub bonus: f64,
+}
+
+impl Default for RouteConfig {
+    fn default() -> Self {
+        RouteConfig {
+            enabled: false,
+            waypoints: 3,
+            leg_m: [5000.0, 15000.0],
+            turn_deg: [0.0, 150.0],
+            capture_m: None,
+            lookahead: 1,
+            bonus: 1.0,
+        }
+    }
+}
+
+/// No-fly zones (SPEC §13.2): K circles per episode that the flown path must never
+/// enter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZonesConfig {
+    pub enabled: bool,
+    /// Zones K per episode, 1..=8.
+    pub count: usize,
+    /// Zone radius, uniform per zone, m.
+    pub radius_m: [f64; 2],
+    /// Nearest zones in the observation, M in 1..=8 (padded when K < M).
+    pub observed: usize,
+}
+
+impl Default for ZonesConfig {
+    fn default() -> Self {
+        ZonesConfig {
+            enabled: false,
+            count: 3,
+            radius_m: [2000.0, 5000.0],
+            observed: 3,
+        }
+    }
+}
+
+fn range(key: &str, [lo, hi]: [f64; 2], min: f64, max: f64) -> Result<(), ConfigError> {
+    if lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max {
+        Ok(())
+    } else {
+        Err(bad(format!(
+            "{key} = [{lo}, {hi}] must be a range [lo, hi] with {min} <= lo <= hi <= {max}"
+        )))
+    }
+}
+
+fn count(key: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(bad(format!("{key} = {v} must be in {lo}..={hi}")))
+    }
+}
+
+impl Config {
+    /// The capture radius of route waypoints, m.
+    pub fn capture_radius(&self) -> f64 {
+        self.scenario.route.capture_m.unwrap_or(self.env.d_min)
+    }
+
+    pub(super) fn validate_missions(&self) -> Result<(), ConfigError> {
+        let (r, z) = (&self.scenario.route, &self.scenario.zones);
+        let half = self.env.area_size / 2.0;
+        if r.enabled {
+            count("scenario.route.waypoints", r.waypoints, 2, MAX_WAYPOINTS)?;
+            range("scenario.route.leg_m", r.leg_m, 1.0, half)?;
+            range("scenario.route.turn_deg", r.turn_deg, 0.0, 180.0)?;
+            let cap = self.capture_radius();
+            if !(cap > 0.0 && cap < r.leg_m[0] / 2.0) {
+                return Err(bad(format!(
+                    "scenario.route.capture_m = {cap} must be in (0, scenario.route.leg_m[0] / 2 = {}): capture disks must not touch",
+                    r.leg_m[0] / 2.0
+                )));
+            }
+            count("scenario.route.lookahead", r.lookahead, 0, r.waypoints - 1)?;
+            finite("scenario.route.bonus", r.bonus)?;
+            if self.env.near_start_fraction > 0.0 || self.env.edge_start_fraction > 0.0 {
+                return Err(bad(
+                    "scenario.route draws every start from the route: set env.near_start_fraction and env.edge_start_fraction to 0",
+                ));
+            }
+            if self.reward.potential != super::Potential::Distance {
+                return Err(bad(
+                    "scenario.route shapes on the distance to the current waypoint: set reward.potential = distance",
+                ));
+            }
+        }
+        if z.enabled {
+            count("scenario.zones.count", z.count, 1, MAX_ZONES)?;
+            count("scenario.zones.observed", z.observed, 1, MAX_ZONES)?;
+            range("scenario.zones.radius_m", z.radius_m, 1.0, half / 2.0)?;
+            if self.scenario.roll.enabled {
+                return Err(bad(
+                    "scenario.zones with scenario.roll is not supported yet (the zone test follows exact level arcs): turn one of them off",
+                ));
+            }
+            if self.maneuvers.list.as_ref().is_some_and(|l| {
+                l.iter().any(|m| {
+                    m.nx != 0.0 || (m.ny * m.gamma_deg.to_radians().cos() - 1.0).abs() > 1e-9
+                })
+            }) {
+                return Err(bad(
+                    "scenario.zones needs a library of level maneuvers (nx = 0, ny·cos γ = 1): the zone test follows level arcs",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
