@@ -57,7 +57,7 @@ fn evaluate(
     record: &[usize],
 ) -> Result<(Report, rollout::Rollout)> {
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
-    let mut rep = report::report(&policy.name(), &r.ends, task.dt, refs);
+    let mut rep = report::report_for(task, &policy.name(), &r.ends, refs);
     crate::runtime::configure_torch(1);
     rep.latency = Some(report::latency(
         task,

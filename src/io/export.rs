@@ -161,6 +161,24 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
             &cols[o.bank_at() + 1] / quarter_turn,
         ]);
     }
+    if o.waypoints > 0 {
+        let at = o.lookahead_at();
+        for j in 0..o.lookahead {
+            let rel = &cols[at + 2 * j + 1] - &cols[2];
+            out.extend([&cols[at + 2 * j] / o.d_max, rel.sin(), rel.cos()]);
+        }
+        out.push(&cols[o.waypoints_left_at()] / o.waypoints as f64);
+    }
+    for j in 0..o.zones {
+        let at = o.zones_at() + 3 * j;
+        let rel = &cols[at + 1] - &cols[2];
+        out.extend([
+            &cols[at] / o.half,
+            rel.sin(),
+            rel.cos(),
+            &cols[at + 2] / o.half,
+        ]);
+    }
     Tensor::cat(&out, 1)
 }
 
@@ -340,6 +358,16 @@ mod tests {
                 if o.roll {
                     row.extend([-1.2 + 0.06 * f, 1.7 - 0.085 * f]);
                 }
+                if o.waypoints > 0 {
+                    for j in 0..o.lookahead {
+                        row.extend([9000.0 - 300.0 * f + j as f32, 2.0 - 0.3 * f]);
+                    }
+                    row.push(1.0 + (f as usize % o.waypoints) as f32);
+                }
+                for j in 0..o.zones {
+                    let g = f + j as f32;
+                    row.extend([500.0 + 100.0 * g, -3.0 + 0.4 * g, 2000.0 + 50.0 * g]);
+                }
                 row
             })
             .collect()
@@ -360,6 +388,15 @@ mod tests {
                 c.scenario.approach.enabled = approach;
                 c.scenario.wind.enabled = wind;
                 c.scenario.wind.observed = observed;
+                out.push(c);
+            }
+            // Routes and zones, apart and together.
+            for (route, zones) in [(true, false), (false, true), (true, true)] {
+                let mut c = Config::default();
+                c.observation.encoding = enc;
+                c.scenario.route.enabled = route;
+                c.scenario.route.lookahead = 2;
+                c.scenario.zones.enabled = zones;
                 out.push(c);
             }
             // Roll dynamics, alone and with wind.
@@ -384,6 +421,8 @@ mod tests {
         if o.wind {
             cols.push(o.wind_at() + 1);
         }
+        cols.extend((0..o.lookahead).map(|j| o.lookahead_at() + 2 * j + 1));
+        cols.extend((0..o.zones).map(|j| o.zones_at() + 3 * j + 1));
         cols
     }
 

@@ -143,7 +143,7 @@ pub fn evaluate<'py>(
         let mut p = make_baseline(policy, &task, cfg.eval.seed)?;
         let r = rollout::run(&task, p.as_mut(), starts.clone(), cfg.eval.num_envs, &[])
             .map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;
-        let rep = report::report(&p.name(), &r.ends, task.dt, refs.as_deref());
+        let rep = report::report_for(&task, &p.name(), &r.ends, refs.as_deref());
         Ok((rep, r.ends, refs))
     })?;
     let text =

@@ -287,7 +287,7 @@ impl TaskCore {
                     first.0
                 )));
             }
-            let mut rep = report::report(&run.0, &ends, self.task.dt, refs.as_deref());
+            let mut rep = report::report_for(&self.task, &run.0, &ends, refs.as_deref());
             if k > 0 {
                 rep.paired = Some(report::paired(&first.0, &first_ends, &ends));
             }

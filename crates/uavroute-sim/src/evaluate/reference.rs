@@ -17,6 +17,7 @@
 
 use crate::config::Config;
 use crate::evaluate::approach_reference::{ApproachReference, ALGORITHM as APPROACH_ALGORITHM};
+use crate::evaluate::mission_reference;
 use crate::sim::flight::{level_arc, FlightState};
 use crate::sim::task::{Start, Task};
 use std::f64::consts::TAU;
@@ -323,24 +324,48 @@ impl Reference {
     }
 }
 
-/// Reference times of every start (None where no path can win): the approach
-/// reference with the approach scenario, else the point reference; computed in chunks
-/// with `progress(done)` after each.
+/// Reference times of every start (None where no path can win): on a route the disk
+/// planner's path, with zones the bound where a baseline wins
+/// ([`crate::evaluate::mission_reference`]), with the approach scenario the approach
+/// reference, else the point reference; computed in chunks with `progress(done)`
+/// after each.
 pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> Vec<Option<f64>> {
+    if task.scenario.route.is_some() {
+        let v = chunked(
+            starts,
+            |s| mission_reference::route_time(task, s),
+            &mut progress,
+        );
+        return v;
+    }
+    if task.scenario.zones.is_some() {
+        let v = mission_reference::zone_times(task, starts);
+        progress(v.len());
+        return v;
+    }
     let point = Reference::new(task);
     let approach = ApproachReference::new(task);
-    let solve = |s: Start| match &approach {
-        Some(a) => a.solve(s),
-        None => point.solve(s).map(|p| p.time),
+    let solve = |s: &Start| match &approach {
+        Some(a) => a.solve(*s),
+        None => point.solve(*s).map(|p| p.time),
     };
-    // Episodes are independent: blocks of 100 per core, solved on scoped threads.
+    chunked(starts, solve, &mut progress)
+}
+
+/// `solve` on every start: blocks of 100 per core on scoped threads (episodes are
+/// independent), `progress(done)` after each round.
+fn chunked(
+    starts: &[Start],
+    solve: impl Fn(&Start) -> Option<f64> + Sync,
+    progress: &mut impl FnMut(usize),
+) -> Vec<Option<f64>> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = Vec::with_capacity(starts.len());
     for block in starts.chunks(100 * cores) {
         let parts: Vec<Vec<Option<f64>>> = std::thread::scope(|sc| {
             let handles: Vec<_> = block
                 .chunks(100)
-                .map(|c| sc.spawn(|| c.iter().map(|&s| solve(s)).collect::<Vec<_>>()))
+                .map(|c| sc.spawn(|| c.iter().map(&solve).collect::<Vec<_>>()))
                 .collect();
             handles
                 .into_iter()
@@ -365,7 +390,8 @@ pub fn cached_times(
     progress: impl FnMut(usize),
 ) -> Vec<Option<f64>> {
     let key = format!(
-        "{ALGORITHM}|{APPROACH_ALGORITHM}|{}|{}|{}|{eval_seed}|{}",
+        "{ALGORITHM}|{APPROACH_ALGORITHM}|{}|{}|{}|{}|{eval_seed}|{}",
+        mission_reference::ALGORITHM,
         serde_yaml::to_string(&cfg.env).unwrap_or_default(),
         serde_yaml::to_string(&cfg.maneuvers).unwrap_or_default(),
         serde_yaml::to_string(&cfg.scenario).unwrap_or_default(),

@@ -69,8 +69,12 @@ pub struct RefGap {
     /// Wins on episodes the reference calls unwinnable. Non-zero means the reference
     /// is wrong (it missed a path), never that the policy is better than optimal.
     pub wins_on_unwinnable: usize,
-    /// Wins faster than the reference (time ratio < 1): likewise a reference failure.
+    /// Wins faster than the reference (time ratio < 1): likewise a reference failure,
+    /// unless the reference is only a feasible path (`feasible_only`).
     pub faster_than_reference: usize,
+    /// The reference is a feasible path, not a lower bound (routes, SPEC §13.1): a
+    /// policy may beat it, and `faster_than_reference` counts how often.
+    pub feasible_only: bool,
 }
 
 /// Decision cost of the policy.
@@ -188,6 +192,21 @@ impl EvalDoc {
     }
 }
 
+/// [`report`] for `task`'s episodes: its decision period, and on a route a reference
+/// marked as only feasible.
+pub fn report_for(
+    task: &crate::sim::task::Task,
+    policy: &str,
+    ends: &[EpisodeEnd],
+    reference: Option<&[Option<f64>]>,
+) -> Report {
+    let mut rep = report(policy, ends, task.dt, reference);
+    if let Some(g) = rep.reference.as_mut() {
+        g.feasible_only = task.scenario.route.is_some();
+    }
+    rep
+}
+
 /// Builds the report from episode ends (in list order) and optional reference times.
 pub fn report(
     name: &str,
@@ -233,6 +252,7 @@ pub fn report(
                 .count(),
             // Decision times are whole steps, the reference's continuous: 1e-9 of slack.
             faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
+            feasible_only: false,
             time_ratio: dist(ratios),
             time_ratio_floor: (!floors.is_empty())
                 .then(|| floors.iter().sum::<f64>() / floors.len() as f64),
@@ -312,7 +332,7 @@ pub fn table(reports: &[Report]) -> String {
             100.0 * r.success_ci95.1
         )
     });
-    for cause in ["left_area", "left_envelope", "timeout"] {
+    for cause in ["left_area", "left_envelope", "timeout", "entered_zone"] {
         add(&format!("  {cause}"), &|r| {
             r.failures.get(cause).copied().unwrap_or(0).to_string()
         });
@@ -338,11 +358,15 @@ pub fn table(reports: &[Report]) -> String {
     add("reference failures", &|r| {
         r.reference
             .as_ref()
-            .map(|g| {
-                format!(
+            .map(|g| match g.feasible_only {
+                false => format!(
                     "{} won unwinnable, {} faster",
                     g.wins_on_unwinnable, g.faster_than_reference
-                )
+                ),
+                true => format!(
+                    "{} won unwinnable; {} faster (feasible path, not a bound)",
+                    g.wins_on_unwinnable, g.faster_than_reference
+                ),
             })
             .unwrap_or("-".into())
     });

@@ -2,14 +2,18 @@
 //! this crate) and the classical baselines share, and the baselines themselves.
 
 mod dubins;
+mod dubins_route;
 mod pursuit;
 mod random;
 mod wind_pursuit;
+mod zone_avoidance;
 
 pub use dubins::DubinsPolicy;
+pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
 pub use pursuit::PursuitPolicy;
 pub use random::RandomPolicy;
 pub use wind_pursuit::WindPursuitPolicy;
+pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
 
 use crate::config::ConfigError;
 use crate::sim::observation::Observations;
@@ -28,17 +32,33 @@ pub trait Policy {
 }
 
 /// Names of the built-in baselines, in report order.
-pub const BASELINES: [&str; 4] = ["pursuit", "random", "wind_pursuit", "dubins"];
+pub const BASELINES: [&str; 9] = [
+    "pursuit",
+    "waypoint_pursuit",
+    "random",
+    "wind_pursuit",
+    "dubins",
+    "dubins_route",
+    "dubins_route_disk",
+    "zone_pursuit",
+    "tangent_graph",
+];
 
-/// The baselines that apply to `task` (SPEC §9, §10): pursuit and random always,
-/// wind-corrected pursuit with wind, the Dubins follower with the approach heading.
+/// The baselines that apply to `task` (SPEC §9, §10, §13): pursuit (named
+/// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
+/// wind, the Dubins follower with the approach heading on a single target, the route
+/// planners on a route, the zone baselines with zones.
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
+    let route = sc.route.is_some();
     BASELINES
         .into_iter()
         .filter(|&b| match b {
-            "wind_pursuit" => sc.wind.is_some(),
-            "dubins" => sc.approach.is_some(),
+            "pursuit" => !route,
+            "waypoint_pursuit" | "dubins_route" | "dubins_route_disk" => route,
+            "wind_pursuit" => sc.wind.is_some() && !route,
+            "dubins" => sc.approach.is_some() && !route,
+            "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             _ => true,
         })
         .collect()
@@ -52,10 +72,21 @@ pub fn baseline(
     seed: u64,
 ) -> Result<Option<Box<dyn Policy>>, ConfigError> {
     Ok(Some(match name {
-        "pursuit" => Box::new(PursuitPolicy::new(task)),
+        "pursuit" | "waypoint_pursuit" => {
+            if (name == "waypoint_pursuit") != task.scenario.route.is_some() {
+                return Err(ConfigError(format!(
+                    "{name} does not apply here: pursuit flies a single target, waypoint_pursuit a route (scenario.route.enabled)"
+                )));
+            }
+            Box::new(PursuitPolicy::new(task))
+        }
         "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), seed)),
         "wind_pursuit" => Box::new(WindPursuitPolicy::new(task)?),
         "dubins" => Box::new(DubinsPolicy::new(task)?),
+        "dubins_route" => Box::new(DubinsRoutePolicy::new(task, false)?),
+        "dubins_route_disk" => Box::new(DubinsRoutePolicy::new(task, true)?),
+        "zone_pursuit" => Box::new(ZonePursuitPolicy::new(task)?),
+        "tangent_graph" => Box::new(TangentGraphPolicy::new(task)?),
         _ => return Ok(None),
     }))
 }

@@ -1,4 +1,6 @@
-//! The `pursuit` baseline (SPEC §9): turn towards the target by bearing thresholds.
+//! The `pursuit` baseline (SPEC §9): turn towards the target by bearing thresholds;
+//! on a route, `waypoint_pursuit` (SPEC §13.1): the same rule on the current waypoint,
+//! which is what the observation's `D_T`, `ψ_T` describe there.
 
 use crate::policy::Policy;
 use crate::sim::observation::{bearing, Observations};
@@ -10,9 +12,11 @@ use crate::sim::task::Task;
 pub struct PursuitPolicy {
     /// Heading change of each maneuver over one decision at v0, rad.
     step_turn: Vec<f64>,
+    name: &'static str,
 }
 
 impl PursuitPolicy {
+    /// `pursuit`, or `waypoint_pursuit` on a route.
     pub fn new(task: &Task) -> PursuitPolicy {
         let step_turn = task
             .maneuvers
@@ -20,7 +24,12 @@ impl PursuitPolicy {
             .iter()
             .map(|m| m.turn_accel / task.v0 * task.dt)
             .collect();
-        PursuitPolicy { step_turn }
+        let name = if task.scenario.route.is_some() {
+            "waypoint_pursuit"
+        } else {
+            "pursuit"
+        };
+        PursuitPolicy { step_turn, name }
     }
 
     /// Action for bearing Δψ (rad, > 0 = target to the left).
@@ -45,7 +54,7 @@ impl Policy for PursuitPolicy {
     }
 
     fn name(&self) -> String {
-        "pursuit".into()
+        self.name.into()
     }
 }
 

@@ -1172,3 +1172,155 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod mission_tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::sim::mission::{Mission, Zone};
+
+    fn mission_task(f: impl Fn(&mut Config)) -> Task {
+        let mut c = Config::default();
+        f(&mut c);
+        c.validate().unwrap();
+        Task::from_config(&c)
+    }
+
+    /// A start 10 km South of the target heading North, with `mission`.
+    fn start_with(mission: Mission) -> Start {
+        let mut s = Start::at(-10_000.0, 0.0, 0.0);
+        s.cond.mission = mission;
+        s
+    }
+
+    #[test]
+    fn a_route_is_captured_in_order_with_a_bonus_and_succeeds_at_the_last_waypoint() {
+        let t = mission_task(|c| {
+            c.scenario.route.enabled = true;
+            c.scenario.route.waypoints = 2;
+            c.scenario.route.bonus = 1.0;
+        });
+        assert_eq!(t.max_steps, 2000, "max_steps scales with the waypoints");
+        let mut m = Mission {
+            n_waypoints: 2,
+            ..Mission::default()
+        };
+        m.waypoints[0] = [-5000.0, 0.0];
+        let mut b = EnvBatch::with_starts(t.clone(), 1, vec![start_with(m)]);
+        let left = t.observer.waypoints_left_at();
+        assert_eq!(b.obs_raw[0], 5000.0, "D_T of the first waypoint");
+        assert_eq!(b.obs_raw[left], 2.0);
+        let mut out = StepOut::default();
+        let mut rewards = vec![];
+        while out.finished.is_empty() {
+            b.step(&[0], &mut out);
+            rewards.push(out.reward[0] as f64);
+        }
+        // 200 m per step: inside 1 km of (−5 km, 0) after 20 steps, of the target after 45.
+        let end = out.finished[0];
+        assert_eq!((end.outcome, end.steps, end.leg), (Outcome::Success, 45, 1));
+        let shaping = 200.0 / 200.0 - 0.8;
+        assert!((rewards[18] - shaping).abs() < 1e-6);
+        assert!(
+            (rewards[19] - (shaping + 1.0)).abs() < 1e-6,
+            "the bonus at capture"
+        );
+        assert!(
+            (rewards[20] - shaping).abs() < 1e-6,
+            "no jump in the potential"
+        );
+        assert_eq!(rewards[44], 1.0);
+        // Flying past the first waypoint's disk without entering it captures nothing.
+        let mut far = m;
+        far.waypoints[0] = [-5000.0, 1100.0];
+        let mut b = EnvBatch::with_starts(t, 1, vec![start_with(far)]);
+        for _ in 0..45 {
+            b.step(&[0], &mut out);
+        }
+        assert!(out.finished.is_empty() && b.state.leg[0] == 0);
+        assert!(
+            b.state.dist[0] > 1000.0,
+            "the target disk does not count first"
+        );
+    }
+
+    #[test]
+    fn a_straight_line_through_a_zone_between_two_decisions_ends_as_entered_zone() {
+        let t = mission_task(|c| c.scenario.zones.enabled = true);
+        let mut m = Mission {
+            n_zones: 1,
+            ..Mission::default()
+        };
+        // Both decision points around it (−9.2 km and −9 km) are 100 m from its centre.
+        m.zones[0] = Zone {
+            north: -9100.0,
+            east: 0.0,
+            radius: 50.0,
+        };
+        let mut b = EnvBatch::with_starts(t.clone(), 1, vec![start_with(m)]);
+        let mut out = StepOut::default();
+        for _ in 0..4 {
+            b.step(&[0], &mut out);
+        }
+        assert!(out.finished.is_empty());
+        assert_eq!(b.obs_raw[t.observer.zones_at()], 50.0, "edge distance");
+        b.step(&[0], &mut out);
+        assert_eq!(out.finished[0].outcome, Outcome::EnteredZone);
+        assert!(out.terminated[0] && out.reward[0] == 0.0);
+        // The same zone 60 m to the side is passed by.
+        m.zones[0].east = 110.0;
+        let mut b = EnvBatch::with_starts(t, 1, vec![start_with(m)]);
+        let mut ends = vec![];
+        while ends.is_empty() {
+            b.step(&[0], &mut out);
+            ends.extend(out.finished.iter().map(|e| e.outcome));
+        }
+        assert_eq!(ends, [Outcome::Success]);
+    }
+
+    #[test]
+    fn mission_observations_name_every_field_and_encode_to_their_width() {
+        let t = mission_task(|c| {
+            c.scenario.route.enabled = true;
+            c.scenario.zones.enabled = true;
+            c.scenario.zones.count = 2;
+            c.scenario.zones.observed = 3;
+            c.observation.encoding = crate::config::Encoding::Area;
+        });
+        let o = &t.observer;
+        assert_eq!(o.raw_fields().len(), o.raw_dim());
+        assert_eq!(o.raw_dim(), 5 + 3 + 9);
+        assert_eq!(o.dim(), 5 + 4 + 12);
+        let b = EnvBatch::with_streams(t.clone(), 2, 7);
+        let raw = b.observations();
+        let row = raw.raw_row(0);
+        let s = &b.state;
+        let m = &s.cond[0].mission;
+        let (wx, wz) = m.waypoint(1);
+        let at = o.lookahead_at();
+        assert!((row[at] as f64 - (s.x[0] - wx).hypot(s.z[0] - wz)).abs() < 0.01);
+        assert_eq!(row[o.waypoints_left_at()], 3.0);
+        let z = o.zones_at();
+        let edges = [row[z] as f64, row[z + 3] as f64];
+        assert!(edges[0] <= edges[1], "nearest first");
+        assert_eq!((row[z + 6], row[z + 8]), (o.d_max as f32, 0.0), "padding");
+        assert_eq!(o.raw_ranges().len(), o.raw_dim());
+    }
+
+    #[test]
+    fn drawn_missions_keep_the_paper_stream_when_off() {
+        let plain = Task::from_config(&Config::default());
+        let starts = episode_starts_for(&plain);
+        assert!(starts.iter().all(|s| s.cond.mission.is_empty()));
+        let json = serde_json::to_string(&starts[0]).unwrap();
+        assert!(!json.contains("mission"), "{json}");
+        let route = mission_task(|c| c.scenario.route.enabled = true);
+        let s = episode_starts_for(&route);
+        let back: Start = serde_json::from_str(&serde_json::to_string(&s[0]).unwrap()).unwrap();
+        assert_eq!(back, s[0], "a mission start survives its JSON");
+    }
+
+    fn episode_starts_for(t: &Task) -> Vec<Start> {
+        crate::sim::task::episode_starts(t, 3, crate::seeding::Domain::Eval, 20)
+    }
+}

@@ -257,6 +257,38 @@ pub fn fly_segment(p: Pose, seg: Seg, len: f64, r: f64) -> Pose {
     }
 }
 
+/// Length of the shortest turn-then-straight (CS) path of radius `r` from `from` into
+/// the disk of radius `rho` around (x, z), any arrival heading, m (0 from inside it).
+///
+/// The straight part of such a path ends on the disk's edge aimed at its centre
+/// (first-order optimality for a disk goal), so per turn direction it is the arc to
+/// the heading of the tangent from the turn circle through the centre, then the
+/// tangent less ρ. A side whose turn circle holds the centre has no CS path and is
+/// skipped (the other side always has one). A feasible length, not a bound: if the
+/// arc itself crosses the disk the UAV is captured earlier. Used by the route
+/// planners (SPEC §13.1) as the cost of the last waypoint they see.
+pub fn reach_disk(from: Pose, (x, z): (f64, f64), rho: f64, r: f64) -> f64 {
+    if (x - from.x).hypot(z - from.z) <= rho {
+        return 0.0;
+    }
+    let (sp, cp) = from.psi.sin_cos();
+    let mut best = f64::INFINITY;
+    for k in [1.0, -1.0] {
+        // Turn centre: k·r along the left normal u(ψ + π/2) = (−sin ψ, −cos ψ).
+        let (dx, dz) = (x - (from.x - k * r * sp), z - (from.z - k * r * cp));
+        let delta = dx.hypot(dz);
+        if delta < r {
+            continue;
+        }
+        let beta = (-dz).atan2(dx);
+        let phi = beta + k * (r / delta).asin();
+        let arc = mod2pi(k * (phi - from.psi));
+        let tangent = (delta * delta - r * r).sqrt();
+        best = best.min(r * arc + (tangent - rho).max(0.0));
+    }
+    best
+}
+
 impl Path {
     /// Total length, m.
     pub fn length(&self) -> f64 {
@@ -512,5 +544,54 @@ mod tests {
             );
         }
         assert!(words.len() >= 4, "cases cover several words: {words:?}");
+    }
+
+    /// The closed form against a brute force over the CS family: every arc angle on
+    /// a 0.01° grid in both directions, then a straight ray until it meets the disk.
+    #[test]
+    fn reach_disk_matches_a_brute_force_over_turn_then_straight_paths() {
+        let r = 1441.0;
+        let mut worst: f64 = 0.0;
+        for (k, (x, z, psi, rho)) in [
+            (8000.0, 3000.0, 0.3, 1000.0),
+            (-6000.0, -2000.0, 0.0, 1000.0),
+            (500.0, 2500.0, 2.0, 300.0),
+            (0.0, -9000.0, 4.0, 50.0),
+            (3000.0, 0.0, 3.14, 1000.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let from = Pose {
+                x: 0.0,
+                z: 0.0,
+                psi,
+            };
+            let got = reach_disk(from, (x, z), rho, r);
+            let mut brute = f64::INFINITY;
+            for seg in [Seg::L, Seg::R] {
+                for i in 0..36_000 {
+                    let arc = TAU * i as f64 / 36_000.0;
+                    let p = fly_segment(from, seg, arc * r, r);
+                    let (ux, uz) = (p.psi.cos(), -p.psi.sin());
+                    let (qx, qz) = (x - p.x, z - p.z);
+                    let along = qx * ux + qz * uz;
+                    let off2 = qx * qx + qz * qz - along * along;
+                    if along > 0.0 && off2 <= rho * rho {
+                        let entry = along - (rho * rho - off2).max(0.0).sqrt();
+                        brute = brute.min(arc * r + entry.max(0.0));
+                    }
+                }
+            }
+            worst = worst.max((got - brute).abs());
+            assert!((got - brute).abs() < 1.0, "case {k}: {got} vs {brute}");
+        }
+        assert!(worst < 1.0);
+        let inside = Pose {
+            x: 0.0,
+            z: 0.0,
+            psi: 0.0,
+        };
+        assert_eq!(reach_disk(inside, (300.0, 0.0), 1000.0, r), 0.0);
     }
 }

@@ -13,3 +13,4 @@ pub mod observation;
 pub mod roll;
 pub mod scenario;
 pub mod task;
+pub mod zone_paths;

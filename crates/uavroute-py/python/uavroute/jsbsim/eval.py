@@ -236,7 +236,8 @@ def run_episodes(cfg_text: str, specs: list[tuple[str, str]], starts: np.ndarray
 
 
 def evaluate(policy: str, config: str | None = None, *, episodes: int | None = None,
-             seed: int | None = None, overrides: list[str] | None = None, baselines: bool = False,
+             seed: int | None = None, overrides: list[str] | None = None,
+             baselines: bool | list[str] = False,
              point_mass: bool = True, reference: bool = True,
              reference_cache: str | os.PathLike[str] | None = "runs/.reference-cache",
              jobs: int | None = None, heading: str = "track", quiet: bool = True) -> dict[str, Any]:
@@ -263,7 +264,11 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     specs = [("jsbsim", policy)]
     names = [name]
     if baselines:
-        for b in uavroute.baselines(cfg):
+        task_baselines = uavroute.baselines(cfg)
+        chosen = task_baselines if baselines is True else list(baselines)
+        for b in chosen:
+            if b not in task_baselines:
+                raise ValueError(f"--baselines {b}: not a baseline of this task (its baselines: {', '.join(task_baselines)})")
             if b == policy:
                 notes.append(f"--baselines: {b} is the policy; flown once")
                 continue
@@ -336,8 +341,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--config", help="YAML config of the task (baselines; an exported policy flies its sidecar's)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                     help="config override, as uavroute eval --set (repeatable)")
-    ap.add_argument("--baselines", action="store_true",
-                    help="also fly every baseline of the task in JSBSim on the same episodes, paired with the policy")
+    ap.add_argument("--baselines", nargs="*", metavar="NAME",
+                    help="also fly baselines of the task in JSBSim on the same episodes, paired with the policy: "
+                         "the ones named, or every one without a name (e.g. --baselines pursuit)")
     ap.add_argument("--no-point-mass", action="store_true",
                     help="leave out the column of the policy flown in the point mass on the same episodes")
     ap.add_argument("--no-reference", action="store_true", help="skip the point-mass minimum-time reference")
@@ -353,7 +359,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     doc = evaluate(
         args.policy, args.config, episodes=args.episodes, seed=args.seed, overrides=args.overrides,
-        baselines=args.baselines, point_mass=not args.no_point_mass, reference=not args.no_reference,
+        baselines=False if args.baselines is None else (args.baselines or True), point_mass=not args.no_point_mass, reference=not args.no_reference,
         reference_cache=args.reference_cache, jobs=args.jobs, heading=args.heading, quiet=args.quiet,
     )
     for note in doc["notes"]:

@@ -1,0 +1,21 @@
+# Waypoint routes (SPEC §13.1, docs/scenarios.md): three waypoints per episode, legs
+# 5–15 km, the route turning 0–150° at each waypoint but the last, which is the
+# target at the centre of the area. A waypoint counts inside its capture radius
+# (env.d_min) at a decision; the episode succeeds at the last one. The critic sees
+# the current waypoint, the next one and how many are left.
+# Keys not listed take configs/default.yaml's values.
+scenario:
+  route:
+    enabled: true
+    waypoints: 3
+    leg_m: [5000.0, 15000.0]
+    turn_deg: [0.0, 150.0]
+    capture_m: null
+    lookahead: 1
+    bonus: 1.0
+
+observation:
+  encoding: area          # the walls matter on a route that runs near them
+
+training:
+  heldout_every: 100

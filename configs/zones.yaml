@@ -1,0 +1,17 @@
+# No-fly zones (SPEC §13.2, docs/scenarios.md): three circular zones per episode,
+# radius 2–5 km, none covering the start or the target's disk. Entering one anywhere
+# along the flown arc ends the episode as a failure (entered_zone). The critic sees
+# the three nearest zones.
+# Keys not listed take configs/default.yaml's values.
+scenario:
+  zones:
+    enabled: true
+    count: 3
+    radius_m: [2000.0, 5000.0]
+    observed: 3
+
+observation:
+  encoding: area
+
+training:
+  heldout_every: 100
