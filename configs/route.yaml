@@ -17,5 +17,16 @@ scenario:
 observation:
   encoding: area          # the walls matter on a route that runs near them
 
+agent:
+  hidden: [256, 256]
+  lr_decay_steps: 240000  # ~6000 route episodes of gradient steps
+  n_step: 3               # a waypoint's turn is prepared long before it: n-step targets
+                          # carry its cost back faster (as for the approach heading)
+
+replay:
+  capacity: 100000
+
 training:
+  episodes: 6000
   heldout_every: 100
+  best_by: success_then_steps   # completions, then the fewest decisions among equal ones

@@ -13,5 +13,15 @@ scenario:
 observation:
   encoding: area
 
+agent:
+  hidden: [256, 256]
+  lr_decay_steps: 240000  # ~6000 episodes of gradient steps
+  n_step: 3               # a detour around a zone starts long before the zone
+
+replay:
+  capacity: 100000
+
 training:
+  episodes: 6000
   heldout_every: 100
+  best_by: success_then_steps   # successes, then the fewest decisions among equal ones

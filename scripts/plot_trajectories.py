@@ -6,7 +6,9 @@
 Top row: the path in the East-North plane (East right, North up), coloured by maneuver,
 with the start (red dot), the target (green dot) and its D_min circle (blue dashes);
 with the approach scenario the required arrival heading psi_f as a green arrow at the
-target, with wind the wind as a black arrow in the corner (labelled with its speed).
+target, with wind the wind as a black arrow in the corner (labelled with its speed); on
+a route the waypoints (numbered) and their capture circles, with no-fly zones the zones
+(red discs).
 Bottom row: the reward of every step. Writes <out>.png and <out>.svg.
 """
 import argparse
@@ -24,6 +26,15 @@ COLORS = ["tab:gray", "tab:red", "tab:blue", "tab:orange", "tab:cyan", "tab:purp
 def east_north(psi):
     """Unit vector of heading psi (from North, positive West) in the (East, North) plot."""
     return -np.sin(psi), np.cos(psi)
+
+
+def draw_mission(ax, e):
+    """The episode's waypoints with capture circles, and its no-fly zones."""
+    for k, (north, east) in enumerate(e.get("waypoints") or []):
+        ax.add_patch(plt.Circle((east / 1000, north / 1000), e["capture"] / 1000, fill=False, ls="--", color="blue"))
+        ax.annotate(str(k + 1), (east / 1000, north / 1000), color="blue", ha="center", va="center", fontsize=9)
+    for north, east, radius in e.get("zones") or []:
+        ax.add_patch(plt.Circle((east / 1000, north / 1000), radius / 1000, color="red", alpha=0.25))
 
 
 def draw_scenario(ax, e, span_km):
@@ -90,6 +101,7 @@ def main():
         ax.add_patch(circle)
         span = max(np.ptp(east), np.ptp(north), 2 * doc["d_min"]) / 1000
         draw_scenario(ax, e, span)
+        draw_mission(ax, e)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("East (km)")
         ax.set_ylabel("North (km)")

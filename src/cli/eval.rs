@@ -86,7 +86,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     cfg.validate()?;
     let task = Task::from_config(&cfg);
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
-    let refs = if a.no_reference {
+    let refs = if a.no_reference || !reference::exists(&task) {
         None
     } else {
         Some(cached_reference(&cfg, &task, &starts))

@@ -331,7 +331,7 @@ impl Batch {
 
     /// Column names of a start row (`episode_starts`, `reset(starts=…)`).
     #[getter(start_fields)]
-    fn start_fields_py(&self) -> Vec<&'static str> {
+    fn start_fields_py(&self) -> Vec<String> {
         start_fields(&self.env.task)
     }
 

@@ -46,15 +46,33 @@ pub fn parse_domain(name: &str) -> PyResult<Domain> {
     }
 }
 
-/// Columns of a start row: the pose, then what the scenarios draw per episode.
-pub fn start_fields(task: &Task) -> Vec<&'static str> {
+/// Columns of a start row: the pose, then what the scenarios draw per episode — on a
+/// route the waypoints before the last (which is the target at the origin), with
+/// zones each zone's centre and radius.
+pub fn start_fields(task: &Task) -> Vec<String> {
     let sc = &task.scenario;
-    let mut f = vec!["north_m", "east_m", "heading_rad"];
+    let mut f: Vec<String> = ["north_m", "east_m", "heading_rad"]
+        .map(String::from)
+        .to_vec();
     if sc.approach.is_some() {
-        f.push("psi_f_rad");
+        f.push("psi_f_rad".into());
     }
     if sc.wind.is_some() {
-        f.extend(["wind_mps", "wind_dir_rad"]);
+        f.extend(["wind_mps".into(), "wind_dir_rad".into()]);
+    }
+    if let Some(r) = sc.route {
+        for k in 1..r.waypoints {
+            f.extend([format!("wp{k}_north_m"), format!("wp{k}_east_m")]);
+        }
+    }
+    if let Some(z) = sc.zones {
+        for k in 1..=z.count {
+            f.extend([
+                format!("zone{k}_north_m"),
+                format!("zone{k}_east_m"),
+                format!("zone{k}_radius_m"),
+            ]);
+        }
     }
     f
 }
@@ -69,7 +87,50 @@ pub fn start_row(task: &Task, s: &Start) -> Vec<f64> {
     if sc.wind.is_some() {
         row.extend([s.cond.wind_speed, s.cond.wind_dir]);
     }
+    let m = &s.cond.mission;
+    if let Some(r) = sc.route {
+        for k in 0..r.waypoints - 1 {
+            row.extend(m.waypoints[k]);
+        }
+    }
+    if sc.zones.is_some() {
+        for z in m.zones() {
+            row.extend([z.north, z.east, z.radius]);
+        }
+    }
     row
+}
+
+/// Reads the mission columns of a start row from `row[k..]` into `s` (checked: radii
+/// positive; the rest is the caller's geometry).
+fn mission_of(task: &Task, row: &[f64], mut k: usize, s: &mut Start, i: usize) -> PyResult<()> {
+    let m = &mut s.cond.mission;
+    if let Some(r) = task.scenario.route {
+        m.n_waypoints = r.waypoints as u8;
+        for w in 0..r.waypoints - 1 {
+            m.waypoints[w] = [row[k], row[k + 1]];
+            k += 2;
+        }
+    }
+    if let Some(z) = task.scenario.zones {
+        m.n_zones = z.count as u8;
+        for j in 0..z.count {
+            if row[k + 2] <= 0.0 {
+                return Err(PyValueError::new_err(format!(
+                    "start {i}: zone{}_radius_m = {} must be > 0",
+                    j + 1,
+                    row[k + 2]
+                )));
+            }
+            m.zones[j] = uavroute_sim::sim::mission::Zone {
+                north: row[k],
+                east: row[k + 1],
+                radius: row[k + 2],
+            };
+            k += 3;
+        }
+    }
+    Ok(())
 }
 
 /// Checks that `starts` is `(n, len(start_fields))` (any `n` when `n` is None).
@@ -119,7 +180,9 @@ pub fn start_of(task: &Task, starts: &PyReadonlyArray2<f64>, i: usize) -> PyResu
         }
         s.cond.wind_speed = row[k];
         s.cond.wind_dir = row[k + 1];
+        k += 2;
     }
+    mission_of(task, &row, k, &mut s, i)?;
     Ok(s)
 }
 

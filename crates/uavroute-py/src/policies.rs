@@ -139,7 +139,8 @@ pub fn evaluate<'py>(
     make_baseline(policy, &task, cfg.eval.seed)?;
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
     let (rep, ends, refs) = py.detach(|| -> PyResult<_> {
-        let refs = reference.then(|| reference_of(&cfg, &task, &starts, cache_dir.as_ref()));
+        let refs = (reference && reference::exists(&task))
+            .then(|| reference_of(&cfg, &task, &starts, cache_dir.as_ref()));
         let mut p = make_baseline(policy, &task, cfg.eval.seed)?;
         let r = rollout::run(&task, p.as_mut(), starts.clone(), cfg.eval.num_envs, &[])
             .map_err(|e| PyRuntimeError::new_err(format!("{e:#}")))?;

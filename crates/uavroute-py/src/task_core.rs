@@ -368,7 +368,7 @@ impl TaskCore {
 
     /// Columns of a start row (`start_row` of `observe` and `reward_and_outcome`).
     #[getter(start_fields)]
-    fn start_fields_py(&self) -> Vec<&'static str> {
+    fn start_fields_py(&self) -> Vec<String> {
         start_fields(&self.task)
     }
 

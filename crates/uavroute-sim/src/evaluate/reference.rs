@@ -324,6 +324,13 @@ impl Reference {
     }
 }
 
+/// False for the tasks without a reference: a route with zones or with an approach
+/// heading ([`crate::evaluate::mission_reference`]); their reports leave it out.
+pub fn exists(task: &Task) -> bool {
+    let sc = &task.scenario;
+    sc.route.is_none() || (sc.zones.is_none() && sc.approach.is_none())
+}
+
 /// Reference times of every start (None where no path can win): on a route the disk
 /// planner's path, with zones the bound where a baseline wins
 /// ([`crate::evaluate::mission_reference`]), with the approach scenario the approach

@@ -140,6 +140,11 @@ pub fn trajectories_json(
                 "episode": i, "outcome": e.outcome.name(), "steps": e.steps, "return": e.ret,
                 "psi_f": task.scenario.approach.map(|_| c.psi_f),
                 "wind": task.scenario.wind.map(|_| [c.wind_speed, c.wind_dir]),
+                "waypoints": task.scenario.route.map(|_| c.mission.waypoints().to_vec()),
+                "capture": task.scenario.route.map(|r| r.capture),
+                "zones": task.scenario.zones.map(|_| {
+                    c.mission.zones().iter().map(|z| [z.north, z.east, z.radius]).collect::<Vec<_>>()
+                }),
                 "reference_s": reference.and_then(|r| r[i]),
                 "points": roll.trajectories.get(&i),
             })
