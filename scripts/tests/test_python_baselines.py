@@ -15,6 +15,8 @@ CONFIGS = {
     "default": (None, ["pursuit", "random"]),
     "wind": ("configs/wind.yaml", ["pursuit", "random", "wind_pursuit"]),
     "approach": ("configs/approach.yaml", ["pursuit", "random", "dubins"]),
+    "route": ("configs/route.yaml", ["waypoint_pursuit", "random", "dubins_route", "dubins_route_disk"]),
+    "zones": ("configs/zones.yaml", ["pursuit", "random", "zone_pursuit", "tangent_graph"]),
 }
 # Timing and the pairing with the evaluated policy are the binary's alone.
 NOT_COMPARED = {"latency", "paired"}
@@ -29,19 +31,19 @@ def cli_eval(tmp_path, config, *args):
 
 @pytest.fixture(scope="module", params=sorted(CONFIGS))
 def case(request, tmp_path_factory):
-    """(config path or None, expected baselines, eval.json of `eval --policy pursuit
-    --baselines`, reference cache folder for the Python side)."""
+    """(config path or None, expected baselines, eval.json of `eval --policy <the first
+    baseline> --baselines`, reference cache folder for the Python side)."""
     name = request.param
     config, expected = CONFIGS[name]
     tmp = tmp_path_factory.mktemp(f"eval-{name}")
-    doc = cli_eval(tmp, config, "--policy", "pursuit", "--baselines")
+    doc = cli_eval(tmp, config, "--policy", expected[0], "--baselines")
     return (None if config is None else ROOT / config), expected, doc, tmp / "reference-cache"
 
 
 def test_every_report_equals_uavroute_eval(case):
     config, expected, doc, cache = case
     assert uavroute.baselines(config) == expected
-    assert [r["policy"] for r in doc["reports"]] == ["pursuit", *expected]
+    assert [r["policy"] for r in doc["reports"]] == [expected[0], *expected]
     for want in doc["reports"]:
         got = uavroute.evaluate(want["policy"], config, episodes=N, cache_dir=cache)
         keys = set(want) - NOT_COMPARED
@@ -68,13 +70,16 @@ def test_every_report_equals_uavroute_eval(case):
         dt = uavroute.make_env(config)._core.task["dt_s"]
         ratio = steps[won] * dt / ref[won]
         assert ratio.mean() == pytest.approx(want["reference"]["time_ratio"]["mean"], rel=1e-12)
-        assert int((ratio < 1 - 1e-9).sum()) == want["reference"]["faster_than_reference"] == 0
+        faster = int((ratio < 1 - 1e-9).sum())
+        assert faster == want["reference"]["faster_than_reference"]
+        # Only a route's reference (a feasible path, not a bound) may be beaten.
+        assert faster == 0 or want["reference"]["feasible_only"]
         assert got["starts"].shape == (N, len(got["start_fields"]))
 
 
 def test_reference_times_are_the_evaluation_references(case):
-    config, _, doc, cache = case
-    got = uavroute.evaluate("pursuit", config, episodes=N, cache_dir=cache)
+    config, expected, doc, cache = case
+    got = uavroute.evaluate(expected[0], config, episodes=N, cache_dir=cache)
     # Computed afresh (no cache) on a prefix: episode j's start depends on j alone.
     fresh = uavroute.reference_times(config, episodes=200)
     assert fresh.dtype == np.float64 and fresh.shape == (200,)
@@ -88,7 +93,8 @@ def test_reference_times_are_the_evaluation_references(case):
 
 @pytest.mark.parametrize(
     "name, config",
-    [("pursuit", None), ("random", None), ("wind_pursuit", "configs/wind.yaml"), ("dubins", "configs/approach.yaml")],
+    [("pursuit", None), ("random", None), ("wind_pursuit", "configs/wind.yaml"), ("dubins", "configs/approach.yaml"),
+     ("dubins_route_disk", "configs/route.yaml"), ("tangent_graph", "configs/zones.yaml")],
 )
 def test_the_policy_step_by_step_flies_the_evaluated_episodes(name, config):
     """A BaselinePolicy on a vector env's raw observations, one env per evaluation

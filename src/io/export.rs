@@ -98,6 +98,20 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
             if o.roll {
                 row.extend(&scenario[3..]);
             }
+            if o.waypoints > 0 {
+                for j in 0..o.lookahead {
+                    row.extend([5000.0 + 700.0 * f + j as f32, (0.9 * f) % 6.0 - 3.0]);
+                }
+                row.push(1.0 + (i % o.waypoints) as f32);
+            }
+            for j in 0..o.zones {
+                let g = f + j as f32;
+                row.extend([
+                    300.0 + 450.0 * g,
+                    (1.3 * g) % 6.0 - 3.0,
+                    2000.0 + 150.0 * j as f32,
+                ]);
+            }
             row
         })
         .collect();
