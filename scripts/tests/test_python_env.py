@@ -384,3 +384,35 @@ def test_bad_actions_raise_and_leave_the_env_usable():
     with pytest.raises(ValueError, match="finite"):
         vec.reset(options={"starts": np.full((4, 3), np.nan)})
     assert_same(vec.step(a), vtwin.step(a), "after bad resets")
+
+
+MISSIONS = dict(scenario__route__enabled=True, scenario__zones__enabled=True, observation__encoding="area")
+
+
+def test_mission_envs_pass_the_checker_and_their_start_rows_round_trip():
+    env = uavroute.make_env(**MISSIONS)
+    check_env(env, skip_render_check=True)
+    assert env.raw_fields[5:] == ["wp1_d_m", "wp1_psi_t_rad", "waypoints_left",
+                                  *[f"zone{k}_{f}" for k in (1, 2, 3) for f in ("edge_m", "psi_t_rad", "radius_m")]]
+    assert env.observation_space.shape == (5 + 4 + 12,)
+    vec = uavroute.make_vec_env(8, **MISSIONS)
+    assert vec.start_fields[3:] == ["wp1_north_m", "wp1_east_m", "wp2_north_m", "wp2_east_m",
+                                    *[f"zone{k}_{f}" for k in (1, 2, 3) for f in ("north_m", "east_m", "radius_m")]]
+    starts = vec.episode_starts(8)
+    assert starts.shape == (8, 3 + 4 + 9)
+    # The drawn episodes given back as start rows fly the same first observations.
+    a, _ = vec.reset(options={"starts": starts})
+    b, _ = uavroute.make_vec_env(8, **MISSIONS).reset(options={"starts": starts})
+    np.testing.assert_array_equal(a, b)
+
+
+def test_a_python_episode_into_a_zone_ends_as_entered_zone():
+    env = uavroute.make_env(scenario__zones__enabled=True, scenario__zones__count=1)
+    assert uavroute.OUTCOMES[-1] == "entered_zone"
+    # 10 km South heading North; a 50 m zone whose centre lies between two decisions.
+    env.reset(options={"start": (-10000.0, 0.0, 0.0, -9100.0, 0.0, 50.0)})
+    for k in range(1, 6):
+        _, reward, terminated, truncated, info = env.step(env.action_names.index("level"))
+        if terminated:
+            break
+    assert (k, info["outcome"], reward) == (5, "entered_zone", 0.0)

@@ -362,7 +362,7 @@ impl Batch {
 
     /// Names of the encoded observation's entries (the critic's input), in order.
     #[getter]
-    fn obs_fields(&self) -> Vec<&'static str> {
+    fn obs_fields(&self) -> Vec<String> {
         obs_fields(&self.env.task)
     }
 

@@ -197,8 +197,26 @@ pub fn starts_of(task: &Task, starts: &PyReadonlyArray2<f64>) -> PyResult<Vec<St
 
 /// Names of the encoded observation's entries (the critic's input), in order, as
 /// [`uavroute_sim::sim::observation::Observer::encode`] writes them.
-pub fn obs_fields(task: &Task) -> Vec<&'static str> {
+pub fn obs_fields(task: &Task) -> Vec<String> {
     let o = &task.observer;
+    let mut f: Vec<String> = base_obs_fields(o).into_iter().map(String::from).collect();
+    for k in 1..=o.lookahead {
+        f.extend(["d_norm", "sin_dpsi", "cos_dpsi"].map(|x| format!("wp{k}_{x}")));
+    }
+    if o.waypoints > 0 {
+        f.push("waypoints_left_share".into());
+    }
+    for k in 1..=o.zones {
+        f.extend(
+            ["edge_norm", "sin_dpsi", "cos_dpsi", "radius_norm"].map(|x| format!("zone{k}_{x}")),
+        );
+    }
+    debug_assert_eq!(f.len(), o.dim());
+    f
+}
+
+/// The encoded fields before the mission ones.
+fn base_obs_fields(o: &uavroute_sim::sim::observation::Observer) -> Vec<&'static str> {
     let mut f = match o.encoding {
         Encoding::Paper => vec!["d_t_norm", "psi_t_turns", "psi_turns"],
         Encoding::Relative => vec!["d_t_norm", "sin_dpsi", "cos_dpsi"],
@@ -224,7 +242,6 @@ pub fn obs_fields(task: &Task) -> Vec<&'static str> {
     if o.roll_observed {
         f.extend(["bank_norm", "roll_rate_norm"]);
     }
-    debug_assert_eq!(f.len(), o.dim());
     f
 }
 
@@ -254,7 +271,10 @@ pub fn bounds(task: &Task) -> Bounds {
     } else {
         f64::INFINITY
     };
+    // From the centre, or (on a route, to a zone) between two points of the area.
     let d = p.hypot(p);
+    let far = 2.0 * d;
+    let d = if o.waypoints > 0 { far } else { d };
     let area = o.encoding == Encoding::Area;
     let mut raw_low = vec![0.0, 0.0, 0.0];
     let mut raw_high = vec![d, TAU, TAU];
@@ -299,6 +319,27 @@ pub fn bounds(task: &Task) -> Bounds {
         let rn = rate / FRAC_PI_2;
         low.extend([-1.0, -rn]);
         high.extend([1.0, rn]);
+    }
+    if o.waypoints > 0 {
+        for _ in 0..o.lookahead {
+            raw_low.extend([0.0, 0.0]);
+            raw_high.extend([d, TAU]);
+            low.extend([0.0, -1.0, -1.0]);
+            high.extend([dn, 1.0, 1.0]);
+        }
+        raw_low.push(1.0);
+        raw_high.push(o.waypoints as f64);
+        low.push(1.0 / o.waypoints as f64);
+        high.push(1.0);
+    }
+    // The edge distance is negative in the observation that ends an episode inside a
+    // zone (at most one radius).
+    let r_max = task.scenario.zones.map_or(0.0, |z| z.radius[1]);
+    for _ in 0..o.zones {
+        raw_low.extend([-r_max, 0.0, 0.0]);
+        raw_high.extend([far, TAU, r_max]);
+        low.extend([-r_max / o.half, -1.0, -1.0, 0.0]);
+        high.extend([far / o.half, 1.0, 1.0, r_max / o.half]);
     }
     debug_assert_eq!((low.len(), raw_low.len()), (o.dim(), o.raw_dim()));
     Bounds {

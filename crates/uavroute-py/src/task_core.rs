@@ -362,7 +362,7 @@ impl TaskCore {
 
     /// Names of the encoded observation's entries, in order.
     #[getter]
-    fn obs_fields(&self) -> Vec<&'static str> {
+    fn obs_fields(&self) -> Vec<String> {
         obs_fields(&self.task)
     }
 
