@@ -29,6 +29,12 @@ pub const POLICY_MEANING_KEYS: &[&str] = &[
     "scenario.approach.enabled",
     "scenario.wind.enabled",
     "scenario.wind.observed",
+    "scenario.roll.enabled",
+    "scenario.roll.observed",
+    "scenario.route.enabled",
+    "scenario.route.lookahead",
+    "scenario.zones.enabled",
+    "scenario.zones.observed",
 ];
 
 /// The learned policy's own config with the caller's `--set` overrides, refusing those
