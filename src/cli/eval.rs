@@ -22,7 +22,9 @@ pub struct EvalArgs {
     pub cfg: ConfigArgs,
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
     /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind),
-    /// `dubins` (tasks with an approach heading).
+    /// `dubins` (tasks with an approach heading); on a route `waypoint_pursuit`,
+    /// `dubins_route`, `dubins_route_disk`; with no-fly zones `zone_pursuit`,
+    /// `tangent_graph`.
     #[arg(long)]
     pub policy: String,
     /// Episodes (default: eval.episodes).
@@ -32,7 +34,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Also evaluate every baseline that applies to the task on the same episodes
-    /// (pursuit and random; wind_pursuit with wind; dubins with an approach heading),
+    /// (pursuit and random; wind_pursuit with wind; dubins with an approach heading;
+    /// the route planners on a route, the zone baselines with zones),
     /// each compared with the policy episode by episode (McNemar's exact test).
     #[arg(long)]
     pub baselines: bool,

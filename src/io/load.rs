@@ -32,6 +32,7 @@ pub const POLICY_MEANING_KEYS: &[&str] = &[
     "scenario.roll.enabled",
     "scenario.roll.observed",
     "scenario.route.enabled",
+    "scenario.route.waypoints",
     "scenario.route.lookahead",
     "scenario.zones.enabled",
     "scenario.zones.observed",

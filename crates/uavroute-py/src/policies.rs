@@ -100,6 +100,11 @@ pub fn reference_times<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
     let task = Task::from_config(&cfg);
+    if !reference::exists(&task) {
+        return Err(PyValueError::new_err(
+            "this task has no reference (missions in wind, a route with zones, an approach heading with a mission): evaluate without one",
+        ));
+    }
     let list = match &starts {
         Some(s) => {
             if cache_dir.is_some() {

@@ -109,6 +109,15 @@ impl Config {
                     r.leg_m[0] / 2.0
                 )));
             }
+            // A straight route of the shortest legs fits along an axis: the backwards
+            // draw then always has routes to find (else it would redraw for ever).
+            let room = half - cap;
+            if r.waypoints as f64 * r.leg_m[0] > room {
+                return Err(bad(format!(
+                    "scenario.route.waypoints × scenario.route.leg_m[0] = {} × {} m exceeds the room of the area ({room} m = env.area_size / 2 − capture radius): fewer waypoints, shorter legs or a larger area",
+                    r.waypoints, r.leg_m[0]
+                )));
+            }
             count("scenario.route.lookahead", r.lookahead, 0, r.waypoints - 1)?;
             finite("scenario.route.bonus", r.bonus)?;
             if self.env.near_start_fraction > 0.0 || self.env.edge_start_fraction > 0.0 {
@@ -125,7 +134,14 @@ impl Config {
         if z.enabled {
             count("scenario.zones.count", z.count, 1, MAX_ZONES)?;
             count("scenario.zones.observed", z.observed, 1, MAX_ZONES)?;
-            range("scenario.zones.radius_m", z.radius_m, 1.0, half / 2.0)?;
+            // Start and waypoints (at most 9 disks of radius r + capture) then cover
+            // less than the area, so every draw has centres to find.
+            let cap = if r.enabled {
+                self.capture_radius()
+            } else {
+                self.env.d_min
+            };
+            range("scenario.zones.radius_m", z.radius_m, 1.0, half / 4.0 - cap)?;
             if self.scenario.roll.enabled {
                 return Err(bad(
                     "scenario.zones with scenario.roll is not supported yet (the zone test follows exact level arcs): turn one of them off",

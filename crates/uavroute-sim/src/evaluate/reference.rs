@@ -324,11 +324,15 @@ impl Reference {
     }
 }
 
-/// False for the tasks without a reference: a route with zones or with an approach
-/// heading ([`crate::evaluate::mission_reference`]); their reports leave it out.
+/// False for the tasks without a reference: missions in wind, a route with zones or
+/// with an approach heading, zones with an approach heading (the mission references
+/// are calm-air and single-goal: [`crate::evaluate::mission_reference`]); their
+/// reports leave it out.
 pub fn exists(task: &Task) -> bool {
     let sc = &task.scenario;
-    sc.route.is_none() || (sc.zones.is_none() && sc.approach.is_none())
+    let mission = sc.route.is_some() || sc.zones.is_some();
+    !(mission && (sc.wind.is_some() || sc.approach.is_some()))
+        && !(sc.route.is_some() && sc.zones.is_some())
 }
 
 /// Reference times of every start (None where no path can win): on a route the disk

@@ -75,6 +75,10 @@ pub struct RefGap {
     /// The reference is a feasible path, not a lower bound (routes, SPEC §13.1): a
     /// policy may beat it, and `faster_than_reference` counts how often.
     pub feasible_only: bool,
+    /// "Winnable" means that some baseline wins the episode (zones, SPEC §13.2), so
+    /// `wins_on_unwinnable` counts the wins no baseline has, not reference errors.
+    #[serde(default)]
+    pub winnable_by_baselines: bool,
 }
 
 /// Decision cost of the policy.
@@ -203,6 +207,7 @@ pub fn report_for(
     let mut rep = report(policy, ends, task.dt, reference);
     if let Some(g) = rep.reference.as_mut() {
         g.feasible_only = task.scenario.route.is_some();
+        g.winnable_by_baselines = task.scenario.zones.is_some();
     }
     rep
 }
@@ -253,6 +258,7 @@ pub fn report(
             // Decision times are whole steps, the reference's continuous: 1e-9 of slack.
             faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
             feasible_only: false,
+            winnable_by_baselines: false,
             time_ratio: dist(ratios),
             time_ratio_floor: (!floors.is_empty())
                 .then(|| floors.iter().sum::<f64>() / floors.len() as f64),
@@ -358,13 +364,17 @@ pub fn table(reports: &[Report]) -> String {
     add("reference failures", &|r| {
         r.reference
             .as_ref()
-            .map(|g| match g.feasible_only {
-                false => format!(
-                    "{} won unwinnable, {} faster",
+            .map(|g| match (g.feasible_only, g.winnable_by_baselines) {
+                (true, _) => format!(
+                    "{} won unwinnable; {} faster (feasible path, not a bound)",
                     g.wins_on_unwinnable, g.faster_than_reference
                 ),
-                true => format!(
-                    "{} won unwinnable; {} faster (feasible path, not a bound)",
+                (false, true) => format!(
+                    "{} wins no baseline has; {} faster",
+                    g.wins_on_unwinnable, g.faster_than_reference
+                ),
+                (false, false) => format!(
+                    "{} won unwinnable, {} faster",
                     g.wins_on_unwinnable, g.faster_than_reference
                 ),
             })

@@ -493,12 +493,11 @@ impl EnvBatch {
             &s.cond[i],
         );
         let mut r = t.reward(outcome, togo_prev, s.togo[i]);
-        if t.captures(s.leg[i], d) {
+        // A decision that fails (walls, a zone) captures nothing.
+        if t.captures(s.leg[i], d) && matches!(outcome, None | Some(Outcome::Timeout)) {
             // The progress towards the captured waypoint is paid, then the bonus; the
             // potential restarts at the next waypoint (SPEC §13.1).
-            if matches!(outcome, None | Some(Outcome::Timeout)) {
-                r += t.scenario.route.map_or(0.0, |route| route.bonus);
-            }
+            r += t.scenario.route.map_or(0.0, |route| route.bonus);
             s.leg[i] += 1;
             let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
             s.dist[i] = (s.x[i] - gx).hypot(s.z[i] - gz);

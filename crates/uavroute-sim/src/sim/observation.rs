@@ -403,8 +403,8 @@ impl Observer {
                 }
                 f if f.starts_with("wp") => format!("[0, {}] m", self.d_max),
                 f if f.ends_with("_edge_m") => format!(
-                    "distance to the zone's edge, m, [0, {}] ({} for a missing zone)",
-                    self.d_max, self.d_max
+                    "distance to the zone's edge, m, up to {} for a missing zone (negative only in the observation that ends an episode inside the zone)",
+                    self.d_max
                 ),
                 f if f.ends_with("_radius_m") => "zone radius, m (0 for a missing zone)".into(),
                 _ => format!("[-{h}, {h}] m (inside the area)", h = self.half),

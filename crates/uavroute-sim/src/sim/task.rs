@@ -137,7 +137,7 @@ impl Task {
             half: e.area_size / 2.0,
             d_min: e.d_min,
             goal_radius: scenario.route.map_or(e.d_min, |r| r.capture),
-            max_steps: e.max_steps * legs,
+            max_steps: e.max_steps.saturating_mul(legs),
             dt: e.dt,
             substeps: e.substeps,
             integrator: e.integrator,
