@@ -191,6 +191,16 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     assert all(0 <= a - b <= 3 for a, b in zip(jsb_steps, got["steps"])), (jsb_steps, got["steps"])
 
 
+def test_named_baselines_are_the_only_ones_flown_and_unknown_ones_are_refused(jsb, tmp_path):
+    from uavroute.jsbsim import eval as jeval
+
+    with pytest.raises(ValueError, match="dubins_route: not a baseline of this task"):
+        jeval.evaluate("pursuit", episodes=1, jobs=1, baselines=["dubins_route"], reference=False)
+    doc = jeval.evaluate("random", episodes=1, jobs=1, baselines=["pursuit"], reference=False,
+                         point_mass=False)
+    assert [r["policy"] for r in doc["reports"]] == ["random", "pursuit"]
+
+
 def test_eval_cli_flies_an_exported_policy_and_writes_the_report(jsb, tmp_path):
     pytest.importorskip("torch")
     out = tmp_path / "eval.json"

@@ -69,6 +69,9 @@ def test_every_report_equals_uavroute_eval(case):
         won = wins & winnable
         dt = uavroute.make_env(config)._core.task["dt_s"]
         ratio = steps[won] * dt / ref[won]
+        if not won.any():  # random completes no route
+            assert want["reference"]["time_ratio"] is None
+            continue
         assert ratio.mean() == pytest.approx(want["reference"]["time_ratio"]["mean"], rel=1e-12)
         faster = int((ratio < 1 - 1e-9).sum())
         assert faster == want["reference"]["faster_than_reference"]
@@ -199,7 +202,11 @@ def test_bad_names_and_inputs_say_what_to_give():
         p.act(np.zeros((2, 3), np.float32), np.zeros(3, np.uint32))
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
-    assert uavroute.BASELINES == ("pursuit", "random", "wind_pursuit", "dubins")
-    assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == list(uavroute.BASELINES)
+    assert uavroute.BASELINES == ("pursuit", "waypoint_pursuit", "random", "wind_pursuit", "dubins",
+                                  "dubins_route", "dubins_route_disk", "zone_pursuit", "tangent_graph")
+    assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == [
+        "pursuit", "random", "wind_pursuit", "dubins"]
+    assert uavroute.baselines(scenario__route__enabled=True, scenario__zones__enabled=True) == [
+        "waypoint_pursuit", "random", "dubins_route", "dubins_route_disk", "zone_pursuit", "tangent_graph"]
     # 5 km South of the target heading North: straight to the 1 km disk at 200 m/s.
     assert uavroute.reference_times(starts=[[-5000.0, 0.0, 0.0]])[0] == pytest.approx(20.0, abs=1e-9)
