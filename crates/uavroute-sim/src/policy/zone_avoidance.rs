@@ -6,6 +6,7 @@
 
 use crate::config::ConfigError;
 use crate::policy::{Policy, PursuitPolicy};
+use crate::sim::mission::segment_distance;
 use crate::sim::observation::{bearing, Observations};
 use crate::sim::task::Task;
 use crate::sim::zone_paths::{shortest_path, Circle};
@@ -88,7 +89,7 @@ impl ZonePursuitPolicy {
                 r: c.r + margin,
                 ..c
             })
-            .find(|c| blocks((0.0, 0.0), goal, c));
+            .find(|c| segment_distance((c.x, c.z), (0.0, 0.0), goal) < c.r);
         let Some(c) = blocking else {
             return psi_t;
         };
@@ -106,18 +107,6 @@ impl ZonePursuitPolicy {
             b
         }
     }
-}
-
-/// True when the segment a→b passes strictly inside `c`.
-fn blocks(a: (f64, f64), b: (f64, f64), c: &Circle) -> bool {
-    let (dx, dz) = (b.0 - a.0, b.1 - a.1);
-    let len2 = dx * dx + dz * dz;
-    let t = if len2 > 0.0 {
-        (((c.x - a.0) * dx + (c.z - a.1) * dz) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a.0 + t * dx - c.x).hypot(a.1 + t * dz - c.z) < c.r
 }
 
 impl Policy for ZonePursuitPolicy {

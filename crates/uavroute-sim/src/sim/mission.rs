@@ -204,6 +204,19 @@ impl Mission {
     }
 }
 
+/// Distance from point `p` to the segment a→b (all (North, East), m): the zone test,
+/// the tangent graph's collision test and `zone_pursuit`'s line-of-sight test.
+pub fn segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dz) = (b.0 - a.0, b.1 - a.1);
+    let len2 = dx * dx + dz * dz;
+    let t = if len2 > 0.0 {
+        (((p.0 - a.0) * dx + (p.1 - a.1) * dz) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a.0 + t * dx - p.0).hypot(a.1 + t * dz - p.1)
+}
+
 impl Zone {
     /// Distance from (x, z) to the zone's edge, m (< 0 inside).
     pub fn edge_distance(&self, x: f64, z: f64) -> f64 {
@@ -212,14 +225,7 @@ impl Zone {
 
     /// True when the segment a→b comes strictly inside the zone.
     pub fn segment_enters(&self, a: (f64, f64), b: (f64, f64)) -> bool {
-        let (dx, dz) = (b.0 - a.0, b.1 - a.1);
-        let len2 = dx * dx + dz * dz;
-        let t = if len2 > 0.0 {
-            (((self.north - a.0) * dx + (self.east - a.1) * dz) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        self.edge_distance(a.0 + t * dx, a.1 + t * dz) < 0.0
+        segment_distance((self.north, self.east), a, b) < self.radius
     }
 
     /// True when the level arc flown from (x, z) on heading ψ at speed v with turn

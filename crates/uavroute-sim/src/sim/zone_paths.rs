@@ -9,6 +9,7 @@
 //!
 //! Coordinates are (North, East) m; angles on a circle are `atan2(East, North)`.
 
+use crate::sim::mission::segment_distance;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::f64::consts::TAU;
@@ -91,14 +92,7 @@ impl Circle {
 
     /// True when the segment a→b passes strictly inside the circle.
     fn blocks(&self, a: (f64, f64), b: (f64, f64)) -> bool {
-        let (dx, dz) = (b.0 - a.0, b.1 - a.1);
-        let len2 = dx * dx + dz * dz;
-        let t = if len2 > 0.0 {
-            (((self.x - a.0) * dx + (self.z - a.1) * dz) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (a.0 + t * dx - self.x).hypot(a.1 + t * dz - self.z) < self.r * (1.0 - TOUCH)
+        segment_distance((self.x, self.z), a, b) < self.r * (1.0 - TOUCH)
     }
 
     /// Tangent points from outside point p (none from inside).

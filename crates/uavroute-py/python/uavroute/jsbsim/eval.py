@@ -44,6 +44,13 @@ POLICY_MEANING_KEYS = (
     "scenario.approach.enabled",
     "scenario.wind.enabled",
     "scenario.wind.observed",
+    "scenario.roll.enabled",
+    "scenario.roll.observed",
+    "scenario.route.enabled",
+    "scenario.route.waypoints",
+    "scenario.route.lookahead",
+    "scenario.zones.enabled",
+    "scenario.zones.observed",
 )
 """Keys a learned policy's task may not be overridden on (``uavroute eval``'s list)."""
 
