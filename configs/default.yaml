@@ -65,6 +65,9 @@ scenario:               # beyond the paper (docs/scenarios.md); all off = the pa
     capture_m: null       # capture radius of every waypoint, m (null: env.d_min)
     lookahead: 1          # waypoints after the current one in the observation
     bonus: 1.0            # reward for each waypoint before the last (the last earns reward.success)
+    potential: leg        # shaping distance: leg (to the current waypoint, restarting at each)
+                          # | route (plus the rest of the route through the centres: the
+                          # shaping no longer pays for capturing on a disk's far side)
   zones:                  # no-fly zones (docs/scenarios.md): entering one ends the episode
     enabled: false        # as a failure, entered_zone
     count: 3              # zones per episode, 1..8

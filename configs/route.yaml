@@ -13,6 +13,8 @@ scenario:
     capture_m: null
     lookahead: 1
     bonus: 1.0
+    potential: route      # the episode's shaping is the same wherever a disk is entered, so only
+                          # the step cost ranks the paths (docs/missions.md)
 
 observation:
   encoding: area          # the walls matter on a route that runs near them

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 mod mission;
-pub use mission::{RouteConfig, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
+pub use mission::{RouteConfig, RoutePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
 
 /// A config problem the user can fix: names the file or key and the allowed values.
 /// The binary maps it to exit code 2.

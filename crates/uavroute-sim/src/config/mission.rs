@@ -30,6 +30,25 @@ pub struct RouteConfig {
     /// Reward for each waypoint reached before the last (whose reward is
     /// reward.success).
     pub bonus: f64,
+    /// What the shaping's distance is measured to along the route.
+    pub potential: RoutePotential,
+}
+
+/// The potential of the route's shaping (SPEC §5's progress, eq. 8, on a route).
+///
+/// With `leg` it restarts at each waypoint, so the shaping earned on a leg is the
+/// distance from the point of capture to the next waypoint: capturing on the near side
+/// of a disk, as the best planners do, shortens the next leg and with it the shaping
+/// paid for it, which outweighs the step cost saved (per step a straight approach
+/// earns 1 of progress and pays `reward.step_cost` < 1). With `route` the potential is
+/// the distance to the current waypoint plus the rest of the route through the
+/// waypoint centres: the capture step pays the potential's drop, the episode's
+/// shaping telescopes to a constant, and only the step cost ranks paths by time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RoutePotential {
+    Leg,
+    Route,
 }
 
 impl Default for RouteConfig {
@@ -42,6 +61,7 @@ impl Default for RouteConfig {
             capture_m: None,
             lookahead: 1,
             bonus: 1.0,
+            potential: RoutePotential::Leg,
         }
     }
 }

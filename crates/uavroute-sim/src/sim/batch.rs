@@ -7,7 +7,7 @@
 //! termination and time-limit truncation kept apart. What an episode is (starts,
 //! success, reward) is [`crate::sim::task`]'s.
 
-use crate::config::{Integrator, Potential};
+use crate::config::{Integrator, Potential, RoutePotential};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::angles::wrap_2pi;
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
@@ -312,7 +312,10 @@ impl EnvBatch {
         let (gx, gz) = self.task.goal(&start.cond, 0);
         let (dx, dz) = (start.x - gx, start.z - gz);
         s.dist[i] = dx.hypot(dz);
-        s.togo[i] = self.task.to_go(dx, dz, start.psi, &start.cond);
+        s.togo[i] = match self.task.potential {
+            Potential::Distance => self.task.route_to_go(s.dist[i], &start.cond, 0),
+            Potential::Dubins => self.task.to_go(dx, dz, start.psi, &start.cond),
+        };
         s.cond[i] = self.task.scenario.complete(start.cond);
         s.leg[i] = 0;
         (s.bank[i], s.bank_cmd[i]) = (0.0, 0.0);
@@ -480,7 +483,7 @@ impl EnvBatch {
         s.dist[i] = d;
         let togo_prev = s.togo[i];
         s.togo[i] = match t.potential {
-            Potential::Distance => d,
+            Potential::Distance => t.route_to_go(d, &s.cond[i], s.leg[i]),
             Potential::Dubins => t.to_go(dx, dz, s.psi[i], &s.cond[i]),
         };
         s.steps[i] += 1;
@@ -492,17 +495,24 @@ impl EnvBatch {
             s.steps[i],
             &s.cond[i],
         );
-        let mut r = t.reward(outcome, togo_prev, s.togo[i]);
         // A decision that fails (walls, a zone) captures nothing.
-        if t.captures(s.leg[i], d) && matches!(outcome, None | Some(Outcome::Timeout)) {
-            // The progress towards the captured waypoint is paid, then the bonus; the
-            // potential restarts at the next waypoint (SPEC §13.1).
-            r += t.scenario.route.map_or(0.0, |route| route.bonus);
+        let r = if t.captures(s.leg[i], d) && matches!(outcome, None | Some(Outcome::Timeout)) {
             s.leg[i] += 1;
             let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
             s.dist[i] = (s.x[i] - gx).hypot(s.z[i] - gz);
-            s.togo[i] = s.dist[i];
-        }
+            let next = t.route_to_go(s.dist[i], &s.cond[i], s.leg[i]);
+            // The progress is paid to the potential the step ends on: the restarted one
+            // on a route potential, the captured waypoint's on a leg potential (SPEC
+            // §13.1); then the bonus.
+            let paid = match t.scenario.route.map(|r| r.potential) {
+                Some(RoutePotential::Route) => next,
+                _ => s.togo[i],
+            };
+            s.togo[i] = next;
+            t.reward(outcome, togo_prev, paid) + t.scenario.route.map_or(0.0, |r| r.bonus)
+        } else {
+            t.reward(outcome, togo_prev, s.togo[i])
+        };
         s.ret[i] += r;
         out.reward[i] = r as f32;
         out.terminated[i] = matches!(outcome, Some(o) if o != Outcome::Timeout);
@@ -1241,6 +1251,45 @@ mod mission_tests {
             b.state.dist[0] > 1000.0,
             "the target disk does not count first"
         );
+    }
+
+    #[test]
+    fn the_route_potential_telescopes_over_the_route_through_the_centres() {
+        let t = mission_task(|c| {
+            c.scenario.route.enabled = true;
+            c.scenario.route.waypoints = 2;
+            c.scenario.route.potential = RoutePotential::Route;
+        });
+        let mut m = Mission {
+            n_waypoints: 2,
+            ..Mission::default()
+        };
+        // Flying North along z = 0 passes 700 m from the first waypoint: captured after
+        // 22 steps (600 m short of it, 922 m away), the target after 45.
+        m.waypoints[0] = [-5000.0, 700.0];
+        let mut b = EnvBatch::with_starts(t, 1, vec![start_with(m)]);
+        let mut out = StepOut::default();
+        let mut rewards = vec![];
+        while out.finished.is_empty() {
+            b.step(&[0], &mut out);
+            rewards.push(out.reward[0] as f64);
+        }
+        let end = out.finished[0];
+        assert_eq!((end.outcome, end.steps, end.leg), (Outcome::Success, 45, 1));
+        let leg = 5000f64.hypot(700.0);
+        // The capture step pays the drop from (its distance before + the leg after) to
+        // the distance to the target, then the bonus.
+        let capture = (800f64.hypot(700.0) + leg - 5600.0) / 200.0 - 0.8 + 1.0;
+        assert!(
+            (rewards[21] - capture).abs() < 1e-5,
+            "{} vs {capture}",
+            rewards[21]
+        );
+        // All the progress but the terminal step's: Φ(start) − Φ(44 steps), whatever
+        // the path did inside the disk.
+        let progress: f64 = rewards[..44].iter().map(|r| r + 0.8).sum::<f64>() - 1.0;
+        let closed = (2.0 * leg - 1200.0) / 200.0;
+        assert!((progress - closed).abs() < 1e-4, "{progress} vs {closed}");
     }
 
     #[test]

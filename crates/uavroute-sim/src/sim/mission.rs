@@ -7,7 +7,7 @@
 //! start nor any capture disk. What an episode draws is a [`Mission`], which travels
 //! with the episode's start like the other scenario conditions.
 
-use crate::config::{RouteConfig, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
+use crate::config::{RouteConfig, RoutePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
 use crate::sim::angles::wrap_2pi;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -24,6 +24,7 @@ pub struct Route {
     pub capture: f64,
     pub lookahead: usize,
     pub bonus: f64,
+    pub potential: RoutePotential,
 }
 
 /// No-fly zone parameters of a task.
@@ -79,6 +80,7 @@ impl Route {
             capture,
             lookahead: c.lookahead,
             bonus: c.bonus,
+            potential: c.potential,
         }
     }
 
@@ -184,6 +186,16 @@ impl Mission {
                 (w[0], w[1])
             }
         }
+    }
+
+    /// Length of the route through the waypoint centres from waypoint `k` to the
+    /// last, m (0 at the last and without a route).
+    pub fn route_after(&self, k: usize) -> f64 {
+        self.waypoints()
+            .windows(2)
+            .skip(k)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum()
     }
 
     /// Indices of the zones nearest to (x, z) by edge distance, nearest first, at most

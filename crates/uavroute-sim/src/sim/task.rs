@@ -2,7 +2,7 @@
 //! everything about one episode that does not depend on how many envs fly at once.
 //! [`crate::sim::batch`] steps many of them in lockstep.
 
-use crate::config::{Config, Integrator, Potential, Shaping};
+use crate::config::{Config, Integrator, Potential, RoutePotential, Shaping};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;
@@ -267,6 +267,16 @@ impl Task {
     /// Index of the route's last waypoint (0 without a route: the target).
     pub fn last_leg(&self) -> usize {
         self.scenario.route.map_or(0, |r| r.waypoints - 1)
+    }
+
+    /// The shaping potential at distance `d` from waypoint `leg` on a route: `d`, plus
+    /// the rest of the route through the centres with `scenario.route.potential =
+    /// route` ([`crate::config::RoutePotential`]).
+    pub fn route_to_go(&self, d: f64, cond: &Conditions, leg: usize) -> f64 {
+        match self.scenario.route {
+            Some(r) if r.potential == RoutePotential::Route => d + cond.mission.route_after(leg),
+            _ => d,
+        }
     }
 
     /// The position of the current waypoint `leg` (the target at the origin without
