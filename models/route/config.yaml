@@ -1,4 +1,4 @@
-seed: 1
+seed: 3
 env:
   num_envs: 16
   area_size: 50000.0
@@ -62,6 +62,7 @@ scenario:
     capture_m: null
     lookahead: 1
     bonus: 1.0
+    potential: route
   zones:
     enabled: false
     count: 3
