@@ -67,7 +67,8 @@ scenario:               # beyond the paper (docs/scenarios.md); all off = the pa
     bonus: 1.0            # reward for each waypoint before the last (the last earns reward.success)
     potential: leg        # shaping distance: leg (to the current waypoint, restarting at each)
                           # | route (plus the rest of the route through the centres: the
-                          # shaping no longer pays for capturing on a disk's far side)
+                          # shaping no longer pays for capturing on the side of a disk
+                          # away from the next waypoint; docs/missions.md)
   zones:                  # no-fly zones (docs/scenarios.md): entering one ends the episode
     enabled: false        # as a failure, entered_zone
     count: 3              # zones per episode, 1..8

@@ -10,6 +10,7 @@ scenario:
     capture_m: null
     lookahead: 1
     bonus: 1.0
+    potential: leg        # the shaping models/route_zones was trained with (docs/missions.md)
   zones:
     enabled: true
     count: 3

@@ -1253,19 +1253,19 @@ mod mission_tests {
         );
     }
 
-    #[test]
-    fn the_route_potential_telescopes_over_the_route_through_the_centres() {
+    /// Rewards of flying North along z = 0 from 10 km South of the target, past a
+    /// first waypoint 700 m off the line: captured after 22 steps (600 m short of it,
+    /// 922 m away), the target after 45.
+    fn off_line_route_rewards(potential: RoutePotential) -> Vec<f64> {
         let t = mission_task(|c| {
             c.scenario.route.enabled = true;
             c.scenario.route.waypoints = 2;
-            c.scenario.route.potential = RoutePotential::Route;
+            c.scenario.route.potential = potential;
         });
         let mut m = Mission {
             n_waypoints: 2,
             ..Mission::default()
         };
-        // Flying North along z = 0 passes 700 m from the first waypoint: captured after
-        // 22 steps (600 m short of it, 922 m away), the target after 45.
         m.waypoints[0] = [-5000.0, 700.0];
         let mut b = EnvBatch::with_starts(t, 1, vec![start_with(m)]);
         let mut out = StepOut::default();
@@ -1276,6 +1276,22 @@ mod mission_tests {
         }
         let end = out.finished[0];
         assert_eq!((end.outcome, end.steps, end.leg), (Outcome::Success, 45, 1));
+        rewards
+    }
+
+    #[test]
+    fn the_leg_potential_restarts_at_a_capture_off_the_line() {
+        let rewards = off_line_route_rewards(RoutePotential::Leg);
+        // The capture step pays the progress towards the captured waypoint and the
+        // bonus; the next step's progress is measured to the target.
+        let capture = (800f64.hypot(700.0) - 600f64.hypot(700.0)) / 200.0 - 0.8 + 1.0;
+        assert!((rewards[21] - capture).abs() < 1e-5, "{} vs {capture}", rewards[21]);
+        assert!((rewards[22] - (200.0 / 200.0 - 0.8)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_route_potential_telescopes_over_the_route_through_the_centres() {
+        let rewards = off_line_route_rewards(RoutePotential::Route);
         let leg = 5000f64.hypot(700.0);
         // The capture step pays the drop from (its distance before + the leg after) to
         // the distance to the target, then the bonus.
@@ -1285,8 +1301,8 @@ mod mission_tests {
             "{} vs {capture}",
             rewards[21]
         );
-        // All the progress but the terminal step's: Φ(start) − Φ(44 steps), whatever
-        // the path did inside the disk.
+        // All the progress but the terminal step's is Φ(start) − Φ(44 steps): the
+        // capture's jump included, nothing lost or gained at the waypoint.
         let progress: f64 = rewards[..44].iter().map(|r| r + 0.8).sum::<f64>() - 1.0;
         let closed = (2.0 * leg - 1200.0) / 200.0;
         assert!((progress - closed).abs() < 1e-4, "{progress} vs {closed}");
