@@ -1285,7 +1285,11 @@ mod mission_tests {
         // The capture step pays the progress towards the captured waypoint and the
         // bonus; the next step's progress is measured to the target.
         let capture = (800f64.hypot(700.0) - 600f64.hypot(700.0)) / 200.0 - 0.8 + 1.0;
-        assert!((rewards[21] - capture).abs() < 1e-5, "{} vs {capture}", rewards[21]);
+        assert!(
+            (rewards[21] - capture).abs() < 1e-5,
+            "{} vs {capture}",
+            rewards[21]
+        );
         assert!((rewards[22] - (200.0 / 200.0 - 0.8)).abs() < 1e-5);
     }
 
