@@ -1202,6 +1202,17 @@ mod mission_tests {
         s
     }
 
+    /// Flies env 0 level until its episode ends: the reward of every step, the end.
+    fn fly_level_to_the_end(b: &mut EnvBatch) -> (Vec<f64>, EpisodeEnd) {
+        let mut out = StepOut::default();
+        let mut rewards = vec![];
+        while out.finished.is_empty() {
+            b.step(&[0], &mut out);
+            rewards.push(out.reward[0] as f64);
+        }
+        (rewards, out.finished[0])
+    }
+
     #[test]
     fn a_route_is_captured_in_order_with_a_bonus_and_succeeds_at_the_last_waypoint() {
         let t = mission_task(|c| {
@@ -1219,14 +1230,8 @@ mod mission_tests {
         let left = t.observer.waypoints_left_at();
         assert_eq!(b.obs_raw[0], 5000.0, "D_T of the first waypoint");
         assert_eq!(b.obs_raw[left], 2.0);
-        let mut out = StepOut::default();
-        let mut rewards = vec![];
-        while out.finished.is_empty() {
-            b.step(&[0], &mut out);
-            rewards.push(out.reward[0] as f64);
-        }
+        let (rewards, end) = fly_level_to_the_end(&mut b);
         // 200 m per step: inside 1 km of (−5 km, 0) after 20 steps, of the target after 45.
-        let end = out.finished[0];
         assert_eq!((end.outcome, end.steps, end.leg), (Outcome::Success, 45, 1));
         let shaping = 200.0 / 200.0 - 0.8;
         assert!((rewards[18] - shaping).abs() < 1e-6);
@@ -1243,6 +1248,7 @@ mod mission_tests {
         let mut far = m;
         far.waypoints[0] = [-5000.0, 1100.0];
         let mut b = EnvBatch::with_starts(t, 1, vec![start_with(far)]);
+        let mut out = StepOut::default();
         for _ in 0..45 {
             b.step(&[0], &mut out);
         }
@@ -1268,13 +1274,7 @@ mod mission_tests {
         };
         m.waypoints[0] = [-5000.0, 700.0];
         let mut b = EnvBatch::with_starts(t, 1, vec![start_with(m)]);
-        let mut out = StepOut::default();
-        let mut rewards = vec![];
-        while out.finished.is_empty() {
-            b.step(&[0], &mut out);
-            rewards.push(out.reward[0] as f64);
-        }
-        let end = out.finished[0];
+        let (rewards, end) = fly_level_to_the_end(&mut b);
         assert_eq!((end.outcome, end.steps, end.leg), (Outcome::Success, 45, 1));
         rewards
     }
