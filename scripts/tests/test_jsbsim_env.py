@@ -221,3 +221,14 @@ def test_eval_cli_flies_an_exported_policy_and_writes_the_report(jsb, tmp_path):
                           "--episodes", "1", "--jobs", "1", "--out", str(tmp_path / "x.json")],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "neither a baseline" in bad.stderr
+
+
+def test_the_policy_meaning_keys_are_uavroute_evals():
+    """The JSBSim eval refuses the same overrides of a learned policy's task as the CLI."""
+    import re
+
+    from uavroute.jsbsim import eval as jsbsim_eval
+
+    rust = (ROOT / "src" / "io" / "load.rs").read_text()
+    block = re.search(r"POLICY_MEANING_KEYS: &\[&str\] = &\[(.*?)\];", rust, re.S).group(1)
+    assert tuple(re.findall(r'"([^"]+)"', block)) == jsbsim_eval.POLICY_MEANING_KEYS
