@@ -74,6 +74,8 @@ scenario:               # beyond the paper (docs/scenarios.md); all off = the pa
     count: 3              # zones per episode, 1..8
     radius_m: [2000.0, 5000.0]  # radius drawn per zone, m
     observed: 3           # nearest zones in the observation (padded when fewer)
+    potential: straight   # shaping distance: straight (the line to the goal, through the
+                          # zones) | around (the shortest path around them; docs/missions.md)
 
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]

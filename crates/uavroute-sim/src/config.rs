@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 mod mission;
-pub use mission::{RouteConfig, RoutePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
+pub use mission::{
+    RouteConfig, RoutePotential, ZonePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES,
+};
 
 /// A config problem the user can fix: names the file or key and the allowed values.
 /// The binary maps it to exit code 2.
@@ -1084,6 +1086,68 @@ mod tests {
         ];
         let ok: Vec<String> = ok.iter().map(|s| s.to_string()).collect();
         Config::from_yaml("", &ok).unwrap();
+    }
+
+    #[test]
+    fn bad_mission_values_are_named() {
+        let route = "scenario.route.enabled=true";
+        let zones = "scenario.zones.enabled=true";
+        // A Dubins potential with the approach scenario on, which it needs.
+        let dubins = ["scenario.approach.enabled=true", "reward.potential=dubins"];
+        for (o, key) in [
+            (
+                vec![route, "scenario.route.waypoints=1"],
+                "scenario.route.waypoints",
+            ),
+            (
+                vec![route, "scenario.route.waypoints=9"],
+                "scenario.route.waypoints",
+            ),
+            (
+                vec![route, "scenario.route.turn_deg=[0, 190]"],
+                "scenario.route.turn_deg",
+            ),
+            (
+                vec![route, "scenario.route.capture_m=2500"],
+                "scenario.route.capture_m",
+            ),
+            (
+                vec![route, "scenario.route.lookahead=3"],
+                "scenario.route.lookahead",
+            ),
+            (
+                vec![route, "env.near_start_fraction=0.3"],
+                "env.near_start_fraction",
+            ),
+            ([&[route][..], &dubins].concat(), "scenario.route shapes"),
+            (
+                vec![zones, "scenario.zones.count=0"],
+                "scenario.zones.count",
+            ),
+            (
+                vec![zones, "scenario.zones.observed=9"],
+                "scenario.zones.observed",
+            ),
+            (
+                vec![zones, "scenario.zones.radius_m=[2000, 9000]"],
+                "scenario.zones.radius_m",
+            ),
+            (vec![zones, "scenario.roll.enabled=true"], "scenario.roll"),
+            (
+                [&[zones, "scenario.zones.potential=around"][..], &dubins].concat(),
+                "scenario.zones.potential = around",
+            ),
+        ] {
+            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+            let e = Config::from_yaml("", &o).unwrap_err().0;
+            assert!(e.contains(key), "{o:?}: {e}");
+        }
+        let ok = |o: &[&str]| {
+            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+            Config::from_yaml("", &o).unwrap();
+        };
+        ok(&[zones, "scenario.zones.potential=around"]);
+        ok(&[&[zones][..], &dubins].concat());
     }
 
     #[test]

@@ -78,6 +78,24 @@ pub struct ZonesConfig {
     pub radius_m: [f64; 2],
     /// Nearest zones in the observation, M in 1..=8 (padded when K < M).
     pub observed: usize,
+    /// What the shaping's distance to the goal goes around.
+    pub potential: ZonePotential,
+}
+
+/// The potential of the shaping (SPEC §5's progress, eq. 8) with no-fly zones.
+///
+/// With `straight` it is the straight-line distance to the goal, so the shaping pays
+/// for flying at a zone that stands on the line, and a detour around it earns less
+/// than the step cost: the zones are learned from the failures alone. With `around`
+/// it is the shortest path to the goal around the zones (the tangent graph of
+/// [`crate::sim::zone_paths`], the same as the zones' reference): flying along the
+/// way round earns full progress, flying at a zone earns nothing, and the
+/// episode's shaping still telescopes to a constant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ZonePotential {
+    Straight,
+    Around,
 }
 
 impl Default for ZonesConfig {
@@ -87,6 +105,7 @@ impl Default for ZonesConfig {
             count: 3,
             radius_m: [2000.0, 5000.0],
             observed: 3,
+            potential: ZonePotential::Straight,
         }
     }
 }
@@ -162,6 +181,13 @@ impl Config {
                 self.env.d_min
             };
             range("scenario.zones.radius_m", z.radius_m, 1.0, half / 4.0 - cap)?;
+            if z.potential == ZonePotential::Around
+                && self.reward.potential != super::Potential::Distance
+            {
+                return Err(bad(
+                    "scenario.zones.potential = around measures the distance around the zones: set reward.potential = distance (or scenario.zones.potential = straight)",
+                ));
+            }
             if self.scenario.roll.enabled {
                 return Err(bad(
                     "scenario.zones with scenario.roll is not supported yet (the zone test follows exact level arcs): turn one of them off",

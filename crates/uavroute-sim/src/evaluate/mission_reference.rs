@@ -15,6 +15,7 @@
 use crate::evaluate::rollout;
 use crate::policy::{baseline, CrossingGrid};
 use crate::sim::dubins::{reach_disk, shortest, Pose};
+use crate::sim::mission::Zone;
 use crate::sim::task::{Outcome, Start, Task};
 use crate::sim::zone_paths::{shortest_path, Circle};
 
@@ -90,11 +91,7 @@ pub fn zone_bound(task: &Task, start: &Start) -> Option<f64> {
         .mission
         .zones()
         .iter()
-        .map(|z| Circle {
-            x: z.north,
-            z: z.east,
-            r: z.radius,
-        })
+        .map(Zone::circle)
         .collect();
     let p = shortest_path((start.x, start.z), (0.0, 0.0), &circles)?;
     Some((p.length() - task.goal_radius).max(0.0) / task.v0)

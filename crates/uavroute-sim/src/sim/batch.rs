@@ -313,7 +313,10 @@ impl EnvBatch {
         let (dx, dz) = (start.x - gx, start.z - gz);
         s.dist[i] = dx.hypot(dz);
         s.togo[i] = match self.task.potential {
-            Potential::Distance => self.task.route_to_go(s.dist[i], &start.cond, 0),
+            Potential::Distance => {
+                self.task
+                    .mission_to_go((start.x, start.z), s.dist[i], &start.cond, 0)
+            }
             Potential::Dubins => self.task.to_go(dx, dz, start.psi, &start.cond),
         };
         s.cond[i] = self.task.scenario.complete(start.cond);
@@ -483,7 +486,7 @@ impl EnvBatch {
         s.dist[i] = d;
         let togo_prev = s.togo[i];
         s.togo[i] = match t.potential {
-            Potential::Distance => t.route_to_go(d, &s.cond[i], s.leg[i]),
+            Potential::Distance => t.mission_to_go((s.x[i], s.z[i]), d, &s.cond[i], s.leg[i]),
             Potential::Dubins => t.to_go(dx, dz, s.psi[i], &s.cond[i]),
         };
         s.steps[i] += 1;
@@ -500,7 +503,7 @@ impl EnvBatch {
             s.leg[i] += 1;
             let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
             s.dist[i] = (s.x[i] - gx).hypot(s.z[i] - gz);
-            let next = t.route_to_go(s.dist[i], &s.cond[i], s.leg[i]);
+            let next = t.mission_to_go((s.x[i], s.z[i]), s.dist[i], &s.cond[i], s.leg[i]);
             // The progress is paid to the potential the step ends on: the restarted one
             // on a route potential, the captured waypoint's on a leg potential (SPEC
             // §13.1); then the bonus.
@@ -1344,6 +1347,57 @@ mod mission_tests {
             ends.extend(out.finished.iter().map(|e| e.outcome));
         }
         assert_eq!(ends, [Outcome::Success]);
+    }
+
+    /// Length of the shortest path around one circle of radius r between two points
+    /// a and b from its centre, θ apart as seen from it (two tangents and the arc
+    /// between their points).
+    fn around_one_circle(a: f64, b: f64, theta: f64, r: f64) -> f64 {
+        let arc = theta - (r / a).acos() - (r / b).acos();
+        (a * a - r * r).sqrt() + (b * b - r * r).sqrt() + r * arc
+    }
+
+    #[test]
+    fn the_around_potential_is_the_way_round_a_zone_on_the_line() {
+        let around = mission_task(|c| {
+            c.scenario.zones.enabled = true;
+            c.scenario.zones.potential = crate::config::ZonePotential::Around;
+        });
+        let mut m = Mission {
+            n_zones: 1,
+            ..Mission::default()
+        };
+        m.zones[0] = Zone {
+            north: -5000.0,
+            east: 0.0,
+            radius: 2000.0,
+        };
+        let mut b = EnvBatch::with_starts(around.clone(), 1, vec![start_with(m)]);
+        let phi0 = around_one_circle(5000.0, 5000.0, std::f64::consts::PI, 2000.0);
+        assert!(
+            (b.state.togo[0] - phi0).abs() < 1e-6,
+            "{} vs {phi0}",
+            b.state.togo[0]
+        );
+        let mut out = StepOut::default();
+        b.step(&[0], &mut out);
+        let phi1 = around_one_circle(4800.0, 5000.0, std::f64::consts::PI, 2000.0);
+        assert!((b.state.togo[0] - phi1).abs() < 1e-6);
+        let paid = around.shaping_reward(phi0, phi1);
+        assert!((out.reward[0] as f64 - paid).abs() < 1e-5);
+        assert!(
+            phi0 - phi1 < 200.0 - 1.0,
+            "flying at the zone earns less than 200 m"
+        );
+        // The straight potential pays the full 200 m for the same step.
+        let straight = mission_task(|c| c.scenario.zones.enabled = true);
+        let mut b = EnvBatch::with_starts(straight.clone(), 1, vec![start_with(m)]);
+        b.step(&[0], &mut out);
+        assert!((out.reward[0] as f64 - straight.shaping_reward(10_000.0, 9_800.0)).abs() < 1e-5);
+        // A zone off the line leaves the around potential the straight distance.
+        m.zones[0].east = 2500.0;
+        let b = EnvBatch::with_starts(around, 1, vec![start_with(m)]);
+        assert_eq!(b.state.togo[0], 10_000.0);
     }
 
     #[test]

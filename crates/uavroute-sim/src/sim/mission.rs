@@ -7,8 +7,11 @@
 //! start nor any capture disk. What an episode draws is a [`Mission`], which travels
 //! with the episode's start like the other scenario conditions.
 
-use crate::config::{RouteConfig, RoutePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES};
+use crate::config::{
+    RouteConfig, RoutePotential, ZonePotential, ZonesConfig, MAX_WAYPOINTS, MAX_ZONES,
+};
 use crate::sim::angles::wrap_2pi;
+use crate::sim::zone_paths::{shortest_path, Circle};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -34,6 +37,7 @@ pub struct Zones {
     pub radius: [f64; 2],
     /// Nearest zones in the observation.
     pub observed: usize,
+    pub potential: ZonePotential,
 }
 
 /// A circular no-fly zone: centre (North, East) and radius, m.
@@ -122,6 +126,7 @@ impl Zones {
             count: c.count,
             radius: c.radius_m,
             observed: c.observed,
+            potential: c.potential,
         }
     }
 
@@ -198,6 +203,17 @@ impl Mission {
             .sum()
     }
 
+    /// Length of the shortest path from `a` to `b` around the zones, m (SPEC §13.2):
+    /// the straight distance when no zone stands on the line (checked first: it is
+    /// the common case and needs no graph); `None` when a zone holds either end.
+    pub fn around_zones(&self, a: (f64, f64), b: (f64, f64)) -> Option<f64> {
+        let circles: Vec<Circle> = self.zones().iter().map(Zone::circle).collect();
+        if !circles.iter().any(|c| c.blocks(a, b)) {
+            return Some((b.0 - a.0).hypot(b.1 - a.1));
+        }
+        shortest_path(a, b, &circles).map(|p| p.length())
+    }
+
     /// Indices of the zones nearest to (x, z) by edge distance, nearest first, at most
     /// `m` of them.
     pub fn nearest_zones(&self, x: f64, z: f64, m: usize) -> ([usize; MAX_ZONES], usize) {
@@ -230,6 +246,15 @@ pub fn segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
 }
 
 impl Zone {
+    /// The zone as a circle of the tangent graph.
+    pub fn circle(&self) -> Circle {
+        Circle {
+            x: self.north,
+            z: self.east,
+            r: self.radius,
+        }
+    }
+
     /// Distance from (x, z) to the zone's edge, m (< 0 inside).
     pub fn edge_distance(&self, x: f64, z: f64) -> f64 {
         (x - self.north).hypot(z - self.east) - self.radius

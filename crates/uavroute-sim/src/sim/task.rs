@@ -2,7 +2,7 @@
 //! everything about one episode that does not depend on how many envs fly at once.
 //! [`crate::sim::batch`] steps many of them in lockstep.
 
-use crate::config::{Config, Integrator, Potential, RoutePotential, Shaping};
+use crate::config::{Config, Integrator, Potential, RoutePotential, Shaping, ZonePotential};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;
@@ -269,10 +269,20 @@ impl Task {
         self.scenario.route.map_or(0, |r| r.waypoints - 1)
     }
 
-    /// The shaping potential at distance `d` from waypoint `leg` on a route: `d`, plus
-    /// the rest of the route through the centres with `scenario.route.potential =
-    /// route` ([`crate::config::RoutePotential`]).
-    pub fn route_to_go(&self, d: f64, cond: &Conditions, leg: usize) -> f64 {
+    /// The shaping potential at `at`, distance `d` from waypoint `leg` of a mission:
+    /// `d`, or the way around the zones with `scenario.zones.potential = around`
+    /// ([`crate::config::ZonePotential`]); plus the rest of the route through the
+    /// centres with `scenario.route.potential = route`
+    /// ([`crate::config::RoutePotential`]).
+    pub fn mission_to_go(&self, at: (f64, f64), d: f64, cond: &Conditions, leg: usize) -> f64 {
+        let d = match self.scenario.zones {
+            Some(z) if z.potential == ZonePotential::Around => cond
+                .mission
+                .around_zones(at, self.goal(cond, leg))
+                // Inside a zone the episode has failed: its reward is the failure's.
+                .unwrap_or(d),
+            _ => d,
+        };
         match self.scenario.route {
             Some(r) if r.potential == RoutePotential::Route => d + cond.mission.route_after(leg),
             _ => d,

@@ -91,7 +91,7 @@ impl Circle {
     }
 
     /// True when the segment a→b passes strictly inside the circle.
-    fn blocks(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+    pub fn blocks(&self, a: (f64, f64), b: (f64, f64)) -> bool {
         segment_distance((self.x, self.z), a, b) < self.r * (1.0 - TOUCH)
     }
 
