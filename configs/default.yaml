@@ -76,6 +76,8 @@ scenario:               # beyond the paper (docs/scenarios.md); all off = the pa
     observed: 3           # nearest zones in the observation (padded when fewer)
     potential: straight   # shaping distance: straight (the line to the goal, through the
                           # zones) | around (the shortest path around them; docs/missions.md)
+    clearance_m: null     # null | m: adds per zone the half-angle it subtends and
+                          # exp(-edge / clearance_m) to the encoding (docs/missions.md)
 
 agent:
   hidden: [64, 64]      # tuned (docs/results.md); the paper's Table IV net is [20, 40, 40, 40]

@@ -192,6 +192,12 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
             rel.cos(),
             &cols[at + 2] / o.half,
         ]);
+        if let Some(scale) = o.zone_clearance {
+            // zone_clearance's two features, as tensor ops.
+            let (e, r) = (cols[at].clamp_min(0.0), &cols[at + 2]);
+            let sin = (r / (r + &e).clamp_min(1e-9)).clamp(0.0, 1.0);
+            out.extend([sin.asin() / std::f64::consts::FRAC_PI_2, (-e / scale).exp()]);
+        }
     }
     Tensor::cat(&out, 1)
 }
@@ -411,7 +417,11 @@ mod tests {
                 c.scenario.route.enabled = route;
                 c.scenario.route.lookahead = 2;
                 c.scenario.zones.enabled = zones;
-                out.push(c);
+                out.push(c.clone());
+                if zones {
+                    c.scenario.zones.clearance_m = Some(1000.0);
+                    out.push(c);
+                }
             }
             // Roll dynamics, alone and with wind.
             for (wind, observed) in [(false, true), (true, true), (false, false)] {

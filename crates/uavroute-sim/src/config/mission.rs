@@ -80,6 +80,11 @@ pub struct ZonesConfig {
     pub observed: usize,
     /// What the shaping's distance to the goal goes around.
     pub potential: ZonePotential,
+    /// Adds to each observed zone's encoding the half-angle it subtends and
+    /// exp(−edge / `clearance_m`), m (`null`: neither). Near a zone the edge distance
+    /// over L/2 moves by 0.008 a decision, too little for the critic to resolve the
+    /// one decision that enters it; these two read the collision geometry directly.
+    pub clearance_m: Option<f64>,
 }
 
 /// The potential of the shaping (SPEC §5's progress, eq. 8) with no-fly zones.
@@ -106,6 +111,7 @@ impl Default for ZonesConfig {
             radius_m: [2000.0, 5000.0],
             observed: 3,
             potential: ZonePotential::Straight,
+            clearance_m: None,
         }
     }
 }
@@ -181,6 +187,13 @@ impl Config {
                 self.env.d_min
             };
             range("scenario.zones.radius_m", z.radius_m, 1.0, half / 4.0 - cap)?;
+            if let Some(c) = z.clearance_m {
+                if !(c.is_finite() && c > 0.0) {
+                    return Err(bad(format!(
+                        "scenario.zones.clearance_m = {c} must be a positive length in m (or null)"
+                    )));
+                }
+            }
             if z.potential == ZonePotential::Around
                 && self.reward.potential != super::Potential::Distance
             {

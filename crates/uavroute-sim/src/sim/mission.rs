@@ -38,6 +38,8 @@ pub struct Zones {
     /// Nearest zones in the observation.
     pub observed: usize,
     pub potential: ZonePotential,
+    /// Scale of the observed nearness, m (`None`: no clearance features).
+    pub clearance: Option<f64>,
 }
 
 /// A circular no-fly zone: centre (North, East) and radius, m.
@@ -127,6 +129,7 @@ impl Zones {
             radius: c.radius_m,
             observed: c.observed,
             potential: c.potential,
+            clearance: c.clearance_m,
         }
     }
 

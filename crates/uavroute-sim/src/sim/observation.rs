@@ -36,6 +36,17 @@ const LOOKAHEAD_FIELDS: [[&str; 2]; MAX_WAYPOINTS - 1] = [
     ["wp7_d_m", "wp7_psi_t_rad"],
 ];
 
+/// The clearance pair of a zone at `edge` m from its edge, of radius `r`:
+/// `[asin(r / (r + edge)) / (π/2), exp(−edge / scale)]`. The first is the half-angle
+/// of the headings that lead into the zone (1 on its edge, 0 for a missing zone), the
+/// second rises from 0 to 1 over the last few `scale` before the edge. Edge distances
+/// below 0 (only in the observation that ends an episode inside) read as 0.
+pub fn zone_clearance(edge: f64, r: f64, scale: f64) -> (f64, f64) {
+    let e = edge.max(0.0);
+    let sin = (r / (r + e).max(1e-9)).clamp(0.0, 1.0);
+    (sin.asin() / FRAC_PI_2, (-e / scale).exp())
+}
+
 /// Raw field names of the observed zones: edge distance, azimuth, radius.
 const ZONE_FIELDS: [[&str; 3]; MAX_ZONES] = [
     ["zone1_edge_m", "zone1_psi_t_rad", "zone1_radius_m"],
@@ -109,6 +120,8 @@ pub struct Observer {
     pub waypoints: usize,
     /// Zones in the observation (0 without zones).
     pub zones: usize,
+    /// Scale of the zones' nearness feature, m (`None`: no clearance features).
+    pub zone_clearance: Option<f64>,
 }
 
 impl Observer {
@@ -128,6 +141,7 @@ impl Observer {
             lookahead: scenario.route.map_or(0, |r| r.lookahead),
             waypoints: scenario.route.map_or(0, |r| r.waypoints),
             zones: scenario.zones.map_or(0, |z| z.observed),
+            zone_clearance: scenario.zones.and_then(|z| z.clearance),
         }
     }
 
@@ -181,7 +195,12 @@ impl Observer {
             } else {
                 0
             }
-            + 4 * self.zones
+            + self.zone_dim() * self.zones
+    }
+
+    /// Encoded width of one observed zone.
+    pub fn zone_dim(&self) -> usize {
+        4 + 2 * usize::from(self.zone_clearance.is_some())
     }
 
     /// Index of ψ_f in the raw fields (approach scenario).
@@ -287,7 +306,8 @@ impl Observer {
     /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
     /// with observed roll dynamics `φ/(π/2)` and `p/(π/2 per s)`; on a route, per
     /// lookahead waypoint `[D/D_max, sin, cos of ψ_T − ψ]` and the share of waypoints
-    /// left; per observed zone `[edge/(L/2), sin, cos of ψ_T − ψ, radius/(L/2)]`.
+    /// left; per observed zone `[edge/(L/2), sin, cos of ψ_T − ψ, radius/(L/2)]`, and
+    /// with `scenario.zones.clearance_m` the [`zone_clearance`] pair.
     pub fn encode(&self, raw: &[f64], out: &mut [f32]) {
         out[0] = (raw[0] / self.d_max) as f32;
         match self.encoding {
@@ -352,6 +372,12 @@ impl Observer {
                 (f[2] / self.half) as f32,
             ]);
             k += 4;
+            if let Some(scale) = self.zone_clearance {
+                let (half_angle, near) = zone_clearance(f[0], f[2], scale);
+                out[k] = half_angle as f32;
+                out[k + 1] = near as f32;
+                k += 2;
+            }
         }
     }
 
@@ -446,6 +472,30 @@ mod tests {
     /// The paper task's observer (no scenario).
     fn plain(encoding: Encoding) -> Observer {
         Observer::new(encoding, AREA, 1.0, &Scenario::default())
+    }
+
+    #[test]
+    fn zone_clearance_is_the_subtended_half_angle_and_the_nearness() {
+        let close =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+        assert!(
+            close(zone_clearance(0.0, 2000.0, 1000.0), (1.0, 1.0)),
+            "on the edge"
+        );
+        assert!(
+            close(zone_clearance(-30.0, 2000.0, 1000.0), (1.0, 1.0)),
+            "inside"
+        );
+        // Seen from 1 km outside a 1 km zone, its centre 2 km away: asin(1/2) = π/6.
+        let (a, n) = zone_clearance(1000.0, 1000.0, 1000.0);
+        assert!(close((a, n), (1.0 / 3.0, (-1.0f64).exp())), "{a} {n}");
+        // A missing zone (radius 0) blocks no heading.
+        assert_eq!(zone_clearance(70_000.0, 0.0, 1000.0).0, 0.0);
+        // Headings within the half-angle of the centre's azimuth hit the zone: check by
+        // the distance from the centre to the ray at the edge of that cone.
+        let (r, e) = (3000.0, 1700.0);
+        let half = zone_clearance(e, r, 500.0).0 * FRAC_PI_2;
+        assert!(((r + e) * half.sin() - r).abs() < 1e-9);
     }
 
     #[test]
