@@ -6,7 +6,9 @@ IQM with a stratified-bootstrap 95 % CI across seeds (docs/stability.md).
     .venv/bin/python scripts/stability.py configs/default.yaml --seeds 1-10 --out runs/stability/default
     .venv/bin/python scripts/stability.py configs/default.yaml --seeds 1-10 --set agent.n_step=1 --out runs/stability/n1
 
-A collapse is a held-out evaluation below 90 % after the run first reached 95 %.
+A collapse is a held-out evaluation below 90 % after the run first reached 95 % (both
+thresholds are options: where some held-out episodes cannot be won, as with no-fly
+zones, scale them by the winnable share).
 Runs that already finished (summary.json and eval_final.json present) are reused, so an
 interrupted study continues where it stopped. Writes OUT/stability.json, OUT/stability.md
 and OUT/heldout.png (per-seed curves and the IQM band).
@@ -25,7 +27,6 @@ import rlstats  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BIN = ROOT / "target" / "release" / "uavroute"
-REACH, COLLAPSE = 0.95, 0.90
 
 
 def seeds_arg(text):
@@ -36,7 +37,7 @@ def seeds_arg(text):
     return out
 
 
-def run_seed(config, seed, sets, out, eval_every, eval_episodes):
+def run_seed(config, seed, sets, out, eval_every, eval_episodes, reach, collapse):
     """Trains one seed (unless done) and evaluates its final network."""
     run = out / f"seed{seed}"
     if not (run / "summary.json").is_file():
@@ -51,16 +52,16 @@ def run_seed(config, seed, sets, out, eval_every, eval_episodes):
         if eval_episodes:
             cmd += ["--episodes", str(eval_episodes)]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return seed_metrics(seed, run)
+    return seed_metrics(seed, run, reach, collapse)
 
 
-def seed_metrics(seed, run):
+def seed_metrics(seed, run, reach, collapse):
     """Held-out curve, collapses and final evaluation of one run folder."""
     with open(run / "heldout.csv") as f:
         rows = [(int(r["episode"]), float(r["success_rate"])) for r in csv.DictReader(f)]
-    reached = next((i for i, (_, s) in enumerate(rows) if s >= REACH), None)
+    reached = next((i for i, (_, s) in enumerate(rows) if s >= reach), None)
     after = [s for _, s in rows[reached:]] if reached is not None else []
-    collapses = sum(1 for s in after if s < COLLAPSE)
+    collapses = sum(1 for s in after if s < collapse)
     summary = json.loads((run / "summary.json").read_text())
     final = json.loads((run / "eval_final.json").read_text())["reports"][0]
     return {
@@ -76,7 +77,7 @@ def seed_metrics(seed, run):
     }
 
 
-def plot(results, path, title, every):
+def plot(results, path, title, every, collapse):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -99,7 +100,7 @@ def plot(results, path, title, every):
         e, m, lo, hi = zip(*band)
         ax.plot(e, [100 * v for v in m], color="k", lw=2, label="IQM")
         ax.fill_between(e, [100 * v for v in lo], [100 * v for v in hi], color="k", alpha=0.15, label="95 % CI")
-    ax.axhline(100 * COLLAPSE, color="r", ls=":", lw=1)
+    ax.axhline(100 * collapse, color="r", ls=":", lw=1)
     ax.set_xlabel("training episode")
     ax.set_ylabel("held-out greedy success (%)")
     ax.set_ylim(0, 100)
@@ -110,8 +111,8 @@ def plot(results, path, title, every):
     fig.savefig(path, dpi=120)
 
 
-def table(results, agg):
-    lines = ["| seed | first ≥ 95 % (episode) | evaluations < 90 % after | min after | final: success | final: of winnable | final: time / min | wall s |",
+def table(results, agg, reach, collapse):
+    lines = [f"| seed | first ≥ {100 * reach:g} % (episode) | evaluations < {100 * collapse:g} % after | min after | final: success | final: of winnable | final: time / min | wall s |",
              "|---|---|---|---|---|---|---|---|"]
     for r in results:
         mn = "–" if r["min_after_reach"] is None else f"{100 * r['min_after_reach']:.1f} %"
@@ -135,16 +136,22 @@ def main():
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="trainers at once (each is single-threaded)")
     ap.add_argument("--eval-every", type=int, default=100, help="held-out evaluation period, episodes")
     ap.add_argument("--eval-episodes", type=int, default=0, help="final evaluation episodes (default: eval.episodes)")
+    ap.add_argument("--reach", type=float, default=0.95, help="held-out success a run must first reach")
+    ap.add_argument("--collapse", type=float, default=0.90, help="held-out success below which, after --reach, a run collapsed")
     a = ap.parse_args()
+    if not 0.0 < a.collapse < a.reach <= 1.0:
+        ap.error(f"--collapse {a.collapse} and --reach {a.reach} must satisfy 0 < collapse < reach <= 1")
     if not BIN.is_file():
         sys.exit(f"stability: {BIN} not found; build it with `cargo build --release`")
     a.out.mkdir(parents=True, exist_ok=True)
     with cf.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        futures = [pool.submit(run_seed, a.config, s, a.set, a.out, a.eval_every, a.eval_episodes) for s in a.seeds]
+        futures = [pool.submit(run_seed, a.config, s, a.set, a.out, a.eval_every, a.eval_episodes,
+                               a.reach, a.collapse) for s in a.seeds]
         results = sorted((f.result() for f in futures), key=lambda r: r["seed"])
     finals = [r["final_success_among_winnable"] for r in results]
     agg = {
         "config": str(a.config), "overrides": a.set, "seeds": len(results),
+        "reach": a.reach, "collapse": a.collapse,
         "seeds_without_collapse": sum(r["collapses"] == 0 and r["first_reach_episode"] is not None for r in results),
         "seeds_final_ge_99_5": sum(f >= 0.995 for f in finals),
         "final_success_among_winnable": rlstats.summary(finals),
@@ -152,9 +159,9 @@ def main():
         "wall_s_mean": sum(r["wall_s"] for r in results) / len(results),
     }
     (a.out / "stability.json").write_text(json.dumps({"aggregate": agg, "seeds": results}, indent=1))
-    md = table(results, agg)
+    md = table(results, agg, a.reach, a.collapse)
     (a.out / "stability.md").write_text(md)
-    plot(results, a.out / "heldout.png", f"{pathlib.Path(a.config).name} {' '.join(a.set)}".strip(), a.eval_every)
+    plot(results, a.out / "heldout.png", f"{pathlib.Path(a.config).name} {' '.join(a.set)}".strip(), a.eval_every, a.collapse)
     print(md)
 
 
