@@ -38,6 +38,8 @@ reward:
 observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]
                         # | area: relative + [dx/(L/2), dz/(L/2)] (sees the walls)
+  wall_clearance_m: null  # null | m (area encoding): adds sign(dx)*exp(-(L/2-|dx|)/m) and the
+                          # same for dz, the nearness of the walls (docs/missions.md)
 
 scenario:               # beyond the paper (docs/scenarios.md); all off = the paper's task
   approach:

@@ -157,6 +157,13 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
     if o.encoding == Encoding::Area {
         out.extend([&cols[3] / o.half, &cols[4] / o.half]);
     }
+    if let Some(scale) = o.wall_clearance {
+        // wall_clearance on each axis, as tensor ops.
+        for d in [&cols[3], &cols[4]] {
+            let gap = (-d.abs() + o.half).clamp_min(0.0);
+            out.push(d.sign() * (-gap / scale).exp());
+        }
+    }
     if o.approach {
         let psi_f = &cols[o.psi_f_at()];
         for a in [psi_f - &cols[2], psi_f - &cols[1]] {
@@ -420,6 +427,9 @@ mod tests {
                 out.push(c.clone());
                 if zones {
                     c.scenario.zones.clearance_m = Some(1000.0);
+                    if enc == Encoding::Area {
+                        c.observation.wall_clearance_m = Some(1000.0);
+                    }
                     out.push(c);
                 }
             }

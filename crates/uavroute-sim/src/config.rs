@@ -169,6 +169,12 @@ pub enum Shaping {
 #[serde(deny_unknown_fields, default)]
 pub struct ObservationConfig {
     pub encoding: Encoding,
+    /// With the `area` encoding, adds `sign(Δx)·exp(−(L/2 − |Δx|)/wall_clearance_m)`
+    /// and the same for Δz, m (`null`: neither). A decision flies 200 m, which moves
+    /// `Δx/(L/2)` by 0.008: too little for the critic to tell the decision that leaves
+    /// the area from the one that turns away in time; these read the nearest wall on
+    /// each axis, and its side, directly.
+    pub wall_clearance_m: Option<f64>,
 }
 
 /// How the raw observation becomes the critic's inputs (`sim::observation`).
@@ -496,6 +502,7 @@ impl Default for ObservationConfig {
     fn default() -> Self {
         ObservationConfig {
             encoding: Encoding::Relative,
+            wall_clearance_m: None,
         }
     }
 }
@@ -646,6 +653,18 @@ impl Config {
     }
 
     /// Ranges, finiteness and consistency of every value.
+    fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
+        match self.observation.wall_clearance_m {
+            Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
+                "observation.wall_clearance_m = {c} must be a positive length in m (or null)"
+            ))),
+            Some(_) if self.observation.encoding != Encoding::Area => Err(bad(
+                "observation.wall_clearance_m needs observation.encoding = area (the walls are only seen there)",
+            )),
+            _ => Ok(()),
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let e = &self.env;
         positive("env.num_envs", e.num_envs as f64)?;
@@ -676,6 +695,7 @@ impl Config {
             )));
         }
         unit_interval("env.edge_start_fraction", e.edge_start_fraction)?;
+        self.validate_wall_clearance()?;
         if e.near_start_fraction + e.edge_start_fraction > 1.0 {
             return Err(bad(format!(
                 "env.near_start_fraction + env.edge_start_fraction = {} + {} must be at most 1 (they are shares of the training starts)",
@@ -1148,6 +1168,26 @@ mod tests {
         };
         ok(&[zones, "scenario.zones.potential=around"]);
         ok(&[&[zones][..], &dubins].concat());
+    }
+
+    #[test]
+    fn wall_clearance_needs_a_positive_scale_and_the_area_encoding() {
+        let with = |o: &[&str]| {
+            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+            Config::from_yaml("", &o)
+        };
+        let area = "observation.encoding=area";
+        for bad in ["0", "-5", ".nan"] {
+            let e = with(&[area, &format!("observation.wall_clearance_m={bad}")]).unwrap_err();
+            assert!(
+                e.0.contains("observation.wall_clearance_m"),
+                "{bad}: {}",
+                e.0
+            );
+        }
+        let e = with(&["observation.wall_clearance_m=1000"]).unwrap_err().0;
+        assert!(e.contains("observation.encoding = area"), "{e}");
+        with(&[area, "observation.wall_clearance_m=1000"]).unwrap();
     }
 
     #[test]

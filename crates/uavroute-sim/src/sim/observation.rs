@@ -15,7 +15,7 @@
 //! zone `d_max` away, dead ahead). Angles may come in any range: every encoding wraps
 //! them.
 
-use crate::config::Encoding;
+use crate::config::{Encoding, ObservationConfig};
 use crate::config::{MAX_WAYPOINTS, MAX_ZONES};
 use crate::sim::angles::{wrap_2pi, wrap_pi};
 use crate::sim::scenario::{Conditions, Scenario};
@@ -35,6 +35,13 @@ const LOOKAHEAD_FIELDS: [[&str; 2]; MAX_WAYPOINTS - 1] = [
     ["wp6_d_m", "wp6_psi_t_rad"],
     ["wp7_d_m", "wp7_psi_t_rad"],
 ];
+
+/// The nearness of the walls on one axis at offset `d` from the centre of an area of
+/// half-side `half`: `sign(d)·exp(−(half − |d|)/scale)`, ±1 on a wall, near 0 in the
+/// middle, its sign the side of the nearer wall.
+pub fn wall_clearance(d: f64, half: f64, scale: f64) -> f64 {
+    d.signum() * (-(half - d.abs()).max(0.0) / scale).exp()
+}
 
 /// The clearance pair of a zone at `edge` m from its edge, of radius `r`:
 /// `[asin(r / (r + edge)) / (π/2), exp(−edge / scale)]`. The first is the half-angle
@@ -122,14 +129,16 @@ pub struct Observer {
     pub zones: usize,
     /// Scale of the zones' nearness feature, m (`None`: no clearance features).
     pub zone_clearance: Option<f64>,
+    /// Scale of the walls' nearness features, m (`None`: none; `area` encoding only).
+    pub wall_clearance: Option<f64>,
 }
 
 impl Observer {
     /// The observer of a square area of side `area_size` centred on the target, for a
     /// UAV of speed `v0` under `scenario`.
-    pub fn new(encoding: Encoding, area_size: f64, v0: f64, scenario: &Scenario) -> Observer {
+    pub fn new(obs: &ObservationConfig, area_size: f64, v0: f64, scenario: &Scenario) -> Observer {
         Observer {
-            encoding,
+            encoding: obs.encoding,
             d_max: area_size * std::f64::consts::SQRT_2,
             half: area_size / 2.0,
             v0,
@@ -142,6 +151,7 @@ impl Observer {
             waypoints: scenario.route.map_or(0, |r| r.waypoints),
             zones: scenario.zones.map_or(0, |z| z.observed),
             zone_clearance: scenario.zones.and_then(|z| z.clearance),
+            wall_clearance: obs.wall_clearance_m,
         }
     }
 
@@ -187,6 +197,7 @@ impl Observer {
     /// Width of the encoded observation (the critic's input).
     pub fn dim(&self) -> usize {
         self.encoding.dim()
+            + 2 * usize::from(self.wall_clearance.is_some())
             + 4 * usize::from(self.approach)
             + 2 * usize::from(self.wind_observed)
             + 2 * usize::from(self.roll_observed)
@@ -300,7 +311,8 @@ impl Observer {
     /// Encodes raw fields (any angle range) into `out` (`dim` values):
     /// - `paper`: `[D_T/D_max, wrap(ψ_T)/2π, wrap(ψ)/2π]` (Table III),
     /// - `relative`: `[D_T/D_max, sin Δψ, cos Δψ]`,
-    /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible;
+    /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible,
+    ///   and with `observation.wall_clearance_m` the two [`wall_clearance`]s;
     ///
     /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
     /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
@@ -326,6 +338,11 @@ impl Observer {
             out[4] = (raw[4] / self.half) as f32;
         }
         let mut k = self.encoding.dim();
+        if let Some(scale) = self.wall_clearance {
+            out[k] = wall_clearance(raw[3], self.half, scale) as f32;
+            out[k + 1] = wall_clearance(raw[4], self.half, scale) as f32;
+            k += 2;
+        }
         if self.approach {
             let psi_f = raw[self.psi_f_at()];
             for a in [psi_f - raw[2], psi_f - raw[1]] {
@@ -471,7 +488,42 @@ mod tests {
 
     /// The paper task's observer (no scenario).
     fn plain(encoding: Encoding) -> Observer {
-        Observer::new(encoding, AREA, 1.0, &Scenario::default())
+        Observer::new(
+            &ObservationConfig {
+                encoding,
+                wall_clearance_m: None,
+            },
+            AREA,
+            1.0,
+            &Scenario::default(),
+        )
+    }
+
+    #[test]
+    fn wall_clearance_is_signed_by_the_side_and_one_on_the_wall() {
+        assert_eq!(wall_clearance(25_000.0, 25_000.0, 1000.0), 1.0);
+        assert_eq!(wall_clearance(-25_000.0, 25_000.0, 1000.0), -1.0);
+        assert_eq!(wall_clearance(-25_100.0, 25_000.0, 1000.0), -1.0, "beyond");
+        let e = wall_clearance(23_000.0, 25_000.0, 1000.0);
+        assert!((e - (-2.0f64).exp()).abs() < 1e-15);
+        assert!(wall_clearance(0.5, 25_000.0, 1000.0) < 1e-10, "the middle");
+        let mut c = crate::config::Config::default();
+        c.observation.encoding = Encoding::Area;
+        c.observation.wall_clearance_m = Some(1000.0);
+        let o = crate::sim::task::Task::from_config(&c).observer;
+        assert_eq!(o.dim(), 7);
+        let mut raw = [0.0; MAX_RAW_DIM];
+        o.raw(
+            (-24_000.0, 500.0, 0.0),
+            (0.0, 0.0),
+            &Conditions::default(),
+            0,
+            &mut raw,
+        );
+        let mut out = [0f32; 7];
+        o.encode(&raw[..o.raw_dim()], &mut out);
+        assert!((out[5] as f64 + (-1.0f64).exp()).abs() < 1e-7, "{out:?}");
+        assert!((out[6] as f64 - (-24.5f64).exp()).abs() < 1e-7, "{out:?}");
     }
 
     #[test]
@@ -609,7 +661,15 @@ mod tests {
         c.approach.enabled = true;
         c.wind.enabled = true;
         c.wind.observed = observed;
-        Observer::new(encoding, AREA, 200.0, &Scenario::from_config(&c, 1000.0))
+        Observer::new(
+            &ObservationConfig {
+                encoding,
+                wall_clearance_m: None,
+            },
+            AREA,
+            200.0,
+            &Scenario::from_config(&c, 1000.0),
+        )
     }
 
     #[test]

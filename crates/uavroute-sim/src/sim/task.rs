@@ -157,7 +157,7 @@ impl Task {
                 1.0
             },
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
-            observer: Observer::new(cfg.observation.encoding, e.area_size, e.v0, &scenario),
+            observer: Observer::new(&cfg.observation, e.area_size, e.v0, &scenario),
             scenario,
             maneuvers,
         }
