@@ -1,4 +1,4 @@
-seed: 1
+seed: 2
 env:
   num_envs: 16
   area_size: 50000.0
@@ -62,6 +62,7 @@ scenario:
     capture_m: null
     lookahead: 1
     bonus: 1.0
+    potential: leg
   zones:
     enabled: true
     count: 3
@@ -69,6 +70,8 @@ scenario:
     - 2000.0
     - 5000.0
     observed: 3
+    potential: around
+    clearance_m: 1000.0
 agent:
   hidden:
   - 256
