@@ -406,6 +406,21 @@ def test_mission_envs_pass_the_checker_and_their_start_rows_round_trip():
     np.testing.assert_array_equal(a, b)
 
 
+def test_clearance_features_are_named_bounded_and_pass_the_checker():
+    env = uavroute.make_env(**MISSIONS, scenario__zones__clearance_m=1000.0,
+                            observation__wall_clearance_m=1000.0)
+    check_env(env, skip_render_check=True)
+    fields = env.obs_fields
+    assert fields[5:7] == ["wall_north_near", "wall_east_near"]
+    assert fields[-6:] == [f"zone3_{f}" for f in ("edge_norm", "sin_dpsi", "cos_dpsi", "radius_norm",
+                                                  "half_angle_norm", "near")]
+    assert env.observation_space.shape == (len(fields),) == (7 + 4 + 18,)
+    low, high = env.observation_space.low, env.observation_space.high
+    assert (low[5], high[5]) == (-1.0, 1.0) and (low[-1], high[-1]) == (0.0, 1.0)
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+
+
 def test_a_python_episode_into_a_zone_ends_as_entered_zone():
     env = uavroute.make_env(scenario__zones__enabled=True, scenario__zones__count=1)
     assert uavroute.OUTCOMES[-1] == "entered_zone"

@@ -210,6 +210,9 @@ pub fn obs_fields(task: &Task) -> Vec<String> {
         f.extend(
             ["edge_norm", "sin_dpsi", "cos_dpsi", "radius_norm"].map(|x| format!("zone{k}_{x}")),
         );
+        if o.zone_clearance.is_some() {
+            f.extend(["half_angle_norm", "near"].map(|x| format!("zone{k}_{x}")));
+        }
     }
     debug_assert_eq!(f.len(), o.dim());
     f
@@ -228,6 +231,9 @@ fn base_obs_fields(o: &uavroute_sim::sim::observation::Observer) -> Vec<&'static
             "dz_east_norm",
         ],
     };
+    if o.wall_clearance.is_some() {
+        f.extend(["wall_north_near", "wall_east_near"]);
+    }
     if o.approach {
         f.extend([
             "sin_psi_f_minus_psi",
@@ -290,6 +296,10 @@ pub fn bounds(task: &Task) -> Bounds {
         low.extend([-pn, -pn]);
         high.extend([pn, pn]);
     }
+    if o.wall_clearance.is_some() {
+        low.extend([-1.0, -1.0]);
+        high.extend([1.0, 1.0]);
+    }
     if o.approach {
         raw_low.push(0.0);
         raw_high.push(TAU);
@@ -340,6 +350,10 @@ pub fn bounds(task: &Task) -> Bounds {
         raw_high.extend([far, TAU, r_max]);
         low.extend([-r_max / o.half, -1.0, -1.0, 0.0]);
         high.extend([far / o.half, 1.0, 1.0, r_max / o.half]);
+        if o.zone_clearance.is_some() {
+            low.extend([0.0, 0.0]);
+            high.extend([1.0, 1.0]);
+        }
     }
     debug_assert_eq!((low.len(), raw_low.len()), (o.dim(), o.raw_dim()));
     Bounds {
