@@ -34,4 +34,4 @@ def test_thresholds_out_of_order_are_a_usage_error(tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "stability.py"), "configs/zones.yaml",
                         "--out", str(tmp_path), "--reach", "0.8", "--collapse", "0.9"],
                        cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 2 and "--collapse" in r.stderr
+    assert r.returncode == 2 and "must satisfy 0 < collapse < reach" in r.stderr

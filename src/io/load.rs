@@ -36,6 +36,7 @@ pub const POLICY_MEANING_KEYS: &[&str] = &[
     "scenario.route.lookahead",
     "scenario.zones.enabled",
     "scenario.zones.observed",
+    "scenario.zones.clearance_m",
 ];
 
 /// The learned policy's own config with the caller's `--set` overrides, refusing those

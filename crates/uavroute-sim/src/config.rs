@@ -652,7 +652,7 @@ impl Config {
         serde_yaml::to_string(self).expect("config serialises")
     }
 
-    /// Ranges, finiteness and consistency of every value.
+    /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
         match self.observation.wall_clearance_m {
             Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
@@ -665,6 +665,7 @@ impl Config {
         }
     }
 
+    /// Ranges, finiteness and consistency of every value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let e = &self.env;
         positive("env.num_envs", e.num_envs as f64)?;
@@ -1153,6 +1154,14 @@ mod tests {
                 "scenario.zones.radius_m",
             ),
             (vec![zones, "scenario.roll.enabled=true"], "scenario.roll"),
+            (
+                vec![zones, "scenario.zones.clearance_m=0"],
+                "scenario.zones.clearance_m",
+            ),
+            (
+                vec![zones, "scenario.zones.clearance_m=.nan"],
+                "scenario.zones.clearance_m",
+            ),
             (
                 [&[zones, "scenario.zones.potential=around"][..], &dubins].concat(),
                 "scenario.zones.potential = around",

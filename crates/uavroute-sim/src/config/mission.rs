@@ -94,8 +94,9 @@ pub struct ZonesConfig {
 /// than the step cost: the zones are learned from the failures alone. With `around`
 /// it is the shortest path to the goal around the zones (the tangent graph of
 /// [`crate::sim::zone_paths`], the same as the zones' reference): flying along the
-/// way round earns full progress, flying at a zone earns nothing, and the
-/// episode's shaping still telescopes to a constant.
+/// way round earns full progress, flying at a zone's centre only the cosine of the
+/// half-angle it subtends (0 on its edge), and the episode's shaping still
+/// telescopes to a constant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ZonePotential {

@@ -1385,9 +1385,12 @@ mod mission_tests {
         assert!((b.state.togo[0] - phi1).abs() < 1e-6);
         let paid = around.shaping_reward(phi0, phi1);
         assert!((out.reward[0] as f64 - paid).abs() < 1e-5);
+        // Flying at the centre earns the cosine of the half-angle: √(a² − r²)/a of 200 m.
+        let cos_half = (4800f64.powi(2) - 2000f64.powi(2)).sqrt() / 4800.0;
         assert!(
-            phi0 - phi1 < 200.0 - 1.0,
-            "flying at the zone earns less than 200 m"
+            (phi0 - phi1 - 200.0 * cos_half).abs() < 5.0,
+            "{}",
+            phi0 - phi1
         );
         // The straight potential pays the full 200 m for the same step.
         let straight = mission_task(|c| c.scenario.zones.enabled = true);

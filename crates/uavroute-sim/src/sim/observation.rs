@@ -40,7 +40,9 @@ const LOOKAHEAD_FIELDS: [[&str; 2]; MAX_WAYPOINTS - 1] = [
 /// half-side `half`: `sign(d)·exp(−(half − |d|)/scale)`, ±1 on a wall, near 0 in the
 /// middle, its sign the side of the nearer wall.
 pub fn wall_clearance(d: f64, half: f64, scale: f64) -> f64 {
-    d.signum() * (-(half - d.abs()).max(0.0) / scale).exp()
+    // sign(0) = 0, as torch's `sign` in the exported graph.
+    let side = if d == 0.0 { 0.0 } else { d.signum() };
+    side * (-(half - d.abs()).max(0.0) / scale).exp()
 }
 
 /// The clearance pair of a zone at `edge` m from its edge, of radius `r`:
@@ -543,11 +545,17 @@ mod tests {
         assert!(close((a, n), (1.0 / 3.0, (-1.0f64).exp())), "{a} {n}");
         // A missing zone (radius 0) blocks no heading.
         assert_eq!(zone_clearance(70_000.0, 0.0, 1000.0).0, 0.0);
-        // Headings within the half-angle of the centre's azimuth hit the zone: check by
-        // the distance from the centre to the ray at the edge of that cone.
+        // A ray from the UAV at the cone's edge grazes the zone; 1° inside, it enters;
+        // 1° outside, it misses (the zone at the origin, the UAV r + e North of it).
         let (r, e) = (3000.0, 1700.0);
         let half = zone_clearance(e, r, 500.0).0 * FRAC_PI_2;
-        assert!(((r + e) * half.sin() - r).abs() < 1e-9);
+        let ray_miss = |off: f64| {
+            let a = std::f64::consts::PI + half + off.to_radians();
+            let far = (r + e + 20_000.0 * a.cos(), 20_000.0 * a.sin());
+            crate::sim::mission::segment_distance((0.0, 0.0), (r + e, 0.0), far) - r
+        };
+        assert!(ray_miss(0.0).abs() < 1e-6, "{}", ray_miss(0.0));
+        assert!(ray_miss(-1.0) < -1.0 && ray_miss(1.0) > 1.0);
     }
 
     #[test]

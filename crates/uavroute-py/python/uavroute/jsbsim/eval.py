@@ -51,6 +51,7 @@ POLICY_MEANING_KEYS = (
     "scenario.route.lookahead",
     "scenario.zones.enabled",
     "scenario.zones.observed",
+    "scenario.zones.clearance_m",
 )
 """Keys a learned policy's task may not be overridden on (``uavroute eval``'s list)."""
 
