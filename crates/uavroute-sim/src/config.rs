@@ -998,6 +998,12 @@ mod tests {
         Config::from_yaml(text, &o).unwrap_err().0
     }
 
+    /// The defaults with `overrides`, which must be accepted.
+    fn accepted(overrides: &[&str]) -> Config {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Config::from_yaml("", &o).unwrap()
+    }
+
     #[test]
     fn empty_document_is_all_defaults() {
         assert_eq!(Config::from_yaml("", &[]).unwrap(), Config::default());
@@ -1167,36 +1173,23 @@ mod tests {
                 "scenario.zones.potential = around",
             ),
         ] {
-            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-            let e = Config::from_yaml("", &o).unwrap_err().0;
+            let e = err("", &o);
             assert!(e.contains(key), "{o:?}: {e}");
         }
-        let ok = |o: &[&str]| {
-            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-            Config::from_yaml("", &o).unwrap();
-        };
-        ok(&[zones, "scenario.zones.potential=around"]);
-        ok(&[&[zones][..], &dubins].concat());
+        accepted(&[zones, "scenario.zones.potential=around"]);
+        accepted(&[&[zones][..], &dubins].concat());
     }
 
     #[test]
     fn wall_clearance_needs_a_positive_scale_and_the_area_encoding() {
-        let with = |o: &[&str]| {
-            let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-            Config::from_yaml("", &o)
-        };
         let area = "observation.encoding=area";
         for bad in ["0", "-5", ".nan"] {
-            let e = with(&[area, &format!("observation.wall_clearance_m={bad}")]).unwrap_err();
-            assert!(
-                e.0.contains("observation.wall_clearance_m"),
-                "{bad}: {}",
-                e.0
-            );
+            let e = err("", &[area, &format!("observation.wall_clearance_m={bad}")]);
+            assert!(e.contains("observation.wall_clearance_m"), "{bad}: {e}");
         }
-        let e = with(&["observation.wall_clearance_m=1000"]).unwrap_err().0;
+        let e = err("", &["observation.wall_clearance_m=1000"]);
         assert!(e.contains("observation.encoding = area"), "{e}");
-        with(&[area, "observation.wall_clearance_m=1000"]).unwrap();
+        accepted(&[area, "observation.wall_clearance_m=1000"]);
     }
 
     #[test]

@@ -210,10 +210,10 @@ impl Mission {
     /// the straight distance when no zone stands on the line (checked first: it is
     /// the common case and needs no graph); `None` when a zone holds either end.
     pub fn around_zones(&self, a: (f64, f64), b: (f64, f64)) -> Option<f64> {
-        let circles: Vec<Circle> = self.zones().iter().map(Zone::circle).collect();
-        if !circles.iter().any(|c| c.blocks(a, b)) {
+        if !self.zones().iter().any(|z| z.circle().blocks(a, b)) {
             return Some((b.0 - a.0).hypot(b.1 - a.1));
         }
+        let circles: Vec<Circle> = self.zones().iter().map(Zone::circle).collect();
         shortest_path(a, b, &circles).map(|p| p.length())
     }
 
