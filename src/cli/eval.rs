@@ -4,6 +4,7 @@ use super::ConfigArgs;
 use crate::config::Config;
 use crate::evaluate::reference;
 use crate::evaluate::report::{self, EvalDoc, Report};
+use crate::evaluate::roll_reference::{self, Verdict};
 use crate::evaluate::rollout;
 use crate::io::load::LoadedPolicy;
 use crate::policy::{applicable_baselines, baseline, Policy};
@@ -51,16 +52,27 @@ pub struct EvalArgs {
     pub trajectories: usize,
 }
 
+/// The references of the episodes: the minimum-time reference, and with roll
+/// dynamics the lag-aware verdicts on its winnable episodes.
+struct References {
+    times: Vec<Option<f64>>,
+    rolling: Option<Vec<Option<Verdict>>>,
+}
+
 fn evaluate(
     policy: &mut dyn Policy,
     task: &Task,
     starts: &[Start],
-    refs: Option<&[Option<f64>]>,
+    refs: Option<&References>,
     cfg: &Config,
     record: &[usize],
 ) -> Result<(Report, rollout::Rollout)> {
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
-    let mut rep = report::report_for(task, &policy.name(), &r.ends, refs);
+    let times = refs.map(|r| r.times.as_slice());
+    let mut rep = report::report_for(task, &policy.name(), &r.ends, times);
+    if let Some(v) = refs.and_then(|r| r.rolling.as_deref()) {
+        report::add_rolling(&mut rep, &r.ends, v);
+    }
     crate::runtime::configure_torch(1);
     rep.latency = Some(report::latency(
         task,
@@ -100,7 +112,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         policy.as_mut(),
         &task,
         &starts,
-        refs.as_deref(),
+        refs.as_ref(),
         &cfg,
         &record,
     )?;
@@ -109,7 +121,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if a.baselines {
         for b in applicable_baselines(&task) {
             let mut p = baseline(b, &task, cfg.eval.seed)?.expect("a listed baseline");
-            let (mut rep, r) = evaluate(p.as_mut(), &task, &starts, refs.as_deref(), &cfg, &[])?;
+            let (mut rep, r) = evaluate(p.as_mut(), &task, &starts, refs.as_ref(), &cfg, &[])?;
             rep.paired = Some(report::paired(&name, &roll.ends, &r.ends));
             reports.push(rep);
         }
@@ -120,16 +132,21 @@ pub fn run(a: EvalArgs) -> Result<()> {
     println!("report: {}", a.out.display());
     if a.trajectories > 0 {
         let path = a.out.with_file_name("trajectories.json");
-        let doc = rollout::trajectories_json(&task, &roll, &record, refs.as_deref());
+        let doc = rollout::trajectories_json(
+            &task,
+            &roll,
+            &record,
+            refs.as_ref().map(|r| r.times.as_slice()),
+        );
         crate::atomic::write(&path, serde_json::to_string(&doc)?.as_bytes())?;
         println!("trajectories: {}", path.display());
     }
     Ok(())
 }
 
-/// Reference times depend only on the task and the episode list: cached in
+/// The references depend only on the task and the episode list: cached in
 /// `<logging.runs_dir>/.reference-cache/`, with a progress bar on a terminal.
-fn cached_reference(cfg: &Config, task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
+fn cached_reference(cfg: &Config, task: &Task, starts: &[Start]) -> References {
     let pb = if std::io::stderr().is_terminal() {
         ProgressBar::new(starts.len() as u64)
     } else {
@@ -140,9 +157,13 @@ fn cached_reference(cfg: &Config, task: &Task, starts: &[Start]) -> Vec<Option<f
             .expect("template"),
     );
     let dir = Path::new(&cfg.logging.runs_dir).join(".reference-cache");
-    let v = reference::cached_times(&dir, cfg, task, cfg.eval.seed, starts, |done| {
+    let times = reference::cached_times(&dir, cfg, task, cfg.eval.seed, starts, |done| {
         pb.set_position(done as u64)
     });
     pb.finish_and_clear();
-    v
+    let rolling =
+        task.scenario.roll.is_some().then(|| {
+            roll_reference::cached_verdicts(&dir, cfg, task, cfg.eval.seed, starts, &times)
+        });
+    References { times, rolling }
 }

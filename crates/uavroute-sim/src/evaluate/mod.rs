@@ -8,4 +8,5 @@ mod brute_force;
 pub mod mission_reference;
 pub mod reference;
 pub mod report;
+pub mod roll_reference;
 pub mod rollout;

@@ -20,8 +20,9 @@ use crate::evaluate::approach_reference::{ApproachReference, ALGORITHM as APPROA
 use crate::evaluate::mission_reference;
 use crate::sim::flight::{level_arc, FlightState};
 use crate::sim::task::{Start, Task};
+use serde::{de::DeserializeOwned, Serialize};
 use std::f64::consts::TAU;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Names the search algorithm in the cache key: change it whenever `solve` changes, so
 /// cached times of an older algorithm are never read back.
@@ -365,15 +366,15 @@ pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> 
 
 /// `solve` on every start: blocks of 100 per core on scoped threads (episodes are
 /// independent), `progress(done)` after each round.
-fn chunked(
-    starts: &[Start],
-    solve: impl Fn(&Start) -> Option<f64> + Sync,
+pub(crate) fn chunked<T: Sync, R: Send>(
+    starts: &[T],
+    solve: impl Fn(&T) -> R + Sync,
     progress: &mut impl FnMut(usize),
-) -> Vec<Option<f64>> {
+) -> Vec<R> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = Vec::with_capacity(starts.len());
     for block in starts.chunks(100 * cores) {
-        let parts: Vec<Vec<Option<f64>>> = std::thread::scope(|sc| {
+        let parts: Vec<Vec<R>> = std::thread::scope(|sc| {
             let handles: Vec<_> = block
                 .chunks(100)
                 .map(|c| sc.spawn(|| c.iter().map(&solve).collect::<Vec<_>>()))
@@ -401,28 +402,54 @@ pub fn cached_times(
     progress: impl FnMut(usize),
 ) -> Vec<Option<f64>> {
     let key = format!(
-        "{ALGORITHM}|{APPROACH_ALGORITHM}|{}|{}|{}|{}|{eval_seed}|{}",
-        mission_reference::ALGORITHM,
+        "{ALGORITHM}|{APPROACH_ALGORITHM}|{}",
+        mission_reference::ALGORITHM
+    );
+    cached(
+        &cache_file(cache_dir, &key, cfg, eval_seed, starts.len()),
+        starts.len(),
+        || times(task, starts, progress),
+    )
+}
+
+/// The cache file of results keyed by `algorithm`, the config's env, maneuvers and
+/// scenarios, and the episode list (`eval_seed`, `n`).
+pub(crate) fn cache_file(
+    cache_dir: &Path,
+    algorithm: &str,
+    cfg: &Config,
+    eval_seed: u64,
+    n: usize,
+) -> PathBuf {
+    let key = format!(
+        "{algorithm}|{}|{}|{}|{eval_seed}|{n}",
         serde_yaml::to_string(&cfg.env).unwrap_or_default(),
         serde_yaml::to_string(&cfg.maneuvers).unwrap_or_default(),
         serde_yaml::to_string(&cfg.scenario).unwrap_or_default(),
-        starts.len()
     );
-    let path = cache_dir.join(format!(
+    cache_dir.join(format!(
         "{}.json",
         crate::fingerprint::fnv1a(key.as_bytes())
-    ));
-    if let Some(v) = std::fs::read(&path)
+    ))
+}
+
+/// The `n` results cached in `path`, or `compute()`'s, written there (best effort).
+pub(crate) fn cached<T: Serialize + DeserializeOwned>(
+    path: &Path,
+    n: usize,
+    compute: impl FnOnce() -> Vec<T>,
+) -> Vec<T> {
+    if let Some(v) = std::fs::read(path)
         .ok()
-        .and_then(|b| serde_json::from_slice::<Vec<Option<f64>>>(&b).ok())
+        .and_then(|b| serde_json::from_slice::<Vec<T>>(&b).ok())
     {
-        if v.len() == starts.len() {
+        if v.len() == n {
             return v;
         }
     }
-    let v = times(task, starts, progress);
+    let v = compute();
     if let Ok(text) = serde_json::to_string(&v) {
-        let _ = crate::atomic::write(&path, text.as_bytes());
+        let _ = crate::atomic::write(path, text.as_bytes());
     }
     v
 }

@@ -2,6 +2,7 @@
 //! success with a Wilson interval, failures by cause, steps to success, decision
 //! latency, and the gap to the minimum-time reference.
 
+use crate::evaluate::roll_reference::Verdict;
 use crate::policy::Policy;
 use crate::sim::batch::{EnvBatch, EpisodeEnd};
 
@@ -79,6 +80,52 @@ pub struct RefGap {
     /// `wins_on_unwinnable` counts the wins no baseline has, not reference errors.
     #[serde(default)]
     pub winnable_by_baselines: bool,
+    /// With roll dynamics: the episodes an aircraft that rolls can win
+    /// ([`crate::evaluate::roll_reference`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rolling: Option<RollingGap>,
+}
+
+/// The reference's winnable episodes less those the lag-aware search proved that no
+/// rolling aircraft can win (SPEC §12.1).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RollingGap {
+    /// Episodes a rolling aircraft can win (proven, or undecided).
+    pub winnable: usize,
+    pub winnable_fraction: f64,
+    /// Reference-winnable episodes proven unwinnable with the roll-in.
+    pub unwinnable: usize,
+    /// Reference-winnable episodes the search left undecided, counted as winnable.
+    pub undecided: usize,
+    /// The policy's success rate among the `winnable` episodes.
+    pub success_among_winnable: f64,
+    /// Wins on episodes proven unwinnable: non-zero means the search is wrong.
+    pub wins_on_unwinnable: usize,
+}
+
+/// Adds the lag-aware reference to `rep` (which has the instant-bank reference):
+/// `verdicts[i]` is the search's verdict on episode i, `None` where the reference
+/// cannot win it.
+pub fn add_rolling(rep: &mut Report, ends: &[EpisodeEnd], verdicts: &[Option<Verdict>]) {
+    let Some(g) = rep.reference.as_mut() else {
+        return;
+    };
+    let count = |v: Verdict| verdicts.iter().filter(|&&x| x == Some(v)).count();
+    let can: Vec<usize> = (0..ends.len())
+        .filter(|&i| matches!(verdicts[i], Some(Verdict::Winnable | Verdict::Undecided)))
+        .collect();
+    let won = |i: &&usize| ends[**i].outcome == Outcome::Success;
+    g.rolling = Some(RollingGap {
+        winnable: can.len(),
+        winnable_fraction: can.len() as f64 / ends.len().max(1) as f64,
+        unwinnable: count(Verdict::Unwinnable),
+        undecided: count(Verdict::Undecided),
+        success_among_winnable: can.iter().filter(won).count() as f64 / can.len().max(1) as f64,
+        wins_on_unwinnable: (0..ends.len())
+            .filter(|&i| verdicts[i] == Some(Verdict::Unwinnable))
+            .filter(|&i| ends[i].outcome == Outcome::Success)
+            .count(),
+    });
 }
 
 /// Decision cost of the policy.
@@ -259,6 +306,7 @@ pub fn report(
             faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
             feasible_only: false,
             winnable_by_baselines: false,
+            rolling: None,
             time_ratio: dist(ratios),
             time_ratio_floor: (!floors.is_empty())
                 .then(|| floors.iter().sum::<f64>() / floors.len() as f64),
@@ -316,6 +364,10 @@ pub fn latency(
         batch,
         batched_decisions_per_s: per_s,
     })
+}
+
+fn rolling(r: &Report) -> Option<&RollingGap> {
+    r.reference.as_ref().and_then(|g| g.rolling.as_ref())
 }
 
 /// The terminal table of several reports side by side.
@@ -380,6 +432,25 @@ pub fn table(reports: &[Report]) -> String {
             })
             .unwrap_or("-".into())
     });
+    if reports.iter().any(|r| rolling(r).is_some()) {
+        add("rolling aircraft can win", &|r| {
+            rolling(r)
+                .map(|g| {
+                    format!(
+                        "{} ({} proven not, {} undecided)",
+                        pct(g.winnable_fraction),
+                        g.unwinnable,
+                        g.undecided
+                    )
+                })
+                .unwrap_or("-".into())
+        });
+        add("success where it can win", &|r| {
+            rolling(r)
+                .map(|g| pct(g.success_among_winnable))
+                .unwrap_or("-".into())
+        });
+    }
     add("time / reference: mean", &|r| {
         r.reference
             .as_ref()
@@ -544,6 +615,45 @@ mod tests {
         assert_eq!((g.wins_on_unwinnable, g.faster_than_reference), (1, 1));
         assert_eq!(g.winnable, 3);
         assert!((g.success_among_winnable - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_rolling_reference_drops_the_proven_unwinnable_episodes() {
+        // Five episodes the reference can win (one proven unwinnable with the roll-in,
+        // one undecided, which counts as winnable) and one it cannot.
+        let ends = [
+            end(Outcome::Success, 10),
+            end(Outcome::LeftArea, 3),
+            end(Outcome::LeftArea, 4),
+            end(Outcome::Success, 20),
+            end(Outcome::Timeout, 100),
+            end(Outcome::LeftArea, 2),
+        ];
+        let refs = [
+            Some(9.0),
+            Some(5.0),
+            Some(7.0),
+            Some(19.0),
+            Some(30.0),
+            None,
+        ];
+        let (w, u, d) = (Verdict::Winnable, Verdict::Unwinnable, Verdict::Undecided);
+        let verdicts = [Some(w), Some(u), Some(d), Some(w), Some(w), None];
+        let mut rep = report("x", &ends, 1.0, Some(&refs));
+        add_rolling(&mut rep, &ends, &verdicts);
+        let g = rep.reference.as_ref().unwrap().rolling.clone().unwrap();
+        let want = RollingGap {
+            winnable: 4,
+            winnable_fraction: 4.0 / 6.0,
+            unwinnable: 1,
+            undecided: 1,
+            success_among_winnable: 0.5,
+            wins_on_unwinnable: 0,
+        };
+        assert_eq!(g, want);
+        assert!(table(&[rep]).contains("66.67% (1 proven not, 1 undecided)"));
+        // Without roll dynamics the table has no such rows.
+        assert!(!table(&[report("x", &ends, 1.0, Some(&refs))]).contains("rolling"));
     }
 
     #[test]
