@@ -113,6 +113,43 @@ def test_task_core_reports_as_uavroute_evaluate():
         core.observe(0.0, 5e3, 0.0, 0.0, 0.0, [0.0, 5e3])
 
 
+def test_the_lag_aware_reference_refines_the_report():
+    """uavroute.rolling_verdicts decides exactly the reference-winnable episodes, the fit
+    is the roll block's defaults, and the report counts what the verdicts say."""
+    small = {"env__area_size": 10000.0}
+    n = 200
+    refs = uavroute.reference_times(episodes=n, **small)
+    fit = uavroute.rolling_verdicts(episodes=n, fitted=True, **small)
+    assert len(fit) == n
+    assert [v is None for v in fit] == list(np.isnan(refs))
+    assert set(fit) <= {None, "winnable", "unwinnable", "undecided"}
+    assert fit.count("unwinnable") >= 3, fit.count("unwinnable")  # a 10 km area has many wall starts
+    assert uavroute.rolling_verdicts(episodes=n, scenario__roll__enabled=True, **small) == fit
+    with pytest.raises(ValueError, match="needs roll dynamics"):
+        uavroute.rolling_verdicts(episodes=n, **small)
+    # Pursuit flown with the fitted roll dynamics (an instant bank may win them).
+    rolling = {"scenario__roll__enabled": True, **small}
+    ev = uavroute.evaluate("pursuit", episodes=n, **rolling)
+    core = core_of(rolling)
+    runs = [(ev["policy"], list(ev["outcomes"]), ev["steps"].tolist(), ev["returns"].tolist())]
+    (rep,), table = core.evaluation_report(runs, refs.tolist(), fit)
+    won = [o == "success" for o in ev["outcomes"]]
+    can = [i for i, v in enumerate(fit) if v in ("winnable", "undecided")]
+    g = rep["reference"]["rolling"]
+    assert (g["winnable"], g["unwinnable"], g["undecided"]) == (len(can), fit.count("unwinnable"), fit.count("undecided"))
+    assert g["success_among_winnable"] == pytest.approx(sum(won[i] for i in can) / len(can))
+    assert g["wins_on_unwinnable"] == 0  # no policy wins what the search proved unwinnable
+    assert "rolling aircraft can win" in table
+    (plain,), _ = core.evaluation_report(runs, refs.tolist())
+    assert "rolling" not in plain["reference"]
+    with pytest.raises(ValueError, match="rolling verdict 'maybe'"):
+        core.evaluation_report(runs, refs.tolist(), ["maybe"] * n)
+    with pytest.raises(ValueError, match="give reference_times too"):
+        core.evaluation_report(runs, None, fit)
+    with pytest.raises(ValueError, match="3 rolling verdicts for 200 episodes"):
+        core.evaluation_report(runs, refs.tolist(), fit[:3])
+
+
 # -- JSBSim ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def jsb():
@@ -189,6 +226,27 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     # Flying the decisions takes a little longer than the point mass (the roll-in).
     jsb_steps = doc["detail"]["runs"]["pursuit"]["steps"]
     assert all(0 <= a - b <= 3 for a, b in zip(jsb_steps, got["steps"])), (jsb_steps, got["steps"])
+    # The lag-aware reference (the F-16 fit) is in the report, and `report` recomputes
+    # the same document from its episodes, also for one that did not keep its config.
+    assert doc["rolling_reference"] == "fit" and len(doc["detail"]["rolling_verdicts"]) == 3
+    assert jsb_rep["reference"]["rolling"]["winnable"] == 3
+    again = jeval.rereport(doc, reference_cache=tmp_path / "refs")
+    assert again["reports"] == doc["reports"] and again["table"] == doc["table"]
+    old = {k: v for k, v in doc.items() if k != "config_yaml"}
+    off = jeval.rereport(old, rolling_reference="off", config_yaml=doc["config_yaml"])
+    assert "rolling" not in off["reports"][0]["reference"] and off["rolling_reference"] == "off"
+    with pytest.raises(ValueError, match="does not hold its config"):
+        jeval.rereport(old)
+    with pytest.raises(ValueError, match="not the document's starts"):
+        jeval.rereport(old, config_yaml=_native.TaskCore(None, None, ["env.area_size=30000"]).config_yaml)
+    path = tmp_path / "doc.json"
+    path.write_text(json.dumps(old))
+    cli = [sys.executable, "-m", "uavroute.jsbsim", "report", str(path), "--reference-cache", str(tmp_path / "refs")]
+    res = subprocess.run(cli + ["--out", str(tmp_path / "again.json")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "again.json").read_text())["reports"] == doc["reports"]
+    res = subprocess.run(cli + ["--set", "env.area_size=30000"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "not the document's starts" in res.stderr
 
 
 def test_named_baselines_are_the_only_ones_flown_and_unknown_ones_are_refused(jsb, tmp_path):

@@ -6,7 +6,8 @@
 //!   names, dims, the bounds of the Gymnasium spaces).
 //! - [`policies`]: the classical baselines (`Baseline`, step by step), their rollouts
 //!   over the evaluation episodes with `uavroute eval`'s report (`evaluate`), and the
-//!   minimum-time references (`reference_times`).
+//!   minimum-time references (`reference_times`, and the lag-aware
+//!   `rolling_verdicts`).
 //!
 //! Config errors surface as `ValueError` with the trainer's message (same config
 //! tree, same validation); bad actions are rejected before any env moves, so the
@@ -27,6 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policies::baselines, m)?)?;
     m.add_function(wrap_pyfunction!(policies::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(policies::reference_times, m)?)?;
+    m.add_function(wrap_pyfunction!(policies::rolling_verdicts, m)?)?;
     m.add("OUTCOMES", batch::outcome_names())?;
     m.add("BASELINES", uavroute_sim::policy::BASELINES.to_vec())?;
     Ok(())

@@ -13,7 +13,8 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
-use uavroute_sim::config::Config;
+use uavroute_sim::config::{Config, RollConfig};
+use uavroute_sim::evaluate::roll_reference::{self, Verdict};
 use uavroute_sim::evaluate::{reference, report, rollout};
 use uavroute_sim::policy::{applicable_baselines, baseline, Policy, BASELINES};
 use uavroute_sim::seeding::Domain;
@@ -118,6 +119,64 @@ pub fn reference_times<'py>(
     };
     let times = py.detach(|| reference_of(&cfg, &task, &list, cache_dir.as_ref()));
     Ok(PyArray1::from_vec(py, nan_for_none(&times)))
+}
+
+/// The lag-aware reference (`uavroute eval`'s with roll dynamics): for each
+/// evaluation episode `"winnable"`, `"unwinnable"` (no rolling aircraft can win it) or
+/// `"undecided"`, and `None` where the minimum-time reference cannot win it. The roll
+/// model is the config's `scenario.roll` (`fitted=False`, which must be on), or the
+/// fit to the JSBSim F-16 (`fitted=True`: the block's defaults, every episode alike,
+/// whatever the config says). `cache_dir` as in `reference_times`.
+#[pyfunction]
+#[pyo3(signature = (config_path=None, config_text=None, overrides=vec![], episodes=None, seed=None, fitted=false, cache_dir=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn rolling_verdicts(
+    py: Python<'_>,
+    config_path: Option<&str>,
+    config_text: Option<&str>,
+    overrides: Vec<String>,
+    episodes: Option<usize>,
+    seed: Option<u64>,
+    fitted: bool,
+    cache_dir: Option<PathBuf>,
+) -> PyResult<Vec<Option<&'static str>>> {
+    let mut cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
+    if fitted {
+        cfg.scenario.roll = RollConfig {
+            enabled: true,
+            ..RollConfig::default()
+        };
+    } else if !cfg.scenario.roll.enabled {
+        return Err(PyValueError::new_err(
+            "rolling_verdicts needs roll dynamics: set scenario.roll.enabled=true, or pass fitted=True for the F-16 fit",
+        ));
+    }
+    let task = Task::from_config(&cfg);
+    if !reference::exists(&task) {
+        return Err(PyValueError::new_err(
+            "this task has no reference (missions in wind, a route with zones, an approach heading with a mission)",
+        ));
+    }
+    let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
+    let verdicts = py.detach(|| {
+        let times = reference_of(&cfg, &task, &starts, cache_dir.as_ref());
+        match &cache_dir {
+            Some(dir) => {
+                roll_reference::cached_verdicts(dir, &cfg, &task, cfg.eval.seed, &starts, &times)
+            }
+            None => roll_reference::verdicts(&task, &starts, &times),
+        }
+    });
+    Ok(verdicts.into_iter().map(|v| v.map(verdict_name)).collect())
+}
+
+/// The Python name of a verdict.
+pub fn verdict_name(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Winnable => "winnable",
+        Verdict::Unwinnable => "unwinnable",
+        Verdict::Undecided => "undecided",
+    }
 }
 
 /// Flies baseline `policy` on the evaluation episodes as `uavroute eval --policy NAME

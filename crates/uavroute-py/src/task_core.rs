@@ -8,12 +8,14 @@
 //! and reports with `uavroute eval`'s [`report::report`] and [`report::paired`].
 
 use crate::common::{load_config, obs_fields, start_fields};
+use crate::policies::verdict_name;
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use uavroute_sim::config::{Config, Potential};
 use uavroute_sim::evaluate::report;
+use uavroute_sim::evaluate::roll_reference::Verdict;
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
 use uavroute_sim::sim::scenario::Conditions;
@@ -48,6 +50,33 @@ fn outcome_of(name: &str) -> PyResult<Outcome> {
 }
 
 /// Episode ends carrying what the report reads (outcome, steps, return).
+/// `n` lag-aware verdicts from their Python names (`None` where the reference cannot
+/// win).
+fn verdicts_of(names: &[Option<String>], n: usize) -> PyResult<Vec<Option<Verdict>>> {
+    if names.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "{} rolling verdicts for {n} episodes",
+            names.len()
+        )));
+    }
+    let all = [Verdict::Winnable, Verdict::Unwinnable, Verdict::Undecided];
+    names
+        .iter()
+        .map(|v| match v {
+            None => Ok(None),
+            Some(s) => all
+                .into_iter()
+                .find(|&x| verdict_name(x) == s)
+                .map(Some)
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "rolling verdict '{s}': expected winnable, unwinnable, undecided or None"
+                    ))
+                }),
+        })
+        .collect()
+}
+
 fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
     let (name, outcomes, steps, returns) = run;
     if outcomes.len() != steps.len() || outcomes.len() != returns.len() {
@@ -251,13 +280,15 @@ impl TaskCore {
     /// order for all; `reference_times` (s, NaN = unwinnable) the minimum-time
     /// reference of each episode. Every run after the first is paired with the first
     /// (McNemar's exact test), as `uavroute eval --baselines` pairs the baselines with
-    /// the policy. Returns (list of report dicts, the terminal table).
-    #[pyo3(signature = (runs, reference_times=None))]
+    /// the policy. `rolling` (`uavroute.rolling_verdicts`'s list) adds the lag-aware
+    /// reference. Returns (list of report dicts, the terminal table).
+    #[pyo3(signature = (runs, reference_times=None, rolling=None))]
     fn evaluation_report<'py>(
         &self,
         py: Python<'py>,
         runs: Vec<Run>,
         reference_times: Option<Vec<f64>>,
+        rolling: Option<Vec<Option<String>>>,
     ) -> PyResult<(Bound<'py, PyList>, String)> {
         let Some(first) = runs.first() else {
             return Err(PyValueError::new_err(
@@ -275,6 +306,12 @@ impl TaskCore {
                 )));
             }
         }
+        let rolling = rolling.map(|v| verdicts_of(&v, n)).transpose()?;
+        if rolling.is_some() && refs.is_none() {
+            return Err(PyValueError::new_err(
+                "rolling refines the reference: give reference_times too",
+            ));
+        }
         let first_ends = ends_of(first)?;
         let mut reports = vec![];
         for (k, run) in runs.iter().enumerate() {
@@ -288,6 +325,9 @@ impl TaskCore {
                 )));
             }
             let mut rep = report::report_for(&self.task, &run.0, &ends, refs.as_deref());
+            if let Some(v) = &rolling {
+                report::add_rolling(&mut rep, &ends, v);
+            }
             if k > 0 {
                 rep.paired = Some(report::paired(&first.0, &first_ends, &ends));
             }

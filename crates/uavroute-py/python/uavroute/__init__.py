@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium
 from gymnasium.vector import AutoresetMode
 
-from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times
+from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times, rolling_verdicts
 from .envs import OUTCOMES, UavRouteEnv, UavRouteVectorEnv
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "make_env",
     "make_vec_env",
     "reference_times",
+    "rolling_verdicts",
 ]
 __version__ = "0.1.0"
 

@@ -117,6 +117,29 @@ def reference_times(
     )
 
 
+def rolling_verdicts(
+    config: Any = None,
+    *,
+    episodes: int | None = None,
+    seed: int | None = None,
+    fitted: bool = False,
+    cache_dir: str | os.PathLike[str] | None = None,
+    **overrides: Any,
+) -> list[str | None]:
+    """The lag-aware reference of each evaluation episode (what ``uavroute eval``
+    reports with roll dynamics): ``"winnable"`` (a witness sequence wins it),
+    ``"unwinnable"`` (every decision sequence of a rolling aircraft fails),
+    ``"undecided"`` (the search's budget ran out), or ``None`` where the minimum-time
+    reference cannot win it. The roll model is the config's ``scenario.roll`` (which
+    must be on), or with ``fitted=True`` the fit to the JSBSim F-16 for every episode.
+    ``cache_dir`` as in :func:`evaluate`."""
+    path, text = config_source(config)
+    return _native.rolling_verdicts(
+        path, text, override_strings(overrides), _count("episodes", episodes),
+        _count("seed", seed), bool(fitted), _dir(cache_dir),
+    )
+
+
 class BaselinePolicy:
     """Baseline ``name`` (see :func:`baselines`) acting on raw observations from Python:
     the Rust policy ``uavroute eval`` flies, so on the same observations it picks the

@@ -2,6 +2,7 @@
 
     python -m uavroute.jsbsim eval --policy pursuit --episodes 200 --seed 20240607 --jobs 2
     python -m uavroute.jsbsim eval --policy models/default/policy.pt --episodes 200 --baselines
+    python -m uavroute.jsbsim report runs/jsbsim/policy-1.json      # again, with the lag-aware reference
 
 See :mod:`uavroute.jsbsim.eval` and docs/jsbsim.md.
 """
@@ -26,9 +27,16 @@ def main(argv: list[str] | None = None) -> int:
         "flown by the autopilot in parallel processes, reported as uavroute eval reports them.",
     )
     evaluation.add_arguments(ev)
+    rep = sub.add_parser(
+        "report",
+        help="report an earlier eval's episodes again (the lag-aware reference added), flying nothing",
+        description="Recomputes the reports and table of a document written by eval from its episodes, "
+        "with the current reference and the lag-aware one.",
+    )
+    evaluation.add_report_arguments(rep)
     args = ap.parse_args(argv)
     try:
-        return evaluation.run(args)
+        return evaluation.run(args) if args.command == "eval" else evaluation.run_report(args)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -248,10 +248,14 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
              baselines: bool | list[str] = False,
              point_mass: bool = True, reference: bool = True,
              reference_cache: str | os.PathLike[str] | None = "runs/.reference-cache",
-             jobs: int | None = None, heading: str = "track", quiet: bool = True) -> dict[str, Any]:
+             jobs: int | None = None, heading: str = "track", rolling_reference: str = "fit",
+             quiet: bool = True) -> dict[str, Any]:
     """The evaluation of ``python -m uavroute.jsbsim eval``, as a function: returns the
     JSON document (``policy``, ``seed``, ``episodes``, ``config_hash``, ``reports`` —
-    ``uavroute eval``'s report per column — the table text and the episodes)."""
+    ``uavroute eval``'s report per column — the table text and the episodes).
+    ``rolling_reference`` (with ``reference``): ``"fit"`` adds the lag-aware reference
+    with the roll model fitted to this F-16, ``"config"`` with the task's own
+    ``scenario.roll``, ``"off"`` leaves it out (:func:`rolling_reference`)."""
     import uavroute
     from uavroute import _native
 
@@ -285,9 +289,10 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     if point_mass:
         specs.append(("point_mass", policy))
         names.append(f"{name} (point mass)")
-    refs = None
+    refs = rolling = None
     if reference:
         refs = uavroute.reference_times(cfg, episodes=ep, seed=eval_seed, cache_dir=reference_cache)
+        rolling = rolling_reference_of(cfg_text, rolling_reference, ep, eval_seed, reference_cache)
     jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
     jobs = max(1, min(jobs, len(starts) * len(specs)))
 
@@ -301,12 +306,7 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
 
     results = run_episodes(cfg_text, specs, starts, eval_seed, jobs, {"heading": heading}, progress)
     runs = [(nm, list(o), list(s), list(r)) for nm, (o, s, r) in zip(names, results)]
-    reports, table = core.evaluation_report(runs, None if refs is None else [float(t) for t in refs])
-    # No decision latency here (uavroute eval measures the policy's in the point mass).
-    table = "".join(line for line in table.splitlines(keepends=True)
-                    if not line.startswith(("latency", "batched decisions")))
-    for rep, (sim, _) in zip(reports, specs):
-        rep["simulator"] = sim
+    reports, table = _report(core, runs, [sim for sim, _ in specs], refs, rolling)
     doc = {
         "policy": policy,
         "simulator": "jsbsim",
@@ -315,6 +315,8 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
         "seed": eval_seed,
         "episodes": len(starts),
         "config_hash": fnv1a(cfg_text.encode()),
+        "config_yaml": cfg_text,
+        "rolling_reference": rolling_reference if rolling is not None else "off",
         "reports": reports,
         "table": table,
         "notes": notes,
@@ -324,11 +326,82 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
             "start_fields": list(core.start_fields),
             "starts": np.asarray(starts).tolist(),
             "reference_times": None if refs is None else [None if not np.isfinite(t) else float(t) for t in refs],
+            "rolling_verdicts": rolling,
             "runs": {nm: {"simulator": sim, "outcomes": o, "steps": s, "returns": r}
                      for (sim, _), (nm, o, s, r) in zip(specs, runs)},
         },
     }
     return doc
+
+
+ROLLING_REFERENCES = ("fit", "config", "off")
+
+
+def rolling_reference_of(cfg_text: str, which: str, episodes: int, seed: int,
+                         cache: str | os.PathLike[str] | None) -> list[str | None] | None:
+    """The lag-aware verdicts of the evaluation episodes (:func:`uavroute.rolling_verdicts`):
+    ``"fit"`` with the roll model fitted to this F-16 (``scenario.roll``'s defaults, the
+    same for every episode), ``"config"`` with the task's own roll scenario, or ``None``
+    for ``"off"``."""
+    import uavroute
+
+    if which not in ROLLING_REFERENCES:
+        raise ValueError(f"rolling reference '{which}': expected one of {', '.join(ROLLING_REFERENCES)}")
+    if which == "off":
+        return None
+    cfg = types.SimpleNamespace(config_yaml=cfg_text)
+    return uavroute.rolling_verdicts(cfg, episodes=episodes, seed=seed, fitted=which == "fit", cache_dir=cache)
+
+
+def _report(core, runs, simulators, refs, rolling) -> tuple[list[dict[str, Any]], str]:
+    """``uavroute eval``'s reports and table of ``runs`` (the first is the policy), each
+    report marked with its simulator; no latency rows (``uavroute eval`` measures the
+    policy's decision time in the point mass)."""
+    reports, table = core.evaluation_report(
+        runs, None if refs is None else [float("nan") if t is None else float(t) for t in refs], rolling)
+    table = "".join(line for line in table.splitlines(keepends=True)
+                    if not line.startswith(("latency", "batched decisions")))
+    for rep, sim in zip(reports, simulators):
+        rep["simulator"] = sim
+    return reports, table
+
+
+def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
+             reference_cache: str | os.PathLike[str] | None = "runs/.reference-cache",
+             config_yaml: str | None = None) -> dict[str, Any]:
+    """The document of an earlier ``eval`` reported again from its episodes (no episode
+    is flown): the reports and table recomputed with the current reference and the
+    lag-aware one (``rolling_reference``). A document written before it kept its config
+    needs ``config_yaml``, whose evaluation episodes must be the document's starts."""
+    import uavroute
+    from uavroute import _native
+
+    cfg_text = doc.get("config_yaml") or config_yaml
+    if cfg_text is None:
+        raise ValueError("the document does not hold its config: give the --config and --set the run used")
+    cfg = types.SimpleNamespace(config_yaml=cfg_text)
+    starts = uavroute.UavRouteEnv(cfg).episode_starts(doc["episodes"], doc["seed"], "eval")
+    if not np.array_equal(np.asarray(starts), np.asarray(doc["detail"]["starts"], dtype=np.float64)):
+        raise ValueError(
+            "the config's evaluation episodes are not the document's starts: give the --config and --set the run used")
+    core = _native.TaskCore(None, cfg_text, [])
+    detail = doc["detail"]
+    runs_in = detail["runs"]
+    names = [rep["policy"] for rep in doc["reports"]]
+    runs = [(nm, runs_in[nm]["outcomes"], runs_in[nm]["steps"], runs_in[nm]["returns"]) for nm in names]
+    refs = None
+    if detail.get("reference_times") is not None:
+        refs = list(uavroute.reference_times(cfg, episodes=doc["episodes"], seed=doc["seed"],
+                                             cache_dir=reference_cache))
+    rolling = None if refs is None else rolling_reference_of(
+        cfg_text, rolling_reference, doc["episodes"], doc["seed"], reference_cache)
+    reports, table = _report(core, runs, [runs_in[nm]["simulator"] for nm in names], refs, rolling)
+    out = dict(doc, reports=reports, table=table, config_yaml=cfg_text,
+               rolling_reference=rolling_reference if rolling is not None else "off")
+    out["detail"] = dict(detail, rolling_verdicts=rolling,
+                         reference_times=None if refs is None else
+                         [None if not np.isfinite(t) else float(t) for t in refs])
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -360,26 +433,67 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     ap.add_argument("--heading", choices=("track", "body"), default="track",
                     help="observed heading: the ground track (default, the point mass's ψ) or the nose")
+    ap.add_argument("--rolling-reference", choices=ROLLING_REFERENCES, default="fit",
+                    help="the lag-aware reference (which episodes a rolling aircraft can win at all) with the "
+                         "roll model fitted to this F-16 (fit, default), the task's scenario.roll (config), or none")
     ap.add_argument("--out", default="eval.json", help="report file (default eval.json)")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def add_report_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("document", help="the JSON document of an earlier eval")
+    ap.add_argument("--rolling-reference", choices=ROLLING_REFERENCES, default="fit",
+                    help="as eval's (default fit)")
+    ap.add_argument("--reference-cache", default="runs/.reference-cache", help="as eval's")
+    ap.add_argument("--config", help="for a document without its config: the --config of its run")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="for a document without its config: the --set of its run (repeatable)")
+    ap.add_argument("--out", help="write the new document here (default: print only)")
+
+
+def run_report(args: argparse.Namespace) -> int:
+    path = pathlib.Path(args.document)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: not a readable eval document ({e})") from e
+    if not isinstance(doc, dict) or not {"reports", "detail", "config_hash", "seed", "episodes"} <= doc.keys():
+        raise ValueError(f"{path}: not a document of python -m uavroute.jsbsim eval")
+    cfg_text = None
+    if "config_yaml" not in doc:
+        cfg_text, _ = task_config(doc["policy"], args.config, args.overrides, doc["episodes"], doc["seed"])
+    new = rereport(doc, rolling_reference=args.rolling_reference, reference_cache=args.reference_cache,
+                   config_yaml=cfg_text)
+    print(f"{path} reported again: JSBSim F-16 ({new['heading']} heading), {new['episodes']} evaluation "
+          f"episodes, seed {new['seed']}")
+    print(new["table"], end="")
+    if args.out:
+        _write(pathlib.Path(args.out), new)
+        print(f"report: {args.out}")
+    return 0
+
+
+def _write(out: pathlib.Path, doc: dict[str, Any]) -> None:
+    """Writes ``doc`` to ``out`` atomically."""
+    if out.parent != pathlib.Path(""):
+        out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, out)
 
 
 def run(args: argparse.Namespace) -> int:
     doc = evaluate(
         args.policy, args.config, episodes=args.episodes, seed=args.seed, overrides=args.overrides,
         baselines=False if args.baselines is None else (args.baselines or True), point_mass=not args.no_point_mass, reference=not args.no_reference,
-        reference_cache=args.reference_cache, jobs=args.jobs, heading=args.heading, quiet=args.quiet,
+        reference_cache=args.reference_cache, jobs=args.jobs, heading=args.heading,
+        rolling_reference=args.rolling_reference, quiet=args.quiet,
     )
     for note in doc["notes"]:
         print(f"note: {note}", file=sys.stderr)
     print(f"JSBSim F-16 ({doc['heading']} heading), {doc['episodes']} evaluation episodes, seed "
           f"{doc['seed']}, {doc['jobs']} job(s), {doc['wall_s']:.0f} s")
     print(doc["table"], end="")
-    out = pathlib.Path(args.out)
-    if out.parent != pathlib.Path(""):
-        out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    os.replace(tmp, out)
-    print(f"report: {out}")
+    _write(pathlib.Path(args.out), doc)
+    print(f"report: {args.out}")
     return 0
