@@ -130,17 +130,20 @@ def test_the_lag_aware_reference_refines_the_report():
     # Pursuit flown with the fitted roll dynamics (an instant bank may win them).
     rolling = {"scenario__roll__enabled": True, **small}
     ev = uavroute.evaluate("pursuit", episodes=n, **rolling)
+    rnd = uavroute.evaluate("random", episodes=n, **rolling)
     core = core_of(rolling)
-    runs = [(ev["policy"], list(ev["outcomes"]), ev["steps"].tolist(), ev["returns"].tolist())]
-    (rep,), table = core.evaluation_report(runs, refs.tolist(), fit)
+    runs = [(r["policy"], list(r["outcomes"]), r["steps"].tolist(), r["returns"].tolist()) for r in (ev, rnd)]
+    (rep, rnd_rep), table = core.evaluation_report(runs, refs.tolist(), fit)
     won = [o == "success" for o in ev["outcomes"]]
     can = [i for i, v in enumerate(fit) if v in ("winnable", "undecided")]
     g = rep["reference"]["rolling"]
     assert (g["winnable"], g["unwinnable"], g["undecided"]) == (len(can), fit.count("unwinnable"), fit.count("undecided"))
     assert g["success_among_winnable"] == pytest.approx(sum(won[i] for i in can) / len(can))
-    assert g["wins_on_unwinnable"] == 0  # no policy wins what the search proved unwinnable
+    # Neither pursuit nor random (whose episodes are not the search's witnesses) wins
+    # what the search proved unwinnable in the same roll model.
+    assert g["wins_on_unwinnable"] == 0 and rnd_rep["reference"]["rolling"]["wins_on_unwinnable"] == 0
     assert "rolling aircraft can win" in table
-    (plain,), _ = core.evaluation_report(runs, refs.tolist())
+    (plain, _), _ = core.evaluation_report(runs, refs.tolist())
     assert "rolling" not in plain["reference"]
     with pytest.raises(ValueError, match="rolling verdict 'maybe'"):
         core.evaluation_report(runs, refs.tolist(), ["maybe"] * n)
@@ -148,6 +151,10 @@ def test_the_lag_aware_reference_refines_the_report():
         core.evaluation_report(runs, None, fit)
     with pytest.raises(ValueError, match="3 rolling verdicts for 200 episodes"):
         core.evaluation_report(runs, refs.tolist(), fit[:3])
+    with pytest.raises(ValueError, match="a verdict where the reference cannot win"):
+        core.evaluation_report(runs, refs.tolist(), ["winnable"] * n)
+    with pytest.raises(ValueError, match="single target"):
+        uavroute.rolling_verdicts(episodes=n, fitted=True, scenario__route__enabled=True)
 
 
 # -- JSBSim ------------------------------------------------------------------------------
@@ -230,10 +237,13 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     # the same document from its episodes, also for one that did not keep its config.
     assert doc["rolling_reference"] == "fit" and len(doc["detail"]["rolling_verdicts"]) == 3
     assert jsb_rep["reference"]["rolling"]["winnable"] == 3
-    again = jeval.rereport(doc, reference_cache=tmp_path / "refs")
+    again = jeval.rereport(doc, reference_cache=tmp_path / "fresh")  # recomputed, not cached
     assert again["reports"] == doc["reports"] and again["table"] == doc["table"]
+    with pytest.raises(ValueError, match="holds its config"):
+        jeval.rereport(doc, config_yaml=doc["config_yaml"])
     old = {k: v for k, v in doc.items() if k != "config_yaml"}
-    off = jeval.rereport(old, rolling_reference="off", config_yaml=doc["config_yaml"])
+    off = jeval.rereport(old, rolling_reference="off", config_yaml=doc["config_yaml"],
+                         reference_cache=tmp_path / "refs")
     assert "rolling" not in off["reports"][0]["reference"] and off["rolling_reference"] == "off"
     with pytest.raises(ValueError, match="does not hold its config"):
         jeval.rereport(old)
@@ -247,6 +257,10 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     assert json.loads((tmp_path / "again.json").read_text())["reports"] == doc["reports"]
     res = subprocess.run(cli + ["--set", "env.area_size=30000"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "not the document's starts" in res.stderr
+    bad = dict(old, detail={"starts": doc["detail"]["starts"]})  # no runs
+    path.write_text(json.dumps(bad))
+    res = subprocess.run(cli, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "not a document of python -m uavroute.jsbsim eval" in res.stderr
 
 
 def test_named_baselines_are_the_only_ones_flown_and_unknown_ones_are_refused(jsb, tmp_path):

@@ -161,9 +161,7 @@ fn cached_reference(cfg: &Config, task: &Task, starts: &[Start]) -> References {
         pb.set_position(done as u64)
     });
     pb.finish_and_clear();
-    let rolling =
-        task.scenario.roll.is_some().then(|| {
-            roll_reference::cached_verdicts(&dir, cfg, task, cfg.eval.seed, starts, &times)
-        });
+    let rolling = roll_reference::applies(task)
+        .then(|| roll_reference::cached_verdicts(&dir, cfg, task, cfg.eval.seed, starts, &times));
     References { times, rolling }
 }

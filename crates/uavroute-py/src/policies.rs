@@ -140,31 +140,47 @@ pub fn rolling_verdicts(
     fitted: bool,
     cache_dir: Option<PathBuf>,
 ) -> PyResult<Vec<Option<&'static str>>> {
-    let mut cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
+    let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
+    let task = Task::from_config(&cfg);
+    // The reference is the task's own; only the search flies the fitted roll model.
+    let mut rolling_cfg = cfg.clone();
     if fitted {
-        cfg.scenario.roll = RollConfig {
+        rolling_cfg.scenario.roll = RollConfig {
             enabled: true,
             ..RollConfig::default()
         };
-    } else if !cfg.scenario.roll.enabled {
+        rolling_cfg.validate().map_err(config_error)?;
+    }
+    let rolling_task = Task::from_config(&rolling_cfg);
+    if !roll_reference::applies(&rolling_task) {
         return Err(PyValueError::new_err(
-            "rolling_verdicts needs roll dynamics: set scenario.roll.enabled=true, or pass fitted=True for the F-16 fit",
+            "the lag-aware reference needs roll dynamics on a single target (no route, no zones): set scenario.roll.enabled=true, or fly the F-16's fit (fitted=True; the JSBSim eval's --rolling-reference fit)",
         ));
     }
-    let task = Task::from_config(&cfg);
     if !reference::exists(&task) {
         return Err(PyValueError::new_err(
             "this task has no reference (missions in wind, a route with zones, an approach heading with a mission)",
         ));
     }
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
+    let rolling_starts = episode_starts(
+        &rolling_task,
+        cfg.eval.seed,
+        Domain::Eval,
+        cfg.eval.episodes,
+    );
     let verdicts = py.detach(|| {
         let times = reference_of(&cfg, &task, &starts, cache_dir.as_ref());
         match &cache_dir {
-            Some(dir) => {
-                roll_reference::cached_verdicts(dir, &cfg, &task, cfg.eval.seed, &starts, &times)
-            }
-            None => roll_reference::verdicts(&task, &starts, &times),
+            Some(dir) => roll_reference::cached_verdicts(
+                dir,
+                &rolling_cfg,
+                &rolling_task,
+                cfg.eval.seed,
+                &rolling_starts,
+                &times,
+            ),
+            None => roll_reference::verdicts(&rolling_task, &rolling_starts, &times),
         }
     });
     Ok(verdicts.into_iter().map(|v| v.map(verdict_name)).collect())

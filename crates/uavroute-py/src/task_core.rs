@@ -15,7 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use uavroute_sim::config::{Config, Potential};
 use uavroute_sim::evaluate::report;
-use uavroute_sim::evaluate::roll_reference::Verdict;
+use uavroute_sim::evaluate::roll_reference::{self, Verdict};
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
 use uavroute_sim::sim::scenario::Conditions;
@@ -49,7 +49,6 @@ fn outcome_of(name: &str) -> PyResult<Outcome> {
         })
 }
 
-/// Episode ends carrying what the report reads (outcome, steps, return).
 /// `n` lag-aware verdicts from their Python names (`None` where the reference cannot
 /// win).
 fn verdicts_of(names: &[Option<String>], n: usize) -> PyResult<Vec<Option<Verdict>>> {
@@ -77,6 +76,7 @@ fn verdicts_of(names: &[Option<String>], n: usize) -> PyResult<Vec<Option<Verdic
         .collect()
 }
 
+/// Episode ends carrying what the report reads (outcome, steps, return).
 fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
     let (name, outcomes, steps, returns) = run;
     if outcomes.len() != steps.len() || outcomes.len() != returns.len() {
@@ -307,10 +307,20 @@ impl TaskCore {
             }
         }
         let rolling = rolling.map(|v| verdicts_of(&v, n)).transpose()?;
-        if rolling.is_some() && refs.is_none() {
-            return Err(PyValueError::new_err(
-                "rolling refines the reference: give reference_times too",
-            ));
+        if let Some(v) = &rolling {
+            match &refs {
+                None => {
+                    return Err(PyValueError::new_err(
+                        "rolling refines the reference: give reference_times too",
+                    ))
+                }
+                Some(r) if !roll_reference::decides_the_winnable(v, r) => {
+                    return Err(PyValueError::new_err(
+                        "rolling has a verdict where the reference cannot win, or none where it can: give the verdicts of these reference times",
+                    ))
+                }
+                Some(_) => {}
+            }
         }
         let first_ends = ends_of(first)?;
         let mut reports = vec![];

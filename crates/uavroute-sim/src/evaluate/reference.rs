@@ -375,9 +375,15 @@ pub(crate) fn chunked<T: Sync, R: Send>(
     let mut out = Vec::with_capacity(starts.len());
     for block in starts.chunks(100 * cores) {
         let parts: Vec<Vec<R>> = std::thread::scope(|sc| {
+            // 64 MiB stacks: the lag-aware search recurses once per decision.
             let handles: Vec<_> = block
                 .chunks(100)
-                .map(|c| sc.spawn(|| c.iter().map(&solve).collect::<Vec<_>>()))
+                .map(|c| {
+                    std::thread::Builder::new()
+                        .stack_size(64 << 20)
+                        .spawn_scoped(sc, || c.iter().map(&solve).collect::<Vec<_>>())
+                        .expect("a reference thread")
+                })
                 .collect();
             handles
                 .into_iter()

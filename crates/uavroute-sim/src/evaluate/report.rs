@@ -99,7 +99,9 @@ pub struct RollingGap {
     pub undecided: usize,
     /// The policy's success rate among the `winnable` episodes.
     pub success_among_winnable: f64,
-    /// Wins on episodes proven unwinnable: non-zero means the search is wrong.
+    /// Wins on episodes proven unwinnable. In the simulator and roll model the search
+    /// flew, non-zero would mean the search is wrong; on another flight model (JSBSim,
+    /// an instant bank) it counts the wins the searched model calls impossible.
     pub wins_on_unwinnable: usize,
 }
 

@@ -17,9 +17,12 @@
 //! before a win proves it **unwinnable** by any policy of this action space. A search
 //! that exceeds its node budget is **undecided**, and the report counts it as
 //! winnable, so the lag-aware share is never flattering.
+//!
+//! Single-target tasks only ([`applies`]): a route's reference is a feasible path, not
+//! a bound, so "the reference cannot win it" proves nothing there.
 
 use crate::config::Config;
-use crate::evaluate::reference::{cache_file, cached, chunked};
+use crate::evaluate::reference::{self, cache_file, cached, chunked};
 use crate::policy::{Policy, PursuitPolicy};
 use crate::sim::batch::{EnvBatch, StepOut};
 use crate::sim::task::{Outcome, Start, Task};
@@ -119,6 +122,12 @@ pub fn search(task: &Task, start: Start, budget: usize) -> (Verdict, Option<Vec<
     }
 }
 
+/// True when the lag-aware reference applies to `task`: roll dynamics on a single
+/// target (no route; zones refuse roll dynamics).
+pub fn applies(task: &Task) -> bool {
+    task.scenario.roll.is_some() && task.scenario.route.is_none() && task.scenario.zones.is_none()
+}
+
 /// The verdict on every start the instant-bank reference can win (`reference[i]` is
 /// `Some`); `None` where it cannot, which no rolling aircraft wins either. Needs the
 /// roll scenario (without it the reference's winnable episodes are what it says).
@@ -135,7 +144,9 @@ pub fn verdicts(task: &Task, starts: &[Start], reference: &[Option<f64>]) -> Vec
     )
 }
 
-/// [`verdicts`], cached beside the reference times (same key, this algorithm's name).
+/// [`verdicts`], cached beside the reference times: keyed by this search (and its
+/// budget) as well as by the task and episodes, and read back only when it decides
+/// exactly the episodes `reference` can win.
 pub fn cached_verdicts(
     cache_dir: &Path,
     cfg: &Config,
@@ -144,14 +155,33 @@ pub fn cached_verdicts(
     starts: &[Start],
     reference: &[Option<f64>],
 ) -> Vec<Option<Verdict>> {
-    let path = cache_file(cache_dir, ALGORITHM, cfg, eval_seed, starts.len());
-    cached(&path, starts.len(), || verdicts(task, starts, reference))
+    let key = format!(
+        "{ALGORITHM}|{NODE_BUDGET}|{}|{}",
+        reference::ALGORITHM,
+        crate::evaluate::approach_reference::ALGORITHM
+    );
+    let path = cache_file(cache_dir, &key, cfg, eval_seed, starts.len());
+    let v = cached(&path, starts.len(), || verdicts(task, starts, reference));
+    if decides_the_winnable(&v, reference) {
+        v
+    } else {
+        verdicts(task, starts, reference)
+    }
+}
+
+/// True when `verdicts` has a verdict exactly where `reference` can win.
+pub fn decides_the_winnable(verdicts: &[Option<Verdict>], reference: &[Option<f64>]) -> bool {
+    verdicts.len() == reference.len()
+        && verdicts
+            .iter()
+            .zip(reference)
+            .all(|(v, r)| v.is_some() == r.is_some())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evaluate::brute_force::fly;
+    use crate::evaluate::brute_force::{brute_force_structured, fly};
     use crate::evaluate::reference::Reference;
     use crate::seeding::Domain;
     use crate::sim::task::episode_starts;
@@ -169,8 +199,8 @@ mod tests {
         Start::at(t.half - t.turn_radius - gap, 0.0, 0.0)
     }
 
-    /// True when some sequence of the library's maneuvers is still in flight after
-    /// `depth` decisions: every sequence enumerated, no shortcut.
+    /// True when some sequence of the library's maneuvers has won or is still in
+    /// flight after `depth` decisions: every sequence enumerated, no shortcut.
     fn some_sequence_survives(b: &EnvBatch, depth: u32) -> bool {
         if depth == 0 {
             return true;
@@ -227,34 +257,43 @@ mod tests {
                     assert!(fly(&t, s, &w).is_some(), "witness loses at {s:?}");
                     wins += 1;
                 }
-                (Verdict::Winnable, None) => panic!("a winnable verdict without a witness"),
-                (v, w) => assert!(w.is_none() && v != Verdict::Winnable),
+                (Verdict::Unwinnable | Verdict::Undecided, None) => {}
+                other => panic!("a verdict and its witness disagree: {other:?}"),
             }
         }
         assert!(wins > 250, "{wins} witnesses");
     }
 
     #[test]
-    fn pursuit_never_wins_an_episode_proven_unwinnable() {
+    fn no_other_sequence_wins_an_episode_proven_unwinnable() {
+        // The witnesses are pursuit continuations, so test with other policies: every
+        // "hard turn a decisions, the opposite turn b, then level" sequence (a, b ≤ 40)
+        // and the random policy never win an episode the search proved unwinnable.
         let t = task(true);
         let starts = episode_starts(&t, 1, Domain::Eval, 2000);
         let refs = crate::evaluate::reference::times(&t, &starts, |_| {});
         let v = verdicts(&t, &starts, &refs);
-        let mut p = PursuitPolicy::new(&t);
-        let ends = crate::evaluate::rollout::run(&t, &mut p, starts.clone(), 256, &[])
-            .unwrap()
-            .ends;
-        let proven: Vec<usize> = (0..starts.len())
+        assert!(decides_the_winnable(&v, &refs));
+        let proven: Vec<Start> = (0..starts.len())
             .filter(|&i| v[i] == Some(Verdict::Unwinnable))
+            .map(|i| starts[i])
             .collect();
         assert!(
-            !proven.is_empty(),
-            "no wall start proven unwinnable in 2000"
+            proven.len() >= 3,
+            "{} wall starts proven unwinnable in 2000",
+            proven.len()
         );
-        for i in proven {
-            assert_ne!(ends[i].outcome, Outcome::Success, "episode {i}");
+        for &s in &proven {
+            assert_eq!(
+                brute_force_structured(&t, s),
+                None,
+                "a turn sequence wins {s:?}"
+            );
         }
-        // Where the reference cannot win there is no verdict.
-        assert!((0..starts.len()).all(|i| refs[i].is_some() == v[i].is_some()));
+        let mut random = crate::policy::RandomPolicy::new(t.maneuvers.maneuvers.len(), 7);
+        let ends = crate::evaluate::rollout::run(&t, &mut random, proven.clone(), 64, &[])
+            .unwrap()
+            .ends;
+        assert!(ends.iter().all(|e| e.outcome != Outcome::Success));
     }
 }

@@ -255,10 +255,11 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     ``uavroute eval``'s report per column — the table text and the episodes).
     ``rolling_reference`` (with ``reference``): ``"fit"`` adds the lag-aware reference
     with the roll model fitted to this F-16, ``"config"`` with the task's own
-    ``scenario.roll``, ``"off"`` leaves it out (:func:`rolling_reference`)."""
+    ``scenario.roll``, ``"off"`` leaves it out (:func:`rolling_reference_of`)."""
     import uavroute
     from uavroute import _native
 
+    _check_rolling(rolling_reference)
     t0 = time.perf_counter()
     cfg_text, notes = task_config(policy, config, overrides or [], episodes, seed)
     core = _native.TaskCore(None, cfg_text, [])
@@ -292,7 +293,7 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     refs = rolling = None
     if reference:
         refs = uavroute.reference_times(cfg, episodes=ep, seed=eval_seed, cache_dir=reference_cache)
-        rolling = rolling_reference_of(cfg_text, rolling_reference, ep, eval_seed, reference_cache)
+        rolling = rolling_reference_of(cfg_text, rolling_reference, ep, eval_seed, reference_cache, notes)
     jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
     jobs = max(1, min(jobs, len(starts) * len(specs)))
 
@@ -337,20 +338,31 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
 ROLLING_REFERENCES = ("fit", "config", "off")
 
 
+def _check_rolling(which: str) -> None:
+    if which not in ROLLING_REFERENCES:
+        raise ValueError(f"rolling reference '{which}': expected one of {', '.join(ROLLING_REFERENCES)}")
+
+
 def rolling_reference_of(cfg_text: str, which: str, episodes: int, seed: int,
-                         cache: str | os.PathLike[str] | None) -> list[str | None] | None:
+                         cache: str | os.PathLike[str] | None, notes: list[str]) -> list[str | None] | None:
     """The lag-aware verdicts of the evaluation episodes (:func:`uavroute.rolling_verdicts`):
     ``"fit"`` with the roll model fitted to this F-16 (``scenario.roll``'s defaults, the
     same for every episode), ``"config"`` with the task's own roll scenario, or ``None``
-    for ``"off"``."""
+    for ``"off"``. The default ``"fit"`` on a task it does not apply to (a route, zones)
+    is left out with a note in ``notes``; an explicit ``"config"`` raises."""
     import uavroute
 
-    if which not in ROLLING_REFERENCES:
-        raise ValueError(f"rolling reference '{which}': expected one of {', '.join(ROLLING_REFERENCES)}")
+    _check_rolling(which)
     if which == "off":
         return None
     cfg = types.SimpleNamespace(config_yaml=cfg_text)
-    return uavroute.rolling_verdicts(cfg, episodes=episodes, seed=seed, fitted=which == "fit", cache_dir=cache)
+    try:
+        return uavroute.rolling_verdicts(cfg, episodes=episodes, seed=seed, fitted=which == "fit", cache_dir=cache)
+    except ValueError as e:
+        if which == "config":
+            raise
+        notes.append(f"no lag-aware reference: {e}")
+        return None
 
 
 def _report(core, runs, simulators, refs, rolling) -> tuple[list[dict[str, Any]], str]:
@@ -376,9 +388,16 @@ def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
     import uavroute
     from uavroute import _native
 
+    _check_rolling(rolling_reference)
+    if doc.get("config_yaml") and config_yaml is not None:
+        raise ValueError("the document holds its config: drop --config and --set")
     cfg_text = doc.get("config_yaml") or config_yaml
     if cfg_text is None:
         raise ValueError("the document does not hold its config: give the --config and --set the run used")
+    notes = list(doc.get("notes", []))
+    if fnv1a(cfg_text.encode()) != doc["config_hash"]:
+        notes.append("the config's hash is not the run's (the config tree may have gained keys since); "
+                     "its evaluation episodes are the document's")
     cfg = types.SimpleNamespace(config_yaml=cfg_text)
     starts = uavroute.UavRouteEnv(cfg).episode_starts(doc["episodes"], doc["seed"], "eval")
     if not np.array_equal(np.asarray(starts), np.asarray(doc["detail"]["starts"], dtype=np.float64)):
@@ -389,14 +408,16 @@ def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
     runs_in = detail["runs"]
     names = [rep["policy"] for rep in doc["reports"]]
     runs = [(nm, runs_in[nm]["outcomes"], runs_in[nm]["steps"], runs_in[nm]["returns"]) for nm in names]
-    refs = None
+    refs = rolling = None
     if detail.get("reference_times") is not None:
         refs = list(uavroute.reference_times(cfg, episodes=doc["episodes"], seed=doc["seed"],
                                              cache_dir=reference_cache))
-    rolling = None if refs is None else rolling_reference_of(
-        cfg_text, rolling_reference, doc["episodes"], doc["seed"], reference_cache)
+        rolling = rolling_reference_of(cfg_text, rolling_reference, doc["episodes"], doc["seed"],
+                                       reference_cache, notes)
+    elif rolling_reference != "off":
+        notes.append("the run was evaluated without a reference (--no-reference): none added")
     reports, table = _report(core, runs, [runs_in[nm]["simulator"] for nm in names], refs, rolling)
-    out = dict(doc, reports=reports, table=table, config_yaml=cfg_text,
+    out = dict(doc, reports=reports, table=table, config_yaml=cfg_text, notes=notes,
                rolling_reference=rolling_reference if rolling is not None else "off")
     out["detail"] = dict(detail, rolling_verdicts=rolling,
                          reference_times=None if refs is None else
@@ -460,10 +481,17 @@ def run_report(args: argparse.Namespace) -> int:
     if not isinstance(doc, dict) or not {"reports", "detail", "config_hash", "seed", "episodes"} <= doc.keys():
         raise ValueError(f"{path}: not a document of python -m uavroute.jsbsim eval")
     cfg_text = None
-    if "config_yaml" not in doc:
-        cfg_text, _ = task_config(doc["policy"], args.config, args.overrides, doc["episodes"], doc["seed"])
-    new = rereport(doc, rolling_reference=args.rolling_reference, reference_cache=args.reference_cache,
-                   config_yaml=cfg_text)
+    try:
+        if "config_yaml" not in doc:
+            cfg_text, _ = task_config(doc["policy"], args.config, args.overrides, doc["episodes"], doc["seed"])
+        elif args.config or args.overrides:
+            raise ValueError(f"{path} holds its config: drop --config and --set")
+        new = rereport(doc, rolling_reference=args.rolling_reference, reference_cache=args.reference_cache,
+                       config_yaml=cfg_text)
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{path}: not a document of python -m uavroute.jsbsim eval (missing or bad {e})") from e
+    for note in new["notes"][len(doc.get("notes", [])):]:
+        print(f"note: {note}", file=sys.stderr)
     print(f"{path} reported again: JSBSim F-16 ({new['heading']} heading), {new['episodes']} evaluation "
           f"episodes, seed {new['seed']}")
     print(new["table"], end="")
