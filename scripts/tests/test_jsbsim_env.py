@@ -155,6 +155,18 @@ def test_the_lag_aware_reference_refines_the_report():
         core.evaluation_report(runs, refs.tolist(), ["winnable"] * n)
     with pytest.raises(ValueError, match="single target"):
         uavroute.rolling_verdicts(episodes=n, fitted=True, scenario__route__enabled=True)
+    # A witness replays to a win in the point mass with the fitted roll dynamics, and an
+    # episode proven unwinnable has none.
+    env = uavroute.make_env(**rolling)
+    starts = env.episode_starts(n)
+    j = next(i for i, v in enumerate(fit) if v == "winnable" and not won[i])
+    verdict, witness = uavroute.rolling_witness(j, fitted=True, **small)
+    assert verdict == "winnable"
+    env.reset(options={"start": starts[j]})
+    for a in witness:
+        _, _, term, trunc, info = env.step(a)
+    assert (term, info["outcome"]) == (True, "success")
+    assert uavroute.rolling_witness(fit.index("unwinnable"), fitted=True, **small) == ("unwinnable", None)
 
 
 # -- JSBSim ------------------------------------------------------------------------------

@@ -142,21 +142,7 @@ pub fn rolling_verdicts(
 ) -> PyResult<Vec<Option<&'static str>>> {
     let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
     let task = Task::from_config(&cfg);
-    // The reference is the task's own; only the search flies the fitted roll model.
-    let mut rolling_cfg = cfg.clone();
-    if fitted {
-        rolling_cfg.scenario.roll = RollConfig {
-            enabled: true,
-            ..RollConfig::default()
-        };
-        rolling_cfg.validate().map_err(config_error)?;
-    }
-    let rolling_task = Task::from_config(&rolling_cfg);
-    if !roll_reference::applies(&rolling_task) {
-        return Err(PyValueError::new_err(
-            "the lag-aware reference needs roll dynamics on a single target (no route, no zones): set scenario.roll.enabled=true, or fly the F-16's fit (fitted=True; the JSBSim eval's --rolling-reference fit)",
-        ));
-    }
+    let (rolling_cfg, rolling_task) = rolling_task_of(&cfg, fitted)?;
     if !reference::exists(&task) {
         return Err(PyValueError::new_err(
             "this task has no reference (missions in wind, a route with zones, an approach heading with a mission)",
@@ -184,6 +170,54 @@ pub fn rolling_verdicts(
         }
     });
     Ok(verdicts.into_iter().map(|v| v.map(verdict_name)).collect())
+}
+
+/// The config and task the lag-aware search flies: `cfg`'s own roll dynamics, or with
+/// `fitted` the fit to the F-16 (validated again); an error where it does not apply.
+fn rolling_task_of(cfg: &Config, fitted: bool) -> PyResult<(Config, Task)> {
+    let mut rolling_cfg = cfg.clone();
+    if fitted {
+        rolling_cfg.scenario.roll = RollConfig {
+            enabled: true,
+            ..RollConfig::default()
+        };
+        rolling_cfg.validate().map_err(config_error)?;
+    }
+    let rolling_task = Task::from_config(&rolling_cfg);
+    if !roll_reference::applies(&rolling_task) {
+        return Err(PyValueError::new_err(
+            "the lag-aware reference needs roll dynamics on a single target (no route, no zones): set scenario.roll.enabled=true, or fly the F-16's fit (fitted=True; the JSBSim eval's --rolling-reference fit)",
+        ));
+    }
+    Ok((rolling_cfg, rolling_task))
+}
+
+/// The lag-aware search on evaluation episode `episode` (of `seed`, default
+/// `eval.seed`): its verdict and, when winnable, the witness — the actions, one per
+/// decision, that win it in the searched roll model (to fly elsewhere, e.g. in the
+/// JSBSim env). The search runs whether or not the minimum-time reference can win.
+#[pyfunction]
+#[pyo3(signature = (episode, config_path=None, config_text=None, overrides=vec![], seed=None, fitted=false))]
+pub fn rolling_witness(
+    py: Python<'_>,
+    episode: usize,
+    config_path: Option<&str>,
+    config_text: Option<&str>,
+    overrides: Vec<String>,
+    seed: Option<u64>,
+    fitted: bool,
+) -> PyResult<(&'static str, Option<Vec<usize>>)> {
+    let cfg = eval_config(
+        config_path,
+        config_text,
+        &overrides,
+        Some(episode + 1),
+        seed,
+    )?;
+    let (_, task) = rolling_task_of(&cfg, fitted)?;
+    let start = episode_starts(&task, cfg.eval.seed, Domain::Eval, episode + 1)[episode];
+    let (v, w) = py.detach(|| roll_reference::search(&task, start, roll_reference::NODE_BUDGET));
+    Ok((verdict_name(v), w))
 }
 
 /// The Python name of a verdict.

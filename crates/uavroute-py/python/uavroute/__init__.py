@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium
 from gymnasium.vector import AutoresetMode
 
-from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times, rolling_verdicts
+from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times, rolling_verdicts, rolling_witness
 from .envs import OUTCOMES, UavRouteEnv, UavRouteVectorEnv
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "make_vec_env",
     "reference_times",
     "rolling_verdicts",
+    "rolling_witness",
 ]
 __version__ = "0.1.0"
 

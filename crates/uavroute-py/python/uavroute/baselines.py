@@ -140,6 +140,16 @@ def rolling_verdicts(
     )
 
 
+def rolling_witness(episode: int, config: Any = None, *, seed: int | None = None, fitted: bool = False,
+                    **overrides: Any) -> tuple[str, list[int] | None]:
+    """The lag-aware search on evaluation episode ``episode`` (see :func:`rolling_verdicts`):
+    its verdict and, when ``"winnable"``, the witness — one action per decision that wins
+    the episode in the searched roll model, to replay elsewhere (the JSBSim env)."""
+    path, text = config_source(config)
+    return _native.rolling_witness(int(episode), path, text, override_strings(overrides),
+                                   _count("seed", seed), bool(fitted))
+
+
 class BaselinePolicy:
     """Baseline ``name`` (see :func:`baselines`) acting on raw observations from Python:
     the Rust policy ``uavroute eval`` flies, so on the same observations it picks the
