@@ -52,6 +52,16 @@ fn eval_config(
     Ok(cfg)
 }
 
+/// A `ValueError` for a task without a minimum-time reference.
+fn require_reference(task: &Task) -> PyResult<()> {
+    if reference::exists(task) {
+        return Ok(());
+    }
+    Err(PyValueError::new_err(
+        "this task has no reference (missions in wind, a route with zones, an approach heading with a mission): evaluate without one",
+    ))
+}
+
 /// Reference times of `starts`: from the cache folder `cache_dir` when given (the one
 /// `uavroute eval` keeps under `<logging.runs_dir>/.reference-cache`), else computed.
 fn reference_of(
@@ -101,11 +111,7 @@ pub fn reference_times<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
     let task = Task::from_config(&cfg);
-    if !reference::exists(&task) {
-        return Err(PyValueError::new_err(
-            "this task has no reference (missions in wind, a route with zones, an approach heading with a mission): evaluate without one",
-        ));
-    }
+    require_reference(&task)?;
     let list = match &starts {
         Some(s) => {
             if cache_dir.is_some() {
@@ -139,15 +145,11 @@ pub fn rolling_verdicts(
     seed: Option<u64>,
     fitted: bool,
     cache_dir: Option<PathBuf>,
-) -> PyResult<Vec<Option<&'static str>>> {
+) -> PyResult<Vec<Option<String>>> {
     let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
     let task = Task::from_config(&cfg);
     let (rolling_cfg, rolling_task) = rolling_task_of(&cfg, fitted)?;
-    if !reference::exists(&task) {
-        return Err(PyValueError::new_err(
-            "this task has no reference (missions in wind, a route with zones, an approach heading with a mission)",
-        ));
-    }
+    require_reference(&task)?;
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
     let rolling_starts = episode_starts(
         &rolling_task,
@@ -206,7 +208,7 @@ pub fn rolling_witness(
     overrides: Vec<String>,
     seed: Option<u64>,
     fitted: bool,
-) -> PyResult<(&'static str, Option<Vec<usize>>)> {
+) -> PyResult<(String, Option<Vec<usize>>)> {
     let cfg = eval_config(
         config_path,
         config_text,
@@ -220,13 +222,12 @@ pub fn rolling_witness(
     Ok((verdict_name(v), w))
 }
 
-/// The Python name of a verdict.
-pub fn verdict_name(v: Verdict) -> &'static str {
-    match v {
-        Verdict::Winnable => "winnable",
-        Verdict::Unwinnable => "unwinnable",
-        Verdict::Undecided => "undecided",
-    }
+/// The Python name of a verdict: its serde name (`winnable`, `unwinnable`, `undecided`).
+fn verdict_name(v: Verdict) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|j| j.as_str().map(str::to_owned))
+        .expect("a verdict serialises to its name")
 }
 
 /// Flies baseline `policy` on the evaluation episodes as `uavroute eval --policy NAME

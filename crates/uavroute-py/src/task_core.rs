@@ -8,7 +8,6 @@
 //! and reports with `uavroute eval`'s [`report::report`] and [`report::paired`].
 
 use crate::common::{load_config, obs_fields, start_fields};
-use crate::policies::verdict_name;
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -58,20 +57,19 @@ fn verdicts_of(names: &[Option<String>], n: usize) -> PyResult<Vec<Option<Verdic
             names.len()
         )));
     }
-    let all = [Verdict::Winnable, Verdict::Unwinnable, Verdict::Undecided];
     names
         .iter()
-        .map(|v| match v {
-            None => Ok(None),
-            Some(s) => all
-                .into_iter()
-                .find(|&x| verdict_name(x) == s)
-                .map(Some)
-                .ok_or_else(|| {
-                    PyValueError::new_err(format!(
-                        "rolling verdict '{s}': expected winnable, unwinnable, undecided or None"
-                    ))
-                }),
+        .map(|v| {
+            v.as_ref()
+                .map(|s| {
+                    serde_json::from_value::<Verdict>(serde_json::Value::String(s.clone()))
+                        .map_err(|_| {
+                            PyValueError::new_err(format!(
+                                "rolling verdict '{s}': expected winnable, unwinnable, undecided or None"
+                            ))
+                        })
+                })
+                .transpose()
         })
         .collect()
 }

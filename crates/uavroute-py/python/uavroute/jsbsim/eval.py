@@ -370,7 +370,7 @@ def _report(core, runs, simulators, refs, rolling) -> tuple[list[dict[str, Any]]
     report marked with its simulator; no latency rows (``uavroute eval`` measures the
     policy's decision time in the point mass)."""
     reports, table = core.evaluation_report(
-        runs, None if refs is None else [float("nan") if t is None else float(t) for t in refs], rolling)
+        runs, None if refs is None else [float(t) for t in refs], rolling)
     table = "".join(line for line in table.splitlines(keepends=True)
                     if not line.startswith(("latency", "batched decisions")))
     for rep, sim in zip(reports, simulators):
