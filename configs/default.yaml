@@ -111,6 +111,9 @@ replay:
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
+  demonstrations:       # learning from demonstrations: a baseline's episodes, kept for the whole run
+    policy: null        # a baseline that applies to the task (e.g. tangent_graph), or null for none
+    episodes: 200       # flown before the first training step, from their own starts
 
 training:
   episodes: 3000

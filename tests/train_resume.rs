@@ -224,6 +224,47 @@ fn an_interrupted_and_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     );
 }
 
+/// With demonstrations the memory's ring wraps round the kept rows: they are still the
+/// first rows at the end, and a resumed run is the uninterrupted one bit for bit.
+#[test]
+fn demonstrations_stay_in_the_memory_through_training_and_a_resume() {
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config();
+    cfg.training.heldout_every = 0;
+    cfg.replay.demonstrations.policy = Some("pursuit".into());
+    cfg.replay.demonstrations.episodes = 8;
+    let task = Task::from_config(&cfg);
+    let mut demo = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+    uavroute::training::demonstrations::fill(&task, &cfg, &mut demo).unwrap();
+    let kept = demo.kept();
+    assert!(kept > 100);
+    // A ring far smaller than the run's env steps.
+    cfg.replay.capacity = kept + 500;
+    let full_dir = d.path().join("full");
+    let full = train(&cfg, &opts(&full_dir)).unwrap();
+    assert_eq!(full.demonstration_transitions, kept);
+    assert!(full.env_steps > 2000, "the ring wrapped");
+
+    let mut half_cfg = cfg.clone();
+    half_cfg.training.max_env_steps = Some(1200);
+    let out = d.path().join("resumed");
+    train(&half_cfg, &opts(&out)).unwrap();
+    let mut o = opts(&out);
+    o.resume = true;
+    train(&cfg, &o).unwrap();
+    let bytes = |p: &Path| std::fs::read(p.join("checkpoint.pt")).unwrap();
+    assert!(bytes(&out) == bytes(&full_dir), "resumed = uninterrupted");
+
+    let Checkpoint::Full(s) = checkpoint::load(&full_dir.join("checkpoint.pt")).unwrap() else {
+        panic!("a full checkpoint");
+    };
+    let w = task.obs_dim();
+    let demo_state = demo.state();
+    assert_eq!(s.replay.meta.kept, kept);
+    assert_eq!(s.replay.data.action[..kept], demo_state.data.action[..]);
+    assert_eq!(s.replay.data.obs[..kept * w], demo_state.data.obs[..]);
+}
+
 #[test]
 fn resume_refuses_overrides_that_contradict_the_saved_state() {
     let d = tempfile::tempdir().unwrap();

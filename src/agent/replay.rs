@@ -70,6 +70,10 @@ pub struct ReplayMeta {
     pub max_priority: f64,
     pub beta: f64,
     pub rng: ChaCha8Rng,
+    /// Slots `0..kept` are never overwritten: the demonstrations
+    /// (`replay.demonstrations`); the ring of the agent's transitions is the rest.
+    #[serde(default)]
+    pub kept: usize,
 }
 
 /// Everything a memory holds, for checkpoints: the stored rows, their leaf priorities
@@ -116,6 +120,7 @@ impl Replay {
             max_priority: 1.0,
             beta: cfg.beta0,
             rng: stream_rng(seed, Domain::Agent, 1),
+            kept: 0,
         };
         let tree = (cfg.kind == ReplayKind::Prioritized).then(|| SumTree::new(cfg.capacity));
         Replay {
@@ -146,6 +151,12 @@ impl Replay {
             return bad(format!(
                 "{len} transitions at slot {} do not fit replay.capacity = {}",
                 s.meta.pos, cfg.capacity
+            ));
+        }
+        if s.meta.kept > len || (s.meta.kept > 0 && s.meta.pos < s.meta.kept) {
+            return bad(format!(
+                "{} kept demonstrations with {len} rows, next slot {}",
+                s.meta.kept, s.meta.pos
             ));
         }
         let t = &s.data;
@@ -203,7 +214,26 @@ impl Replay {
         self.meta.beta
     }
 
-    /// Stores one transition over the oldest slot, at the maximum priority so far.
+    /// Keeps every row stored so far for the rest of the run (the demonstrations): later
+    /// transitions wrap round the slots after them. Fails when no slot would be left.
+    pub fn keep_stored(&mut self) -> Result<(), ReplayError> {
+        if self.meta.len >= self.cfg.capacity {
+            return Err(ReplayError::BadState(format!(
+                "{} demonstration transitions leave no room in replay.capacity = {}: raise the capacity or lower replay.demonstrations.episodes",
+                self.meta.len, self.cfg.capacity
+            )));
+        }
+        self.meta.kept = self.meta.len;
+        Ok(())
+    }
+
+    /// Rows kept for the whole run ([`Replay::keep_stored`]).
+    pub fn kept(&self) -> usize {
+        self.meta.kept
+    }
+
+    /// Stores one transition over the oldest slot that is not kept, at the maximum
+    /// priority so far.
     pub fn push(
         &mut self,
         obs: &[f32],
@@ -222,7 +252,11 @@ impl Replay {
         if let Some(t) = &mut self.tree {
             t.set(i, self.meta.max_priority.powf(self.cfg.alpha));
         }
-        self.meta.pos = (i + 1) % self.cfg.capacity;
+        self.meta.pos = if i + 1 == self.cfg.capacity {
+            self.meta.kept
+        } else {
+            i + 1
+        };
         self.meta.len = (self.meta.len + 1).min(self.cfg.capacity);
     }
     /// Samples `k` transitions into `batch`: stratified over `k` equal segments of the
@@ -331,6 +365,32 @@ mod tests {
         let rewards: Vec<f32> = r.data.reward.clone();
         assert_eq!(rewards, [8.0, 9.0, 10.0, 11.0, 12.0, 5.0, 6.0, 7.0]);
         assert_eq!(r.data.obs[3 * 3], 11.0);
+    }
+
+    #[test]
+    fn kept_rows_are_never_overwritten_and_survive_a_restore() {
+        let c = cfg(ReplayKind::Prioritized, 8);
+        let mut r = Replay::new(&c, 3, 1);
+        fill(&mut r, 3);
+        r.keep_stored().unwrap();
+        fill(&mut r, 9);
+        // The ring is slots 3..8: of the 9 later pushes (rewards 0..9) the last 5 remain.
+        assert_eq!(&r.data.reward[..3], &[0.0, 1.0, 2.0], "kept rows changed");
+        let mut ring = r.data.reward[3..].to_vec();
+        ring.sort_by(f32::total_cmp);
+        assert_eq!(ring, [4.0, 5.0, 6.0, 7.0, 8.0]);
+        assert_eq!(
+            r.meta.pos, 7,
+            "9 pushes from slot 3 round a ring of 5 end before slot 7"
+        );
+        let back = Replay::restore(&c, r.state()).unwrap();
+        assert_eq!(back.kept(), 3);
+        let mut b = back.clone();
+        fill(&mut b, 20);
+        assert_eq!(&b.data.reward[..3], &[0.0, 1.0, 2.0]);
+        let mut full = Replay::new(&c, 3, 1);
+        fill(&mut full, 8);
+        assert!(full.keep_stored().is_err(), "no slot would be left");
     }
 
     #[test]

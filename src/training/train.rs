@@ -14,6 +14,7 @@ use crate::sim::batch::{EnvBatch, StepOut};
 
 use crate::io::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
 use crate::sim::task::{episode_starts, Outcome, Start, Task};
+use crate::training::demonstrations;
 use crate::training::logging::{self, Recorder};
 use crate::training::progress::ProgressStream;
 use crate::training::tensorboard;
@@ -66,6 +67,8 @@ pub struct TrainSummary {
     /// `None` when it was reached before a resume.
     pub seconds_to_90: Option<f64>,
     pub best_heldout: Option<(f64, usize)>,
+    /// Demonstration transitions kept in the replay memory (`replay.demonstrations`).
+    pub demonstration_transitions: usize,
     pub interrupted: bool,
 }
 
@@ -124,6 +127,8 @@ const BAKED_KEYS: &[&str] = &[
     // a new β0 could not take effect, so it is refused rather than ignored.
     "replay.beta0",
     "replay.beta_inc",
+    // The demonstrations are flown into the memory when the run starts.
+    "replay.demonstrations",
     // The task: its starts, conditions and observation fields are in the saved env
     // streams and the replay memory.
     "scenario",
@@ -159,9 +164,11 @@ impl Run {
         let task = Task::from_config(cfg);
         let n_actions = task.maneuvers.len();
         let a = &cfg.agent;
+        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+        demonstrations::fill(&task, cfg, &mut replay)?;
         Ok(Run {
             nstep: NStep::new(cfg.env.num_envs, a.n_step, a.gamma, a.time_limit_bootstrap),
-            replay: Replay::new(&cfg.replay, task.obs_dim(), cfg.seed),
+            replay,
             envs: EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed),
             learner: Learner::new(cfg, n_actions)?,
             progress: Progress::default(),
@@ -304,31 +311,28 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     install_signal_handler();
     STOP.store(false, Ordering::SeqCst);
     let dir = &opts.out;
-    // A resume is checked against its checkpoint before anything in the folder changes.
-    let resumed = if opts.resume {
+    // The run is built (a resume checked against its checkpoint, the demonstrations
+    // flown) before anything in the folder changes.
+    let mut run = if opts.resume {
         check_resumable(dir)?;
-        Some(Run::from_checkpoint(cfg, &dir.join("checkpoint.pt"))?)
+        Run::from_checkpoint(cfg, &dir.join("checkpoint.pt"))?
     } else {
-        None
+        Run::fresh(cfg)?
     };
     prepare_dir(cfg, opts)?;
-    let mut run = match resumed {
-        Some(r) => {
-            logging::truncate_csv(&dir.join("episodes.csv"), r.progress.episodes as u64)?;
-            logging::truncate_csv(&dir.join("learner.csv"), r.learner.grad_steps())?;
-            logging::truncate_csv(&dir.join("heldout.csv"), r.progress.episodes as u64)?;
-            let (episodes, grads) = (r.progress.episodes as u64, r.learner.grad_steps());
-            tensorboard::truncate_events(dir, |tag, step| {
-                step <= if logging::counts_gradient_steps(tag) {
-                    grads
-                } else {
-                    episodes
-                }
-            })?;
-            r
-        }
-        None => Run::fresh(cfg)?,
-    };
+    if opts.resume {
+        logging::truncate_csv(&dir.join("episodes.csv"), run.progress.episodes as u64)?;
+        logging::truncate_csv(&dir.join("learner.csv"), run.learner.grad_steps())?;
+        logging::truncate_csv(&dir.join("heldout.csv"), run.progress.episodes as u64)?;
+        let (episodes, grads) = (run.progress.episodes as u64, run.learner.grad_steps());
+        tensorboard::truncate_events(dir, |tag, step| {
+            step <= if logging::counts_gradient_steps(tag) {
+                grads
+            } else {
+                episodes
+            }
+        })?;
+    }
     let stream = match &opts.progress_json {
         Some(p) => Some(ProgressStream::open(p, cfg.logging.progress_every)?),
         None => None,
@@ -492,6 +496,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         episodes_to_90: run.progress.reached_90,
         seconds_to_90,
         best_heldout: run.progress.best_heldout,
+        demonstration_transitions: run.replay.kept(),
         interrupted,
     };
     crate::atomic::write(

@@ -365,6 +365,35 @@ pub struct ReplayConfig {
     pub beta_inc: f64,
     /// ε of eq. 13: p = |δ| + ε keeps every transition sampleable.
     pub priority_eps: f64,
+    /// Episodes of a baseline stored before training and never overwritten.
+    pub demonstrations: DemonstrationsConfig,
+}
+
+/// Demonstrations (learning from demonstrations, as DQfD does, without its margin
+/// loss): before the first training step a baseline flies `episodes` training-like
+/// episodes (their own start stream), and every transition goes into the replay
+/// memory through the same n-step queue as the agent's. Those rows are kept for the
+/// whole run, outside the ring the agent's transitions overwrite, so the critic keeps
+/// learning the values along a strong planner's paths (a detour round a zone, a turn
+/// prepared before a capture) that ε-greedy exploration rarely flies. Off (`policy:
+/// null`) by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemonstrationsConfig {
+    /// A baseline that applies to the task (`uavroute eval --baselines` lists them),
+    /// or `null` for none.
+    pub policy: Option<String>,
+    /// Episodes it flies.
+    pub episodes: usize,
+}
+
+impl Default for DemonstrationsConfig {
+    fn default() -> Self {
+        DemonstrationsConfig {
+            policy: None,
+            episodes: 200,
+        }
+    }
 }
 
 /// Sampling rule of the memory.
@@ -543,6 +572,7 @@ impl Default for ReplayConfig {
             beta0: 0.4,
             beta_inc: 1e-4,
             priority_eps: 1e-3,
+            demonstrations: DemonstrationsConfig::default(),
         }
     }
 }
@@ -653,6 +683,22 @@ impl Config {
     }
 
     /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
+    /// The demonstrator must be a baseline by name (whether it applies to the task is
+    /// checked when the task is built, by [`crate::policy::baseline`]).
+    fn validate_demonstrations(&self) -> Result<(), ConfigError> {
+        let d = &self.replay.demonstrations;
+        let Some(name) = &d.policy else {
+            return Ok(());
+        };
+        if !crate::policy::BASELINES.contains(&name.as_str()) {
+            return Err(bad(format!(
+                "replay.demonstrations.policy = '{name}' is not a baseline; use one of {} (or null for none)",
+                crate::policy::BASELINES.join(", ")
+            )));
+        }
+        positive("replay.demonstrations.episodes", d.episodes as f64)
+    }
+
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
         match self.observation.wall_clearance_m {
             Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
@@ -771,6 +817,7 @@ impl Config {
                 p.capacity, self.agent.batch_size
             )));
         }
+        self.validate_demonstrations()?;
         let t = &self.training;
         positive("training.episodes", t.episodes as f64)?;
         positive("training.checkpoint_every", t.checkpoint_every as f64)?;
@@ -1113,6 +1160,29 @@ mod tests {
         ];
         let ok: Vec<String> = ok.iter().map(|s| s.to_string()).collect();
         Config::from_yaml("", &ok).unwrap();
+    }
+
+    #[test]
+    fn a_demonstrator_must_be_a_baseline_with_episodes() {
+        let e = err("", &["replay.demonstrations.policy=pursuuit"]);
+        assert!(
+            e.contains("replay.demonstrations.policy") && e.contains("tangent_graph"),
+            "{e}"
+        );
+        let e = err(
+            "",
+            &[
+                "replay.demonstrations.policy=pursuit",
+                "replay.demonstrations.episodes=0",
+            ],
+        );
+        assert!(e.contains("replay.demonstrations.episodes"), "{e}");
+        assert!(err("", &["replay.demonstrations.pilot=pursuit"]).contains("pilot"));
+        let c = accepted(&["replay.demonstrations.policy=tangent_graph"]);
+        assert_eq!(
+            c.replay.demonstrations.policy.as_deref(),
+            Some("tangent_graph")
+        );
     }
 
     #[test]

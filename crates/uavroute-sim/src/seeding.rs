@@ -20,6 +20,9 @@ pub enum Domain {
     Eval = 4,
     /// The random baseline policy.
     Baseline = 5,
+    /// Starts of the demonstration episodes flown into the replay memory before
+    /// training (`replay.demonstrations`).
+    Demonstrations = 6,
 }
 
 /// SplitMix64 finaliser: decorrelates nearby seeds.
