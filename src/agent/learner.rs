@@ -41,6 +41,9 @@ pub struct Learner {
     pair: PairedCritics,
     opt: Adam,
     cfg: AgentConfig,
+    /// DQfD's large-margin loss on demonstration rows: `(l, λ)`; `None` without
+    /// demonstrations or with λ = 0.
+    margin: Option<(f32, f32)>,
     /// Gradient steps taken so far (drives the hard target-copy schedule).
     grad_steps: u64,
     /// ε-greedy draws.
@@ -155,6 +158,35 @@ pub fn ddqn_loss(online: &Critic, target: &Critic, b: &Batch, loss: Loss) -> Ten
     (per_sample * t(&b.weight)).mean(Kind::Float)
 }
 
+/// `(l, λ)` of the large-margin loss, when demonstrations are configured with λ > 0.
+fn margin_loss_of(cfg: &Config) -> Option<(f32, f32)> {
+    let d = &cfg.replay.demonstrations;
+    (d.policy.is_some() && d.margin_weight > 0.0)
+        .then_some((d.margin as f32, d.margin_weight as f32))
+}
+
+/// DQfD's large-margin loss (Hester et al. 2018, eq. 2) as plain tensor ops, the
+/// oracle of the hand-derived slopes: `λ/k · Σ_demo (max_a [Q(s, a) + l·(a ≠ a_E)] −
+/// Q(s, a_E))` over the batch's demonstration rows, not importance-weighted (it is a
+/// supervised term, not a sampled TD target).
+pub fn margin_loss(online: &Critic, b: &Batch, margin: f32, weight: f32) -> Tensor {
+    let k = b.index.len() as i64;
+    let d = b.obs.len() as i64 / k.max(1);
+    let obs = Tensor::from_slice(&b.obs).view([k, d]);
+    let q = online.forward_train(&obs);
+    let action = Tensor::from_slice(&b.action).unsqueeze(1);
+    let l = (action.one_hot(q.size()[1]).to_kind(Kind::Float) * f64::from(-margin)
+        + f64::from(margin))
+    .view([k, -1]);
+    let demo: Vec<f32> = b
+        .demonstration
+        .iter()
+        .map(|&x| f32::from(u8::from(x)))
+        .collect();
+    let gap = (&q + l).amax([1].as_slice(), false) - q.gather(1, &action, false).squeeze_dim(1);
+    (gap * Tensor::from_slice(&demo)).sum(Kind::Float) * f64::from(weight / k as f32)
+}
+
 impl Learner {
     /// Builds both critics from the run seed and an Adam optimiser at `agent.lr`.
     pub fn new(cfg: &Config, n_actions: usize) -> Result<Learner, ConfigError> {
@@ -182,6 +214,7 @@ impl Learner {
             target,
             opt,
             cfg: a.clone(),
+            margin: margin_loss_of(cfg),
             grad_steps: 0,
             rng: stream_rng(cfg.seed, Domain::Agent, 0),
             buf: Buffers::default(),
@@ -335,6 +368,16 @@ impl Learner {
             sum_q += q[at] as f64;
             sum_td += td.abs() as f64;
             td_abs.push(td.abs());
+            if let Some((l, lambda)) = self.margin.filter(|_| b.demonstration[i]) {
+                let a_e = b.action[i] as usize;
+                let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { l };
+                let best = (0..n_a).fold(0, |m, a| if lifted(a) > lifted(m) { a } else { m });
+                if best != a_e {
+                    dq[i * n_a + best] += lambda / k as f32;
+                    dq[at] -= lambda / k as f32;
+                    loss += (lambda * (lifted(best) - q[at])) as f64;
+                }
+            }
         }
         let stats = LearnStats {
             loss: (loss / k as f64) as f32,
@@ -437,20 +480,33 @@ mod tests {
             // Terminal (0), one-step (γ) and three-step (γ³) discounts.
             discount: (0..k).map(|i| [0.0, 0.99, 0.970299][i % 3]).collect(),
             weight: (0..k).map(|i| 0.2 + (i % 3) as f32 * 0.4).collect(),
+            demonstration: (0..k).map(|i| i % 4 == 1).collect(),
         }
     }
 
-    /// The gradient of [`ddqn_loss`] by autograd, w.r.t. the online net's weights.
+    /// The gradient of [`ddqn_loss`] (plus [`margin_loss`] when the learner has one)
+    /// by autograd, w.r.t. the online net's weights.
     fn reference_grad(l: &Learner, b: &Batch) -> Tensor {
-        let loss = ddqn_loss(&l.online, &l.target, b, l.cfg.loss);
+        let mut loss = ddqn_loss(&l.online, &l.target, b, l.cfg.loss);
+        if let Some((m, w)) = l.margin {
+            loss = loss + margin_loss(&l.online, b, m, w);
+        }
         let flat = &l.online.vs.trainable_variables()[0];
         Tensor::run_backward(&[loss], &[flat], false, false).remove(0)
     }
 
     #[test]
     fn gradient_equals_autograd_of_the_written_out_loss() {
-        for loss in [Loss::Mse, Loss::Huber] {
+        for (loss, demonstrations) in [(Loss::Mse, false), (Loss::Huber, false), (Loss::Mse, true)]
+        {
             let mut c = cfg();
+            if demonstrations {
+                // A margin as large as the Q spread, so some demonstrated actions are
+                // already the lifted maximum and some are not.
+                c.replay.demonstrations.policy = Some("pursuit".into());
+                c.replay.demonstrations.margin = 0.05;
+                c.replay.demonstrations.margin_weight = 2.0;
+            }
             c.agent.lr = 0.0; // Adam moves nothing: the gradient is of these weights
             c.agent.grad_clip = None;
             c.agent.loss = loss;
@@ -471,7 +527,7 @@ mod tests {
             let scale = want.abs().max().double_value(&[]);
             assert!(
                 scale > 1e-3 && err < 1e-5 * scale.max(1.0),
-                "{loss:?}: {err} of {scale}"
+                "{loss:?}, demonstrations {demonstrations}: {err} of {scale}"
             );
         }
     }
@@ -492,6 +548,7 @@ mod tests {
             next_obs: vec![0.2; k * 3],
             discount: vec![0.0; k],
             weight: vec![1.0; k],
+            demonstration: vec![false; k],
         }
     }
 

@@ -97,6 +97,8 @@ pub struct Batch {
     pub discount: Vec<f32>,
     /// Normalised importance-sampling weights (all 1 for uniform replay).
     pub weight: Vec<f32>,
+    /// Rows that are kept demonstrations (`replay.demonstrations`).
+    pub demonstration: Vec<bool>,
 }
 
 /// The replay memory.
@@ -298,7 +300,9 @@ impl Replay {
         b.action.clear();
         b.reward.clear();
         b.discount.clear();
+        b.demonstration.clear();
         for &i in &b.index {
+            b.demonstration.push(i < self.meta.kept);
             b.obs.extend_from_slice(&d.obs[i * w..(i + 1) * w]);
             b.next_obs
                 .extend_from_slice(&d.next_obs[i * w..(i + 1) * w]);

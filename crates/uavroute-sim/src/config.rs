@@ -385,6 +385,13 @@ pub struct DemonstrationsConfig {
     pub policy: Option<String>,
     /// Episodes it flies.
     pub episodes: usize,
+    /// λ of DQfD's large-margin loss on the demonstration rows of each batch,
+    /// `λ·(max_a [Q(s, a) + l·(a ≠ a_E)] − Q(s, a_E))` (Hester et al. 2018, eq. 2):
+    /// without it the TD targets alone never make the demonstrated action the greedy
+    /// one, since the actions not taken have no data. 0 learns them by TD only.
+    pub margin_weight: f64,
+    /// The margin `l`, in return units (the step cost is 0.8).
+    pub margin: f64,
 }
 
 impl Default for DemonstrationsConfig {
@@ -392,6 +399,8 @@ impl Default for DemonstrationsConfig {
         DemonstrationsConfig {
             policy: None,
             episodes: 200,
+            margin_weight: 1.0,
+            margin: 0.8,
         }
     }
 }
@@ -696,7 +705,9 @@ impl Config {
                 crate::policy::BASELINES.join(", ")
             )));
         }
-        positive("replay.demonstrations.episodes", d.episodes as f64)
+        positive("replay.demonstrations.episodes", d.episodes as f64)?;
+        non_negative("replay.demonstrations.margin_weight", d.margin_weight)?;
+        positive("replay.demonstrations.margin", d.margin)
     }
 
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
@@ -970,6 +981,14 @@ fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
+fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(bad(format!("{key} = {v} must be a finite number >= 0")))
+    }
+}
+
 fn unit_interval(key: &str, v: f64) -> Result<(), ConfigError> {
     if (0.0..=1.0).contains(&v) {
         Ok(())
@@ -1177,6 +1196,22 @@ mod tests {
             ],
         );
         assert!(e.contains("replay.demonstrations.episodes"), "{e}");
+        let e = err(
+            "",
+            &[
+                "replay.demonstrations.policy=pursuit",
+                "replay.demonstrations.margin_weight=-1",
+            ],
+        );
+        assert!(e.contains("replay.demonstrations.margin_weight"), "{e}");
+        let e = err(
+            "",
+            &[
+                "replay.demonstrations.policy=pursuit",
+                "replay.demonstrations.margin=0",
+            ],
+        );
+        assert!(e.contains("replay.demonstrations.margin "), "{e}");
         assert!(err("", &["replay.demonstrations.pilot=pursuit"]).contains("pilot"));
         let c = accepted(&["replay.demonstrations.policy=tangent_graph"]);
         assert_eq!(
