@@ -489,7 +489,7 @@ mod tests {
     fn reference_grad(l: &Learner, b: &Batch) -> Tensor {
         let mut loss = ddqn_loss(&l.online, &l.target, b, l.cfg.loss);
         if let Some((m, w)) = l.margin {
-            loss = loss + margin_loss(&l.online, b, m, w);
+            loss += margin_loss(&l.online, b, m, w);
         }
         let flat = &l.online.vs.trainable_variables()[0];
         Tensor::run_backward(&[loss], &[flat], false, false).remove(0)
