@@ -1,4 +1,4 @@
-seed: 10
+seed: 2
 env:
   num_envs: 16
   area_size: 50000.0
@@ -11,7 +11,7 @@ env:
   g: 9.81
   near_start_fraction: 0.0
   near_start_radius: 5000.0
-  edge_start_fraction: 0.0
+  edge_start_fraction: 0.2
   edge_start_width: 3000.0
 maneuvers:
   ny_max: 3.0
@@ -19,13 +19,14 @@ maneuvers:
 reward:
   shaping: centered
   success: 1.0
-  failure: 0.0
+  failure: -20.0
   v_max: 200.0
   step_cost: 0.8
   potential: distance
   potential_based: false
 observation:
-  encoding: relative
+  encoding: area
+  wall_clearance_m: null
 scenario:
   approach:
     enabled: false
@@ -50,6 +51,28 @@ scenario:
     - 0.34
     observed: true
     step_s: 0.25
+  route:
+    enabled: false
+    waypoints: 3
+    leg_m:
+    - 5000.0
+    - 15000.0
+    turn_deg:
+    - 0.0
+    - 150.0
+    capture_m: null
+    lookahead: 1
+    bonus: 1.0
+    potential: leg
+  zones:
+    enabled: false
+    count: 3
+    radius_m:
+    - 2000.0
+    - 5000.0
+    observed: 3
+    potential: straight
+    clearance_m: null
 agent:
   hidden:
   - 64
@@ -57,7 +80,7 @@ agent:
   gamma: 0.99
   lr: 0.001
   lr_end: 0.0001
-  lr_decay_steps: 60000
+  lr_decay_steps: 240000
   batch_size: 64
   train_every: 4
   warmup_steps: 2000
@@ -75,17 +98,17 @@ agent:
   threads: 1
 replay:
   kind: prioritized
-  capacity: 10000
+  capacity: 100000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
 training:
-  episodes: 3000
+  episodes: 12000
   max_env_steps: null
   checkpoint_every: 500
   heldout_every: 100
-  heldout_episodes: 500
+  heldout_episodes: 2000
   heldout_seed: 777
   best_by: success
 logging:
