@@ -1,22 +1,30 @@
-//! Demonstrations in the replay memory (`replay.demonstrations`): a baseline flies
-//! training-like episodes before the first training step, and their transitions are
-//! kept for the whole run (see [`crate::config::DemonstrationsConfig`] for why).
+//! Demonstrations in the replay memory (`replay.demonstrations`): a baseline (or the
+//! lag-aware search's witnesses) flies training-like episodes before the first
+//! training step, and their transitions are kept for the whole run (see
+//! [`crate::config::DemonstrationsConfig`] for why).
 
 use crate::agent::nstep::NStep;
 use crate::agent::replay::Replay;
-use crate::config::{Config, ConfigError};
-use crate::policy;
+use crate::config::{Config, ConfigError, ROLLING_WITNESS};
+use crate::evaluate::{roll_reference, rollout};
+use crate::policy::{self, Policy, PursuitPolicy};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::batch::{EnvBatch, StepOut};
 use crate::sim::task::{Outcome, Start, Task};
 use anyhow::Result;
 
-/// Envs the demonstrator flies at once (its episodes are independent).
+/// Envs a baseline flies at once (its episodes are independent).
 const BATCH: usize = 64;
+
+/// Search nodes per start for a witness: a tenth of the reference's budget, since a
+/// start whose witness is not found soon is flown by pursuit instead.
+const WITNESS_BUDGET: usize = roll_reference::NODE_BUDGET / 10;
 
 /// What the demonstrator stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Demonstrated {
+    /// Episodes stored (for [`ROLLING_WITNESS`], the starts pursuit loses that have a
+    /// witness).
     pub episodes: usize,
     pub successes: usize,
     pub transitions: usize,
@@ -32,6 +40,89 @@ fn starts(task: &Task, seed: u64, n: usize) -> Vec<Start> {
         .collect()
 }
 
+/// Where flown steps go: through an n-step queue per env into the memory.
+struct Recorder<'a> {
+    replay: &'a mut Replay,
+    nstep: NStep,
+    dim: usize,
+    prev_obs: Vec<f32>,
+    successes: usize,
+}
+
+impl Recorder<'_> {
+    /// Flies `actions` on `envs` and stores every valid env's step.
+    fn step(&mut self, envs: &mut EnvBatch, actions: &[usize], out: &mut StepOut) {
+        self.prev_obs.clear();
+        self.prev_obs.extend_from_slice(&envs.obs);
+        envs.step(actions, out);
+        let (d, replay) = (self.dim, &mut *self.replay);
+        for (i, &action) in actions.iter().enumerate().filter(|&(i, _)| out.valid[i]) {
+            self.nstep.push(
+                i,
+                &self.prev_obs[i * d..(i + 1) * d],
+                action,
+                out.reward[i],
+                &out.next_obs[i * d..(i + 1) * d],
+                out.terminated[i],
+                out.truncated[i],
+                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
+            );
+        }
+        self.successes += out
+            .finished
+            .iter()
+            .filter(|e| e.outcome == Outcome::Success)
+            .count();
+    }
+}
+
+/// A baseline flies every start, [`BATCH`] at a time.
+fn fly_baseline(
+    task: &Task,
+    pilot: &mut dyn Policy,
+    starts: Vec<Start>,
+    rec: &mut Recorder,
+) -> Result<()> {
+    let n = BATCH.min(starts.len());
+    let mut envs = EnvBatch::with_starts(task.clone(), n, starts);
+    let (mut actions, mut out) = (vec![0usize; n], StepOut::default());
+    for i in 0..n {
+        pilot.begin_episode(i);
+    }
+    while envs.any_active() {
+        pilot.act(&envs.observations(), &mut actions)?;
+        rec.step(&mut envs, &actions, &mut out);
+        for e in &out.finished {
+            pilot.begin_episode(e.env);
+        }
+    }
+    Ok(())
+}
+
+/// The starts pursuit loses and the search wins within [`WITNESS_BUDGET`], each flown
+/// by its witness: what pursuit already flies the agent learns by itself, and stored
+/// pursuit episodes would drown the rare wall starts (with all of them stored, 1000
+/// starts of `configs/f16.yaml` made a policy that flies pursuit). Returns the
+/// episodes stored.
+fn fly_witnesses(task: &Task, starts: Vec<Start>, rec: &mut Recorder) -> Result<usize> {
+    let mut pursuit = PursuitPolicy::new(task);
+    let r = rollout::run(task, &mut pursuit, starts.clone(), BATCH, &[])?;
+    let lost = r.ends.iter().filter(|e| e.outcome != Outcome::Success);
+    let (mut a, mut out, mut stored) = ([0usize], StepOut::default(), 0);
+    for start in lost.map(|e| starts[e.episode]) {
+        let Some(witness) = roll_reference::search(task, start, WITNESS_BUDGET).1 else {
+            continue;
+        };
+        let mut envs = EnvBatch::with_starts(task.clone(), 1, vec![start]);
+        for &w in &witness {
+            a[0] = w;
+            rec.step(&mut envs, &a, &mut out);
+        }
+        stored += 1;
+    }
+    Ok(stored)
+}
+
 /// Flies the configured demonstrations into `replay` and keeps them there; `None`
 /// when none are configured.
 pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Demonstrated>> {
@@ -39,44 +130,34 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
     let Some(name) = &d.policy else {
         return Ok(None);
     };
-    let mut pilot = policy::baseline(name, task, cfg.seed)
-        .map_err(|e| ConfigError(format!("replay.demonstrations.policy: {}", e.0)))?
-        .expect("validated as a baseline name");
     let a = &cfg.agent;
-    let n = BATCH.min(d.episodes);
-    let mut envs = EnvBatch::with_starts(task.clone(), n, starts(task, cfg.seed, d.episodes));
-    let mut nstep = NStep::new(n, a.n_step, a.gamma, a.time_limit_bootstrap);
-    let (mut actions, mut out) = (vec![0usize; n], StepOut::default());
-    let mut prev_obs = vec![0f32; envs.obs.len()];
-    let (dim, mut successes) = (task.obs_dim(), 0);
-    for i in 0..n {
-        pilot.begin_episode(i);
-    }
-    while envs.any_active() {
-        pilot.act(&envs.observations(), &mut actions)?;
-        prev_obs.copy_from_slice(&envs.obs);
-        envs.step(&actions, &mut out);
-        for (i, &action) in actions.iter().enumerate().filter(|&(i, _)| out.valid[i]) {
-            let o = i * dim..(i + 1) * dim;
-            nstep.push(
-                i,
-                &prev_obs[o.clone()],
-                action,
-                out.reward[i],
-                &out.next_obs[o],
-                out.terminated[i],
-                out.truncated[i],
-                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
-            );
+    let mut rec = Recorder {
+        replay,
+        nstep: NStep::new(BATCH, a.n_step, a.gamma, a.time_limit_bootstrap),
+        dim: task.obs_dim(),
+        prev_obs: vec![],
+        successes: 0,
+    };
+    let starts = starts(task, cfg.seed, d.episodes);
+    let mut episodes = d.episodes;
+    if name == ROLLING_WITNESS {
+        if !roll_reference::applies(task) {
+            return Err(ConfigError(format!(
+                "replay.demonstrations.policy: {ROLLING_WITNESS} needs roll dynamics on a single target (scenario.roll.enabled, no route, no zones); use a baseline"
+            ))
+            .into());
         }
-        for e in &out.finished {
-            pilot.begin_episode(e.env);
-            successes += usize::from(e.outcome == Outcome::Success);
-        }
+        episodes = fly_witnesses(task, starts, &mut rec)?;
+    } else {
+        let mut pilot = policy::baseline(name, task, cfg.seed)
+            .map_err(|e| ConfigError(format!("replay.demonstrations.policy: {}", e.0)))?
+            .expect("validated as a baseline name");
+        fly_baseline(task, pilot.as_mut(), starts, &mut rec)?;
     }
+    let successes = rec.successes;
     replay.keep_stored()?;
     Ok(Some(Demonstrated {
-        episodes: d.episodes,
+        episodes,
         successes,
         transitions: replay.kept(),
     }))
@@ -152,6 +233,44 @@ mod tests {
                 break;
             }
         }
+    }
+
+    /// On wall starts with the roll model, some episodes pursuit loses have witnesses:
+    /// those are stored, flown by the witness, and each is won (the stored flights'
+    /// outcomes count); the witness needs roll dynamics.
+    #[test]
+    fn rolling_witnesses_win_wall_starts_pursuit_loses() {
+        let mut cfg = Config::from_yaml("", &[]).unwrap();
+        cfg.scenario.roll.enabled = true;
+        cfg.env.edge_start_fraction = 1.0;
+        cfg.env.edge_start_width = 2500.0;
+        cfg.replay.capacity = 200_000;
+        cfg.replay.demonstrations.policy = Some(ROLLING_WITNESS.into());
+        cfg.replay.demonstrations.episodes = 300;
+        let task = Task::from_config(&cfg);
+        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+        let got = fill(&task, &cfg, &mut replay).unwrap().unwrap();
+        let mut pursuit = PursuitPolicy::new(&task);
+        let r = rollout::run(&task, &mut pursuit, starts(&task, cfg.seed, 300), 64, &[]).unwrap();
+        let lost = r
+            .ends
+            .iter()
+            .filter(|e| e.outcome != Outcome::Success)
+            .count();
+        assert!(
+            got.episodes > 0 && got.episodes <= lost,
+            "{got:?}, pursuit lost {lost}"
+        );
+        assert_eq!(got.successes, got.episodes, "every stored witness wins");
+
+        cfg.scenario.roll.enabled = false;
+        let task = Task::from_config(&cfg);
+        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+        let e = fill(&task, &cfg, &mut replay).unwrap_err().to_string();
+        assert!(
+            e.contains("replay.demonstrations.policy") && e.contains("roll"),
+            "{e}"
+        );
     }
 
     #[test]

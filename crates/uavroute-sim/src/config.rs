@@ -369,6 +369,11 @@ pub struct ReplayConfig {
     pub demonstrations: DemonstrationsConfig,
 }
 
+/// The demonstrator that is not a baseline: pursuit where pursuit wins, elsewhere the
+/// winning sequence the lag-aware reference's search finds (roll dynamics on a single
+/// target; `crate::evaluate::roll_reference`).
+pub const ROLLING_WITNESS: &str = "rolling_witness";
+
 /// Demonstrations (learning from demonstrations, as DQfD does, without its margin
 /// loss): before the first training step a baseline flies `episodes` training-like
 /// episodes (their own start stream), and every transition goes into the replay
@@ -381,7 +386,7 @@ pub struct ReplayConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct DemonstrationsConfig {
     /// A baseline that applies to the task (`uavroute eval --baselines` lists them),
-    /// or `null` for none.
+    /// [`ROLLING_WITNESS`], or `null` for none.
     pub policy: Option<String>,
     /// Episodes it flies.
     pub episodes: usize,
@@ -699,9 +704,9 @@ impl Config {
         let Some(name) = &d.policy else {
             return Ok(());
         };
-        if !crate::policy::BASELINES.contains(&name.as_str()) {
+        if !crate::policy::BASELINES.contains(&name.as_str()) && name != ROLLING_WITNESS {
             return Err(bad(format!(
-                "replay.demonstrations.policy = '{name}' is not a baseline; use one of {} (or null for none)",
+                "replay.demonstrations.policy = '{name}' is not a baseline; use one of {}, {ROLLING_WITNESS} (or null for none)",
                 crate::policy::BASELINES.join(", ")
             )));
         }
