@@ -1,4 +1,4 @@
-seed: 2
+seed: 1
 env:
   num_envs: 16
   area_size: 50000.0
@@ -26,6 +26,7 @@ reward:
   potential_based: false
 observation:
   encoding: area
+  wall_clearance_m: null
 scenario:
   approach:
     enabled: false
@@ -97,11 +98,16 @@ agent:
   threads: 1
 replay:
   kind: prioritized
-  capacity: 100000
+  capacity: 250000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
+  demonstrations:
+    policy: tangent_graph
+    episodes: 1000
+    margin_weight: 1.0
+    margin: 0.8
 training:
   episodes: 6000
   max_env_steps: null
