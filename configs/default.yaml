@@ -112,7 +112,7 @@ replay:
   beta_inc: 0.0001
   priority_eps: 0.001
   demonstrations:       # learning from demonstrations: a baseline's episodes, kept for the whole run
-    policy: null        # a baseline that applies to the task (e.g. tangent_graph), or null for none
+    policy: null        # a baseline that applies to the task (e.g. tangent_graph), rolling_witness, or null
     episodes: 200       # flown before the first training step, from their own starts
     margin_weight: 1.0  # λ of DQfD's large-margin loss on their rows (0: TD only)
     margin: 0.8         # its margin l, in return units
