@@ -287,6 +287,10 @@ fn resume_refuses_overrides_that_contradict_the_saved_state() {
         ("scenario", "scenario.approach.enabled=true"),
         ("scenario", "scenario.wind.max_speed=20"),
         ("replay.beta0", "replay.beta0=0.9"),
+        (
+            "replay.demonstrations",
+            "replay.demonstrations.policy=pursuit",
+        ),
         ("training.heldout_seed", "training.heldout_seed=5"),
         ("training.best_by", "training.best_by=success_then_steps"),
     ] {

@@ -368,9 +368,9 @@ impl Learner {
             sum_q += q[at] as f64;
             sum_td += td.abs() as f64;
             td_abs.push(td.abs());
-            if let Some((l, lambda)) = self.margin.filter(|_| b.demonstration[i]) {
+            if let Some((margin, lambda)) = self.margin.filter(|_| b.demonstration[i]) {
                 let a_e = b.action[i] as usize;
-                let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { l };
+                let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { margin };
                 let best = (0..n_a).fold(0, |m, a| if lifted(a) > lifted(m) { a } else { m });
                 if best != a_e {
                     dq[i * n_a + best] += lambda / k as f32;
@@ -519,6 +519,20 @@ mod tests {
                 let _ = t.g_mul_scalar_(-0.7);
             });
             let b = varied_batch(32);
+            if demonstrations {
+                // The margin is on, it is not zero, and the batch has demonstration rows
+                // where the demonstrated action is the lifted maximum and rows where not.
+                assert_eq!(l.margin, Some((0.05, 2.0)));
+                assert!(margin_loss(&l.online, &b, 0.05, 2.0).double_value(&[]) > 0.0);
+                let obs = Tensor::from_slice(&b.obs).view([32, 3]);
+                let q = Vec::<f32>::try_from(l.online.forward(&obs).flatten(0, 1)).unwrap();
+                let is_best = |i: usize| {
+                    let a_e = b.action[i] as usize;
+                    (0..5).all(|a| a == a_e || q[i * 5 + a_e] >= q[i * 5 + a] + 0.05)
+                };
+                let demo: Vec<usize> = (0..32).filter(|&i| b.demonstration[i]).collect();
+                assert!(demo.iter().any(|&i| is_best(i)) && demo.iter().any(|&i| !is_best(i)));
+            }
             let want = reference_grad(&l, &b);
             let mut td = vec![];
             l.learn(&b, &mut td).unwrap();

@@ -22,6 +22,8 @@ pub enum ReplayError {
     BadIndex { index: usize, len: usize },
     #[error("saved replay state does not fit: {0}")]
     BadState(String),
+    #[error("{kept} demonstration transitions leave no room in replay.capacity = {capacity}")]
+    NoRoom { kept: usize, capacity: usize },
 }
 
 /// The stored transitions, flat, one row per slot.
@@ -155,10 +157,12 @@ impl Replay {
                 s.meta.pos, cfg.capacity
             ));
         }
-        if s.meta.kept > len || (s.meta.kept > 0 && s.meta.pos < s.meta.kept) {
+        // Before the ring wraps the next slot is the length; kept rows are never the
+        // next slot.
+        let (kept, pos) = (s.meta.kept, s.meta.pos);
+        if kept > len || (kept > 0 && pos < kept) || (len < cfg.capacity && pos != len) {
             return bad(format!(
-                "{} kept demonstrations with {len} rows, next slot {}",
-                s.meta.kept, s.meta.pos
+                "meta.kept = {kept} demonstration rows with {len} rows and next slot {pos}"
             ));
         }
         let t = &s.data;
@@ -220,10 +224,10 @@ impl Replay {
     /// transitions wrap round the slots after them. Fails when no slot would be left.
     pub fn keep_stored(&mut self) -> Result<(), ReplayError> {
         if self.meta.len >= self.cfg.capacity {
-            return Err(ReplayError::BadState(format!(
-                "{} demonstration transitions leave no room in replay.capacity = {}: raise the capacity or lower replay.demonstrations.episodes",
-                self.meta.len, self.cfg.capacity
-            )));
+            return Err(ReplayError::NoRoom {
+                kept: self.meta.len,
+                capacity: self.cfg.capacity,
+            });
         }
         self.meta.kept = self.meta.len;
         Ok(())

@@ -17,7 +17,7 @@ use anyhow::Result;
 const BATCH: usize = 64;
 
 /// Search nodes per start for a witness: a tenth of the reference's budget, since a
-/// start whose witness is not found soon is flown by pursuit instead.
+/// start whose witness is not found soon is simply not stored.
 const WITNESS_BUDGET: usize = roll_reference::NODE_BUDGET / 10;
 
 /// What the demonstrator stored.
@@ -118,6 +118,9 @@ fn fly_witnesses(task: &Task, starts: Vec<Start>, rec: &mut Recorder) -> Result<
             a[0] = w;
             rec.step(&mut envs, &a, &mut out);
         }
+        // A witness ends its episode (with a win); anything else would carry a half
+        // episode in the n-step queue into the next start.
+        anyhow::ensure!(!envs.any_active(), "a witness did not end its episode");
         stored += 1;
     }
     Ok(stored)
@@ -155,7 +158,11 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
         fly_baseline(task, pilot.as_mut(), starts, &mut rec)?;
     }
     let successes = rec.successes;
-    replay.keep_stored()?;
+    replay.keep_stored().map_err(|e| {
+        ConfigError(format!(
+            "replay.demonstrations: {e}; raise replay.capacity or lower replay.demonstrations.episodes"
+        ))
+    })?;
     Ok(Some(Demonstrated {
         episodes,
         successes,

@@ -84,18 +84,27 @@ fn check_resumable(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Prepares the run folder: refuses to mix two runs unless told to.
+/// True when the run folder holds anything.
+fn occupied(dir: &Path) -> Result<bool> {
+    Ok(dir.is_dir() && std::fs::read_dir(dir)?.next().is_some())
+}
+
+/// Refuses to mix two runs unless told to (before any work, so a refusal is quick).
+fn refuse_occupied(opts: &TrainOptions) -> Result<()> {
+    if occupied(&opts.out)? && !opts.resume && !opts.force {
+        return Err(ConfigError(format!(
+            "output folder '{}' already holds a run; continue it with --resume, overwrite it with --force, or choose another with --out",
+            opts.out.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Prepares the run folder: clears it for a forced new run, writes the config.
 fn prepare_dir(cfg: &Config, opts: &TrainOptions) -> Result<()> {
     let dir = &opts.out;
-    let occupied = dir.is_dir() && std::fs::read_dir(dir)?.next().is_some();
-    if occupied && !opts.resume {
-        if !opts.force {
-            return Err(ConfigError(format!(
-                "output folder '{}' already holds a run; continue it with --resume, overwrite it with --force, or choose another with --out",
-                dir.display()
-            ))
-            .into());
-        }
+    if occupied(dir)? && !opts.resume {
         std::fs::remove_dir_all(dir)
             .with_context(|| format!("cannot clear '{}'", dir.display()))?;
     }
@@ -127,7 +136,8 @@ const BAKED_KEYS: &[&str] = &[
     // a new β0 could not take effect, so it is refused rather than ignored.
     "replay.beta0",
     "replay.beta_inc",
-    // The demonstrations are flown into the memory when the run starts.
+    // The demonstrations are flown into the memory when the run starts; the margin
+    // loss's λ and l go with them, so one run learns from one recipe.
     "replay.demonstrations",
     // The task: its starts, conditions and observation fields are in the saved env
     // streams and the replay memory.
@@ -313,6 +323,7 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     let dir = &opts.out;
     // The run is built (a resume checked against its checkpoint, the demonstrations
     // flown) before anything in the folder changes.
+    refuse_occupied(opts)?;
     let mut run = if opts.resume {
         check_resumable(dir)?;
         Run::from_checkpoint(cfg, &dir.join("checkpoint.pt"))?

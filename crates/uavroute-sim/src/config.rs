@@ -369,13 +369,13 @@ pub struct ReplayConfig {
     pub demonstrations: DemonstrationsConfig,
 }
 
-/// The demonstrator that is not a baseline: pursuit where pursuit wins, elsewhere the
-/// winning sequence the lag-aware reference's search finds (roll dynamics on a single
-/// target; `crate::evaluate::roll_reference`).
+/// The demonstrator that is not a baseline: of its starts, those pursuit loses and the
+/// lag-aware reference's search wins, each flown by the search's winning sequence
+/// (roll dynamics on a single target; `crate::evaluate::roll_reference`).
 pub const ROLLING_WITNESS: &str = "rolling_witness";
 
-/// Demonstrations (learning from demonstrations, as DQfD does, without its margin
-/// loss): before the first training step a baseline flies `episodes` training-like
+/// Demonstrations (learning from demonstrations, as DQfD does, with its large-margin
+/// loss on their rows): before the first training step a baseline flies `episodes` training-like
 /// episodes (their own start stream), and every transition goes into the replay
 /// memory through the same n-step queue as the agent's. Those rows are kept for the
 /// whole run, outside the ring the agent's transitions overwrite, so the critic keeps
@@ -696,7 +696,6 @@ impl Config {
         serde_yaml::to_string(self).expect("config serialises")
     }
 
-    /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
     /// The demonstrator must be a baseline by name (whether it applies to the task is
     /// checked when the task is built, by [`crate::policy::baseline`]).
     fn validate_demonstrations(&self) -> Result<(), ConfigError> {
@@ -715,6 +714,7 @@ impl Config {
         positive("replay.demonstrations.margin", d.margin)
     }
 
+    /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
         match self.observation.wall_clearance_m {
             Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
