@@ -173,7 +173,6 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evaluate::rollout;
 
     /// The kept rows are the demonstrator's episodes, step for step: as many
     /// transitions as it flew decisions (an n-step queue completes every step by the
