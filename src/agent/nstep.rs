@@ -7,6 +7,8 @@
 //! terminal state, SPEC §3), so the learner's target is `y = R + discount·Q⁻(s', a*)`
 //! whatever n is. With n = 1 this is exactly the one-step transition of the paper.
 
+use crate::agent::replay::Replay;
+use crate::sim::batch::StepOut;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -116,6 +118,33 @@ impl NStep {
             if !ended {
                 break;
             }
+        }
+    }
+
+    /// Records one lockstep step of a batch — each valid env's `prev_obs` row, its
+    /// action and `out`'s row — and stores every completed transition in `replay`:
+    /// the one path by which flown steps, the agent's or a demonstrator's, reach the
+    /// memory.
+    pub fn store_step(
+        &mut self,
+        prev_obs: &[f32],
+        actions: &[usize],
+        out: &StepOut,
+        replay: &mut Replay,
+    ) {
+        let d = prev_obs.len() / actions.len();
+        for (i, &action) in actions.iter().enumerate().filter(|&(i, _)| out.valid[i]) {
+            let o = i * d..(i + 1) * d;
+            self.push(
+                i,
+                &prev_obs[o.clone()],
+                action,
+                out.reward[i],
+                &out.next_obs[o],
+                out.terminated[i],
+                out.truncated[i],
+                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
+            );
         }
     }
 }

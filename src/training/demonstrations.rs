@@ -44,7 +44,6 @@ fn starts(task: &Task, seed: u64, n: usize) -> Vec<Start> {
 struct Recorder<'a> {
     replay: &'a mut Replay,
     nstep: NStep,
-    dim: usize,
     prev_obs: Vec<f32>,
     successes: usize,
 }
@@ -55,19 +54,8 @@ impl Recorder<'_> {
         self.prev_obs.clear();
         self.prev_obs.extend_from_slice(&envs.obs);
         envs.step(actions, out);
-        let (d, replay) = (self.dim, &mut *self.replay);
-        for (i, &action) in actions.iter().enumerate().filter(|&(i, _)| out.valid[i]) {
-            self.nstep.push(
-                i,
-                &self.prev_obs[i * d..(i + 1) * d],
-                action,
-                out.reward[i],
-                &out.next_obs[i * d..(i + 1) * d],
-                out.terminated[i],
-                out.truncated[i],
-                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
-            );
-        }
+        self.nstep
+            .store_step(&self.prev_obs, actions, out, self.replay);
         self.successes += out
             .finished
             .iter()
@@ -137,7 +125,6 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
     let mut rec = Recorder {
         replay,
         nstep: NStep::new(BATCH, a.n_step, a.gamma, a.time_limit_bootstrap),
-        dim: task.obs_dim(),
         prev_obs: vec![],
         successes: 0,
     };

@@ -274,21 +274,8 @@ impl Run {
 
     /// Every env's step into the n-step queues, completed transitions into the memory.
     fn store(&mut self, prev_obs: &[f32], actions: &[usize], out: &StepOut) {
-        let d = self.envs.task.obs_dim();
-        let replay = &mut self.replay;
-        for (i, &action) in actions.iter().enumerate() {
-            let o = i * d..(i + 1) * d;
-            self.nstep.push(
-                i,
-                &prev_obs[o.clone()],
-                action,
-                out.reward[i],
-                &out.next_obs[o],
-                out.terminated[i],
-                out.truncated[i],
-                |t| replay.push(t.obs, t.action, t.reward, t.next_obs, t.discount),
-            );
-        }
+        self.nstep
+            .store_step(prev_obs, actions, out, &mut self.replay);
     }
 }
 
