@@ -235,7 +235,9 @@ fn demonstrations_stay_in_the_memory_through_training_and_a_resume() {
     cfg.replay.demonstrations.episodes = 8;
     let task = Task::from_config(&cfg);
     let mut demo = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
-    uavroute::training::demonstrations::fill(&task, &cfg, &mut demo).unwrap();
+    let flown = uavroute::training::demonstrations::fill(&task, &cfg, &mut demo)
+        .unwrap()
+        .unwrap();
     let kept = demo.kept();
     assert!(kept > 100);
     // A ring far smaller than the run's env steps.
@@ -243,6 +245,8 @@ fn demonstrations_stay_in_the_memory_through_training_and_a_resume() {
     let full_dir = d.path().join("full");
     let full = train(&cfg, &opts(&full_dir)).unwrap();
     assert_eq!(full.demonstration_transitions, kept);
+    assert_eq!(full.demonstration_episodes, 8);
+    assert_eq!(full.demonstration_successes, flown.successes);
     assert!(full.env_steps > 2000, "the ring wrapped");
 
     let mut half_cfg = cfg.clone();
@@ -251,7 +255,15 @@ fn demonstrations_stay_in_the_memory_through_training_and_a_resume() {
     train(&half_cfg, &opts(&out)).unwrap();
     let mut o = opts(&out);
     o.resume = true;
-    train(&cfg, &o).unwrap();
+    let resumed = train(&cfg, &o).unwrap();
+    assert_eq!(
+        (
+            resumed.demonstration_episodes,
+            resumed.demonstration_successes
+        ),
+        (8, flown.successes),
+        "the demonstrator's counts survive the resume"
+    );
     let bytes = |p: &Path| std::fs::read(p.join("checkpoint.pt")).unwrap();
     assert!(bytes(&out) == bytes(&full_dir), "resumed = uninterrupted");
 

@@ -95,6 +95,13 @@ fn write_summary(
         "  rolling success (last {window} episodes): {:.1}%",
         100.0 * s.rolling_success
     )?;
+    if s.demonstration_episodes > 0 {
+        writeln!(
+            w,
+            "  demonstrations: {} episodes flown, {} won, {} transitions kept in the memory",
+            s.demonstration_episodes, s.demonstration_successes, s.demonstration_transitions
+        )?;
+    }
     match (s.episodes_to_90, s.seconds_to_90) {
         (Some(e), Some(t)) => writeln!(
             w,

@@ -50,6 +50,13 @@ pub struct Progress {
     /// (kept across a resume, so it is reported once); absent from older checkpoints.
     #[serde(default)]
     pub reached_90: Option<usize>,
+    /// Episodes the `replay.demonstrations` demonstrator flew into the memory and how
+    /// many it won (kept across a resume for the summary; 0 without demonstrations and
+    /// in older checkpoints).
+    #[serde(default)]
+    pub demonstration_episodes: usize,
+    #[serde(default)]
+    pub demonstration_successes: usize,
 }
 
 /// Running sums of learner scalars between two log rows (part of the progress, so a

@@ -67,7 +67,10 @@ pub struct TrainSummary {
     /// `None` when it was reached before a resume.
     pub seconds_to_90: Option<f64>,
     pub best_heldout: Option<(f64, usize)>,
-    /// Demonstration transitions kept in the replay memory (`replay.demonstrations`).
+    /// Episodes flown by `replay.demonstrations`' demonstrator, those it won, and the
+    /// transitions kept from them in the replay memory (all 0 without it).
+    pub demonstration_episodes: usize,
+    pub demonstration_successes: usize,
     pub demonstration_transitions: usize,
     pub interrupted: bool,
 }
@@ -175,13 +178,17 @@ impl Run {
         let n_actions = task.maneuvers.len();
         let a = &cfg.agent;
         let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
-        demonstrations::fill(&task, cfg, &mut replay)?;
+        let mut progress = Progress::default();
+        if let Some(d) = demonstrations::fill(&task, cfg, &mut replay)? {
+            progress.demonstration_episodes = d.episodes;
+            progress.demonstration_successes = d.successes;
+        }
         Ok(Run {
             nstep: NStep::new(cfg.env.num_envs, a.n_step, a.gamma, a.time_limit_bootstrap),
             replay,
             envs: EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed),
             learner: Learner::new(cfg, n_actions)?,
-            progress: Progress::default(),
+            progress,
             cfg: cfg.clone(),
         })
     }
@@ -494,6 +501,8 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
         episodes_to_90: run.progress.reached_90,
         seconds_to_90,
         best_heldout: run.progress.best_heldout,
+        demonstration_episodes: run.progress.demonstration_episodes,
+        demonstration_successes: run.progress.demonstration_successes,
         demonstration_transitions: run.replay.kept(),
         interrupted,
     };
