@@ -1,0 +1,96 @@
+"""scripts/ensemble.py: the ensemble's Q-values are its members' mean, its sidecar's probe
+is its own, `uavroute eval` flies it, and members of different tasks are refused."""
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from conftest import ROOT, uavroute
+
+SCRIPT = ROOT / "scripts" / "ensemble.py"
+
+
+def ensemble(*args):
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def members(tmp_path_factory):
+    """Two tiny runs of one config on seeds 1 and 2, exported."""
+    out = []
+    for seed in (1, 2):
+        run = tmp_path_factory.mktemp(f"member{seed}") / "tiny"
+        uavroute("train", "--quiet", "--out", run, "--set", f"seed={seed}",
+                 "--set", "training.episodes=10", "--set", "training.heldout_every=0",
+                 "--set", "agent.warmup_steps=300", "--set", "env.max_steps=200")
+        uavroute("export", "--checkpoint", run / "checkpoint.pt", "--out", run / "policy.pt")
+        out.append(run / "policy.pt")
+    return out
+
+
+@pytest.fixture(scope="module")
+def ens(members, tmp_path_factory):
+    path = tmp_path_factory.mktemp("ens") / "policy.pt"
+    r = ensemble(*members, "--out", path)
+    assert r.returncode == 0, r.stderr
+    return path
+
+
+def test_q_is_the_mean_of_the_members(members, ens):
+    raw = torch.rand(256, 3) * torch.tensor([60000.0, 12.0, 12.0]) - torch.tensor([0.0, 6.0, 6.0])
+    qs = [torch.jit.load(str(m))(raw) for m in members]
+    assert not torch.allclose(qs[0], qs[1]), "the seeds give different networks"
+    q = torch.jit.load(str(ens))(raw)
+    torch.testing.assert_close(q, (qs[0] + qs[1]) / 2, rtol=1e-6, atol=1e-6)
+
+
+def test_sidecar_probe_is_the_ensembles_and_lists_the_members(members, ens):
+    side = json.loads(ens.with_suffix(".json").read_text())
+    q = torch.jit.load(str(ens))(torch.tensor(side["probe"]["raw"]))
+    torch.testing.assert_close(q, torch.tensor(side["probe"]["q"]), rtol=1e-6, atol=1e-6)
+    assert [m["policy"] for m in side["ensemble"]] == [str(m) for m in members]
+    first = json.loads(members[0].with_suffix(".json").read_text())
+    assert side["raw_fields"] == first["raw_fields"] and side["actions"] == first["actions"]
+
+
+def test_an_ensemble_of_one_policy_twice_flies_as_that_policy(members, tmp_path):
+    twice = tmp_path / "twice.pt"
+    assert ensemble(members[0], members[0], "--out", twice).returncode == 0
+    reports = {}
+    for name, policy in (("member", members[0]), ("twice", twice)):
+        out = tmp_path / f"{name}.json"
+        uavroute("eval", "--policy", policy, "--episodes", "40", "--no-reference", "--out", out)
+        r = json.loads(out.read_text())["reports"][0]
+        reports[name] = (r["success_rate"], r["failures"], r["steps_to_success"])
+    assert reports["twice"] == reports["member"]
+
+
+def test_members_of_another_task_are_refused(members, tmp_path):
+    other = tmp_path / "other.pt"
+    shutil.copy(members[1], other)
+    side = json.loads(members[1].with_suffix(".json").read_text())
+    side["actions"] = side["actions"][::-1]
+    other.with_suffix(".json").write_text(json.dumps(side))
+    r = ensemble(members[0], other, "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "`actions`" in r.stderr, r.stderr
+    side = json.loads(members[1].with_suffix(".json").read_text())
+    side["config"] = side["config"].replace("max_steps: 200", "max_steps: 300")
+    other.with_suffix(".json").write_text(json.dumps(side))
+    r = ensemble(members[0], other, "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "another config" in r.stderr, r.stderr
+    assert not (tmp_path / "e.pt").exists()
+
+
+def test_bad_arguments_are_named(members, tmp_path):
+    r = ensemble(members[0], "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "at least two" in r.stderr
+    r = ensemble(members[0], tmp_path / "missing.pt", "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "missing.pt" in r.stderr
+    lone = tmp_path / "lone.pt"
+    shutil.copy(members[0], lone)
+    r = ensemble(members[0], lone, "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "no sidecar" in r.stderr
