@@ -1,4 +1,5 @@
-seed: 2
+# models/f16: an ensemble of ten networks trained with this config on seeds 1-10
+# (scripts/stability.py configs/f16.yaml --seeds 1-10; docs/jsbsim.md).
 env:
   num_envs: 16
   area_size: 50000.0
@@ -103,6 +104,11 @@ replay:
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
+  demonstrations:
+    policy: null
+    episodes: 200
+    margin_weight: 1.0
+    margin: 0.8
 training:
   episodes: 12000
   max_env_steps: null
