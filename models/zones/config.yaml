@@ -1,4 +1,5 @@
-seed: 1
+# models/zones: an ensemble of ten networks trained with this config (configs/zones_demos.yaml)
+# on seeds 1-10 (scripts/stability.py configs/zones_demos.yaml --seeds 1-10; docs/missions.md).
 env:
   num_envs: 16
   area_size: 50000.0
