@@ -2,8 +2,8 @@
 # the tangent-graph planner flies 1000 training-like episodes into the replay memory,
 # kept for the whole run, with DQfD's large-margin loss on their rows, so the critic
 # learns the detours round the zones that epsilon-greedy exploration rarely flies.
-# models/zones was trained with this file (seed 1). Keys not listed take
-# configs/default.yaml's values.
+# models/zones is the Q-ensemble of the final networks of this file's seeds 1-10
+# (scripts/ensemble.py). Keys not listed take configs/default.yaml's values.
 scenario:
   zones:
     enabled: true
