@@ -12,8 +12,10 @@ rolling aircraft loses, docs/jsbsim.md); averaging their Q-values keeps what the
 on. The members must be exports of one task: the same raw fields, actions, maneuvers,
 encoding and task constants (their configs may differ only in `seed`), so the mean is
 over Q-values of the same actions on the same inputs. The sidecar is the first
-member's, with the probe's Q-values recomputed from the ensemble and an `ensemble`
-entry listing the members (file and config hash). Writes are atomic.
+member's, with the probe's Q-values recomputed from the ensemble (each member is first
+checked against its own sidecar's probe) and an `ensemble` entry listing the members
+(file relative to the ensemble's folder, config hash). Both files are written to
+temporaries and then renamed, so a failure leaves any previous pair as it was.
 """
 import argparse
 import json
@@ -34,14 +36,35 @@ def fail(msg):
     sys.exit(2)
 
 
+# Keys every sidecar of `uavroute export` has, beyond `SAME`.
+REQUIRED = SAME + ("config", "config_hash", "probe")
+
+
 def sidecar_of(policy):
+    """The member's sidecar, checked to be one."""
     path = policy.with_suffix(".json")
     if not path.is_file():
         fail(f"'{policy}' has no sidecar '{path}' (export it with `uavroute export`)")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        fail(f"'{path}' is not JSON: {e}")
+        side = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        fail(f"'{path}' is not a readable JSON sidecar: {e}")
+    if not isinstance(side, dict) or side.get("format") != "uavroute-policy":
+        fail(f"'{path}' is not a uavroute policy sidecar (no `format: uavroute-policy`)")
+    for key in REQUIRED:
+        if key not in side:
+            fail(f"'{path}' lacks `{key}`: export the policy again with `uavroute export`")
+    probe = side["probe"]
+    if not (isinstance(probe, dict) and isinstance(probe.get("raw"), list)
+            and isinstance(probe.get("q"), list)):
+        fail(f"'{path}': `probe` must hold the lists `raw` and `q`")
+    try:
+        cfg = yaml.safe_load(side["config"])
+    except yaml.YAMLError as e:
+        fail(f"'{path}': `config` is not YAML: {e}")
+    if not isinstance(cfg, dict):
+        fail(f"'{path}': `config` is not a YAML mapping")
+    return side
 
 
 def config_without_seed(sidecar):
@@ -55,7 +78,7 @@ def check_members(paths, sidecars):
     first = sidecars[0]
     for path, s in zip(paths[1:], sidecars[1:]):
         for key in SAME:
-            if s.get(key) != first.get(key):
+            if s[key] != first[key]:
                 fail(f"'{path}' differs from '{paths[0]}' in `{key}`: "
                      "the members must be exports of one task")
         if config_without_seed(s) != config_without_seed(first):
@@ -63,9 +86,24 @@ def check_members(paths, sidecars):
                  "(beyond `seed`): average policies of one recipe")
 
 
-def build(paths):
-    import torch
+def load_member(torch, path, side):
+    """The member's module, checked against its own sidecar's probe (the `.pt` and the
+    `.json` must be one export: the mean is only as right as each member)."""
+    try:
+        module = torch.jit.load(str(path))
+        with torch.no_grad():
+            q = module(torch.tensor(side["probe"]["raw"], dtype=torch.float32))
+    except (RuntimeError, ValueError) as e:
+        fail(f"'{path}' is not a TorchScript policy of its sidecar's shape: "
+             f"{str(e).strip().splitlines()[0]}")
+    want = torch.tensor(side["probe"]["q"], dtype=torch.float32)
+    if q.shape != want.shape or not torch.allclose(q, want, rtol=1e-5, atol=1e-5):
+        fail(f"'{path}' does not reproduce the probe of '{path.with_suffix('.json')}': "
+             "the module and the sidecar are not one export")
+    return module
 
+
+def build(torch, members):
     class Ensemble(torch.nn.Module):
         """Mean Q-values of the members, `[B, R]` raw observations to `[B, A]`."""
 
@@ -77,26 +115,40 @@ def build(paths):
             qs = [m(raw) for m in self.members]
             return torch.stack(qs).mean(0)
 
-    members = []
-    for p in paths:
-        try:
-            members.append(torch.jit.load(str(p)))
-        except RuntimeError as e:
-            fail(f"'{p}' is not a TorchScript policy: {str(e).splitlines()[0]}")
-    return torch.jit.script(Ensemble(members).eval())
-
-
-def write_atomic(path, write):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
     try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would hide the file from others
-        os.replace(tmp, path)
+        return torch.jit.script(Ensemble(members).eval())
+    except RuntimeError as e:
+        fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
+
+
+def write_pair(pt, save_module, side):
+    """Both files to temporaries, synced, then renamed one after the other: a failure
+    before the renames leaves any previous pair untouched."""
+    umask = os.umask(0)
+    os.umask(umask)
+    tmps = []
+    try:
+        for path, write in ((pt, save_module),
+                            (pt.with_suffix(".json"),
+                             lambda t: pathlib.Path(t).write_text(json.dumps(side, indent=2)))):
+            fd, tmp = tempfile.mkstemp(dir=pt.parent, prefix=f".{path.name}.")
+            os.close(fd)
+            tmps.append((tmp, path))
+            write(tmp)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would hide the file from others
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+        for tmp, path in tmps:
+            os.replace(tmp, path)
+        dirfd = os.open(pt.parent, os.O_RDONLY)
+        try:
+            os.fsync(dirfd)
+        finally:
+            os.close(dirfd)
     except BaseException:
-        os.unlink(tmp)
+        for tmp, _ in tmps:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
         raise
 
 
@@ -112,23 +164,28 @@ def main():
             fail(f"'{p}' does not exist")
     if a.out.suffix != ".pt":
         fail(f"--out '{a.out}' must end in .pt (the sidecar is written beside it as .json)")
+    out = a.out.resolve()
+    for p in a.members:
+        if out in (p.resolve(), p.resolve().with_suffix(".pt")):
+            fail(f"--out '{a.out}' is the member '{p}': write the ensemble elsewhere")
     sidecars = [sidecar_of(p) for p in a.members]
     check_members(a.members, sidecars)
-    module = build(a.members)
 
     import torch
 
+    module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))
     side = dict(sidecars[0])
+    # The ensemble's own Q-values on the probe (each member was checked against its
+    # sidecar's, the Rust critic's, above).
     side["probe"] = {"raw": probe["raw"], "q": q.tolist()}
-    side["ensemble"] = [{"policy": str(p), "config_hash": s["config_hash"]}
-                        for p, s in zip(a.members, sidecars)]
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(a.out, lambda t: module.save(t))
-    write_atomic(a.out.with_suffix(".json"),
-                 lambda t: pathlib.Path(t).write_text(json.dumps(side, indent=2)))
+    side["ensemble"] = [
+        {"policy": os.path.relpath(p.resolve(), out.parent), "config_hash": s["config_hash"]}
+        for p, s in zip(a.members, sidecars)]
+    write_pair(a.out, lambda t: module.save(t), side)
     print(f"ensemble of {len(a.members)}: {a.out} (+ {a.out.with_suffix('.json').name})")
 
 

@@ -239,7 +239,7 @@ fn demonstrations_stay_in_the_memory_through_training_and_a_resume() {
         .unwrap()
         .unwrap();
     let kept = demo.kept();
-    assert!(kept > 100);
+    assert!(kept > 100 && flown.successes > 0);
     // A ring far smaller than the run's env steps.
     cfg.replay.capacity = kept + 500;
     let full_dir = d.path().join("full");

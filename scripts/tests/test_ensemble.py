@@ -41,7 +41,12 @@ def ens(members, tmp_path_factory):
 
 
 def test_q_is_the_mean_of_the_members(members, ens):
-    raw = torch.rand(256, 3) * torch.tensor([60000.0, 12.0, 12.0]) - torch.tensor([0.0, 6.0, 6.0])
+    side = json.loads(members[0].with_suffix(".json").read_text())
+    width = len(side["raw_fields"])
+    # Distances up to 60 km, angles over (-6, 6) rad: the members wrap angles themselves.
+    scale = torch.tensor([60000.0 if f.endswith("_m") else 12.0 for f in side["raw_fields"]])
+    shift = torch.tensor([0.0 if f.endswith("_m") else 6.0 for f in side["raw_fields"]])
+    raw = torch.rand(256, width) * scale - shift
     qs = [torch.jit.load(str(m))(raw) for m in members]
     assert not torch.allclose(qs[0], qs[1]), "the seeds give different networks"
     q = torch.jit.load(str(ens))(raw)
@@ -52,9 +57,16 @@ def test_sidecar_probe_is_the_ensembles_and_lists_the_members(members, ens):
     side = json.loads(ens.with_suffix(".json").read_text())
     q = torch.jit.load(str(ens))(torch.tensor(side["probe"]["raw"]))
     torch.testing.assert_close(q, torch.tensor(side["probe"]["q"]), rtol=1e-6, atol=1e-6)
-    assert [m["policy"] for m in side["ensemble"]] == [str(m) for m in members]
+    listed = [(ens.parent / m["policy"]).resolve() for m in side["ensemble"]]
+    assert listed == [m.resolve() for m in members]
     first = json.loads(members[0].with_suffix(".json").read_text())
     assert side["raw_fields"] == first["raw_fields"] and side["actions"] == first["actions"]
+
+
+def test_uavroute_eval_flies_the_ensemble(ens, tmp_path):
+    out = tmp_path / "ens.json"
+    uavroute("eval", "--policy", ens, "--episodes", "20", "--no-reference", "--out", out)
+    assert json.loads(out.read_text())["reports"][0]["episodes"] == 20
 
 
 def test_an_ensemble_of_one_policy_twice_flies_as_that_policy(members, tmp_path):
@@ -94,3 +106,31 @@ def test_bad_arguments_are_named(members, tmp_path):
     shutil.copy(members[0], lone)
     r = ensemble(members[0], lone, "--out", tmp_path / "e.pt")
     assert r.returncode == 2 and "no sidecar" in r.stderr
+
+
+def test_malformed_members_are_named(members, tmp_path):
+    other = tmp_path / "other.pt"
+    shutil.copy(members[1], other)
+    for text, says in (("[1, 2]", "not a uavroute policy sidecar"),
+                       ("{not json", "not a readable JSON sidecar"),
+                       ('{"format": "uavroute-policy"}', "lacks `version`")):
+        other.with_suffix(".json").write_text(text)
+        r = ensemble(members[0], other, "--out", tmp_path / "e.pt")
+        assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_a_module_that_is_not_its_sidecars_export_is_refused(members, tmp_path):
+    swapped = tmp_path / "swapped.pt"
+    shutil.copy(members[1], swapped)
+    shutil.copy(members[0].with_suffix(".json"), swapped.with_suffix(".json"))
+    r = ensemble(members[0], swapped, "--out", tmp_path / "e.pt")
+    assert r.returncode == 2 and "not one export" in r.stderr, r.stderr
+
+
+def test_out_may_not_overwrite_a_member(members, tmp_path):
+    before = members[0].read_bytes()
+    r = ensemble(members[0], members[1], "--out", members[0])
+    assert r.returncode == 2 and "is the member" in r.stderr
+    assert members[0].read_bytes() == before
+    r = ensemble(members[0], members[1], "--out", tmp_path / "e.json")
+    assert r.returncode == 2 and "must end in .pt" in r.stderr

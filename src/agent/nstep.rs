@@ -133,6 +133,8 @@ impl NStep {
         replay: &mut Replay,
     ) {
         let d = prev_obs.len() / actions.len();
+        debug_assert_eq!(d * actions.len(), prev_obs.len(), "one obs row per action");
+        debug_assert_eq!(out.next_obs.len(), prev_obs.len(), "next_obs rows match");
         for (i, &action) in actions.iter().enumerate().filter(|&(i, _)| out.valid[i]) {
             let o = i * d..(i + 1) * d;
             self.push(

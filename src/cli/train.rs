@@ -95,7 +95,7 @@ fn write_summary(
         "  rolling success (last {window} episodes): {:.1}%",
         100.0 * s.rolling_success
     )?;
-    if s.demonstration_episodes > 0 {
+    if s.demonstration_episodes > 0 || s.demonstration_transitions > 0 {
         writeln!(
             w,
             "  demonstrations: {} episodes flown, {} won, {} transitions kept in the memory",

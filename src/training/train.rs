@@ -279,7 +279,9 @@ impl Run {
         Ok((wins as f64 / r.ends.len() as f64, steps))
     }
 
-    /// Every env's step into the n-step queues, completed transitions into the memory.
+    /// Every env's step into the n-step queues, completed transitions into the memory
+    /// (training envs never idle: each draws its next start from its own stream, so
+    /// every row of `out` is valid).
     fn store(&mut self, prev_obs: &[f32], actions: &[usize], out: &StepOut) {
         self.nstep
             .store_step(prev_obs, actions, out, &mut self.replay);
