@@ -257,22 +257,25 @@ mod tests {
         assert_eq!(got.successes, got.episodes, "every stored witness wins");
 
         cfg.scenario.roll.enabled = false;
-        let task = Task::from_config(&cfg);
-        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
-        let e = fill(&task, &cfg, &mut replay).unwrap_err().to_string();
+        let e = fill_error(&cfg);
         assert!(
             e.contains("replay.demonstrations.policy") && e.contains("roll"),
             "{e}"
         );
     }
 
+    /// The error `fill` gives for `cfg`'s task.
+    fn fill_error(cfg: &Config) -> String {
+        let task = Task::from_config(cfg);
+        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+        fill(&task, cfg, &mut replay).unwrap_err().to_string()
+    }
+
     #[test]
     fn a_demonstrator_that_does_not_apply_is_named() {
         let mut cfg = Config::from_yaml("", &[]).unwrap();
         cfg.replay.demonstrations.policy = Some("tangent_graph".into());
-        let task = Task::from_config(&cfg);
-        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
-        let e = fill(&task, &cfg, &mut replay).unwrap_err().to_string();
+        let e = fill_error(&cfg);
         assert!(
             e.contains("replay.demonstrations.policy") && e.contains("tangent_graph"),
             "{e}"
