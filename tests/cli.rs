@@ -441,3 +441,36 @@ fn eval_seed_reaches_the_random_baseline() {
     assert_eq!(random_row["paired"]["only_a_wins"], 0);
     assert_eq!(v["seed"], 7);
 }
+
+/// With `replay.demonstrations` the train summary says what the demonstrator flew, won
+/// and left in the memory, as `summary.json` records it.
+#[test]
+fn the_train_summary_reports_the_demonstrations() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let o = uavroute(&[
+        "train",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "training.episodes=2",
+        "--set",
+        "training.heldout_every=0",
+        "--set",
+        "replay.demonstrations.policy=pursuit",
+        "--set",
+        "replay.demonstrations.episodes=4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let line = format!(
+        "demonstrations: 4 episodes flown, {} won, {} transitions kept in the memory",
+        summary["demonstration_successes"], summary["demonstration_transitions"]
+    );
+    assert_eq!(summary["demonstration_episodes"], 4);
+    assert!(summary["demonstration_transitions"].as_u64().unwrap() > 0);
+    assert!(text.contains(&line), "expected '{line}' in: {text}");
+}
