@@ -15,7 +15,8 @@ CONFIGS = {
     "default": (None, ["pursuit", "random"]),
     "wind": ("configs/wind.yaml", ["pursuit", "random", "wind_pursuit"]),
     "approach": ("configs/approach.yaml", ["pursuit", "random", "dubins"]),
-    "route": ("configs/route.yaml", ["waypoint_pursuit", "random", "dubins_route", "dubins_route_disk"]),
+    "route": ("configs/route.yaml", ["waypoint_pursuit", "random", "dubins_route", "dubins_route_disk",
+                                     "dubins_route_search"]),
     "zones": ("configs/zones.yaml", ["pursuit", "random", "zone_pursuit", "tangent_graph"]),
 }
 # Timing and the pairing with the evaluated policy are the binary's alone.
@@ -203,7 +204,8 @@ def test_bad_names_and_inputs_say_what_to_give():
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
     assert uavroute.BASELINES == ("pursuit", "waypoint_pursuit", "random", "wind_pursuit", "dubins",
-                                  "dubins_route", "dubins_route_disk", "zone_pursuit", "tangent_graph")
+                                  "dubins_route", "dubins_route_disk", "dubins_route_search", "zone_pursuit",
+                                  "tangent_graph")
     assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == [
         "pursuit", "random", "wind_pursuit", "dubins"]
     assert uavroute.baselines(scenario__route__enabled=True, scenario__zones__enabled=True) == [

@@ -24,8 +24,8 @@ pub struct EvalArgs {
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
     /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind),
     /// `dubins` (tasks with an approach heading); on a route `waypoint_pursuit`,
-    /// `dubins_route`, `dubins_route_disk`; with no-fly zones `zone_pursuit`,
-    /// `tangent_graph`.
+    /// `dubins_route`, `dubins_route_disk`, `dubins_route_search` (with the `area`
+    /// encoding); with no-fly zones `zone_pursuit`, `tangent_graph`.
     #[arg(long)]
     pub policy: String,
     /// Episodes (default: eval.episodes).

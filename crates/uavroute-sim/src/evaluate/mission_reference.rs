@@ -5,7 +5,8 @@
 //!   and the next waypoint), the Dubins path to it flown exactly until the UAV enters
 //!   the capture disk, then the next choice from there; the last waypoint by the
 //!   shortest turn-then-straight path into its disk. A feasible path, not a bound: a
-//!   policy may beat it, and the report counts how often.
+//!   policy may beat it, and the report counts how often. A route whose start is
+//!   [`lost_to_a_wall`] has none: no aircraft can complete it.
 //! - **Zones** (single target): the shortest path around the zones into the target's
 //!   disk over v0, a lower bound on the time of any aircraft; an episode is winnable
 //!   when some baseline wins it (pursuit, `zone_pursuit`, `tangent_graph`).
@@ -15,22 +16,28 @@
 use crate::evaluate::rollout;
 use crate::policy::{baseline, CrossingGrid};
 use crate::sim::dubins::{reach_disk, shortest, Pose};
+use crate::sim::flight::arc_displacement;
 use crate::sim::mission::Zone;
 use crate::sim::task::{Outcome, Start, Task};
 use crate::sim::zone_paths::{shortest_path, Circle};
+use std::f64::consts::FRAC_PI_2;
 
 /// Version of these algorithms, part of the reference cache key.
-pub const ALGORITHM: &str = "mission-v1";
+pub const ALGORITHM: &str = "mission-v2";
 
 /// The reference's grid: 5° headings, 32 ring points just inside the capture radius.
 fn fine_grid(capture: f64) -> CrossingGrid {
     CrossingGrid::new(72, 32, 0.98 * capture)
 }
 
-/// Reference time of one route, s (see the module's doc).
+/// Reference time of one route, s (see the module's doc); `None` when the start is
+/// lost to a wall.
 pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
     let route = task.scenario.route?;
     if task.scenario.approach.is_some() || task.scenario.zones.is_some() {
+        return None;
+    }
+    if lost_to_a_wall(task, start) {
         return None;
     }
     let grid = fine_grid(route.capture);
@@ -46,7 +53,7 @@ pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
         let w = m.waypoint(leg);
         let (c, _) = grid.best(pose, w, m.waypoint(leg + 1), cap, r);
         let path = shortest(pose, c, r);
-        let s = first_entry(|s| path.pose_at(s), path.length(), w, cap);
+        let s = path.first_entry(w, cap);
         length += s;
         pose = path.pose_at(s);
     }
@@ -54,33 +61,42 @@ pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
     Some(length / task.v0)
 }
 
-/// The first arc length in [0, len] where `at(s)` is within `rho` of `w`: scanned
-/// every 10 m, then bisected to a millimetre (`len` when it never is, which the grid's
-/// crossing inside the disk rules out).
-fn first_entry(at: impl Fn(f64) -> Pose, len: f64, w: (f64, f64), rho: f64) -> f64 {
-    let inside = |s: f64| {
-        let p = at(s);
-        (p.x - w.0).hypot(p.z - w.1) <= rho
-    };
-    let n = ((len / 10.0).ceil() as usize).max(1);
-    let mut lo = 0.0;
-    for k in 1..=n {
-        let hi = len * k as f64 / n as f64;
-        if inside(hi) {
-            let (mut a, mut b) = (lo, hi);
-            while b - a > 1e-3 {
-                let mid = 0.5 * (a + b);
-                if inside(mid) {
-                    b = mid;
-                } else {
-                    a = mid;
-                }
-            }
-            return b;
+/// True when no aircraft of the task's turn rate can keep its decisions inside the
+/// area from `start` (calm air): the hard turn away from some wall is outside it at a
+/// decision before that turn has swung the heading straight away from the wall.
+///
+/// Why that is a proof. Let θ be the heading's angle towards the wall from the
+/// along-wall direction nearer to it (θ₀ ∈ (0, π/2] at the start), ω the fastest turn
+/// rate. Any path has θ(t) ≥ θ₀ − ωt, and while θ₀ − ωt ≥ −π/2 every reachable θ in
+/// [θ₀ − ωt, θ₀ + ωt] has sin θ ≥ sin(θ₀ − ωt) (sin θ below it would need
+/// θ > π − θ₀ + ωt). The speed towards the wall, v·sin θ, is therefore least on the
+/// hard turn at every instant, so every path is at least as close to the wall as the
+/// hard turn at every decision of that window; if the hard turn is outside at one,
+/// so is every path. The bank's roll-in only slows the turn, so this holds with roll
+/// dynamics too. A test checks it against every maneuver sequence of short cases.
+pub fn lost_to_a_wall(task: &Task, start: &Start) -> bool {
+    let omega = task.v0 / task.turn_radius;
+    let (sp, cp) = start.psi.sin_cos();
+    // Unit velocity (North, East) = (cos ψ, −sin ψ); a left turn (ψ rising) turns it
+    // towards (−sin ψ, −cos ψ).
+    let walls = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)];
+    walls.iter().any(|&(nx, nz)| {
+        let towards = cp * nx - sp * nz;
+        if towards <= 0.0 {
+            return false;
         }
-        lo = hi;
-    }
-    len
+        let left_turns_away = -sp * nx - cp * nz < 0.0;
+        let w = if left_turns_away { omega } else { -omega };
+        let window = (towards.asin() + FRAC_PI_2) / omega;
+        (1..)
+            .map(|k| f64::from(k) * task.dt)
+            .take_while(|&t| t <= window)
+            .any(|t| {
+                let psi = start.psi + w * t;
+                let (dx, dz) = arc_displacement(task.v0, w, t, (sp, cp), psi.sin_cos());
+                (start.x + dx) * nx + (start.z + dz) * nz > task.half
+            })
+    })
 }
 
 /// Lower bound on the time of one zones episode, s: the shortest path around the
@@ -171,6 +187,57 @@ mod tests {
             "{faster} of {} faster",
             ratios.len()
         );
+    }
+
+    /// True when every sequence of the library's maneuvers leaves the area at one of
+    /// the first `depth` decisions (depth-first, a branch ends where it leaves).
+    fn every_sequence_leaves(t: &Task, x: f64, z: f64, psi: f64, depth: u32) -> bool {
+        if x.abs() > t.half || z.abs() > t.half {
+            return true;
+        }
+        depth > 0
+            && t.maneuvers.maneuvers.iter().all(|m| {
+                let w = m.turn_accel / t.v0;
+                let psi1 = psi + w * t.dt;
+                let (dx, dz) = arc_displacement(t.v0, w, t.dt, psi.sin_cos(), psi1.sin_cos());
+                every_sequence_leaves(t, x + dx, z + dz, psi1, depth - 1)
+            })
+    }
+
+    /// The wall proof against brute force: starts 200–1400 m from the North wall,
+    /// heading 20–90° into it, lost exactly when every maneuver sequence of 11
+    /// decisions leaves the area (all these hard turns are out, if at all, by then).
+    #[test]
+    fn a_start_is_lost_to_a_wall_exactly_when_every_maneuver_sequence_leaves() {
+        let t = task(|c| c.scenario.route.enabled = true);
+        let (mut lost, mut kept) = (0, 0);
+        for d in [200.0, 500.0, 800.0, 1100.0, 1400.0] {
+            for deg in [20.0f64, 50.0, 80.0, 90.0] {
+                for side in [1.0, -1.0] {
+                    // ψ from North, positive West: North is 0, East −90°.
+                    let psi = side * (90.0 - deg).to_radians();
+                    let s = Start::at(t.half - d, 3000.0, psi);
+                    let brute = every_sequence_leaves(&t, s.x, s.z, s.psi, 11);
+                    assert_eq!(lost_to_a_wall(&t, &s), brute, "{d} m, {deg}°, side {side}");
+                    lost += usize::from(brute);
+                    kept += usize::from(!brute);
+                }
+            }
+        }
+        assert!(lost >= 6 && kept >= 6, "{lost} lost, {kept} kept");
+    }
+
+    /// A route whose start is lost has no reference time; one heading away has.
+    #[test]
+    fn a_route_lost_to_a_wall_has_no_reference() {
+        let t = task(|c| c.scenario.route.enabled = true);
+        let mut s = Start::at(t.half - 300.0, 0.0, 0.0);
+        s.cond.mission.n_waypoints = 3;
+        s.cond.mission.waypoints[0] = [10_000.0, 0.0];
+        s.cond.mission.waypoints[1] = [5000.0, 5000.0];
+        assert!(lost_to_a_wall(&t, &s) && route_time(&t, &s).is_none());
+        s.psi = std::f64::consts::PI;
+        assert!(!lost_to_a_wall(&t, &s) && route_time(&t, &s).is_some());
     }
 
     /// The zone bound is never beaten by any baseline's win.

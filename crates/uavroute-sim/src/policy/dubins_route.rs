@@ -56,6 +56,18 @@ impl CrossingGrid {
         CrossingGrid { offsets }
     }
 
+    /// The grid's crossing poses at waypoint `w`.
+    pub fn crossings(&self, w: (f64, f64)) -> Vec<Pose> {
+        self.offsets
+            .iter()
+            .map(|o| Pose {
+                x: w.0 + o.x,
+                z: w.1 + o.z,
+                psi: o.psi,
+            })
+            .collect()
+    }
+
     /// The crossing pose at waypoint `w` minimising the path from `from` through it
     /// into the disk of radius `rho` around `next`, and that cost, m.
     pub fn best(
@@ -66,16 +78,9 @@ impl CrossingGrid {
         rho: f64,
         r: f64,
     ) -> (Pose, f64) {
-        self.offsets
-            .iter()
-            .map(|o| {
-                let c = Pose {
-                    x: w.0 + o.x,
-                    z: w.1 + o.z,
-                    psi: o.psi,
-                };
-                (c, shortest_length(from, c, r) + reach_disk(c, next, rho, r))
-            })
+        self.crossings(w)
+            .into_iter()
+            .map(|c| (c, shortest_length(from, c, r) + reach_disk(c, next, rho, r)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("a grid has the centre")
     }

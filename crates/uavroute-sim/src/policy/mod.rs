@@ -5,6 +5,7 @@ mod dubins;
 mod dubins_route;
 mod pursuit;
 mod random;
+mod route_search;
 mod wind_pursuit;
 mod zone_avoidance;
 
@@ -12,10 +13,11 @@ pub use dubins::DubinsPolicy;
 pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
 pub use pursuit::PursuitPolicy;
 pub use random::RandomPolicy;
+pub use route_search::RouteSearchPolicy;
 pub use wind_pursuit::WindPursuitPolicy;
 pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
 
-use crate::config::ConfigError;
+use crate::config::{ConfigError, Encoding};
 use crate::sim::observation::Observations;
 use crate::sim::task::Task;
 
@@ -32,7 +34,7 @@ pub trait Policy {
 }
 
 /// Names of the built-in baselines, in report order.
-pub const BASELINES: [&str; 9] = [
+pub const BASELINES: [&str; 10] = [
     "pursuit",
     "waypoint_pursuit",
     "random",
@@ -40,6 +42,7 @@ pub const BASELINES: [&str; 9] = [
     "dubins",
     "dubins_route",
     "dubins_route_disk",
+    "dubins_route_search",
     "zone_pursuit",
     "tangent_graph",
 ];
@@ -47,7 +50,8 @@ pub const BASELINES: [&str; 9] = [
 /// The baselines that apply to `task` (SPEC §9, §10, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
 /// wind, the Dubins follower with the approach heading on a single target, the route
-/// planners on a route, the zone baselines with zones.
+/// planners on a route (the search, which sees the walls, with the `area` encoding),
+/// the zone baselines with zones.
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
     let route = sc.route.is_some();
@@ -56,6 +60,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
         .filter(|&b| match b {
             "pursuit" => !route,
             "waypoint_pursuit" | "dubins_route" | "dubins_route_disk" => route,
+            "dubins_route_search" => route && task.observer.encoding == Encoding::Area,
             "wind_pursuit" => sc.wind.is_some() && !route,
             "dubins" => sc.approach.is_some() && !route,
             "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
@@ -85,6 +90,7 @@ pub fn baseline(
         "dubins" => Box::new(DubinsPolicy::new(task)?),
         "dubins_route" => Box::new(DubinsRoutePolicy::new(task, false)?),
         "dubins_route_disk" => Box::new(DubinsRoutePolicy::new(task, true)?),
+        "dubins_route_search" => Box::new(RouteSearchPolicy::new(task)?),
         "zone_pursuit" => Box::new(ZonePursuitPolicy::new(task)?),
         "tangent_graph" => Box::new(TangentGraphPolicy::new(task)?),
         _ => return Ok(None),

@@ -310,6 +310,37 @@ impl Path {
         p
     }
 
+    /// The first arc length where the path is within `rho` of `w`: scanned every
+    /// 10 m, then bisected to a millimetre; the length when it never is. The route
+    /// reference and `dubins_route_search` fly a planned path only until it enters
+    /// the capture disk.
+    pub fn first_entry(&self, w: (f64, f64), rho: f64) -> f64 {
+        let inside = |s: f64| {
+            let p = self.pose_at(s);
+            (p.x - w.0).hypot(p.z - w.1) <= rho
+        };
+        let len = self.length();
+        let n = ((len / 10.0).ceil() as usize).max(1);
+        let mut lo = 0.0;
+        for k in 1..=n {
+            let hi = len * k as f64 / n as f64;
+            if inside(hi) {
+                let (mut a, mut b) = (lo, hi);
+                while b - a > 1e-3 {
+                    let mid = 0.5 * (a + b);
+                    if inside(mid) {
+                        b = mid;
+                    } else {
+                        a = mid;
+                    }
+                }
+                return b;
+            }
+            lo = hi;
+        }
+        len
+    }
+
     /// The pose at the end of the path.
     pub fn end(&self) -> Pose {
         self.pose_at(self.length())

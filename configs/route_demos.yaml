@@ -1,0 +1,37 @@
+# configs/route.yaml learning from demonstrations (docs/missions.md): before training,
+# the wall-aware search planner (dubins_route_search) flies 1000 training-like routes
+# into the replay memory, kept for the whole run, with DQfD's large-margin loss on
+# their rows, so the critic learns the turns prepared inside a disk and the escapes
+# from a wall that epsilon-greedy exploration rarely flies.
+# Keys not listed take configs/default.yaml's values.
+scenario:
+  route:
+    enabled: true
+    waypoints: 3
+    leg_m: [5000.0, 15000.0]
+    turn_deg: [0.0, 150.0]
+    capture_m: null
+    lookahead: 1
+    bonus: 1.0
+    potential: route      # only the step cost ranks the paths (docs/missions.md)
+
+observation:
+  encoding: area          # the walls matter on a route that runs near them
+
+agent:
+  hidden: [256, 256]
+  lr_decay_steps: 240000  # ~6000 route episodes of gradient steps
+  n_step: 3               # a waypoint's turn is prepared long before it
+
+replay:
+  capacity: 250000        # ~145 000 demonstration rows, kept, and the agent's ring
+  demonstrations:
+    policy: dubins_route_search
+    episodes: 1000
+    margin_weight: 1.0
+    margin: 0.8
+
+training:
+  episodes: 6000
+  heldout_every: 100
+  best_by: success_then_steps   # completions, then the fewest decisions among equal ones
