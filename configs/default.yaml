@@ -114,6 +114,7 @@ replay:
   demonstrations:       # learning from demonstrations: a baseline's episodes, kept for the whole run
     policy: null        # a baseline that applies to the task (e.g. tangent_graph), rolling_witness, or null
     episodes: 200       # flown before the first training step, from their own starts
+    rescues: 0          # and of this many more starts, those pursuit loses and it wins
     margin_weight: 1.0  # λ of DQfD's large-margin loss on their rows (0: TD only)
     margin: 0.8         # its margin l, in return units
 

@@ -1,6 +1,7 @@
 # configs/route.yaml learning from demonstrations (docs/missions.md): before training,
 # the wall-aware search planner (dubins_route_search) flies 1000 training-like routes
-# into the replay memory, kept for the whole run, with DQfD's large-margin loss on
+# into the replay memory, and the routes it wins of 50 000 more that pursuit loses
+# (its rescues, ~200), all kept for the whole run, with DQfD's large-margin loss on
 # their rows, so the critic learns the turns prepared inside a disk and the escapes
 # from a wall that epsilon-greedy exploration rarely flies.
 # Keys not listed take configs/default.yaml's values.
@@ -17,6 +18,7 @@ scenario:
 
 observation:
   encoding: area          # the walls matter on a route that runs near them
+  wall_clearance_m: 1000.0  # and their nearness, resolved within the last few km
 
 agent:
   hidden: [256, 256]
@@ -24,10 +26,11 @@ agent:
   n_step: 3               # a waypoint's turn is prepared long before it
 
 replay:
-  capacity: 250000        # ~145 000 demonstration rows, kept, and the agent's ring
+  capacity: 250000        # ~178 000 demonstration rows, kept, and the agent's ring
   demonstrations:
     policy: dubins_route_search
     episodes: 1000
+    rescues: 50000
     margin_weight: 1.0
     margin: 0.8
 

@@ -114,6 +114,34 @@ fn fly_witnesses(task: &Task, starts: Vec<Start>, rec: &mut Recorder) -> Result<
     Ok(stored)
 }
 
+/// Whether `p` loses each of `starts`.
+fn losses(task: &Task, p: &mut dyn Policy, starts: &[Start]) -> Result<Vec<bool>> {
+    let mut lost = vec![false; starts.len()];
+    if !starts.is_empty() {
+        for e in rollout::run(task, p, starts.to_vec(), BATCH, &[])?.ends {
+            lost[e.episode] = e.outcome != Outcome::Success;
+        }
+    }
+    Ok(lost)
+}
+
+/// Of `screened`, the starts pursuit loses and `pilot` wins
+/// (`replay.demonstrations.rescues`).
+fn rescues(task: &Task, pilot: &mut dyn Policy, screened: Vec<Start>) -> Result<Vec<Start>> {
+    let by_pursuit = losses(task, &mut PursuitPolicy::new(task), &screened)?;
+    let lost: Vec<Start> = screened
+        .into_iter()
+        .zip(by_pursuit)
+        .filter_map(|(s, l)| l.then_some(s))
+        .collect();
+    let by_pilot = losses(task, pilot, &lost)?;
+    Ok(lost
+        .into_iter()
+        .zip(by_pilot)
+        .filter_map(|(s, l)| (!l).then_some(s))
+        .collect())
+}
+
 /// Flies the configured demonstrations into `replay` and keeps them there; `None`
 /// when none are configured.
 pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Demonstrated>> {
@@ -128,7 +156,8 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
         prev_obs: vec![],
         successes: 0,
     };
-    let starts = starts(task, cfg.seed, d.episodes);
+    let mut starts = starts(task, cfg.seed, d.episodes + d.rescues);
+    let screened = starts.split_off(d.episodes);
     let mut episodes = d.episodes;
     if name == ROLLING_WITNESS {
         if !roll_reference::applies(task) {
@@ -143,6 +172,11 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
             .map_err(|e| ConfigError(format!("replay.demonstrations.policy: {}", e.0)))?
             .expect("validated as a baseline name");
         fly_baseline(task, pilot.as_mut(), starts, &mut rec)?;
+        let rescued = rescues(task, pilot.as_mut(), screened)?;
+        episodes += rescued.len();
+        if !rescued.is_empty() {
+            fly_baseline(task, pilot.as_mut(), rescued, &mut rec)?;
+        }
     }
     let successes = rec.successes;
     replay.keep_stored().map_err(|e| {
@@ -280,5 +314,51 @@ mod tests {
             e.contains("replay.demonstrations.policy") && e.contains("tangent_graph"),
             "{e}"
         );
+    }
+
+    /// Rescues are exactly the screened starts (the stream after the demonstration
+    /// episodes) that pursuit loses and the demonstrator wins, each stored as a won
+    /// episode; the route search rescues some of them.
+    #[test]
+    fn rescues_are_the_screened_starts_pursuit_loses_and_the_demonstrator_wins() {
+        let mut cfg = Config::from_yaml("", &[]).unwrap();
+        cfg.scenario.route.enabled = true;
+        cfg.observation.encoding = crate::config::Encoding::Area;
+        cfg.replay.capacity = 200_000;
+        cfg.replay.demonstrations.policy = Some("dubins_route_search".into());
+        cfg.replay.demonstrations.episodes = 10;
+        cfg.replay.demonstrations.rescues = 1000;
+        cfg.validate().unwrap();
+        let task = Task::from_config(&cfg);
+        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+        let got = fill(&task, &cfg, &mut replay).unwrap().unwrap();
+
+        let all = starts(&task, cfg.seed, 1010);
+        let won = |name: &str| {
+            let mut p = policy::baseline(name, &task, 0).unwrap().unwrap();
+            let r = rollout::run(&task, p.as_mut(), all.clone(), 64, &[]).unwrap();
+            let mut won = vec![false; all.len()];
+            for e in r.ends {
+                won[e.episode] = e.outcome == Outcome::Success;
+            }
+            won
+        };
+        let (pursuit, search) = (won("waypoint_pursuit"), won("dubins_route_search"));
+        let rescued = (10..1010).filter(|&i| !pursuit[i] && search[i]).count();
+        let first = (0..10).filter(|&i| search[i]).count();
+        assert!(rescued >= 1, "{rescued} rescues");
+        assert_eq!(
+            (got.episodes, got.successes),
+            (10 + rescued, first + rescued)
+        );
+    }
+
+    #[test]
+    fn rescues_with_the_rolling_witness_are_refused() {
+        let mut cfg = Config::from_yaml("", &[]).unwrap();
+        cfg.replay.demonstrations.policy = Some(ROLLING_WITNESS.into());
+        cfg.replay.demonstrations.rescues = 10;
+        let e = cfg.validate().unwrap_err().0;
+        assert!(e.contains("replay.demonstrations.rescues"), "{e}");
     }
 }

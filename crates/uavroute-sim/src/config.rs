@@ -390,6 +390,13 @@ pub struct DemonstrationsConfig {
     pub policy: Option<String>,
     /// Episodes it flies.
     pub episodes: usize,
+    /// Rescues: of this many more training-like starts, those pursuit (of the
+    /// current waypoint, on a route) loses and the demonstrator wins are flown by it
+    /// and stored too. Uniform starts rarely show what a greedy rule gets wrong (on a
+    /// route, 5 in 1000 leave the area, mostly where pursuit turns towards a waypoint
+    /// behind a wall that is too close), and stored pursuit-like episodes drown those
+    /// few; the screened ones carry exactly that. 0 (the default): none.
+    pub rescues: usize,
     /// λ of DQfD's large-margin loss on the demonstration rows of each batch,
     /// `λ·(max_a [Q(s, a) + l·(a ≠ a_E)] − Q(s, a_E))` (Hester et al. 2018, eq. 2):
     /// without it the TD targets alone never make the demonstrated action the greedy
@@ -404,6 +411,7 @@ impl Default for DemonstrationsConfig {
         DemonstrationsConfig {
             policy: None,
             episodes: 200,
+            rescues: 0,
             margin_weight: 1.0,
             margin: 0.8,
         }
@@ -710,6 +718,12 @@ impl Config {
             )));
         }
         positive("replay.demonstrations.episodes", d.episodes as f64)?;
+        if d.rescues > 0 && name == ROLLING_WITNESS {
+            return Err(bad(format!(
+                "replay.demonstrations.rescues = {} with {ROLLING_WITNESS}, whose episodes are rescues already; set rescues=0",
+                d.rescues
+            )));
+        }
         non_negative("replay.demonstrations.margin_weight", d.margin_weight)?;
         positive("replay.demonstrations.margin", d.margin)
     }
