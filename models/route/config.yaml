@@ -1,4 +1,4 @@
-seed: 3
+seed: 2
 env:
   num_envs: 16
   area_size: 50000.0
@@ -26,6 +26,7 @@ reward:
   potential_based: false
 observation:
   encoding: area
+  wall_clearance_m: 1000.0
 scenario:
   approach:
     enabled: false
@@ -70,6 +71,8 @@ scenario:
     - 2000.0
     - 5000.0
     observed: 3
+    potential: straight
+    clearance_m: null
 agent:
   hidden:
   - 256
@@ -95,11 +98,17 @@ agent:
   threads: 1
 replay:
   kind: prioritized
-  capacity: 100000
+  capacity: 250000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
+  demonstrations:
+    policy: dubins_route_search
+    episodes: 1000
+    rescues: 50000
+    margin_weight: 1.0
+    margin: 0.8
 training:
   episodes: 6000
   max_env_steps: null
