@@ -23,8 +23,8 @@ const WITNESS_BUDGET: usize = roll_reference::NODE_BUDGET / 10;
 /// What the demonstrator stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Demonstrated {
-    /// Episodes stored (for [`ROLLING_WITNESS`], the starts pursuit loses that have a
-    /// witness).
+    /// Episodes stored: the demonstrator's, and its rescues (for [`ROLLING_WITNESS`],
+    /// the starts pursuit loses that have a witness).
     pub episodes: usize,
     pub successes: usize,
     pub transitions: usize,
@@ -181,7 +181,7 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
     let successes = rec.successes;
     replay.keep_stored().map_err(|e| {
         ConfigError(format!(
-            "replay.demonstrations: {e}; raise replay.capacity or lower replay.demonstrations.episodes"
+            "replay.demonstrations: {e}; raise replay.capacity or lower replay.demonstrations.episodes (or .rescues)"
         ))
     })?;
     Ok(Some(Demonstrated {
@@ -354,11 +354,14 @@ mod tests {
     }
 
     #[test]
-    fn rescues_with_the_rolling_witness_are_refused() {
+    fn rescues_without_a_baseline_demonstrator_are_refused() {
         let mut cfg = Config::from_yaml("", &[]).unwrap();
         cfg.replay.demonstrations.policy = Some(ROLLING_WITNESS.into());
         cfg.replay.demonstrations.rescues = 10;
         let e = cfg.validate().unwrap_err().0;
         assert!(e.contains("replay.demonstrations.rescues"), "{e}");
+        cfg.replay.demonstrations.policy = None;
+        let e = cfg.validate().unwrap_err().0;
+        assert!(e.contains("replay.demonstrations.policy"), "{e}");
     }
 }

@@ -709,6 +709,12 @@ impl Config {
     fn validate_demonstrations(&self) -> Result<(), ConfigError> {
         let d = &self.replay.demonstrations;
         let Some(name) = &d.policy else {
+            if d.rescues > 0 {
+                return Err(bad(format!(
+                    "replay.demonstrations.rescues = {} needs a demonstrator: set replay.demonstrations.policy (or rescues=0)",
+                    d.rescues
+                )));
+            }
             return Ok(());
         };
         if !crate::policy::BASELINES.contains(&name.as_str()) && name != ROLLING_WITNESS {

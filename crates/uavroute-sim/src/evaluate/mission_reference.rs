@@ -73,9 +73,17 @@ pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
 /// hard turn at every instant, so every path is at least as close to the wall as the
 /// hard turn at every decision of that window; if the hard turn is outside at one,
 /// so is every path. The bank's roll-in only slows the turn, so this holds with roll
-/// dynamics too. A test checks it against every maneuver sequence of short cases.
+/// dynamics too. It needs a level library (constant speed) and a last waypoint
+/// farther than the window's flight, so that no success comes first (false
+/// otherwise: not proven). A test checks it against every maneuver sequence of short
+/// cases.
 pub fn lost_to_a_wall(task: &Task, start: &Start) -> bool {
+    if task.maneuvers.maneuvers.iter().any(|m| !m.level) {
+        return false;
+    }
     let omega = task.v0 / task.turn_radius;
+    let last = start.cond.mission.waypoint(task.last_leg());
+    let to_last = (start.x - last.0).hypot(start.z - last.1) - task.goal_radius;
     let (sp, cp) = start.psi.sin_cos();
     // Unit velocity (North, East) = (cos ψ, −sin ψ); a left turn (ψ rising) turns it
     // towards (−sin ψ, −cos ψ).
@@ -88,6 +96,9 @@ pub fn lost_to_a_wall(task: &Task, start: &Start) -> bool {
         let left_turns_away = -sp * nx - cp * nz < 0.0;
         let w = if left_turns_away { omega } else { -omega };
         let window = (towards.asin() + FRAC_PI_2) / omega;
+        if task.v0 * window >= to_last {
+            return false;
+        }
         (1..)
             .map(|k| f64::from(k) * task.dt)
             .take_while(|&t| t <= window)

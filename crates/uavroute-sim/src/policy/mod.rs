@@ -50,7 +50,8 @@ pub const BASELINES: [&str; 10] = [
 /// The baselines that apply to `task` (SPEC §9, §10, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
 /// wind, the Dubins follower with the approach heading on a single target, the route
-/// planners on a route (the search, which sees the walls, with the `area` encoding),
+/// planners on a route (the search, which sees the walls, with the `area` encoding and
+/// without zones),
 /// the zone baselines with zones.
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
@@ -60,7 +61,9 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
         .filter(|&b| match b {
             "pursuit" => !route,
             "waypoint_pursuit" | "dubins_route" | "dubins_route_disk" => route,
-            "dubins_route_search" => route && task.observer.encoding == Encoding::Area,
+            "dubins_route_search" => {
+                route && sc.zones.is_none() && task.observer.encoding == Encoding::Area
+            }
             "wind_pursuit" => sc.wind.is_some() && !route,
             "dubins" => sc.approach.is_some() && !route,
             "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),

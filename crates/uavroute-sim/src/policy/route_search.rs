@@ -10,16 +10,16 @@
 //! That is one step of policy improvement on the planner's cost to go — a rollout
 //! in Bertsekas' sense, with the cost to go in closed form. The crossings it weighs
 //! are the [`RouteSearchPolicy::SHORTLIST`] best of the disk planner's grid from
-//! where the UAV was at most [`RouteSearchPolicy::REFRESH`] decisions ago, which keeps
-//! a decision near 0.1 ms and loses nothing measurable (the same time to 0.01
+//! where the UAV was in the last [`RouteSearchPolicy::REFRESH`] decisions, which keeps
+//! a decision near 40 µs and loses nothing measurable (the same time to 0.01
 //! decisions on 1000 routes as the whole grid at every decision).
 //!
 //! It also sees the walls, which every other route planner is blind to: a maneuver
 //! counts only if from its end pose one of the two hard-turn circles lies inside the
 //! area ([`RouteSearchPolicy::wall_margin`] ≥ 0), where the UAV could circle for
 //! ever and leave towards any waypoint on a straight line inside the (convex) area.
-//! The circle it flies on stays such a circle, so once one maneuver counts, one always
-//! will; when none does (a start heading at a wall) it takes the maneuver with the
+//! In calm air with an instant bank the circle it flies on stays such a circle, so
+//! once one maneuver counts, one always will; when none does (a start heading at a wall) it takes the maneuver with the
 //! largest margin. It sees what the observation holds (the current and the next
 //! waypoint, and with the `area` encoding, which it needs, the UAV's position) and
 //! plans in calm air with an instant bank, as the disk planner does.
@@ -42,6 +42,9 @@ pub struct RouteSearchPolicy {
     dt: f64,
     /// Turn rate of each maneuver at v0, rad/s (the library is level: exact arcs).
     omegas: Vec<f64>,
+    /// The circles the UAV can fly for ever: (side, radius) of the library's fastest
+    /// left (+1) and right (−1) turns, where it has them.
+    circles: Vec<(f64, f64)>,
     lookahead_at: Option<usize>,
     left_at: usize,
     /// Half the area's side: the walls.
@@ -88,6 +91,7 @@ impl RouteSearchPolicy {
             v0: task.v0,
             dt: task.dt,
             omegas: lib.iter().map(|m| m.turn_accel / task.v0).collect(),
+            circles: circles(task),
             lookahead_at: (route.lookahead > 0).then(|| o.lookahead_at()),
             left_at: o.waypoints_left_at(),
             half: task.half,
@@ -121,16 +125,16 @@ impl RouteSearchPolicy {
         }
     }
 
-    /// How far inside the walls the better of the two hard-turn circles through `p`
-    /// (in the area's frame) stays, m: ≥ 0 when the UAV can circle there.
+    /// How far inside the walls the better of the hard-turn circles through `p` (in
+    /// the area's frame) stays, m: ≥ 0 when the UAV can circle there.
     pub fn wall_margin(&self, p: Pose) -> f64 {
         let (s, c) = p.psi.sin_cos();
-        [1.0, -1.0]
-            .into_iter()
-            .map(|k| {
+        self.circles
+            .iter()
+            .map(|&(k, r)| {
                 // Turn centre: k·r along the left normal (−sin ψ, −cos ψ).
-                let (cx, cz) = (p.x - k * self.radius * s, p.z - k * self.radius * c);
-                self.half - self.radius - cx.abs().max(cz.abs())
+                let (cx, cz) = (p.x - k * r * s, p.z - k * r * c);
+                self.half - r - cx.abs().max(cz.abs())
             })
             .fold(f64::NEG_INFINITY, f64::max)
     }
@@ -171,9 +175,13 @@ impl RouteSearchPolicy {
     pub fn shortlist(&self, uav: Pose, next: Option<(f64, f64)>) -> Vec<Pose> {
         let Some(n) = next else { return vec![] };
         let (cap, r) = (self.capture, self.radius);
-        let mut all = self.grid.crossings((0.0, 0.0));
         let cost = |c: &Pose| shortest_length(uav, *c, r) + reach_disk(*c, n, cap, r);
-        let mut keyed: Vec<(f64, Pose)> = all.drain(..).map(|c| (cost(&c), c)).collect();
+        let mut keyed: Vec<(f64, Pose)> = self
+            .grid
+            .crossings((0.0, 0.0))
+            .into_iter()
+            .map(|c| (cost(&c), c))
+            .collect();
         let k = Self::SHORTLIST.min(keyed.len());
         keyed.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
         keyed.truncate(k);
@@ -207,6 +215,22 @@ impl RouteSearchPolicy {
         let crossings = &self.shortlists[i].as_ref().expect("made above").0;
         self.choose(uav, next, offset, crossings)
     }
+}
+
+/// (side, radius) of the library's fastest left and right turns at v0.
+fn circles(task: &Task) -> Vec<(f64, f64)> {
+    let rates = task
+        .maneuvers
+        .maneuvers
+        .iter()
+        .map(|m| m.turn_accel / task.v0);
+    let left = rates.clone().fold(0.0, f64::max);
+    let right = rates.fold(0.0, f64::min);
+    [(1.0, left), (-1.0, -right)]
+        .into_iter()
+        .filter(|&(_, w)| w > 0.0)
+        .map(|(k, w)| (k, task.v0 / w))
+        .collect()
 }
 
 impl Policy for RouteSearchPolicy {

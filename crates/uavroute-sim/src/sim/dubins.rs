@@ -312,8 +312,7 @@ impl Path {
 
     /// The first arc length where the path is within `rho` of `w`: scanned every
     /// 10 m, then bisected to a millimetre; the length when it never is. The route
-    /// reference and `dubins_route_search` fly a planned path only until it enters
-    /// the capture disk.
+    /// reference flies a planned path only until it enters the capture disk.
     pub fn first_entry(&self, w: (f64, f64), rho: f64) -> f64 {
         let inside = |s: f64| {
             let p = self.pose_at(s);
