@@ -80,10 +80,32 @@ impl CrossingGrid {
     ) -> (Pose, f64) {
         self.crossings(w)
             .into_iter()
-            .map(|c| (c, shortest_length(from, c, r) + reach_disk(c, next, rho, r)))
+            .map(|c| (c, crossing_cost(from, c, next, rho, r)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("a grid has the centre")
     }
+}
+
+/// The route planners' cost of crossing at `c`, m: the Dubins path from `from` to it,
+/// then the turn-then-straight path into the disk of radius `rho` around `next`.
+pub fn crossing_cost(from: Pose, c: Pose, next: (f64, f64), rho: f64, r: f64) -> f64 {
+    shortest_length(from, c, r) + reach_disk(c, next, rho, r)
+}
+
+/// The UAV's pose in the frame centred on the current waypoint, from a raw row.
+pub fn uav_pose(o: &[f32]) -> Pose {
+    let (d, psi_t) = (o[0] as f64, o[1] as f64);
+    Pose {
+        x: -d * psi_t.cos(),
+        z: d * psi_t.sin(),
+        psi: o[2] as f64,
+    }
+}
+
+/// The next waypoint in that frame, from the lookahead fields at `at` of a raw row.
+pub fn next_waypoint(uav: Pose, o: &[f32], at: usize) -> (f64, f64) {
+    let (d1, psi_t1) = (o[at] as f64, o[at + 1] as f64);
+    (uav.x + d1 * psi_t1.cos(), uav.z - d1 * psi_t1.sin())
 }
 
 /// A route planner's current plan, in the frame centred on the current waypoint.
@@ -153,19 +175,13 @@ impl DubinsRoutePolicy {
     }
 
     fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
-        let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
+        let (psi_t, psi) = (o[1] as f64, o[2] as f64);
         let left = o[self.left_at];
         let Some(at) = self.lookahead_at.filter(|_| left > 1.0) else {
             return self.pursuit.action_for(bearing(psi_t, psi));
         };
-        // Frame: the current waypoint at the origin.
-        let uav = Pose {
-            x: -d * psi_t.cos(),
-            z: d * psi_t.sin(),
-            psi,
-        };
-        let (d1, psi_t1) = (o[at] as f64, o[at + 1] as f64);
-        let next = (uav.x + d1 * psi_t1.cos(), uav.z - d1 * psi_t1.sin());
+        let uav = uav_pose(o);
+        let next = next_waypoint(uav, o, at);
         let flown = |p: &Plan| self.step_len * f64::from(k.saturating_sub(p.k0));
         let stale = self.plans[i].as_ref().is_none_or(|p| {
             let q = p.path.pose_at(flown(p));

@@ -26,8 +26,9 @@
 
 use crate::config::ConfigError;
 use crate::config::Encoding;
+use crate::policy::dubins_route::{crossing_cost, next_waypoint, uav_pose};
 use crate::policy::{CrossingGrid, Policy};
-use crate::sim::dubins::{reach_disk, shortest_length, Pose};
+use crate::sim::dubins::{reach_disk, Pose};
 use crate::sim::flight::arc_displacement;
 use crate::sim::observation::Observations;
 use crate::sim::task::Task;
@@ -120,7 +121,7 @@ impl RouteSearchPolicy {
             Some(n) if p.x.hypot(p.z) <= cap => reach_disk(p, n, cap, r),
             Some(n) => crossings
                 .iter()
-                .map(|&c| shortest_length(p, c, r) + reach_disk(c, n, cap, r))
+                .map(|&c| crossing_cost(p, c, n, cap, r))
                 .fold(f64::INFINITY, f64::min),
         }
     }
@@ -175,12 +176,11 @@ impl RouteSearchPolicy {
     pub fn shortlist(&self, uav: Pose, next: Option<(f64, f64)>) -> Vec<Pose> {
         let Some(n) = next else { return vec![] };
         let (cap, r) = (self.capture, self.radius);
-        let cost = |c: &Pose| shortest_length(uav, *c, r) + reach_disk(*c, n, cap, r);
         let mut keyed: Vec<(f64, Pose)> = self
             .grid
             .crossings((0.0, 0.0))
             .into_iter()
-            .map(|c| (cost(&c), c))
+            .map(|c| (crossing_cost(uav, c, n, cap, r), c))
             .collect();
         let k = Self::SHORTLIST.min(keyed.len());
         keyed.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
@@ -189,23 +189,15 @@ impl RouteSearchPolicy {
     }
 
     fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
-        let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
         // Frame: the current waypoint at the origin (as the disk planner's).
-        let uav = Pose {
-            x: -d * psi_t.cos(),
-            z: d * psi_t.sin(),
-            psi,
-        };
+        let uav = uav_pose(o);
+        let left = o[self.left_at];
         let next = self
             .lookahead_at
-            .filter(|_| o[self.left_at] > 1.0)
-            .map(|at| {
-                let (d1, psi_t1) = (o[at] as f64, o[at + 1] as f64);
-                (uav.x + d1 * psi_t1.cos(), uav.z - d1 * psi_t1.sin())
-            });
+            .filter(|_| left > 1.0)
+            .map(|at| next_waypoint(uav, o, at));
         // The `area` encoding's position: where the current waypoint lies in the area.
         let offset = (o[3] as f64 - uav.x, o[4] as f64 - uav.z);
-        let left = o[self.left_at];
         let stale = self.shortlists[i]
             .as_ref()
             .is_none_or(|s| s.2 != left || k.saturating_sub(s.1) >= Self::REFRESH);
