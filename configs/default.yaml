@@ -40,6 +40,9 @@ observation:
                         # | area: relative + [dx/(L/2), dz/(L/2)] (sees the walls)
   wall_clearance_m: null  # null | m (area encoding): adds sign(dx)*exp(-(L/2-|dx|)/m) and the
                           # same for dz, the nearness of the walls (docs/missions.md)
+  maneuver_margins_m: null  # null | m (area encoding, level library): adds per maneuver how far
+                            # inside the walls a hard-turn circle lies after one decision of it,
+                            # over this scale, clipped to [-1, 1] (>= 0: never lost to a wall)
 
 scenario:               # beyond the paper (docs/scenarios.md); all off = the paper's task
   approach:
@@ -103,6 +106,8 @@ agent:
   eps_decay_steps: 50000
   device: cpu           # cpu | cuda
   threads: 1            # torch intra-op threads
+  wall_shield: false    # true (needs observation.maneuver_margins_m): act, and take the target's
+                        # argmax, only among maneuvers with a margin >= 0 when any (docs/missions.md)
 
 replay:
   kind: prioritized     # prioritized (PER-DDQN) | uniform (UER-DDQN)

@@ -421,6 +421,18 @@ def test_clearance_features_are_named_bounded_and_pass_the_checker():
     assert env.observation_space.contains(obs)
 
 
+def test_maneuver_margins_are_named_bounded_and_pass_the_checker():
+    env = uavroute.make_env(**MISSIONS, observation__wall_clearance_m=1000.0,
+                            observation__maneuver_margins_m=1000.0)
+    check_env(env, skip_render_check=True)
+    fields, n = env.obs_fields, env.action_space.n
+    assert fields[7:7 + n] == [f"margin_{m}" for m in env.action_names]
+    low, high = env.observation_space.low, env.observation_space.high
+    assert (low[7:7 + n] == -1.0).all() and (high[7:7 + n] == 1.0).all()
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+
+
 def test_a_python_episode_into_a_zone_ends_as_entered_zone():
     env = uavroute.make_env(scenario__zones__enabled=True, scenario__zones__count=1)
     assert uavroute.OUTCOMES[-1] == "entered_zone"

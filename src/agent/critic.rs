@@ -9,6 +9,7 @@
 //! the gradients), inference uses fixed views. [`PairedCritics`] evaluates the online and
 //! the target critic as one batched pass (the Double-DQN target needs both on `s'`).
 
+use crate::agent::shield::Shield;
 use crate::policy::Policy;
 use crate::sim::observation::Observations;
 use tch::{nn, Device, Kind, Tensor};
@@ -91,6 +92,8 @@ pub struct Critic {
     n_actions: usize,
     /// Dueling head: the last layer has `n_actions + 1` outputs, `[V, A…]`.
     dueling: bool,
+    /// The wall shield on the greedy choice (`agent.wall_shield`).
+    shield: Option<Shield>,
 }
 
 impl Critic {
@@ -139,7 +142,19 @@ impl Critic {
             obs_dim,
             n_actions,
             dueling,
+            shield: None,
         }
+    }
+
+    /// The critic with `shield` on its greedy choice ([`Critic::forward`]).
+    pub fn with_shield(mut self, shield: Option<Shield>) -> Critic {
+        self.shield = shield;
+        self
+    }
+
+    /// The wall shield on its greedy choice, if any.
+    pub fn shield(&self) -> Option<Shield> {
+        self.shield
     }
 
     /// Named views of every weight and bias (`l0.weight`, `l0.bias`, …), weights in
@@ -197,13 +212,20 @@ impl Critic {
         self.vs.freeze();
     }
 
-    /// Q-values of a batch, without gradients (acting, targets, export).
+    /// Q-values of a batch, without gradients (acting, targets, export); with a
+    /// shield, the forbidden maneuvers' at [`crate::agent::shield::SHIELDED_Q`].
     ///
     /// # Shapes
     /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.
     pub fn forward(&self, obs: &Tensor) -> Tensor {
         // The fixed views were made without gradients; they are used only so.
-        tch::no_grad(|| mlp(obs, &self.layers, self.dueling))
+        tch::no_grad(|| {
+            let q = mlp(obs, &self.layers, self.dueling);
+            match self.shield {
+                Some(s) => s.mask(obs, &q),
+                None => q,
+            }
+        })
     }
 
     /// Q-values of a batch with gradients into the flat parameter (learning).

@@ -5,6 +5,7 @@
 use crate::agent::adam::{Adam, AdamState};
 use crate::agent::critic::{Critic, PairedCritics};
 use crate::agent::replay::Batch;
+use crate::agent::shield::Shield;
 use crate::config::{AgentConfig, Config, ConfigError, Loss};
 use crate::seeding::{derived_seed, stream_rng, Domain};
 use rand::Rng;
@@ -99,18 +100,25 @@ pub fn device(cfg: &AgentConfig) -> Result<Device, ConfigError> {
 /// Double-DQN target of one transition (SPEC §6, eq. 19–20):
 /// `y = r + γ·(1 − done)·Q(s', argmax_a Q(s', a; θ); θ⁻)`, with `discount = γ·(1 − done)`.
 /// The online net picks the action, the target net values it; ties go to the first.
+/// With a shield and the encoded `s'`, the argmax is over the maneuvers it allows
+/// there: the target of the shielded policy.
 pub fn ddqn_target(
     q_next_online: &[f32],
     q_next_target: &[f32],
+    shield: Option<(Shield, &[f32])>,
     reward: f32,
     discount: f32,
 ) -> f32 {
-    let mut best = 0;
-    for (a, &q) in q_next_online.iter().enumerate() {
-        if q > q_next_online[best] {
-            best = a;
-        }
-    }
+    let best = match shield {
+        Some((s, next)) => s.argmax(q_next_online, next),
+        None => (0..q_next_online.len()).fold(0, |b, a| {
+            if q_next_online[a] > q_next_online[b] {
+                a
+            } else {
+                b
+            }
+        }),
+    };
     reward + discount * q_next_target[best]
 }
 
@@ -200,7 +208,8 @@ impl Learner {
             let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
             tch::manual_seed(derived_seed(cfg.seed, Domain::Agent));
             (
-                Critic::new(obs_dim, &a.hidden, n_actions, a.dueling, dev),
+                Critic::new(obs_dim, &a.hidden, n_actions, a.dueling, dev)
+                    .with_shield(Shield::of(cfg)),
                 Critic::new(obs_dim, &a.hidden, n_actions, a.dueling, dev),
             )
         };
@@ -282,7 +291,8 @@ impl Learner {
     }
 
     /// ε-greedy actions for `n` encoded observations: one batched forward pass,
-    /// skipped when every env explores.
+    /// skipped when every env explores; with a shield, both choices are among the
+    /// maneuvers it allows.
     pub fn act(&mut self, obs: &[f32], n: usize, eps: f64, actions: &mut [usize]) {
         let explore = &mut self.buf.explore;
         explore.clear();
@@ -290,9 +300,13 @@ impl Learner {
         if explore.iter().any(|&e| !e) {
             self.online.greedy(obs, n, actions);
         }
-        for (a, &e) in actions.iter_mut().zip(explore.iter()) {
+        let d = self.online.obs_dim();
+        for (i, (a, &e)) in actions.iter_mut().zip(explore.iter()).enumerate() {
             if e {
-                *a = self.rng.gen_range(0..self.online.n_actions());
+                *a = match self.online.shield() {
+                    Some(s) => s.random(&obs[i * d..(i + 1) * d], &mut self.rng),
+                    None => self.rng.gen_range(0..self.online.n_actions()),
+                };
             }
         }
     }
@@ -345,7 +359,8 @@ impl Learner {
     /// derivative with respect to every Q-value into `buf.dq`.
     fn td_and_slopes(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
         let k = b.index.len();
-        let n_a = self.online.n_actions();
+        let (n_a, d) = (self.online.n_actions(), self.online.obs_dim());
+        let shield = self.online.shield();
         let Buffers { q_next, q, dq, .. } = &mut self.buf;
         let (online_next, target_next) = q_next.split_at(k * n_a);
         dq.clear();
@@ -357,6 +372,7 @@ impl Learner {
             let y = ddqn_target(
                 &online_next[row.clone()],
                 &target_next[row],
+                shield.map(|s| (s, &b.next_obs[i * d..(i + 1) * d])),
                 b.reward[i],
                 b.discount[i],
             );
@@ -460,8 +476,8 @@ mod tests {
         //   a = qo.argmax(1, keepdim=True)            # [[1], [2]]
         //   y = r + 0.9 * (1 - d) * qt.gather(1, a).squeeze(1)
         //   r = [0.5, 1.0], d = [0., 1.]  ->  y = [0.5 + 0.9*20, 1.0] = [18.5, 1.0]
-        let y0 = ddqn_target(&[1.0, 3.0, 2.0], &[10.0, 20.0, 30.0], 0.5, 0.9);
-        let y1 = ddqn_target(&[0.0, -1.0, 5.0], &[4.0, 5.0, 6.0], 1.0, 0.0);
+        let y0 = ddqn_target(&[1.0, 3.0, 2.0], &[10.0, 20.0, 30.0], None, 0.5, 0.9);
+        let y1 = ddqn_target(&[0.0, -1.0, 5.0], &[4.0, 5.0, 6.0], None, 1.0, 0.0);
         assert!(
             (y0 - 18.5).abs() < 1e-6 && (y1 - 1.0).abs() < 1e-6,
             "{y0} {y1}"
@@ -544,6 +560,58 @@ mod tests {
                 "{loss:?}, demonstrations {demonstrations}: {err} of {scale}"
             );
         }
+    }
+
+    /// With the wall shield the fast path's host-side argmax over the allowed
+    /// maneuvers gives the gradient of the written-out loss, whose target's argmax
+    /// runs through the shield's tensor mask; and the shield changes that argmax.
+    #[test]
+    fn the_shielded_gradient_equals_autograd_of_the_written_out_loss() {
+        let mut c = cfg();
+        c.observation.encoding = crate::config::Encoding::Area;
+        c.observation.maneuver_margins_m = Some(1000.0);
+        c.agent.wall_shield = true;
+        c.validate().unwrap();
+        c.agent.lr = 0.0; // Adam moves nothing: the gradient is of these weights
+        c.agent.grad_clip = None;
+        let task = crate::sim::task::Task::from_config(&c);
+        let (d, n_a, at) = (
+            task.obs_dim(),
+            task.maneuvers.len(),
+            task.observer.margins_at(),
+        );
+        let mut l = Learner::new(&c, n_a).unwrap();
+        tch::no_grad(|| {
+            let mut v = l.target.vs.variables();
+            let _ = v.get_mut("flat").unwrap().g_mul_scalar_(-0.7);
+        });
+        let k = 32;
+        let f = |i: usize, s: f32| ((i as f32 + 1.0) * s).sin();
+        let mut b = varied_batch(k);
+        b.obs = (0..k * d).map(|i| f(i, 0.37)).collect();
+        b.next_obs = (0..k * d).map(|i| f(i, 0.91)).collect();
+        // Every fifth next state allows nothing (so the shield lets all through).
+        for i in (0..k).step_by(5) {
+            b.next_obs[i * d + at..i * d + at + n_a].fill(-0.5);
+        }
+        let next = Tensor::from_slice(&b.next_obs).view([k as i64, d as i64]);
+        let mut plain = Critic::new(d, &c.agent.hidden, n_a, false, Device::Cpu);
+        plain.vs.copy(&l.online.vs).unwrap();
+        let (shielded, unshielded): (Vec<i64>, Vec<i64>) = (
+            Vec::try_from(l.online.forward(&next).argmax(1, false)).unwrap(),
+            Vec::try_from(plain.forward(&next).argmax(1, false)).unwrap(),
+        );
+        assert!(shielded != unshielded, "the shield changes some argmax");
+        let want = reference_grad(&l, &b);
+        let mut td = vec![];
+        l.learn(&b, &mut td).unwrap();
+        let got = l.online.vs.trainable_variables()[0].grad();
+        let err = (&got - &want).abs().max().double_value(&[]);
+        let scale = want.abs().max().double_value(&[]);
+        assert!(
+            scale > 1e-3 && err < 1e-5 * scale.max(1.0),
+            "{err} of {scale}"
+        );
     }
 
     fn cfg() -> Config {

@@ -7,6 +7,7 @@
 //! (for `eval`) checks its shape against the sidecar.
 
 use crate::agent::critic::Critic;
+use crate::agent::shield::SHIELDED_Q;
 use crate::config::{Config, ConfigError, Encoding, ManeuverSpec};
 use crate::fingerprint::fnv1a;
 use crate::io::checkpoint;
@@ -14,6 +15,7 @@ use crate::policy::Policy;
 use crate::sim::maneuvers::default_table;
 use crate::sim::observation::{Observations, Observer};
 use crate::sim::task::Task;
+use crate::sim::walls::WallLookahead;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -164,6 +166,13 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
             out.push(d.sign() * (-gap / scale).exp());
         }
     }
+    if let Some((walls, scale)) = o.maneuver_margins {
+        out.extend(maneuver_margins_tensor(
+            (&cols[3], &cols[4], &cols[2]),
+            &walls,
+            scale,
+        ));
+    }
     if o.approach {
         let psi_f = &cols[o.psi_f_at()];
         for a in [psi_f - &cols[2], psi_f - &cols[1]] {
@@ -209,6 +218,45 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
     Tensor::cat(&out, 1)
 }
 
+/// [`Observer::encode`]'s maneuver margins as tensor ops: per maneuver, the pose one
+/// decision ahead (the closed-form arc of `sim::flight::arc_displacement`), the better
+/// hard-turn circle's clearance of the walls (`WallLookahead::margin`), over `scale`
+/// and clipped to [−1, 1].
+///
+/// # Shapes
+/// `x`, `z`, `psi`: `[B, 1]` → one `[B, 1]` per maneuver.
+fn maneuver_margins_tensor(
+    (x, z, psi): (&Tensor, &Tensor, &Tensor),
+    walls: &WallLookahead,
+    scale: f64,
+) -> Vec<Tensor> {
+    let (v0, dt) = walls.v0_dt();
+    let (s0, c0) = (psi.sin(), psi.cos());
+    walls
+        .omegas()
+        .iter()
+        .map(|&w| {
+            let psi1 = psi + w * dt;
+            let (s1, c1) = (psi1.sin(), psi1.cos());
+            let (x1, z1) = if (w * dt).abs() < 1e-9 {
+                (x + &c0 * (v0 * dt), z - &s0 * (v0 * dt))
+            } else {
+                let r = v0 / w;
+                (x + (&s1 - &s0) * r, z + (&c1 - &c0) * r)
+            };
+            let circle = |&(k, r): &(f64, f64)| {
+                let cx = &x1 - &s1 * (k * r);
+                let cz = &z1 - &c1 * (k * r);
+                -cx.abs().maximum(&cz.abs()) + (walls.half() - r)
+            };
+            let mut cs = walls.circles().iter();
+            let first = circle(cs.next().expect("a library turns"));
+            let margin = cs.fold(first, |m, c| m.maximum(&circle(c)));
+            (margin / scale).clamp(-1.0, 1.0)
+        })
+        .collect()
+}
+
 /// Exports the checkpoint's online critic to `out` (TorchScript) plus its sidecar.
 pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     let (mut critic, cfg) = checkpoint::load_critic(checkpoint)?;
@@ -230,7 +278,11 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
             task.raw_dim(),
             o.raw_fields().join(", ")
         ),
-        output: "float32 [B, A] Q-values; act with argmax over dim 1".into(),
+        output: if cfg.agent.wall_shield {
+            format!("float32 [B, A] Q-values, {SHIELDED_Q:e} for the maneuvers the wall shield forbids; act with argmax over dim 1")
+        } else {
+            "float32 [B, A] Q-values; act with argmax over dim 1".into()
+        },
         raw_fields: o.raw_fields().iter().map(|s| s.to_string()).collect(),
         raw_ranges: o.raw_ranges(),
         actions: task.maneuvers.names(),
@@ -359,6 +411,7 @@ impl Policy for ScriptPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::shield::Shield;
     use crate::io::checkpoint::{save_policy, Progress};
     use std::f32::consts::TAU as TAU32;
 
@@ -433,6 +486,17 @@ mod tests {
                     out.push(c);
                 }
             }
+            // The maneuver margins and the wall shield on a route.
+            if enc == Encoding::Area {
+                let mut c = Config::default();
+                c.observation.encoding = enc;
+                c.scenario.route.enabled = true;
+                c.observation.wall_clearance_m = Some(1000.0);
+                c.observation.maneuver_margins_m = Some(1000.0);
+                c.agent.wall_shield = true;
+                c.validate().unwrap();
+                out.push(c);
+            }
             // Roll dynamics, alone and with wind.
             for (wind, observed) in [(false, true), (true, true), (false, false)] {
                 let mut c = Config::default();
@@ -496,7 +560,8 @@ mod tests {
                 task.maneuvers.len(),
                 cfg.agent.dueling,
                 Device::Cpu,
-            );
+            )
+            .with_shield(Shield::of(&cfg));
             let ck = d.path().join(format!("{k}.pt"));
             save_policy(&ck, &cfg, &Progress::default(), &critic).unwrap();
             let out = d.path().join(format!("{k}-policy.pt"));
@@ -510,6 +575,28 @@ mod tests {
                 Vec::try_from(p.q_values(&t).unwrap().flatten(0, -1)).unwrap()
             };
             let base = q(&raw);
+            if cfg.agent.wall_shield {
+                // Forbidden exactly where the encoded margins say, and some are: rows
+                // 0.7–1.5 km from the North wall, heading a little either side of it.
+                let mut near = raw.clone();
+                for (i, row) in near.chunks_mut(r).enumerate() {
+                    let f = i as f32;
+                    row[2] = 0.8 - 0.1 * f;
+                    row[3] = o.half as f32 - 700.0 - 50.0 * f;
+                }
+                let (n_a, mut masked) = (task.maneuvers.len(), 0);
+                for (row, qs) in near.chunks(r).zip(q(&near).chunks(n_a)) {
+                    let mut enc = vec![0f32; o.dim()];
+                    o.encode(&row.iter().map(|&v| v as f64).collect::<Vec<_>>(), &mut enc);
+                    let m = &enc[o.margins_at()..o.margins_at() + n_a];
+                    for a in 0..n_a {
+                        let forbidden = m[a] < 0.0 && m.iter().any(|&v| v >= 0.0);
+                        assert_eq!(qs[a] == SHIELDED_Q as f32, forbidden, "{row:?} {m:?}");
+                        masked += usize::from(forbidden);
+                    }
+                }
+                assert!(masked > 0);
+            }
             for col in angle_cols(&o) {
                 for shift in [TAU32, -2.0 * TAU32] {
                     let mut shifted = raw.clone();

@@ -200,6 +200,10 @@ pub fn starts_of(task: &Task, starts: &PyReadonlyArray2<f64>) -> PyResult<Vec<St
 pub fn obs_fields(task: &Task) -> Vec<String> {
     let o = &task.observer;
     let mut f: Vec<String> = base_obs_fields(o).into_iter().map(String::from).collect();
+    // The maneuver margins follow the walls' nearness (before the scenario fields).
+    let margins = task.maneuvers.names().into_iter().take(o.margins_dim());
+    let at = o.margins_at();
+    f.splice(at..at, margins.map(|m| format!("margin_{m}")));
     for k in 1..=o.lookahead {
         f.extend(["d_norm", "sin_dpsi", "cos_dpsi"].map(|x| format!("wp{k}_{x}")));
     }
@@ -218,7 +222,7 @@ pub fn obs_fields(task: &Task) -> Vec<String> {
     f
 }
 
-/// The encoded fields before the mission ones.
+/// The encoded fields before the mission ones, but the maneuver margins.
 fn base_obs_fields(o: &uavroute_sim::sim::observation::Observer) -> Vec<&'static str> {
     let mut f = match o.encoding {
         Encoding::Paper => vec!["d_t_norm", "psi_t_turns", "psi_turns"],
@@ -300,6 +304,8 @@ pub fn bounds(task: &Task) -> Bounds {
         low.extend([-1.0, -1.0]);
         high.extend([1.0, 1.0]);
     }
+    low.extend(vec![-1.0; o.margins_dim()]);
+    high.extend(vec![1.0; o.margins_dim()]);
     if o.approach {
         raw_low.push(0.0);
         raw_high.push(TAU);

@@ -175,6 +175,13 @@ pub struct ObservationConfig {
     /// the area from the one that turns away in time; these read the nearest wall on
     /// each axis, and its side, directly.
     pub wall_clearance_m: Option<f64>,
+    /// With the `area` encoding and a level library, adds per maneuver how far inside
+    /// the walls the UAV's better hard-turn circle lies after one decision of it, over
+    /// this scale in m and clipped to [−1, 1] (`null`: none). ≥ 0 means the UAV could
+    /// still circle inside the area, and so is never lost to a wall (`sim::walls`):
+    /// what the critic must otherwise infer from the position, which the walls'
+    /// nearness shows only on each axis, and what `agent.wall_shield` acts on.
+    pub maneuver_margins_m: Option<f64>,
 }
 
 /// How the raw observation becomes the critic's inputs (`sim::observation`).
@@ -338,6 +345,13 @@ pub struct AgentConfig {
     /// torch intra-op threads (set deliberately: tiny ops are slower on many threads).
     /// Trainer-only, inert here like `device`.
     pub threads: usize,
+    /// A shield (Alshiekh et al. 2018) on the walls: acting, and the Double-DQN
+    /// target's argmax, choose only among the maneuvers whose
+    /// `observation.maneuver_margins_m` feature is ≥ 0, when any is. From a pose where
+    /// the UAV can circle inside the area one always is, so a shielded policy is never
+    /// lost to a wall it could have avoided. Needs the margins, calm air and an
+    /// instant bank (where the invariant holds).
+    pub wall_shield: bool,
 }
 
 /// TD loss.
@@ -554,6 +568,7 @@ impl Default for ObservationConfig {
         ObservationConfig {
             encoding: Encoding::Relative,
             wall_clearance_m: None,
+            maneuver_margins_m: None,
         }
     }
 }
@@ -581,6 +596,7 @@ impl Default for AgentConfig {
             eps_decay_steps: 50_000,
             device: "cpu".into(),
             threads: 1,
+            wall_shield: false,
         }
     }
 }
@@ -747,6 +763,32 @@ impl Config {
         }
     }
 
+    /// `observation.maneuver_margins_m`: a positive scale, with the `area` encoding and
+    /// a library of at most `MAX_MANEUVERS` level maneuvers (whose flight is an arc).
+    fn validate_maneuver_margins(&self) -> Result<(), ConfigError> {
+        let Some(scale) = self.observation.maneuver_margins_m else {
+            return Ok(());
+        };
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(bad(format!(
+                "observation.maneuver_margins_m = {scale} must be a positive length in m (or null)"
+            )));
+        }
+        if self.observation.encoding != Encoding::Area {
+            return Err(bad(
+                "observation.maneuver_margins_m needs observation.encoding = area (the walls are only seen there)",
+            ));
+        }
+        let lib = crate::sim::maneuvers::ManeuverLibrary::from_config(&self.maneuvers, self.env.g);
+        if crate::sim::walls::WallLookahead::of(&lib, 1.0, self.env.v0, self.env.dt).is_none() {
+            return Err(bad(format!(
+                "observation.maneuver_margins_m needs a library of at most {} level maneuvers (maneuvers.list): their flight is an arc",
+                crate::sim::walls::MAX_MANEUVERS
+            )));
+        }
+        Ok(())
+    }
+
     /// Ranges, finiteness and consistency of every value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let e = &self.env;
@@ -840,6 +882,7 @@ impl Config {
             ));
         }
         self.validate_scenario()?;
+        self.validate_maneuver_margins()?;
         self.validate_agent()?;
         let p = &self.replay;
         positive("replay.capacity", p.capacity as f64)?;
@@ -986,6 +1029,25 @@ impl Config {
             )));
         }
         positive("agent.threads", a.threads as f64)?;
+        self.validate_wall_shield()
+    }
+
+    /// `agent.wall_shield`: it reads the maneuver margins, and its invariant holds in
+    /// calm air with an instant bank.
+    fn validate_wall_shield(&self) -> Result<(), ConfigError> {
+        if !self.agent.wall_shield {
+            return Ok(());
+        }
+        if self.observation.maneuver_margins_m.is_none() {
+            return Err(bad(
+                "agent.wall_shield acts on the maneuvers' wall margins: set observation.maneuver_margins_m (e.g. 1000)",
+            ));
+        }
+        if self.scenario.wind.enabled || self.scenario.roll.enabled {
+            return Err(bad(
+                "agent.wall_shield's circles assume calm air and an instant bank: set scenario.wind.enabled=false and scenario.roll.enabled=false, or agent.wall_shield=false",
+            ));
+        }
         Ok(())
     }
 }
@@ -1308,6 +1370,39 @@ mod tests {
         }
         accepted(&[zones, "scenario.zones.potential=around"]);
         accepted(&[&[zones][..], &dubins].concat());
+    }
+
+    #[test]
+    fn maneuver_margins_need_a_scale_the_area_encoding_and_a_level_library() {
+        let area = "observation.encoding=area";
+        for bad in ["0", "-5", ".nan"] {
+            let e = err(
+                "",
+                &[area, &format!("observation.maneuver_margins_m={bad}")],
+            );
+            assert!(e.contains("observation.maneuver_margins_m"), "{bad}: {e}");
+        }
+        let e = err("", &["observation.maneuver_margins_m=1000"]);
+        assert!(e.contains("observation.encoding = area"), "{e}");
+        let climb = "maneuvers:\n  list:\n    - {name: climb, nx: 0.5, ny: 1.0, gamma_deg: 0.0}\n    - {name: right, nx: 0, ny: 3, gamma_deg: 70.53}\n";
+        let e = err(climb, &[area, "observation.maneuver_margins_m=1000"]);
+        assert!(e.contains("level maneuvers"), "{e}");
+        accepted(&[area, "observation.maneuver_margins_m=1000"]);
+    }
+
+    #[test]
+    fn the_wall_shield_needs_the_margins_calm_air_and_an_instant_bank() {
+        let (area, margins) = (
+            "observation.encoding=area",
+            "observation.maneuver_margins_m=1000",
+        );
+        let e = err("", &[area, "agent.wall_shield=true"]);
+        assert!(e.contains("observation.maneuver_margins_m"), "{e}");
+        for scenario in ["scenario.wind.enabled=true", "scenario.roll.enabled=true"] {
+            let e = err("", &[area, margins, "agent.wall_shield=true", scenario]);
+            assert!(e.contains("agent.wall_shield=false"), "{scenario}: {e}");
+        }
+        accepted(&[area, margins, "agent.wall_shield=true"]);
     }
 
     #[test]

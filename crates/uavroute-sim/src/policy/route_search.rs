@@ -16,11 +16,11 @@
 //!
 //! It also sees the walls, which every other route planner is blind to: a maneuver
 //! counts only if from its end pose one of the two hard-turn circles lies inside the
-//! area ([`RouteSearchPolicy::wall_margin`] ≥ 0), where the UAV could circle for
-//! ever and leave towards any waypoint on a straight line inside the (convex) area.
-//! In calm air with an instant bank the circle it flies on stays such a circle, so
-//! once one maneuver counts, one always will; when none does (a start heading at a wall) it takes the maneuver with the
-//! largest margin. It sees what the observation holds (the current and the next
+//! area ([`WallLookahead::margin`] ≥ 0), where the UAV could circle for ever and
+//! leave towards any waypoint on a straight line inside the (convex) area. In calm
+//! air with an instant bank the circle it flies on stays such a circle, so once one
+//! maneuver counts, one always will; when none does (a start heading at a wall) it
+//! takes the maneuver with the largest margin. It sees what the observation holds (the current and the next
 //! waypoint, and with the `area` encoding, which it needs, the UAV's position) and
 //! plans in calm air with an instant bank, as the disk planner does.
 
@@ -29,27 +29,19 @@ use crate::config::Encoding;
 use crate::policy::dubins_route::{crossing_cost, next_waypoint, uav_pose};
 use crate::policy::{CrossingGrid, Policy};
 use crate::sim::dubins::{reach_disk, Pose};
-use crate::sim::flight::arc_displacement;
 use crate::sim::observation::Observations;
 use crate::sim::task::Task;
+use crate::sim::walls::{WallLookahead, MAX_MANEUVERS};
 
 /// `dubins_route_search` (see the module's doc).
 pub struct RouteSearchPolicy {
     grid: CrossingGrid,
     capture: f64,
     radius: f64,
-    /// Speed and decision period: one decision's flight.
-    v0: f64,
-    dt: f64,
-    /// Turn rate of each maneuver at v0, rad/s (the library is level: exact arcs).
-    omegas: Vec<f64>,
-    /// The circles the UAV can fly for ever: (side, radius) of the library's fastest
-    /// left (+1) and right (−1) turns, where it has them.
-    circles: Vec<(f64, f64)>,
+    /// One decision of each maneuver (the library is level: exact arcs) and the walls.
+    walls: WallLookahead,
     lookahead_at: Option<usize>,
     left_at: usize,
-    /// Half the area's side: the walls.
-    half: f64,
     /// Per env: the shortlist, the decision it was made at, and `waypoints_left` then.
     shortlists: Vec<Option<(Vec<Pose>, u32, f32)>>,
 }
@@ -77,38 +69,21 @@ impl RouteSearchPolicy {
                 "dubins_route_search needs the UAV's position to see the walls: set observation.encoding=area".into(),
             ));
         }
-        let lib = &task.maneuvers.maneuvers;
-        if let Some(m) = lib.iter().find(|m| !m.level) {
+        let Some(walls) = task.wall_lookahead() else {
             return Err(ConfigError(format!(
-                "dubins_route_search flies level maneuvers only, and maneuvers.list has `{}`: use the default library",
-                m.name
+                "dubins_route_search flies a library of at most {MAX_MANEUVERS} level maneuvers only, and maneuvers.list is not one: use the default library"
             )));
-        }
+        };
         let o = &task.observer;
         Ok(RouteSearchPolicy {
             grid: CrossingGrid::new(Self::HEADINGS, Self::RING, Self::INSET * route.capture),
             capture: route.capture,
             radius: task.turn_radius,
-            v0: task.v0,
-            dt: task.dt,
-            omegas: lib.iter().map(|m| m.turn_accel / task.v0).collect(),
-            circles: circles(task),
+            walls,
             lookahead_at: (route.lookahead > 0).then(|| o.lookahead_at()),
             left_at: o.waypoints_left_at(),
-            half: task.half,
             shortlists: vec![],
         })
-    }
-
-    /// Pose after one decision of a level maneuver of turn rate `omega`.
-    fn fly(&self, p: Pose, omega: f64) -> Pose {
-        let psi = p.psi + omega * self.dt;
-        let (dx, dz) = arc_displacement(self.v0, omega, self.dt, p.psi.sin_cos(), psi.sin_cos());
-        Pose {
-            x: p.x + dx,
-            z: p.z + dz,
-            psi,
-        }
     }
 
     /// The disk planner's way to go from `p`, m, through one of `crossings` of the
@@ -126,20 +101,6 @@ impl RouteSearchPolicy {
         }
     }
 
-    /// How far inside the walls the better of the hard-turn circles through `p` (in
-    /// the area's frame) stays, m: ≥ 0 when the UAV can circle there.
-    pub fn wall_margin(&self, p: Pose) -> f64 {
-        let (s, c) = p.psi.sin_cos();
-        self.circles
-            .iter()
-            .map(|&(k, r)| {
-                // Turn centre: k·r along the left normal (−sin ψ, −cos ψ).
-                let (cx, cz) = (p.x - k * r * s, p.z - k * r * c);
-                self.half - r - cx.abs().max(cz.abs())
-            })
-            .fold(f64::NEG_INFINITY, f64::max)
-    }
-
     /// The maneuver for a UAV at `uav` (the current waypoint at the origin), the next
     /// waypoint `next`, and the current waypoint at `offset` in the area's frame: the
     /// least way to go among the maneuvers that keep a circle inside the walls, else
@@ -152,11 +113,12 @@ impl RouteSearchPolicy {
         crossings: &[Pose],
     ) -> usize {
         let scored: Vec<(f64, f64)> = self
-            .omegas
+            .walls
+            .omegas()
             .iter()
             .map(|&w| {
-                let p = self.fly(uav, w);
-                let margin = self.wall_margin(Pose {
+                let p = self.walls.fly(uav, w);
+                let margin = self.walls.margin(Pose {
                     x: p.x + offset.0,
                     z: p.z + offset.1,
                     psi: p.psi,
@@ -209,22 +171,6 @@ impl RouteSearchPolicy {
     }
 }
 
-/// (side, radius) of the library's fastest left and right turns at v0.
-fn circles(task: &Task) -> Vec<(f64, f64)> {
-    let rates = task
-        .maneuvers
-        .maneuvers
-        .iter()
-        .map(|m| m.turn_accel / task.v0);
-    let left = rates.clone().fold(0.0, f64::max);
-    let right = rates.fold(0.0, f64::min);
-    [(1.0, left), (-1.0, -right)]
-        .into_iter()
-        .filter(|&(_, w)| w > 0.0)
-        .map(|(k, w)| (k, task.v0 / w))
-        .collect()
-}
-
 impl Policy for RouteSearchPolicy {
     fn begin_episode(&mut self, env: usize) {
         if let Some(s) = self.shortlists.get_mut(env) {
@@ -255,7 +201,7 @@ mod tests {
     use crate::seeding::Domain;
     use crate::sim::task::{episode_starts, Outcome};
     use rand::{Rng, SeedableRng};
-    use std::f64::consts::{FRAC_PI_2, TAU};
+    use std::f64::consts::TAU;
 
     fn route_task() -> Task {
         let mut c = Config::default();
@@ -263,28 +209,6 @@ mod tests {
         c.observation.encoding = Encoding::Area;
         c.validate().unwrap();
         Task::from_config(&c)
-    }
-
-    /// The margin is the better circle's clearance: at the centre heading North both
-    /// circles are one radius off the centre; 100 m from the North wall heading East
-    /// the left circle (towards North) is outside, the right one 100 m inside.
-    #[test]
-    fn the_wall_margin_is_the_better_circles_clearance() {
-        let t = route_task();
-        let p = RouteSearchPolicy::new(&t).unwrap();
-        let r = t.turn_radius;
-        let m = p.wall_margin(Pose {
-            x: 0.0,
-            z: 0.0,
-            psi: 0.0,
-        });
-        assert!((m - (t.half - 2.0 * r)).abs() < 1e-6, "{m}");
-        let east = Pose {
-            x: t.half - 100.0,
-            z: 0.0,
-            psi: -FRAC_PI_2,
-        };
-        assert!((p.wall_margin(east) - 100.0).abs() < 1e-6);
     }
 
     /// From any pose whose circle fits inside the walls, the chosen maneuver ends where
@@ -302,7 +226,7 @@ mod tests {
                 z: at(&mut rng),
                 psi: rng.gen_range(0.0..TAU),
             };
-            if p.wall_margin(abs) < 0.0 {
+            if p.walls.margin(abs) < 0.0 {
                 continue;
             }
             // The current waypoint anywhere, the next one anywhere or none.
@@ -316,8 +240,8 @@ mod tests {
                 .gen_bool(0.7)
                 .then(|| (at(&mut rng) - w.0, at(&mut rng) - w.1));
             let a = p.choose(uav, next, w, &p.shortlist(uav, next));
-            let end = p.fly(abs, p.omegas[a]);
-            assert!(p.wall_margin(end) >= 0.0, "{abs:?} -> {a}");
+            let end = p.walls.fly(abs, p.walls.omegas()[a]);
+            assert!(p.walls.margin(end) >= 0.0, "{abs:?} -> {a}");
             checked += 1;
         }
     }

@@ -18,7 +18,9 @@
 use crate::config::{Encoding, ObservationConfig};
 use crate::config::{MAX_WAYPOINTS, MAX_ZONES};
 use crate::sim::angles::{wrap_2pi, wrap_pi};
+use crate::sim::dubins::Pose;
 use crate::sim::scenario::{Conditions, Scenario};
+use crate::sim::walls::{WallLookahead, MAX_MANEUVERS};
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// The widest raw observation (`area` with every scenario, the longest lookahead and
@@ -133,12 +135,22 @@ pub struct Observer {
     pub zone_clearance: Option<f64>,
     /// Scale of the walls' nearness features, m (`None`: none; `area` encoding only).
     pub wall_clearance: Option<f64>,
+    /// Each maneuver's wall margin one decision ahead and its scale, m (`None`: none;
+    /// `area` encoding and a level library only).
+    pub maneuver_margins: Option<(WallLookahead, f64)>,
 }
 
 impl Observer {
     /// The observer of a square area of side `area_size` centred on the target, for a
-    /// UAV of speed `v0` under `scenario`.
-    pub fn new(obs: &ObservationConfig, area_size: f64, v0: f64, scenario: &Scenario) -> Observer {
+    /// UAV of speed `v0` under `scenario`, whose library looks ahead as `walls` (read
+    /// only with `observation.maneuver_margins_m`).
+    pub fn new(
+        obs: &ObservationConfig,
+        area_size: f64,
+        v0: f64,
+        scenario: &Scenario,
+        walls: Option<WallLookahead>,
+    ) -> Observer {
         Observer {
             encoding: obs.encoding,
             d_max: area_size * std::f64::consts::SQRT_2,
@@ -154,7 +166,20 @@ impl Observer {
             zones: scenario.zones.map_or(0, |z| z.observed),
             zone_clearance: scenario.zones.and_then(|z| z.clearance),
             wall_clearance: obs.wall_clearance_m,
+            maneuver_margins: obs
+                .maneuver_margins_m
+                .map(|scale| (walls.expect("validated: a level library"), scale)),
         }
+    }
+
+    /// Encoded maneuver margins (one per maneuver; 0 without them).
+    pub fn margins_dim(&self) -> usize {
+        self.maneuver_margins.map_or(0, |(w, _)| w.omegas().len())
+    }
+
+    /// Index of the first maneuver margin in the encoding (`maneuver_margins_m`).
+    pub fn margins_at(&self) -> usize {
+        self.encoding.dim() + 2 * usize::from(self.wall_clearance.is_some())
     }
 
     /// Names of the raw fields, in order (the sidecar's `raw_fields`).
@@ -200,6 +225,7 @@ impl Observer {
     pub fn dim(&self) -> usize {
         self.encoding.dim()
             + 2 * usize::from(self.wall_clearance.is_some())
+            + self.margins_dim()
             + 4 * usize::from(self.approach)
             + 2 * usize::from(self.wind_observed)
             + 2 * usize::from(self.roll_observed)
@@ -314,7 +340,10 @@ impl Observer {
     /// - `paper`: `[D_T/D_max, wrap(ψ_T)/2π, wrap(ψ)/2π]` (Table III),
     /// - `relative`: `[D_T/D_max, sin Δψ, cos Δψ]`,
     /// - `area`: `relative` plus `[Δx/(L/2), Δz/(L/2)]`, so the walls are visible,
-    ///   and with `observation.wall_clearance_m` the two [`wall_clearance`]s;
+    ///   and with `observation.wall_clearance_m` the two [`wall_clearance`]s, and with
+    ///   `observation.maneuver_margins_m` each maneuver's [`WallLookahead::margin`]
+    ///   one decision ahead over the scale, clipped to [−1, 1] (its sign kept: ≥ 0
+    ///   where the UAV could still circle inside the walls);
     ///
     /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
     /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
@@ -344,6 +373,20 @@ impl Observer {
             out[k] = wall_clearance(raw[3], self.half, scale) as f32;
             out[k + 1] = wall_clearance(raw[4], self.half, scale) as f32;
             k += 2;
+        }
+        if let Some((walls, scale)) = self.maneuver_margins {
+            let n = walls.omegas().len();
+            let mut m = [0.0; MAX_MANEUVERS];
+            let p = Pose {
+                x: raw[3],
+                z: raw[4],
+                psi: raw[2],
+            };
+            walls.margins_after(p, &mut m[..n]);
+            for (dst, &v) in out[k..k + n].iter_mut().zip(&m[..n]) {
+                *dst = (v / scale).clamp(-1.0, 1.0) as f32;
+            }
+            k += n;
         }
         if self.approach {
             let psi_f = raw[self.psi_f_at()];
@@ -494,10 +537,12 @@ mod tests {
             &ObservationConfig {
                 encoding,
                 wall_clearance_m: None,
+                maneuver_margins_m: None,
             },
             AREA,
             1.0,
             &Scenario::default(),
+            None,
         )
     }
 
@@ -526,6 +571,45 @@ mod tests {
         o.encode(&raw[..o.raw_dim()], &mut out);
         assert!((out[5] as f64 + (-1.0f64).exp()).abs() < 1e-7, "{out:?}");
         assert!((out[6] as f64 - (-24.5f64).exp()).abs() < 1e-7, "{out:?}");
+    }
+
+    /// The margins follow the wall features, one per maneuver, each the lookahead's
+    /// margin one decision ahead over the scale, clipped, its sign kept.
+    #[test]
+    fn maneuver_margins_are_the_clipped_margins_one_decision_ahead() {
+        let mut c = crate::config::Config::default();
+        c.observation.encoding = Encoding::Area;
+        c.observation.wall_clearance_m = Some(1000.0);
+        c.observation.maneuver_margins_m = Some(1000.0);
+        let task = crate::sim::task::Task::from_config(&c);
+        let (o, walls) = (task.observer, task.wall_lookahead().unwrap());
+        let n = task.maneuvers.len();
+        assert_eq!((o.margins_at(), o.margins_dim(), o.dim()), (7, n, 7 + n));
+        let (mut raw, mut out) = ([0.0; MAX_RAW_DIM], vec![0f32; o.dim()]);
+        // 1.2 km from the North wall heading a little West of North: the hard left
+        // turn keeps its circle 44 m inside, flying on straight does not.
+        let pose = (o.half - 1200.0, 300.0, 0.2);
+        o.raw(pose, (0.0, 0.0), &Conditions::default(), 0, &mut raw);
+        o.encode(&raw[..o.raw_dim()], &mut out);
+        let (mut safe, mut unsafe_) = (0, 0);
+        for (a, &w) in walls.omegas().iter().enumerate() {
+            let end = walls.fly(
+                Pose {
+                    x: pose.0,
+                    z: pose.1,
+                    psi: pose.2,
+                },
+                w,
+            );
+            let want = (walls.margin(end) / 1000.0).clamp(-1.0, 1.0);
+            assert!((f64::from(out[7 + a]) - want).abs() < 1e-6, "{a}: {out:?}");
+            if want >= 0.0 {
+                safe += 1
+            } else {
+                unsafe_ += 1
+            }
+        }
+        assert!(safe > 0 && unsafe_ > 0, "both kinds: {out:?}");
     }
 
     #[test]
@@ -673,10 +757,12 @@ mod tests {
             &ObservationConfig {
                 encoding,
                 wall_clearance_m: None,
+                maneuver_margins_m: None,
             },
             AREA,
             200.0,
             &Scenario::from_config(&c, 1000.0),
+            None,
         )
     }
 

@@ -9,6 +9,7 @@ use crate::sim::maneuvers::ManeuverLibrary;
 use crate::sim::mission::Mission;
 use crate::sim::observation::Observer;
 use crate::sim::scenario::{Approach, Conditions, Scenario};
+use crate::sim::walls::WallLookahead;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -157,10 +158,22 @@ impl Task {
                 1.0
             },
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
-            observer: Observer::new(&cfg.observation, e.area_size, e.v0, &scenario),
+            observer: Observer::new(
+                &cfg.observation,
+                e.area_size,
+                e.v0,
+                &scenario,
+                WallLookahead::of(&maneuvers, e.area_size / 2.0, e.v0, e.dt),
+            ),
             scenario,
             maneuvers,
         }
+    }
+
+    /// One decision of each maneuver and the walls, for a library of at most
+    /// [`crate::sim::walls::MAX_MANEUVERS`] level maneuvers (`None` for any other).
+    pub fn wall_lookahead(&self) -> Option<WallLookahead> {
+        WallLookahead::of(&self.maneuvers, self.half, self.v0, self.dt)
     }
 
     /// The potential of eq. 8's shaping at a pose relative to the current goal: D_T,

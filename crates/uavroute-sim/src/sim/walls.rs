@@ -1,0 +1,186 @@
+//! The walls one decision ahead (any `area` task): where each maneuver of a level
+//! library leaves the UAV, and whether it can still circle inside the area there.
+//!
+//! A UAV whose hard-turn circle lies inside the (square, convex) area can circle there
+//! for ever and leave towards any point of the area on a straight line inside it, so
+//! such a pose is never lost to a wall. In calm air with an instant bank the circle
+//! being flown stays such a circle, so from a pose with one, some maneuver always
+//! ends at a pose with one: the invariant that `dubins_route_search` keeps, that the
+//! observation's `maneuver_margins_m` features show the critic, and that the agent's
+//! `wall_shield` enforces.
+
+use crate::sim::dubins::Pose;
+use crate::sim::flight::arc_displacement;
+use crate::sim::maneuvers::ManeuverLibrary;
+
+/// The largest library the lookahead holds (it is `Copy`, as the observer is).
+pub const MAX_MANEUVERS: usize = 16;
+
+/// One decision of every maneuver of a level library, and the walls of the area.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallLookahead {
+    /// Half the area's side: the walls are at |x| = half and |z| = half.
+    half: f64,
+    v0: f64,
+    dt: f64,
+    /// Turn rate of each maneuver at v0, rad/s (> 0 turns left).
+    omegas: [f64; MAX_MANEUVERS],
+    n: usize,
+    /// (side, radius) of the library's fastest left (+1) and right (−1) turns, where
+    /// it has them: the circles the UAV can fly for ever.
+    circles: [(f64, f64); 2],
+    n_circles: usize,
+}
+
+impl WallLookahead {
+    /// The lookahead of a level library of turn rates `omegas` (rad/s at `v0`, at most
+    /// [`MAX_MANEUVERS`]) in an area of half-side `half`, deciding every `dt` s.
+    pub fn new(half: f64, v0: f64, dt: f64, omegas: &[f64]) -> WallLookahead {
+        assert!(omegas.len() <= MAX_MANEUVERS, "validated by the config");
+        let mut w = WallLookahead {
+            half,
+            v0,
+            dt,
+            omegas: [0.0; MAX_MANEUVERS],
+            n: omegas.len(),
+            circles: [(0.0, 0.0); 2],
+            n_circles: 0,
+        };
+        w.omegas[..omegas.len()].copy_from_slice(omegas);
+        let left = omegas.iter().copied().fold(0.0, f64::max);
+        let right = omegas.iter().copied().fold(0.0, f64::min);
+        for (side, rate) in [(1.0, left), (-1.0, -right)] {
+            if rate > 0.0 {
+                w.circles[w.n_circles] = (side, v0 / rate);
+                w.n_circles += 1;
+            }
+        }
+        w
+    }
+
+    /// The lookahead of `lib` in an area of half-side `half`: `None` unless every
+    /// maneuver is level (else its flight is no arc) and there are at most
+    /// [`MAX_MANEUVERS`].
+    pub fn of(lib: &ManeuverLibrary, half: f64, v0: f64, dt: f64) -> Option<WallLookahead> {
+        let m = &lib.maneuvers;
+        if m.len() > MAX_MANEUVERS || m.iter().any(|m| !m.level) {
+            return None;
+        }
+        let omegas: Vec<f64> = m.iter().map(|m| m.turn_accel / v0).collect();
+        Some(WallLookahead::new(half, v0, dt, &omegas))
+    }
+
+    /// Half the area's side, m.
+    pub fn half(&self) -> f64 {
+        self.half
+    }
+
+    /// Speed and decision period: one decision's flight.
+    pub fn v0_dt(&self) -> (f64, f64) {
+        (self.v0, self.dt)
+    }
+
+    /// Turn rate of each maneuver, rad/s.
+    pub fn omegas(&self) -> &[f64] {
+        &self.omegas[..self.n]
+    }
+
+    /// (side, radius) of the circles the UAV can fly for ever.
+    pub fn circles(&self) -> &[(f64, f64)] {
+        &self.circles[..self.n_circles]
+    }
+
+    /// Pose after one decision of a level maneuver of turn rate `omega`.
+    pub fn fly(&self, p: Pose, omega: f64) -> Pose {
+        let psi = p.psi + omega * self.dt;
+        let (dx, dz) = arc_displacement(self.v0, omega, self.dt, p.psi.sin_cos(), psi.sin_cos());
+        Pose {
+            x: p.x + dx,
+            z: p.z + dz,
+            psi,
+        }
+    }
+
+    /// How far inside the walls the better of the hard-turn circles through `p` (in
+    /// the area's frame, its centre at the origin) stays, m: ≥ 0 when the UAV can
+    /// circle there.
+    pub fn margin(&self, p: Pose) -> f64 {
+        let (s, c) = p.psi.sin_cos();
+        self.circles()
+            .iter()
+            .map(|&(k, r)| {
+                // Turn centre: k·r along the left normal (−sin ψ, −cos ψ).
+                let (cx, cz) = (p.x - k * r * s, p.z - k * r * c);
+                self.half - r - cx.abs().max(cz.abs())
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The [`Self::margin`] after one decision of each maneuver, into `out` (one value
+    /// per maneuver).
+    pub fn margins_after(&self, p: Pose, out: &mut [f64]) {
+        for (m, &w) in out.iter_mut().zip(self.omegas()) {
+            *m = self.margin(self.fly(p, w));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// 60 km area, 200 m/s, 1 s decisions; straight, ±0.1 rad/s (2 km circles) and a
+    /// gentle left turn.
+    fn walls() -> WallLookahead {
+        WallLookahead::new(30_000.0, 200.0, 1.0, &[0.0, 0.1, -0.1, 0.05])
+    }
+
+    #[test]
+    fn the_circles_are_the_fastest_turn_of_each_side() {
+        assert_eq!(walls().circles(), &[(1.0, 2000.0), (-1.0, 2000.0)]);
+        let left_only = WallLookahead::new(30_000.0, 200.0, 1.0, &[0.0, 0.05]);
+        assert_eq!(left_only.circles(), &[(1.0, 4000.0)]);
+    }
+
+    /// At the centre both circles are one radius off it, so the margin is half − 2r;
+    /// 100 m from the North wall heading West (ψ = π/2) the left circle (to the South)
+    /// stays 100 m inside, and heading East the right one does.
+    #[test]
+    fn the_margin_is_the_better_circles_clearance() {
+        let w = walls();
+        let at = |x, z, psi| w.margin(Pose { x, z, psi });
+        assert!((at(0.0, 0.0, 0.0) - (30_000.0 - 4000.0)).abs() < 1e-9);
+        assert!((at(29_900.0, 0.0, FRAC_PI_2) - 100.0).abs() < 1e-9);
+        assert!((at(29_900.0, 0.0, -FRAC_PI_2) - 100.0).abs() < 1e-9);
+        // Heading straight at the wall: both circles are centred 100 m from it, so
+        // they reach 1900 m beyond it.
+        assert!((at(29_900.0, 0.0, 0.0) + 1900.0).abs() < 1e-9);
+    }
+
+    /// One decision of a turn is an arc: straight flight moves v·dt along ψ, a full
+    /// half-turn at ω = π/dt moves one diameter sideways.
+    #[test]
+    fn one_decision_is_the_closed_form_arc() {
+        let w = walls();
+        let p = Pose {
+            x: 0.0,
+            z: 0.0,
+            psi: 0.0,
+        };
+        let s = w.fly(p, 0.0);
+        assert!((s.x - 200.0).abs() < 1e-9 && s.z.abs() < 1e-9);
+        let half_turn = w.fly(p, PI);
+        let diameter = 2.0 * 200.0 / PI;
+        assert!(half_turn.x.abs() < 1e-9, "{half_turn:?}");
+        assert!(
+            (half_turn.z + diameter).abs() < 1e-9,
+            "left of North is West"
+        );
+        let mut m = [0.0; 4];
+        w.margins_after(p, &mut m);
+        for (k, &o) in w.omegas().iter().enumerate() {
+            assert_eq!(m[k], w.margin(w.fly(p, o)));
+        }
+    }
+}
