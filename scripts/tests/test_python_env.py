@@ -218,12 +218,13 @@ def fly_first_episodes(vec, policy, starts):
     return outcome, steps, ret
 
 
-def test_exported_policy_in_python_matches_uavroute_eval(tmp_path):
+@pytest.mark.parametrize("model, n", [("default", 1000), ("route", 300)])
+def test_exported_policy_in_python_matches_uavroute_eval(tmp_path, model, n):
+    """Also for the route policy, whose export carries the wall shield."""
     import torch
 
-    policy_file = ROOT / "models" / "default" / "policy.pt"
-    config = ROOT / "models" / "default" / "config.yaml"
-    n = 1000
+    policy_file = ROOT / "models" / model / "policy.pt"
+    config = ROOT / "models" / model / "config.yaml"
     report = tmp_path / "eval.json"
     run_cli("eval", "--policy", policy_file, "--episodes", n, "--no-reference", "--out", report)
     want = json.loads(report.read_text())["reports"][0]

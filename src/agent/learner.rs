@@ -176,7 +176,9 @@ fn margin_loss_of(cfg: &Config) -> Option<(f32, f32)> {
 /// DQfD's large-margin loss (Hester et al. 2018, eq. 2) as plain tensor ops, the
 /// oracle of the hand-derived slopes: `λ/k · Σ_demo (max_a [Q(s, a) + l·(a ≠ a_E)] −
 /// Q(s, a_E))` over the batch's demonstration rows, not importance-weighted (it is a
-/// supervised term, not a sampled TD target).
+/// supervised term, not a sampled TD target). With the critic's wall shield the max
+/// is over the maneuvers it allows, and a row whose demonstrated maneuver it forbids
+/// (a wall-blind demonstrator's) teaches nothing.
 pub fn margin_loss(online: &Critic, b: &Batch, margin: f32, weight: f32) -> Tensor {
     let k = b.index.len() as i64;
     let d = b.obs.len() as i64 / k.max(1);
@@ -186,12 +188,22 @@ pub fn margin_loss(online: &Critic, b: &Batch, margin: f32, weight: f32) -> Tens
     let l = (action.one_hot(q.size()[1]).to_kind(Kind::Float) * f64::from(-margin)
         + f64::from(margin))
     .view([k, -1]);
+    let rows = b.obs.chunks(d as usize);
     let demo: Vec<f32> = b
         .demonstration
         .iter()
-        .map(|&x| f32::from(u8::from(x)))
+        .zip(rows)
+        .zip(&b.action)
+        .map(|((&x, row), &a)| {
+            let shown = x && online.shield().is_none_or(|s| s.allowed(row, a as usize));
+            f32::from(u8::from(shown))
+        })
         .collect();
-    let gap = (&q + l).amax([1].as_slice(), false) - q.gather(1, &action, false).squeeze_dim(1);
+    let lifted = match online.shield() {
+        Some(s) => s.mask(&obs, &(&q + l)),
+        None => &q + l,
+    };
+    let gap = lifted.amax([1].as_slice(), false) - q.gather(1, &action, false).squeeze_dim(1);
     (gap * Tensor::from_slice(&demo)).sum(Kind::Float) * f64::from(weight / k as f32)
 }
 
@@ -384,10 +396,15 @@ impl Learner {
             sum_q += q[at] as f64;
             sum_td += td.abs() as f64;
             td_abs.push(td.abs());
-            if let Some((margin, lambda)) = self.margin.filter(|_| b.demonstration[i]) {
-                let a_e = b.action[i] as usize;
+            let a_e = b.action[i] as usize;
+            let obs = &b.obs[i * d..(i + 1) * d];
+            let shown = b.demonstration[i] && shield.is_none_or(|s| s.allowed(obs, a_e));
+            if let Some((margin, lambda)) = self.margin.filter(|_| shown) {
                 let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { margin };
-                let best = (0..n_a).fold(0, |m, a| if lifted(a) > lifted(m) { a } else { m });
+                let best = (0..n_a)
+                    .filter(|&a| shield.is_none_or(|s| s.allowed(obs, a)))
+                    .reduce(|m, a| if lifted(a) > lifted(m) { a } else { m })
+                    .expect("the demonstrated maneuver is allowed");
                 if best != a_e {
                     dq[i * n_a + best] += lambda / k as f32;
                     dq[at] -= lambda / k as f32;

@@ -31,21 +31,24 @@ pub struct Shield {
 }
 
 impl Shield {
-    /// The shield of a validated config (`None` without `agent.wall_shield`).
+    /// The shield of a validated config (`None` without `agent.wall_shield`, or
+    /// without the margins it reads).
     pub fn of(cfg: &Config) -> Option<Shield> {
-        cfg.agent.wall_shield.then(|| {
-            let o = Task::from_config(cfg).observer;
-            Shield {
-                at: o.margins_at(),
-                n: o.margins_dim(),
-            }
+        if !cfg.agent.wall_shield {
+            return None;
+        }
+        let o = Task::from_config(cfg).observer;
+        (o.margins_dim() > 0).then(|| Shield {
+            at: o.margins_at(),
+            n: o.margins_dim(),
         })
     }
 
-    /// Whether maneuver `a` is allowed in the encoded observation `row`.
-    fn allowed(&self, row: &[f32], a: usize) -> bool {
+    /// Whether maneuver `a` is allowed in the encoded observation `row`: its margin
+    /// is ≥ 0, or none is (the tensor mask's rule, NaN included).
+    pub fn allowed(&self, row: &[f32], a: usize) -> bool {
         let m = &row[self.at..self.at + self.n];
-        m[a] >= 0.0 || m.iter().all(|&v| v < 0.0)
+        m[a] >= 0.0 || !m.iter().any(|&v| v >= 0.0)
     }
 
     /// The first best allowed maneuver by `q` in `row`.
@@ -61,8 +64,12 @@ impl Shield {
 
     /// A maneuver drawn uniformly among those allowed in `row`.
     pub fn random(&self, row: &[f32], rng: &mut impl Rng) -> usize {
-        let allowed: Vec<usize> = (0..self.n).filter(|&a| self.allowed(row, a)).collect();
-        allowed[rng.gen_range(0..allowed.len())]
+        let n = (0..self.n).filter(|&a| self.allowed(row, a)).count();
+        let k = rng.gen_range(0..n);
+        (0..self.n)
+            .filter(|&a| self.allowed(row, a))
+            .nth(k)
+            .expect("k < the allowed count")
     }
 
     /// `q` with every forbidden maneuver at [`SHIELDED_Q`], as tensor ops (traced into
@@ -91,29 +98,98 @@ mod tests {
         assert_eq!(S.argmax(&q, &[9.0, -0.1, 0.2, 0.0]), 2, "the best safe one");
         assert_eq!(S.argmax(&q, &[9.0, 0.5, 0.0, -1.0]), 0);
         assert_eq!(S.argmax(&q, &[9.0, -0.1, -0.2, -0.3]), 0, "none safe: all");
+        assert_eq!(
+            S.argmax(&[1.0, 2.0, 2.0], &[9.0, 0.0, 0.3, 0.1]),
+            1,
+            "ties: the first"
+        );
+        assert_eq!(S.argmax(&[2.0, 2.0, 2.0], &[9.0, -1.0, 0.3, 0.1]), 1);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         for _ in 0..100 {
             assert_ne!(S.random(&[0.0, -0.1, 0.2, 0.0], &mut rng), 0);
         }
     }
 
+    /// A critic that would always fly straight on, shielded, never leaves the area
+    /// from a start whose hard-turn circle lies inside it; unshielded, it leaves from
+    /// most of them (starts within 3 km of a wall, any heading).
+    #[test]
+    fn a_shielded_policy_never_leaves_the_area_from_a_pose_that_can_circle() {
+        use crate::evaluate::rollout;
+        use crate::sim::task::{Outcome, Start};
+        let mut c = Config::default();
+        c.observation.encoding = crate::config::Encoding::Area;
+        c.observation.maneuver_margins_m = Some(1000.0);
+        c.agent.wall_shield = true;
+        c.validate().unwrap();
+        let task = Task::from_config(&c);
+        let walls = task.wall_lookahead().unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let h = task.half;
+        let starts: Vec<Start> = (0..400)
+            .map(|_| {
+                let (along, inset) = (rng.gen_range(-h..h), rng.gen_range(0.0..3000.0));
+                let (x, z) = [(h - inset, along), (along, inset - h)][rng.gen_range(0..2)];
+                Start::at(x, z, rng.gen_range(0.0..std::f64::consts::TAU))
+            })
+            .filter(|s| {
+                let p = crate::sim::dubins::Pose {
+                    x: s.x,
+                    z: s.z,
+                    psi: s.psi,
+                };
+                walls.margin(p) >= 0.0
+            })
+            .collect();
+        let straight = || {
+            let critic = crate::agent::critic::Critic::new(
+                task.obs_dim(),
+                &[8],
+                task.maneuvers.len(),
+                false,
+                tch::Device::Cpu,
+            );
+            tch::no_grad(|| {
+                for (name, mut t) in critic.named_params() {
+                    let _ = t.zero_();
+                    if name == "l1.bias" {
+                        let _ = t.get(0).fill_(1.0); // maneuver 0: level flight
+                    }
+                }
+            });
+            critic
+        };
+        let left = |critic: &mut crate::agent::critic::Critic| {
+            let r = rollout::run(&task, critic, starts.clone(), 64, &[]).unwrap();
+            r.ends
+                .iter()
+                .filter(|e| e.outcome == Outcome::LeftArea)
+                .count()
+        };
+        assert!(starts.len() > 150, "{}", starts.len());
+        assert_eq!(left(&mut straight().with_shield(Shield::of(&c))), 0);
+        assert!(2 * left(&mut straight()) > starts.len());
+    }
+
     /// The tensor mask agrees with the host-side argmax on every row.
     #[test]
     fn the_tensor_mask_agrees_with_the_argmax() {
-        let rows: [[f32; 4]; 4] = [
+        let rows: [[f32; 4]; 5] = [
             [9.0, -0.1, 0.2, 0.0],
             [9.0, 0.5, 0.0, -1.0],
             [9.0, -0.1, -0.2, -0.3],
             [0.0, -1.0, -1.0, 0.3],
+            [9.0, -1.0, 0.3, 0.1],
         ];
         let q = [
             [5.0f32, 1.0, 3.0],
             [0.0, 2.0, 1.0],
             [1.0, 2.0, 3.0],
             [4.0, 3.0, 2.0],
+            [2.0, 2.0, 2.0],
         ];
-        let obs = Tensor::from_slice(rows.as_flattened()).view([4, 4]);
-        let qt = Tensor::from_slice(q.as_flattened()).view([4, 3]);
+        let obs = Tensor::from_slice(rows.as_flattened()).view([5, 4]);
+        let qt = Tensor::from_slice(q.as_flattened()).view([5, 3]);
         let a: Vec<i64> = Vec::try_from(S.mask(&obs, &qt).argmax(1, false)).unwrap();
         for (i, row) in rows.iter().enumerate() {
             assert_eq!(a[i] as usize, S.argmax(&q[i], row), "row {i}");

@@ -167,11 +167,12 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
         }
     }
     if let Some((walls, scale)) = o.maneuver_margins {
-        out.extend(maneuver_margins_tensor(
-            (&cols[3], &cols[4], &cols[2]),
-            &walls,
-            scale,
-        ));
+        // In f64, as the observer computes them: a margin is a difference of
+        // positions of tens of km, where f32 keeps only millimetres.
+        let f64_col = |c: &Tensor| c.to_kind(Kind::Double);
+        let pose = (f64_col(&cols[3]), f64_col(&cols[4]), f64_col(&cols[2]));
+        let margins = maneuver_margins_tensor((&pose.0, &pose.1, &pose.2), &walls, scale);
+        out.extend(margins.into_iter().map(|m| m.to_kind(Kind::Float)));
     }
     if o.approach {
         let psi_f = &cols[o.psi_f_at()];

@@ -1045,7 +1045,7 @@ impl Config {
         }
         if self.scenario.wind.enabled || self.scenario.roll.enabled {
             return Err(bad(
-                "agent.wall_shield's circles assume calm air and an instant bank: set scenario.wind.enabled=false and scenario.roll.enabled=false, or agent.wall_shield=false",
+                "agent.wall_shield's circles assume calm air and an instant bank: set scenario.wind.enabled=false and scenario.roll.enabled=false (a shielded policy is flown only there), or train with agent.wall_shield=false",
             ));
         }
         Ok(())

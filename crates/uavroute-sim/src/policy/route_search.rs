@@ -57,7 +57,8 @@ impl RouteSearchPolicy {
     /// Decisions a shortlist is kept, unless a capture changes the waypoint first.
     pub const REFRESH: u32 = 5;
 
-    /// Fails for a task without a route, or with a maneuver that is not level.
+    /// Fails for a task without a route, without the `area` encoding, or with a
+    /// maneuver that is not level (or more than [`MAX_MANEUVERS`]).
     pub fn new(task: &Task) -> Result<RouteSearchPolicy, ConfigError> {
         let Some(route) = task.scenario.route else {
             return Err(ConfigError(
@@ -69,9 +70,17 @@ impl RouteSearchPolicy {
                 "dubins_route_search needs the UAV's position to see the walls: set observation.encoding=area".into(),
             ));
         }
+        let lib = &task.maneuvers.maneuvers;
+        if let Some(m) = lib.iter().find(|m| !m.level) {
+            return Err(ConfigError(format!(
+                "dubins_route_search flies level maneuvers only, and maneuvers.list has `{}`: use the default library",
+                m.name
+            )));
+        }
         let Some(walls) = task.wall_lookahead() else {
             return Err(ConfigError(format!(
-                "dubins_route_search flies a library of at most {MAX_MANEUVERS} level maneuvers only, and maneuvers.list is not one: use the default library"
+                "dubins_route_search weighs at most {MAX_MANEUVERS} maneuvers, and maneuvers.list has {}: use the default library",
+                lib.len()
             )));
         };
         let o = &task.observer;

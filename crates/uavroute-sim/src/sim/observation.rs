@@ -610,6 +610,18 @@ mod tests {
             }
         }
         assert!(safe > 0 && unsafe_ > 0, "both kinds: {out:?}");
+        // Clipped: at the centre every circle is km inside, beyond a wall km outside.
+        for (x, want) in [(0.0, 1.0), (o.half + 3000.0, -1.0)] {
+            o.raw(
+                (x, 0.0, 0.0),
+                (0.0, 0.0),
+                &Conditions::default(),
+                0,
+                &mut raw,
+            );
+            o.encode(&raw[..o.raw_dim()], &mut out);
+            assert!(out[7..7 + n].iter().all(|&v| v == want), "{x}: {out:?}");
+        }
     }
 
     #[test]

@@ -128,6 +128,7 @@ impl WallLookahead {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::flight::{rk4, FlightState};
     use std::f64::consts::{FRAC_PI_2, PI};
 
     /// 60 km area, 200 m/s, 1 s decisions; straight, ±0.1 rad/s (2 km circles) and a
@@ -159,7 +160,8 @@ mod tests {
     }
 
     /// One decision of a turn is an arc: straight flight moves v·dt along ψ, a full
-    /// half-turn at ω = π/dt moves one diameter sideways.
+    /// half-turn at ω = π/dt moves one diameter sideways; and for every maneuver of
+    /// the default library it is where RK4 on eq. 3 flies the UAV.
     #[test]
     fn one_decision_is_the_closed_form_arc() {
         let w = walls();
@@ -177,10 +179,28 @@ mod tests {
             (half_turn.z + diameter).abs() < 1e-9,
             "left of North is West"
         );
-        let mut m = [0.0; 4];
-        w.margins_after(p, &mut m);
-        for (k, &o) in w.omegas().iter().enumerate() {
-            assert_eq!(m[k], w.margin(w.fly(p, o)));
+        let lib = ManeuverLibrary::from_config(&crate::config::ManeuverConfig::default(), 9.81);
+        let w = WallLookahead::of(&lib, 30_000.0, 200.0, 1.0).unwrap();
+        let start = FlightState {
+            x: 1000.0,
+            y: 0.0,
+            z: -2000.0,
+            v: 200.0,
+            theta: 0.0,
+            psi: 0.7,
+        };
+        for (m, &omega) in lib.maneuvers.iter().zip(w.omegas()) {
+            let s = rk4(&start, &m.controls, 9.81, 1.0, 200).unwrap();
+            let p = w.fly(
+                Pose {
+                    x: 1000.0,
+                    z: -2000.0,
+                    psi: 0.7,
+                },
+                omega,
+            );
+            let err = (p.x - s.x).hypot(p.z - s.z) + (p.psi - s.psi).abs();
+            assert!(err < 1e-6, "{}: {p:?} vs {s:?}", m.name);
         }
     }
 }
