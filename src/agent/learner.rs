@@ -588,6 +588,11 @@ mod tests {
         c.observation.encoding = crate::config::Encoding::Area;
         c.observation.maneuver_margins_m = Some(1000.0);
         c.agent.wall_shield = true;
+        // Demonstrations with the margin loss: rows whose demonstrated maneuver the
+        // shield forbids teach nothing, the others' max is over the allowed ones.
+        c.replay.demonstrations.policy = Some("pursuit".into());
+        c.replay.demonstrations.margin = 0.05;
+        c.replay.demonstrations.margin_weight = 2.0;
         c.validate().unwrap();
         c.agent.lr = 0.0; // Adam moves nothing: the gradient is of these weights
         c.agent.grad_clip = None;
@@ -619,6 +624,12 @@ mod tests {
             Vec::try_from(plain.forward(&next).argmax(1, false)).unwrap(),
         );
         assert!(shielded != unshielded, "the shield changes some argmax");
+        let shield = l.online.shield().unwrap();
+        let forbidden_demo = |i: usize| {
+            b.demonstration[i] && !shield.allowed(&b.obs[i * d..(i + 1) * d], b.action[i] as usize)
+        };
+        let demos = (0..k).filter(|&i| b.demonstration[i]);
+        assert!(demos.clone().any(forbidden_demo) && !demos.clone().all(forbidden_demo));
         let want = reference_grad(&l, &b);
         let mut td = vec![];
         l.learn(&b, &mut td).unwrap();
