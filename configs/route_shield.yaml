@@ -3,9 +3,9 @@
 # (observation.maneuver_margins_m), and acts, explores and takes its targets only among
 # those that do (agent.wall_shield), so it is never lost to a wall it could avoid.
 # As there, before training the wall-aware search planner (dubins_route_search) flies
-# 1000 training-like routes into the replay memory, and the routes it wins of 50 000
-# more that pursuit loses (its rescues, ~200), all kept for the whole run, with DQfD's
-# large-margin loss on their rows.
+# training-like routes into the replay memory (3000 here), and the routes it wins of
+# 50 000 more that pursuit loses (its rescues, ~200), all kept for the whole run, with
+# DQfD's large-margin loss on their rows.
 # Keys not listed take configs/default.yaml's values.
 scenario:
   route:
@@ -30,10 +30,10 @@ agent:
   wall_shield: true       # only maneuvers with a margin >= 0, when any
 
 replay:
-  capacity: 250000        # ~178 000 demonstration rows, kept, and the agent's ring
+  capacity: 600000        # ~457 000 demonstration rows, kept, and the agent's ring
   demonstrations:
     policy: dubins_route_search
-    episodes: 1000
+    episodes: 3000        # 1000 (configs/route_demos.yaml) left 0.01-0.03 % of time on one seed
     rescues: 50000
     margin_weight: 1.0
     margin: 0.8

@@ -1,4 +1,4 @@
-seed: 2
+seed: 1
 env:
   num_envs: 16
   area_size: 50000.0
@@ -27,6 +27,7 @@ reward:
 observation:
   encoding: area
   wall_clearance_m: 1000.0
+  maneuver_margins_m: 1000.0
 scenario:
   approach:
     enabled: false
@@ -96,16 +97,17 @@ agent:
   eps_decay_steps: 50000
   device: cpu
   threads: 1
+  wall_shield: true
 replay:
   kind: prioritized
-  capacity: 250000
+  capacity: 600000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
   demonstrations:
     policy: dubins_route_search
-    episodes: 1000
+    episodes: 3000
     rescues: 50000
     margin_weight: 1.0
     margin: 0.8
