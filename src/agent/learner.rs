@@ -528,6 +528,21 @@ mod tests {
         Tensor::run_backward(&[loss], &[flat], false, false).remove(0)
     }
 
+    /// One [`Learner::learn`] step leaves the gradient [`reference_grad`] computes, and
+    /// it is not zero.
+    fn assert_fast_path_is_autograd(l: &mut Learner, b: &Batch, what: &str) {
+        let want = reference_grad(l, b);
+        let mut td = vec![];
+        l.learn(b, &mut td).unwrap();
+        let got = l.online.vs.trainable_variables()[0].grad();
+        let err = (&got - &want).abs().max().double_value(&[]);
+        let scale = want.abs().max().double_value(&[]);
+        assert!(
+            scale > 1e-3 && err < 1e-5 * scale.max(1.0),
+            "{what}: {err} of {scale}"
+        );
+    }
+
     #[test]
     fn gradient_equals_autograd_of_the_written_out_loss() {
         for (loss, demonstrations) in [(Loss::Mse, false), (Loss::Huber, false), (Loss::Mse, true)]
@@ -566,15 +581,10 @@ mod tests {
                 let demo: Vec<usize> = (0..32).filter(|&i| b.demonstration[i]).collect();
                 assert!(demo.iter().any(|&i| is_best(i)) && demo.iter().any(|&i| !is_best(i)));
             }
-            let want = reference_grad(&l, &b);
-            let mut td = vec![];
-            l.learn(&b, &mut td).unwrap();
-            let got = l.online.vs.trainable_variables()[0].grad();
-            let err = (&got - &want).abs().max().double_value(&[]);
-            let scale = want.abs().max().double_value(&[]);
-            assert!(
-                scale > 1e-3 && err < 1e-5 * scale.max(1.0),
-                "{loss:?}, demonstrations {demonstrations}: {err} of {scale}"
+            assert_fast_path_is_autograd(
+                &mut l,
+                &b,
+                &format!("{loss:?}, demonstrations {demonstrations}"),
             );
         }
     }
@@ -630,16 +640,7 @@ mod tests {
         };
         let demos = (0..k).filter(|&i| b.demonstration[i]);
         assert!(demos.clone().any(forbidden_demo) && !demos.clone().all(forbidden_demo));
-        let want = reference_grad(&l, &b);
-        let mut td = vec![];
-        l.learn(&b, &mut td).unwrap();
-        let got = l.online.vs.trainable_variables()[0].grad();
-        let err = (&got - &want).abs().max().double_value(&[]);
-        let scale = want.abs().max().double_value(&[]);
-        assert!(
-            scale > 1e-3 && err < 1e-5 * scale.max(1.0),
-            "{err} of {scale}"
-        );
+        assert_fast_path_is_autograd(&mut l, &b, "shielded");
     }
 
     fn cfg() -> Config {
