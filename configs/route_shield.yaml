@@ -5,7 +5,8 @@
 # As there, before training the wall-aware search planner (dubins_route_search) flies
 # training-like routes into the replay memory (3000 here), and the routes it wins of
 # 50 000 more that pursuit loses (its rescues, ~200), all kept for the whole run, with
-# DQfD's large-margin loss on their rows.
+# DQfD's large-margin loss on their rows; 9000 episodes (6000 there), the learning
+# rate decaying over all of them.
 # Keys not listed take configs/default.yaml's values.
 scenario:
   route:
@@ -25,7 +26,7 @@ observation:
 
 agent:
   hidden: [256, 256]
-  lr_decay_steps: 240000  # ~6000 route episodes of gradient steps
+  lr_decay_steps: 360000  # ~9000 route episodes of gradient steps
   n_step: 3               # a waypoint's turn is prepared long before it
   wall_shield: true       # only maneuvers with a margin >= 0, when any
 
@@ -33,12 +34,12 @@ replay:
   capacity: 600000        # ~457 000 demonstration rows, kept, and the agent's ring
   demonstrations:
     policy: dubins_route_search
-    episodes: 3000        # 1000 (configs/route_demos.yaml) left 0.01-0.03 % of time on one seed
+    episodes: 3000        # 1000 (as configs/route_demos.yaml): 2 training seeds of 3 slower than the disk planner somewhere
     rescues: 50000
     margin_weight: 1.0
     margin: 0.8
 
 training:
-  episodes: 6000
+  episodes: 9000        # 6000: 1 training seed of 3 slower than the disk planner on 2 evaluation seeds
   heldout_every: 100
   best_by: success_then_steps   # completions, then the fewest decisions among equal ones
