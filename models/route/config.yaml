@@ -1,4 +1,4 @@
-seed: 1
+seed: 3
 env:
   num_envs: 16
   area_size: 50000.0
@@ -81,7 +81,7 @@ agent:
   gamma: 0.99
   lr: 0.001
   lr_end: 0.0001
-  lr_decay_steps: 240000
+  lr_decay_steps: 360000
   batch_size: 64
   train_every: 4
   warmup_steps: 2000
@@ -112,7 +112,7 @@ replay:
     margin_weight: 1.0
     margin: 0.8
 training:
-  episodes: 6000
+  episodes: 9000
   max_env_steps: null
   checkpoint_every: 500
   heldout_every: 100
