@@ -34,7 +34,7 @@ replay:
   capacity: 600000        # ~457 000 demonstration rows, kept, and the agent's ring
   demonstrations:
     policy: dubins_route_search
-    episodes: 3000        # 1000 (as configs/route_demos.yaml): 2 training seeds of 3 slower than the disk planner somewhere
+    episodes: 3000        # 1000 (as configs/route_demos.yaml), with 6000 training episodes: 2 training seeds of 3 slower than the disk planner somewhere
     rescues: 50000
     margin_weight: 1.0
     margin: 0.8
