@@ -46,8 +46,8 @@ pub struct EvalArgs {
     /// Report file.
     #[arg(long, default_value = "eval.json")]
     pub out: PathBuf,
-    /// Write the trajectories of N representative episodes (some wins, every failure
-    /// cause) to trajectories.json beside the report, for scripts/plot_trajectories.py.
+    /// Write the trajectories of the first N episodes to trajectories.json beside the
+    /// report, for scripts/plot_trajectories.py (whose `--episodes` picks among them).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub trajectories: usize,
 }
