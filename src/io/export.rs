@@ -586,13 +586,13 @@ mod tests {
                     row[3] = o.half as f32 - 700.0 - 50.0 * f;
                 }
                 let (n_a, mut masked) = (task.maneuvers.len(), 0);
+                let shield = Shield::of(&cfg).expect("a shielded config");
                 for (row, qs) in near.chunks(r).zip(q(&near).chunks(n_a)) {
                     let mut enc = vec![0f32; o.dim()];
                     o.encode(&row.iter().map(|&v| v as f64).collect::<Vec<_>>(), &mut enc);
-                    let m = &enc[o.margins_at()..o.margins_at() + n_a];
-                    for a in 0..n_a {
-                        let forbidden = m[a] < 0.0 && m.iter().any(|&v| v >= 0.0);
-                        assert_eq!(qs[a] == SHIELDED_Q as f32, forbidden, "{row:?} {m:?}");
+                    for (a, &qa) in qs.iter().enumerate() {
+                        let forbidden = !shield.allowed(&enc, a);
+                        assert_eq!(qa == SHIELDED_Q as f32, forbidden, "{row:?} {enc:?}");
                         masked += usize::from(forbidden);
                     }
                 }

@@ -223,8 +223,7 @@ impl Observer {
 
     /// Width of the encoded observation (the critic's input).
     pub fn dim(&self) -> usize {
-        self.encoding.dim()
-            + 2 * usize::from(self.wall_clearance.is_some())
+        self.margins_at()
             + self.margins_dim()
             + 4 * usize::from(self.approach)
             + 2 * usize::from(self.wind_observed)
