@@ -121,6 +121,21 @@ def build(torch, members):
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
 
 
+def behind_rolling_shield(torch, module, side):
+    """`module` behind the rolling wall shield of the members' task, and the sidecar's
+    `shield` entry (what it assumes)."""
+    from uavroute import _native
+    from uavroute import rolling_shield
+
+    try:
+        core = _native.TaskCore(None, side["config"], [])
+        consts = rolling_shield.constants(core)
+        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"])
+    except ValueError as e:
+        fail(f"--rolling-shield: {e}")
+    return shielded, {"kind": "rolling_walls", **consts}
+
+
 def write_pair(pt, save_module, side):
     """Both files to temporaries, synced, then renamed one after the other: a failure
     before the renames leaves any previous pair untouched."""
@@ -156,6 +171,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("members", nargs="+", type=pathlib.Path, help="exported policy.pt files")
     ap.add_argument("--out", type=pathlib.Path, required=True, help="ensemble policy.pt")
+    ap.add_argument("--rolling-shield", action="store_true",
+                    help="put the ensemble behind the rolling wall shield (a task with roll dynamics: "
+                         "only maneuvers after which a hard turn, rolled into, still circles inside "
+                         "the walls; uavroute.rolling_shield, docs/jsbsim.md)")
     a = ap.parse_args()
     if len(a.members) < 2:
         fail("an ensemble needs at least two members")
@@ -174,10 +193,12 @@ def main():
     import torch
 
     module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
+    side = dict(sidecars[0])
+    if a.rolling_shield:
+        module, side["shield"] = behind_rolling_shield(torch, module, side)
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))
-    side = dict(sidecars[0])
     # The ensemble's own Q-values on the probe (each member was checked against its
     # sidecar's, the Rust critic's, above).
     side["probe"] = {"raw": probe["raw"], "q": q.tolist()}

@@ -17,6 +17,8 @@ use uavroute_sim::evaluate::report;
 use uavroute_sim::evaluate::roll_reference::{self, Verdict};
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
+use uavroute_sim::sim::roll::BankedPose;
+use uavroute_sim::sim::rolling_walls::{self, RollingWallLookahead};
 use uavroute_sim::sim::scenario::Conditions;
 use uavroute_sim::sim::task::{Outcome, Task};
 
@@ -109,6 +111,15 @@ fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
 }
 
 impl TaskCore {
+    /// The rolling wall lookahead, or why this task has none.
+    fn rolling_lookahead_of(&self) -> PyResult<RollingWallLookahead> {
+        RollingWallLookahead::of(&self.task).ok_or_else(|| {
+            PyValueError::new_err(
+                "the rolling wall lookahead needs roll dynamics (scenario.roll.enabled: true) and a library of level maneuvers",
+            )
+        })
+    }
+
     /// The episode conditions of a start row (`start_fields` columns), checked as a
     /// reset to that start is, completed as the batch completes a start made by hand.
     fn conditions(&self, row: &[f64]) -> PyResult<Conditions> {
@@ -365,6 +376,56 @@ impl TaskCore {
     #[getter]
     fn g(&self) -> f64 {
         self.task.g
+    }
+
+    /// The rolling wall shield's lookahead (`sim::rolling_walls`) for a UAV at North
+    /// `north`, East `east` (m), heading `psi`, bank `bank` (rad) and roll rate
+    /// `roll_rate` (rad/s): each maneuver's margin, m (≥ 0: after one decision of it
+    /// a hard turn's circle still fits inside the walls), with the previous decision's
+    /// bank `command` in flight, or when it is None the smallest margin over the
+    /// commands the bank and roll rate allow. Needs roll dynamics and a level library.
+    #[pyo3(signature = (north, east, psi, bank, roll_rate, command=None))]
+    fn rolling_wall_margins(
+        &self,
+        north: f64,
+        east: f64,
+        psi: f64,
+        bank: f64,
+        roll_rate: f64,
+        command: Option<f64>,
+    ) -> PyResult<Vec<f64>> {
+        let w = self.rolling_lookahead_of()?;
+        let pose = BankedPose {
+            x: north,
+            z: east,
+            psi,
+            bank,
+        };
+        let mut out = vec![0.0; self.task.maneuvers.maneuvers.len()];
+        match command {
+            Some(c) => w.margins(pose, c, &mut out),
+            None => w.margins_observed(pose, roll_rate, &mut out),
+        }
+        Ok(out)
+    }
+
+    /// What the rolling wall lookahead assumes, for a graph that restates it: a dict
+    /// of `tau`, `max_rate`, `delay` (the centre of the configured roll ranges, s and
+    /// rad/s), `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s), `banks` (each
+    /// maneuver's, rad) and `hard` (the hardest bank of each side, rad).
+    fn rolling_lookahead<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let w = self.rolling_lookahead_of()?;
+        let m = w.model();
+        let d = PyDict::new(py);
+        d.set_item("tau", m.tau)?;
+        d.set_item("max_rate", m.max_rate)?;
+        d.set_item("delay", m.delay)?;
+        d.set_item("slowest_limit", w.slowest_limit())?;
+        d.set_item("roll_in_s", rolling_walls::ROLL_IN_S)?;
+        d.set_item("sample_s", rolling_walls::SAMPLE_S)?;
+        d.set_item("banks", w.banks().to_vec())?;
+        d.set_item("hard", w.hard().to_vec())?;
+        Ok(d)
     }
 
     /// Half the side of the square flight area, m.

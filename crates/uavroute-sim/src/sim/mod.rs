@@ -12,6 +12,7 @@ pub mod maneuvers;
 pub mod mission;
 pub mod observation;
 pub mod roll;
+pub mod rolling_walls;
 pub mod scenario;
 pub mod task;
 pub mod walls;

@@ -50,6 +50,19 @@ pub struct Roll {
     pub step: f64,
 }
 
+impl Roll {
+    /// The aircraft at the centre of every configured range: what a start made by hand
+    /// flies, and what the rolling wall shield assumes (`sim::rolling_walls`).
+    pub fn centre(&self) -> crate::sim::roll::RollModel {
+        let mid = |[lo, hi]: [f64; 2]| 0.5 * (lo + hi);
+        crate::sim::roll::RollModel {
+            tau: mid(self.tau),
+            max_rate: mid(self.max_rate),
+            delay: mid(self.delay),
+        }
+    }
+}
+
 /// The scenarios a task runs with.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Scenario {
@@ -176,9 +189,8 @@ impl Scenario {
     pub fn complete(&self, mut c: Conditions) -> Conditions {
         if let Some(r) = self.roll {
             if c.roll_rate <= 0.0 {
-                let mid = |[lo, hi]: [f64; 2]| 0.5 * (lo + hi);
-                (c.roll_tau, c.roll_rate, c.roll_delay) =
-                    (mid(r.tau), mid(r.max_rate), mid(r.delay));
+                let m = r.centre();
+                (c.roll_tau, c.roll_rate, c.roll_delay) = (m.tau, m.max_rate, m.delay);
             }
         }
         c

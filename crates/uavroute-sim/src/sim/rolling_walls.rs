@@ -1,0 +1,385 @@
+//! The walls one decision ahead for an aircraft that rolls (SPEC §12.1): the rolling
+//! wall shield's margins, the instant-bank [`crate::sim::walls`] test redone with the
+//! roll-in.
+//!
+//! With roll dynamics a hard turn begins only after the command delay and the roll-in,
+//! so the circle it settles on lies further ahead than the instant bank's, and the
+//! path bulges outward on the way (80–100 m at the F-16's fit, docs/jsbsim.md). The
+//! margin of a maneuver is therefore flown, not taken in closed form: the command in
+//! flight for the delay, then one decision of the maneuver, then (its own delay after
+//! the decision) the hardest turn of either side until the bank has settled
+//! ([`ROLL_IN_S`]); the margin is how far inside the walls the better side stays,
+//! along that path (every [`SAMPLE_S`]) and on the circle it settles on.
+//!
+//! Such a circle can be flown for ever, and the next decision's hard-turn branch of the
+//! same side is the same flight, so from a state where some maneuver has a margin ≥ 0
+//! the maneuver taken leaves a state where one has (for the aircraft assumed: the
+//! centre of the configured roll ranges, [`crate::sim::scenario::Roll::centre`]).
+//!
+//! The command in flight is not observed, only the bank and the roll rate: a lag that
+//! is not rate-limited has `φ_c = φ + τ·p`, so the lookahead takes the library's bank
+//! nearest to that, among those ahead of the roll ([`RollingWallLookahead::command_in_flight`]).
+
+use crate::sim::roll::{BankedPose, RollModel};
+use crate::sim::task::Task;
+
+/// How long the lookahead lets a hard turn roll in before it takes the bank as settled
+/// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
+/// ≈ 1.8 s (docs/jsbsim.md); 2.5 s leaves the slowest configured aircraft < 0.001 rad.
+pub const ROLL_IN_S: f64 = 2.5;
+
+/// Spacing of the path points checked against the walls, s (10 m at 200 m/s: a turn's
+/// path bulges < 0.1 m between them).
+pub const SAMPLE_S: f64 = 0.1;
+
+/// The rolling lookahead of a task with roll dynamics and a level library.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RollingWallLookahead {
+    /// Half the area's side: the walls are at |x| = half and |z| = half.
+    half: f64,
+    v0: f64,
+    g: f64,
+    dt: f64,
+    /// Integration substep while the bank moves (`scenario.roll.step_s`), s.
+    step: f64,
+    /// Bank command of each maneuver, rad (> 0 right).
+    banks: Vec<f64>,
+    /// The hardest bank of each side the library has, rad.
+    hard: Vec<f64>,
+    /// The aircraft assumed.
+    model: RollModel,
+    /// The slowest roll-rate limit of the configured range, rad/s.
+    slowest_limit: f64,
+}
+
+impl RollingWallLookahead {
+    /// The lookahead of `task`: `None` without roll dynamics or with a maneuver that
+    /// is no level coordinated turn (the roll model flies only those).
+    pub fn of(task: &Task) -> Option<RollingWallLookahead> {
+        let roll = task.scenario.roll?;
+        let m = &task.maneuvers.maneuvers;
+        if m.iter().any(|m| !m.level) {
+            return None;
+        }
+        let banks: Vec<f64> = m.iter().map(|m| m.controls.gamma).collect();
+        let right = banks.iter().copied().fold(0.0, f64::max);
+        let left = banks.iter().copied().fold(0.0, f64::min);
+        Some(RollingWallLookahead {
+            half: task.half,
+            v0: task.v0,
+            g: task.g,
+            dt: task.dt,
+            step: roll.step,
+            hard: [right, left].into_iter().filter(|&b| b != 0.0).collect(),
+            banks,
+            model: roll.centre(),
+            slowest_limit: roll.max_rate[0],
+        })
+    }
+
+    /// The aircraft the lookahead assumes.
+    pub fn model(&self) -> RollModel {
+        self.model
+    }
+
+    /// The slowest roll-rate limit of the configured range, rad/s.
+    pub fn slowest_limit(&self) -> f64 {
+        self.slowest_limit
+    }
+
+    /// Bank command of each maneuver, rad.
+    pub fn banks(&self) -> &[f64] {
+        &self.banks
+    }
+
+    /// The hardest bank of each side, rad.
+    pub fn hard(&self) -> &[f64] {
+        &self.hard
+    }
+
+    /// The library's banks the roll at `bank` (rad) and `rate` (rad/s) may be heading
+    /// for, into `out`: the one nearest to `bank + τ·rate` (the lag's command, and
+    /// `bank` itself at rest); while the rate may be limited (at least the slowest
+    /// configured limit) every one ahead of the roll by at least `τ·|rate|`, since a
+    /// limited roll's command can lie anywhere beyond what the lag says.
+    pub fn commands_in_flight(&self, bank: f64, rate: f64, out: &mut Vec<f64>) {
+        out.clear();
+        let lead = self.model.tau * rate.abs() - 1e-9;
+        if rate.abs() >= self.slowest_limit {
+            out.extend(
+                self.banks
+                    .iter()
+                    .filter(|&&b| (b - bank) * rate.signum() >= lead),
+            );
+        }
+        if out.is_empty() {
+            let aim = bank + self.model.tau * rate;
+            let nearest = self
+                .banks
+                .iter()
+                .copied()
+                .min_by(|a, b| (a - aim).abs().total_cmp(&(b - aim).abs()));
+            out.push(nearest.expect("a library has maneuvers"));
+        }
+    }
+
+    /// Clearance of the walls at `p`, m (< 0 outside the area).
+    fn clearance(&self, p: &BankedPose) -> f64 {
+        self.half - p.x.abs().max(p.z.abs())
+    }
+
+    /// Flies `pose` for `duration` s under `cmd`, returning the smallest clearance at
+    /// the points every [`SAMPLE_S`] (the end included).
+    fn fly_checked(&self, pose: &mut BankedPose, cmd: f64, duration: f64) -> f64 {
+        let k = (duration / SAMPLE_S).round().max(1.0);
+        let h = duration / k;
+        let mut worst = f64::INFINITY;
+        for _ in 0..k as u32 {
+            self.model.fly(pose, cmd, self.v0, self.g, h, self.step);
+            worst = worst.min(self.clearance(pose));
+        }
+        worst
+    }
+
+    /// Margin of the hard turn of bank `hard` begun the decision after `pose` (at the
+    /// end of the maneuver of bank `cmd`): the path's and the settled circle's
+    /// clearance, whichever is smaller.
+    fn hard_turn_margin(&self, mut pose: BankedPose, cmd: f64, hard: f64) -> f64 {
+        let mut worst = self.fly_checked(&mut pose, cmd, self.model.delay);
+        worst = worst.min(self.fly_checked(&mut pose, hard, ROLL_IN_S));
+        let r = self.v0 * self.v0 / (self.g * hard.abs().tan());
+        // Turn centre: r along the right normal (sin ψ, cos ψ) for a right turn.
+        let (s, c) = pose.psi.sin_cos();
+        let k = hard.signum();
+        let (cx, cz) = (pose.x + k * r * s, pose.z + k * r * c);
+        worst.min(self.half - r - cx.abs().max(cz.abs()))
+    }
+
+    /// Each maneuver's margin, into `out`, for a UAV at `pose` (its bank included)
+    /// whose roll is heading for the bank `command` (the previous decision's, in
+    /// flight for the delay): ≥ 0 when after one decision of it the UAV can still turn
+    /// onto a circle inside the walls.
+    pub fn margins(&self, pose: BankedPose, command: f64, out: &mut [f64]) {
+        assert_eq!(out.len(), self.banks.len(), "one margin per maneuver");
+        let mut start = pose;
+        let before = self.fly_checked(&mut start, command, self.model.delay);
+        for (m, &cmd) in out.iter_mut().zip(&self.banks) {
+            let mut end = start;
+            let during = self.fly_checked(&mut end, cmd, self.dt - self.model.delay);
+            let after = self
+                .hard
+                .iter()
+                .map(|&h| self.hard_turn_margin(end, cmd, h))
+                .fold(f64::NEG_INFINITY, f64::max);
+            *m = before.min(during).min(after);
+        }
+    }
+
+    /// [`Self::margins`] when only the bank and the roll rate `rate` are known: the
+    /// smallest margin over the [`Self::commands_in_flight`].
+    pub fn margins_observed(&self, pose: BankedPose, rate: f64, out: &mut [f64]) {
+        let mut pending = Vec::with_capacity(self.banks.len());
+        self.commands_in_flight(pose.bank, rate, &mut pending);
+        let mut one = vec![0.0; out.len()];
+        out.fill(f64::INFINITY);
+        for &command in &pending {
+            self.margins(pose, command, &mut one);
+            for (m, &v) in out.iter_mut().zip(&one) {
+                *m = m.min(v);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::sim::batch::{EnvBatch, StepOut};
+    use crate::sim::task::{Outcome, Start};
+    use rand::{Rng, SeedableRng};
+
+    /// configs/f16.yaml's roll ranges (the lookahead assumes their centre).
+    fn f16_config() -> Config {
+        let mut c = Config::default();
+        c.scenario.roll.enabled = true;
+        c.scenario.roll.tau_s = [0.09, 0.16];
+        c.scenario.roll.max_rate_deg_s = [85.0, 110.0];
+        c.scenario.roll.delay_s = [0.20, 0.34];
+        c
+    }
+
+    fn lookahead() -> RollingWallLookahead {
+        RollingWallLookahead::of(&Task::from_config(&f16_config())).unwrap()
+    }
+
+    #[test]
+    fn it_applies_only_with_roll_dynamics() {
+        assert!(RollingWallLookahead::of(&Task::from_config(&Config::default())).is_none());
+        let w = lookahead();
+        let m = w.model();
+        assert!((m.tau - 0.125).abs() < 1e-12 && (m.delay - 0.27).abs() < 1e-12);
+        assert!((m.max_rate - 97.5f64.to_radians()).abs() < 1e-12);
+    }
+
+    /// The command in flight is among the candidates read from the bank and the roll
+    /// rate the roll model gives (at rest, in the lag and rate-limited), and it is the
+    /// only one unless the roll is rate-limited.
+    #[test]
+    fn the_command_in_flight_is_read_from_bank_and_roll_rate() {
+        let w = lookahead();
+        let m = w.model();
+        let mut got = Vec::new();
+        for &cmd in &w.banks {
+            w.commands_in_flight(cmd, 0.0, &mut got);
+            assert_eq!(got, [cmd], "settled on {cmd}");
+            for &from in &w.banks {
+                for t in [0.05, 0.3, 0.6, 1.0] {
+                    let phi = m.bank_after(from, cmd, t);
+                    let rate = m.roll_rate(phi, cmd);
+                    w.commands_in_flight(phi, rate, &mut got);
+                    assert!(got.contains(&cmd), "{from} -> {cmd} after {t} s: {got:?}");
+                    if rate.abs() < w.slowest_limit {
+                        assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Far from the walls every margin is the area less a hard circle and the flight
+    /// to it; heading at a wall from 500 m, no maneuver leaves a circle inside, and
+    /// flying along it, the turn away from it does.
+    #[test]
+    fn the_margins_see_the_roll_in() {
+        let w = lookahead();
+        let mut out = vec![0.0; w.banks.len()];
+        let at = |x, z, psi, bank| BankedPose { x, z, psi, bank };
+        w.margins(at(0.0, 0.0, 0.3, 0.0), 0.0, &mut out);
+        assert!(
+            out.iter().all(|&m| m > w.half - 4000.0 && m < w.half),
+            "{out:?}"
+        );
+        w.margins(at(w.half - 500.0, 0.0, 0.0, 0.0), 0.0, &mut out);
+        assert!(
+            out.iter().all(|&m| m < 0.0),
+            "heading North at the North wall: {out:?}"
+        );
+        // Heading West along the North wall, 1500 m inside: the hard left turn
+        // (towards the South, ψ increasing) keeps the circle inside; the right
+        // one would cross the wall.
+        w.margins(
+            at(w.half - 1500.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0),
+            0.0,
+            &mut out,
+        );
+        let (right, left) = (1, 2);
+        assert!(out[left] > 0.0, "{out:?}");
+        assert!(out[right] < out[left], "{out:?}");
+    }
+
+    /// The instant bank's circle fits 1500 m from a wall while the roll-in's may not:
+    /// the margin of a hard turn with the roll-in is smaller than the instant one by
+    /// about the bulge.
+    #[test]
+    fn the_roll_in_costs_margin_over_the_instant_bank() {
+        let t = Task::from_config(&f16_config());
+        let w = RollingWallLookahead::of(&t).unwrap();
+        let level = t.wall_lookahead().unwrap();
+        let p = crate::sim::dubins::Pose {
+            x: w.half - 6000.0,
+            z: 0.0,
+            psi: 0.0,
+        };
+        let mut instant = vec![0.0; w.banks.len()];
+        level.margins_after(p, &mut instant);
+        let mut rolling = vec![0.0; w.banks.len()];
+        w.margins(
+            BankedPose {
+                x: p.x,
+                z: p.z,
+                psi: p.psi,
+                bank: 0.0,
+            },
+            0.0,
+            &mut rolling,
+        );
+        for (a, (&i, &r)) in instant.iter().zip(&rolling).enumerate() {
+            let lost = i - r;
+            assert!(
+                lost > 50.0 && lost < 500.0,
+                "maneuver {a}: {i} instant vs {r} rolling"
+            );
+        }
+    }
+
+    /// The shield's invariant, in the env itself (the assumed aircraft: a start made
+    /// by hand flies the centre of the ranges) with the command in flight known (the
+    /// previous decision's): from random starts near a wall where some maneuver has a
+    /// margin ≥ 0, a random such maneuver leaves a state where one has, and the UAV
+    /// never leaves the area, over 60 decisions.
+    #[test]
+    fn a_shielded_flight_never_leaves_the_area() {
+        let mut cfg = f16_config();
+        cfg.env.d_min = 1.0; // a pass near the target does not end the flight
+        let task = Task::from_config(&cfg);
+        let w = RollingWallLookahead::of(&task).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut margins = vec![0.0; w.banks.len()];
+        let mut allowed = |b: &EnvBatch, command: f64| {
+            let (bank, _) = b.attitude(0);
+            let s = b.flight_state(0);
+            w.margins(
+                BankedPose {
+                    x: s.x,
+                    z: s.z,
+                    psi: s.psi,
+                    bank,
+                },
+                command,
+                &mut margins,
+            );
+            (0..margins.len())
+                .filter(|&a| margins[a] >= 0.0)
+                .collect::<Vec<_>>()
+        };
+        let (mut flights, mut decisions) = (0, 0);
+        while flights < 100 {
+            let along = rng.gen_range(-1.0..1.0) * (w.half - 300.0);
+            let across =
+                (w.half - rng.gen_range(300.0..3000.0)) * if rng.gen() { 1.0 } else { -1.0 };
+            let (x, z) = if rng.gen() {
+                (along, across)
+            } else {
+                (across, along)
+            };
+            let start = Start::at(x, z, rng.gen_range(0.0..std::f64::consts::TAU));
+            let mut b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
+            if allowed(&b, 0.0).is_empty() {
+                continue;
+            }
+            flights += 1;
+            let (mut out, mut command) = (StepOut::default(), 0.0);
+            for k in 0..60 {
+                let ok = allowed(&b, command);
+                assert!(
+                    !ok.is_empty(),
+                    "flight {flights}, decision {k}: no maneuver allowed"
+                );
+                let a = ok[rng.gen_range(0..ok.len())];
+                b.step(&[a], &mut out);
+                command = w.banks[a];
+                decisions += 1;
+                if let Some(end) = out.finished.first() {
+                    assert_eq!(
+                        end.outcome,
+                        Outcome::Success,
+                        "flight {flights}, decision {k}"
+                    );
+                    break;
+                }
+            }
+        }
+        assert!(decisions > 3000, "{decisions} shielded decisions");
+    }
+}
