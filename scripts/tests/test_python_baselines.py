@@ -98,7 +98,8 @@ def test_reference_times_are_the_evaluation_references(case):
 @pytest.mark.parametrize(
     "name, config",
     [("pursuit", None), ("random", None), ("wind_pursuit", "configs/wind.yaml"), ("dubins", "configs/approach.yaml"),
-     ("dubins_route_disk", "configs/route.yaml"), ("tangent_graph", "configs/zones.yaml")],
+     ("dubins_route_disk", "configs/route.yaml"), ("tangent_graph", "configs/zones.yaml"),
+     ("shielded_pursuit", "configs/f16.yaml")],
 )
 def test_the_policy_step_by_step_flies_the_evaluated_episodes(name, config):
     """A BaselinePolicy on a vector env's raw observations, one env per evaluation
@@ -203,7 +204,7 @@ def test_bad_names_and_inputs_say_what_to_give():
         p.act(np.zeros((2, 3), np.float32), np.zeros(3, np.uint32))
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
-    assert uavroute.BASELINES == ("pursuit", "waypoint_pursuit", "random", "wind_pursuit", "dubins",
+    assert uavroute.BASELINES == ("pursuit", "shielded_pursuit", "waypoint_pursuit", "random", "wind_pursuit", "dubins",
                                   "dubins_route", "dubins_route_disk", "dubins_route_search", "zone_pursuit",
                                   "tangent_graph")
     assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == [

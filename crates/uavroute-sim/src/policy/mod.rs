@@ -6,6 +6,7 @@ mod dubins_route;
 mod pursuit;
 mod random;
 mod route_search;
+mod shielded_pursuit;
 mod wind_pursuit;
 mod zone_avoidance;
 
@@ -14,6 +15,7 @@ pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
 pub use pursuit::PursuitPolicy;
 pub use random::RandomPolicy;
 pub use route_search::RouteSearchPolicy;
+pub use shielded_pursuit::ShieldedPursuitPolicy;
 pub use wind_pursuit::WindPursuitPolicy;
 pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
 
@@ -34,8 +36,9 @@ pub trait Policy {
 }
 
 /// Names of the built-in baselines, in report order.
-pub const BASELINES: [&str; 10] = [
+pub const BASELINES: [&str; 11] = [
     "pursuit",
+    "shielded_pursuit",
     "waypoint_pursuit",
     "random",
     "wind_pursuit",
@@ -49,7 +52,7 @@ pub const BASELINES: [&str; 10] = [
 
 /// The baselines that apply to `task` (SPEC §9, §10, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
-/// wind, the Dubins follower with the approach heading on a single target, the route
+/// wind, pursuit behind the rolling wall shield with observed roll dynamics, the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
 /// without zones),
 /// the zone baselines with zones.
@@ -65,6 +68,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
                 route && sc.zones.is_none() && task.observer.encoding == Encoding::Area
             }
             "wind_pursuit" => sc.wind.is_some() && !route,
+            "shielded_pursuit" => ShieldedPursuitPolicy::new(task).is_ok(),
             "dubins" => sc.approach.is_some() && !route,
             "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             _ => true,
@@ -89,6 +93,7 @@ pub fn baseline(
             Box::new(PursuitPolicy::new(task))
         }
         "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), seed)),
+        "shielded_pursuit" => Box::new(ShieldedPursuitPolicy::new(task)?),
         "wind_pursuit" => Box::new(WindPursuitPolicy::new(task)?),
         "dubins" => Box::new(DubinsPolicy::new(task)?),
         "dubins_route" => Box::new(DubinsRoutePolicy::new(task, false)?),

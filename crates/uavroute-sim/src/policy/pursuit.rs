@@ -34,13 +34,20 @@ impl PursuitPolicy {
 
     /// Action for bearing Δψ (rad, > 0 = target to the left).
     pub fn action_for(&self, dpsi: f64) -> usize {
-        let mut best = 0;
-        for (a, &turn) in self.step_turn.iter().enumerate() {
-            if (dpsi - turn).abs() < (dpsi - self.step_turn[best]).abs() {
-                best = a;
+        self.action_among(dpsi, |_| true)
+    }
+
+    /// The action of [`Self::action_for`] among those `allowed` says (the first, in
+    /// library order, on a tie); `action_for`'s where none is.
+    pub fn action_among(&self, dpsi: f64, allowed: impl Fn(usize) -> bool) -> usize {
+        let off = |a: usize| (dpsi - self.step_turn[a]).abs();
+        let mut best: Option<usize> = None;
+        for a in (0..self.step_turn.len()).filter(|&a| allowed(a)) {
+            if best.is_none_or(|b| off(a) < off(b)) {
+                best = Some(a);
             }
         }
-        best
+        best.unwrap_or_else(|| self.action_for(dpsi))
     }
 }
 

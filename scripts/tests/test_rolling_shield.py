@@ -1,0 +1,174 @@
+"""The rolling wall shield (uavroute.rolling_shield, scripts/ensemble.py --rolling-shield):
+the graph's margins are the Rust lookahead's (sim::rolling_walls), the mask forbids
+exactly the maneuvers without a circle, and behind it the shipped F-16 members win the
+wall starts pursuit loses to the roll-in."""
+import json
+import math
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import ROOT
+
+from uavroute import UavRouteEnv, BaselinePolicy, _native
+from uavroute import rolling_shield
+
+F16 = ROOT / "models" / "f16"
+MEMBERS = [F16 / "members" / f"seed{k}.pt" for k in range(1, 11)]
+SIDE = json.loads((F16 / "policy.json").read_text())
+FIELDS = SIDE["raw_fields"]
+
+
+@pytest.fixture(scope="module")
+def core():
+    return _native.TaskCore(None, SIDE["config"], [])
+
+
+@pytest.fixture(scope="module")
+def shield(core):
+    """The shield of models/f16's task around a critic that prefers the hard right
+    turn (Q = -action), and the shield module alone."""
+
+    class Prefers(torch.nn.Module):
+        def forward(self, raw: torch.Tensor) -> torch.Tensor:
+            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
+
+    return rolling_shield.build(torch, torch.jit.script(Prefers()), rolling_shield.constants(core), FIELDS)
+
+
+def states(core, n, seed):
+    """Raw rows near the walls, in the middle of rolls the roll model flies."""
+    c = rolling_shield.constants(core)
+    tau, rate, banks, half = c["tau"], c["max_rate"], c["banks"], core.half
+    rng = np.random.default_rng(seed)
+
+    def bank_after(phi, cmd, t):
+        e = cmd - phi
+        ramp = max((abs(e) - rate * tau) / rate, 0.0)
+        if t <= ramp:
+            return phi + math.copysign(rate * t, e)
+        return cmd - math.copysign(min(abs(e), rate * tau), e) * math.exp(-(t - ramp) / tau)
+
+    rows = []
+    for _ in range(n):
+        along = rng.uniform(-1, 1) * half * 0.999
+        across = (half - rng.uniform(0, 4000)) * rng.choice([-1, 1])
+        x, z = (along, across) if rng.random() < 0.5 else (across, along)
+        start, cmd = rng.choice(banks), rng.choice(banks)
+        phi = bank_after(start, cmd, rng.uniform(0, 1.2))
+        p = 0.0 if abs(cmd - phi) < 1e-6 else float(np.clip((cmd - phi) / tau, -rate, rate))
+        raw = np.zeros(len(FIELDS), np.float32)
+        for k, v in dict(psi_rad=rng.uniform(0, 2 * math.pi), dx_north_m=x, dz_east_m=z,
+                         bank_rad=phi, roll_rate_rad_s=p).items():
+            raw[FIELDS.index(k)] = v
+        rows.append(raw)
+    return np.stack(rows)
+
+
+def rust_margins(core, row):
+    r = row.astype(np.float64)
+    f = {k: r[FIELDS.index(k)] for k in rolling_shield.FIELDS}
+    return core.rolling_wall_margins(f["dx_north_m"], f["dz_east_m"], f["psi_rad"], f["bank_rad"],
+                                     f["roll_rate_rad_s"])
+
+
+def test_the_graphs_margins_are_the_rust_lookaheads(core, shield):
+    rows = states(core, 400, seed=1)
+    want = np.array([rust_margins(core, r) for r in rows])
+    with torch.no_grad():
+        got = shield[1](torch.from_numpy(rows)).numpy()
+    assert (want < 0).any() and (want > 0).any(), "the states straddle the walls"
+    # The graph integrates on a 0.1 s grid (the trapezoid rule), the Rust flight
+    # with the roll model's substeps: within 2 m of each other.
+    assert np.abs(got - want).max() < 2.0
+
+
+def test_the_mask_forbids_the_maneuvers_without_a_circle(core, shield):
+    rows = states(core, 400, seed=2)
+    with torch.no_grad():
+        q = shield[0](torch.from_numpy(rows)).numpy()
+        m = shield[1](torch.from_numpy(rows)).numpy()
+    some = (m >= 0).any(1)
+    assert some.any() and (~some).any(), "rows with and without an allowed maneuver"
+    free = -np.arange(5, dtype=np.float32)
+    for qi, mi, ok in zip(q, m, some):
+        if ok:
+            assert np.array_equal(qi == rolling_shield.SHIELDED_Q, mi < 0)
+            assert np.array_equal(qi[mi >= 0], free[mi >= 0])
+        else:
+            assert np.array_equal(qi, free), "nothing forbidden where nothing is allowed"
+
+
+def test_a_policy_without_the_roll_fields_is_refused(core):
+    with pytest.raises(ValueError, match="bank_rad, roll_rate_rad_s"):
+        rolling_shield.build(torch, None, rolling_shield.constants(core), FIELDS[:5])
+
+
+def test_a_task_without_roll_dynamics_has_no_lookahead():
+    with pytest.raises(ValueError, match="scenario.roll.enabled"):
+        _native.TaskCore().rolling_lookahead()
+
+
+def ensemble(out, *flags):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), *map(str, MEMBERS),
+                        *flags, "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def f16_ensembles(tmp_path_factory):
+    """The ten shipped members' ensemble, plain and behind the shield."""
+    d = tmp_path_factory.mktemp("f16")
+    return ensemble(d / "plain.pt"), ensemble(d / "shielded.pt", "--rolling-shield")
+
+
+def fly(env, act, start):
+    _, info = env.reset(options={"start": start})
+    steps = 0
+    while True:
+        _, _, terminated, truncated, info = env.step(act(info["raw_obs"], steps))
+        steps += 1
+        if terminated or truncated:
+            return info["outcome"]
+
+
+def test_behind_the_shield_the_f16_wins_wall_starts_pursuit_loses(f16_ensembles):
+    """Evaluation seed 1's episodes 521 and 927 (docs/jsbsim.md): pursuit and the
+    plain ensemble turn into the wall during the roll-in; behind the shield the
+    ensemble does not. The shipped models/f16 is the shielded ensemble."""
+    plain_pt, shielded_pt = f16_ensembles
+    side = json.loads(shielded_pt.with_suffix(".json").read_text())
+    assert side["shield"]["kind"] == "rolling_walls"
+    assert json.loads((F16 / "policy.json").read_text())["shield"] == side["shield"]
+    cfg = type("Cfg", (), {"config_yaml": side["config"]})()
+    env = UavRouteEnv(cfg)
+    starts = env.episode_starts(1000, 1, "eval")
+    pursuit = BaselinePolicy("pursuit", cfg)
+
+    def greedy(path):
+        m = torch.jit.load(str(path))
+        return lambda raw, _: int(m(torch.from_numpy(np.asarray(raw, np.float32)[None]))[0].argmax())
+
+    plain, shielded, shipped = greedy(plain_pt), greedy(shielded_pt), greedy(F16 / "policy.pt")
+    for j in (521, 927):
+        assert fly(env, pursuit.act, starts[j]) == "left_area"
+        assert fly(env, plain, starts[j]) == "left_area"
+        assert fly(env, shielded, starts[j]) == "success"
+        assert fly(env, shipped, starts[j]) == "success"
+
+
+def test_ensemble_refuses_the_shield_without_roll_dynamics(tmp_path):
+    default = ROOT / "models" / "default" / "policy.pt"
+    twin = tmp_path / "twin.pt"
+    shutil.copy(default, twin)
+    shutil.copy(default.with_suffix(".json"), twin.with_suffix(".json"))
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), str(default), str(twin),
+                        "--rolling-shield", "--out", str(tmp_path / "e.pt")], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--rolling-shield" in r.stderr and "scenario.roll" in r.stderr
+    assert not (tmp_path / "e.pt").exists()
