@@ -169,15 +169,16 @@ def write_pair(pt, save_module, side):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("members", nargs="+", type=pathlib.Path, help="exported policy.pt files")
+    ap.add_argument("members", nargs="+", type=pathlib.Path,
+                    help="exported policy.pt files (one, with --rolling-shield)")
     ap.add_argument("--out", type=pathlib.Path, required=True, help="ensemble policy.pt")
     ap.add_argument("--rolling-shield", action="store_true",
                     help="put the ensemble behind the rolling wall shield (a task with roll dynamics: "
                          "only maneuvers after which a hard turn, rolled into, still circles inside "
                          "the walls; uavroute.rolling_shield, docs/jsbsim.md)")
     a = ap.parse_args()
-    if len(a.members) < 2:
-        fail("an ensemble needs at least two members")
+    if len(a.members) < 2 and not a.rolling_shield:
+        fail("an ensemble needs at least two members (one is enough with --rolling-shield: that policy behind the shield)")
     for p in a.members:
         if not p.is_file():
             fail(f"'{p}' does not exist")

@@ -96,11 +96,10 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle(core, shield):
     assert some.any() and (~some).any(), "rows with and without an allowed maneuver"
     free = -np.arange(5, dtype=np.float32)
     for qi, mi, ok in zip(q, m, some):
-        if ok:
-            assert np.array_equal(qi == rolling_shield.SHIELDED_Q, mi < 0)
-            assert np.array_equal(qi[mi >= 0], free[mi >= 0])
-        else:
-            assert np.array_equal(qi, free), "nothing forbidden where nothing is allowed"
+        # A margin >= 0, or where there is none the best margin (the most room).
+        allowed = mi >= 0 if ok else mi == mi.max()
+        assert np.array_equal(qi == rolling_shield.SHIELDED_Q, ~allowed)
+        assert np.array_equal(qi[allowed], free[allowed])
 
 
 def test_a_policy_without_the_roll_fields_is_refused(core):
@@ -113,8 +112,8 @@ def test_a_task_without_roll_dynamics_has_no_lookahead():
         _native.TaskCore().rolling_lookahead()
 
 
-def ensemble(out, *flags):
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), *map(str, MEMBERS),
+def ensemble(out, *flags, members=MEMBERS):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), *map(str, members),
                         *flags, "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     return out
@@ -172,3 +171,14 @@ def test_ensemble_refuses_the_shield_without_roll_dynamics(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--rolling-shield" in r.stderr and "scenario.roll" in r.stderr
     assert not (tmp_path / "e.pt").exists()
+
+
+def test_one_policy_behind_the_shield_keeps_its_q_where_allowed(core, tmp_path):
+    one = ensemble(tmp_path / "one.pt", "--rolling-shield", members=MEMBERS[:1])
+    rows = torch.from_numpy(states(core, 200, seed=3))
+    with torch.no_grad():
+        q = torch.jit.load(str(one))(rows)
+        plain = torch.jit.load(str(MEMBERS[0]))(rows)
+    kept = q != rolling_shield.SHIELDED_Q
+    assert (~kept).any() and kept.any()
+    assert torch.equal(q[kept], plain[kept])

@@ -410,9 +410,10 @@ impl TaskCore {
     }
 
     /// What the rolling wall lookahead assumes, for a graph that restates it: a dict
-    /// of `tau`, `max_rate`, `delay` (the centre of the configured roll ranges, s and
-    /// rad/s), `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s), `banks` (each
-    /// maneuver's, rad) and `hard` (the hardest bank of each side, rad).
+    /// of `tau`, `max_rate`, `delay` (the aircraft it flies: the slowest of the
+    /// configured roll ranges, s and rad/s), `aim_tau`, `lead_tau` (the lags that read
+    /// the command in flight, s), `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s),
+    /// `banks` (each maneuver's, rad) and `hard` (the hardest bank of each side, rad).
     fn rolling_lookahead<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let w = self.rolling_lookahead_of()?;
         let m = w.model();
@@ -420,6 +421,9 @@ impl TaskCore {
         d.set_item("tau", m.tau)?;
         d.set_item("max_rate", m.max_rate)?;
         d.set_item("delay", m.delay)?;
+        let (aim_tau, lead_tau) = w.lags();
+        d.set_item("aim_tau", aim_tau)?;
+        d.set_item("lead_tau", lead_tau)?;
         d.set_item("slowest_limit", w.slowest_limit())?;
         d.set_item("roll_in_s", rolling_walls::ROLL_IN_S)?;
         d.set_item("sample_s", rolling_walls::SAMPLE_S)?;

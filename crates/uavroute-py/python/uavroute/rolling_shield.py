@@ -4,14 +4,16 @@ A policy trained with roll dynamics flies on an aircraft whose first turn begins
 after the command delay and the roll-in, so near a wall the turn it chooses can bulge
 out of the area. The shield lets the policy choose only among the maneuvers after
 which a hard turn's circle, rolled into, still fits inside the walls, when any does
-(the route shield's rule, docs/missions.md, for an aircraft that rolls). The lookahead
+(the route shield's rule, docs/missions.md, for an aircraft that rolls); where none
+does, only the one that keeps the most room. The lookahead
 is the Rust ``sim::rolling_walls`` (``TaskCore.rolling_wall_margins``); this module
 restates it as tensor ops so that the policy file carries it: every consumer of the
 TorchScript policy (``uavroute eval``, the Python envs, the JSBSim check) flies the
 shielded policy. ``scripts/tests/test_rolling_shield.py`` checks it against the Rust
 lookahead.
 
-The flight is integrated on a time grid (every ``sample_s``, the trapezoid rule on
+The lookahead flies the slowest aircraft the config's roll ranges allow, so its margins
+hold for any aircraft drawn. The flight is integrated on a time grid (every ``sample_s``, the trapezoid rule on
 halves of it) with the roll model's closed-form bank, vectorised over the batch, the
 commands the roll may be heading for, the maneuvers and both sides: a few dozen
 tensor operations per decision whatever the grid.
@@ -66,6 +68,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             self.rate = float(c["max_rate"])
             self.delay = float(c["delay"])
             self.slowest = float(c["slowest_limit"])
+            self.aim_tau = float(c["aim_tau"])
+            self.lead_tau = float(c["lead_tau"])
             self.roll_in = float(c["roll_in_s"])
             self.sample = float(c["sample_s"])
             self.half = float(c["half"])
@@ -133,17 +137,18 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             # The commands the roll may be heading for (TaskCore.commands_in_flight).
             p1 = p.reshape([b, 1])
             phi1 = r[:, self.cols[3]].reshape([b, 1])
-            ahead = (self.banks.reshape([1, a]) - phi1) * torch.sign(p1) >= self.tau * p1.abs() - 1e-9
+            ahead = (self.banks.reshape([1, a]) - phi1) * torch.sign(p1) >= self.lead_tau * p1.abs() - 1e-9
             limited = (p1.abs() >= self.slowest) & ahead
-            aim = phi1 + self.tau * p1
+            aim = phi1 + self.aim_tau * p1
             nearest = torch.nn.functional.one_hot((self.banks.reshape([1, a]) - aim).abs().argmin(1), a).to(torch.bool)
             cand = torch.where(limited.any(1, keepdim=True), limited, nearest)
             inf = torch.full_like(m, float("inf"))
             return torch.where(cand.reshape([b, a, 1]), m, inf).amin(1)
 
     class Shielded(torch.nn.Module):
-        """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``
-        (none forbidden where no maneuver has a margin ≥ 0)."""
+        """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``:
+        those with a negative margin, or where every margin is negative all but the
+        best (``RollingWallLookahead::allowed_floor``)."""
 
         def __init__(self, inner):
             super().__init__()
@@ -153,8 +158,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             q = self.inner(raw)
-            allowed = self.shield(raw) >= 0.0
-            allowed = allowed | ~allowed.any(1, keepdim=True)
+            m = self.shield(raw)
+            allowed = m >= m.amax(1, keepdim=True).clamp(max=0.0)
             return torch.where(allowed, q, torch.full_like(q, self.forbidden))
 
     return torch.jit.script(Shielded(inner).eval()), torch.jit.script(RollingWallShield().eval())

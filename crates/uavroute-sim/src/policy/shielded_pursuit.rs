@@ -1,7 +1,7 @@
 //! The `shielded_pursuit` baseline (roll dynamics): pursuit behind the rolling wall
 //! shield (`sim::rolling_walls`). Of the maneuvers after which a hard turn, rolled
 //! into, still circles inside the walls it flies the one pursuit would (the step turn
-//! nearest to the bearing); where none does, pursuit's own choice. It is the strongest
+//! nearest to the bearing); where none does, the one that keeps the most room. It is the strongest
 //! rule-based policy this project has for an aircraft that rolls: what a learned policy
 //! behind the same shield must beat to show that it learned more than the shield.
 
@@ -56,10 +56,10 @@ impl ShieldedPursuitPolicy {
             bank: f64::from(o[self.bank_at]),
         };
         self.walls.margins(pose, command, &mut self.margins);
-        let any = self.margins.iter().any(|&m| m >= 0.0);
         let m = &self.margins;
+        let floor = self.walls.allowed_floor(m);
         self.pursuit
-            .action_among(bearing(psi_t, psi), |a| !any || m[a] >= 0.0)
+            .action_among(bearing(psi_t, psi), |a| m[a] >= floor)
     }
 }
 

@@ -13,12 +13,14 @@
 //!
 //! Such a circle can be flown for ever, and the next decision's hard-turn branch of the
 //! same side is the same flight, so from a state where some maneuver has a margin ≥ 0
-//! the maneuver taken leaves a state where one has (for the aircraft assumed: the
-//! centre of the configured roll ranges, [`crate::sim::scenario::Roll::centre`]).
+//! the maneuver taken leaves a state where one has, for the aircraft flown: the slowest
+//! the configured roll ranges allow ([`crate::sim::scenario::Roll::slowest`]: the
+//! longest delay and lag, the lowest rate limit), whose roll-in bulges furthest, so
+//! that the margins hold for any aircraft drawn (the JSBSim F-16 sits near the centre).
 //!
-//! The command in flight is not observed, only the bank and the roll rate: a lag that
-//! is not rate-limited has `φ_c = φ + τ·p`, so the lookahead takes the library's bank
-//! nearest to that, among those ahead of the roll ([`RollingWallLookahead::command_in_flight`]).
+//! A policy of raw rows observes the bank and the roll rate, not the command in flight:
+//! [`RollingWallLookahead::commands_in_flight`] says which it can be, and
+//! [`RollingWallLookahead::margins_observed`] takes the smallest margin over them.
 
 use crate::sim::roll::{BankedPose, RollModel};
 use crate::sim::task::Task;
@@ -46,8 +48,12 @@ pub struct RollingWallLookahead {
     banks: Vec<f64>,
     /// The hardest bank of each side the library has, rad.
     hard: Vec<f64>,
-    /// The aircraft assumed.
+    /// The aircraft flown: the slowest of the ranges.
     model: RollModel,
+    /// The lag at the centre of its range, which reads an unsaturated roll's command,
+    /// and the shortest, which bounds a rate-limited one's lead, s.
+    aim_tau: f64,
+    lead_tau: f64,
     /// The slowest roll-rate limit of the configured range, rad/s.
     slowest_limit: f64,
 }
@@ -72,14 +78,21 @@ impl RollingWallLookahead {
             step: roll.step,
             hard: [right, left].into_iter().filter(|&b| b != 0.0).collect(),
             banks,
-            model: roll.centre(),
+            model: roll.slowest(),
+            aim_tau: roll.centre().tau,
+            lead_tau: roll.tau[0],
             slowest_limit: roll.max_rate[0],
         })
     }
 
-    /// The aircraft the lookahead assumes.
+    /// The aircraft the lookahead flies.
     pub fn model(&self) -> RollModel {
         self.model
+    }
+
+    /// The lags that read the command in flight: (the centre's, the shortest), s.
+    pub fn lags(&self) -> (f64, f64) {
+        (self.aim_tau, self.lead_tau)
     }
 
     /// The slowest roll-rate limit of the configured range, rad/s.
@@ -98,13 +111,14 @@ impl RollingWallLookahead {
     }
 
     /// The library's banks the roll at `bank` (rad) and `rate` (rad/s) may be heading
-    /// for, into `out`: the one nearest to `bank + τ·rate` (the lag's command, and
-    /// `bank` itself at rest); while the rate may be limited (at least the slowest
-    /// configured limit) every one ahead of the roll by at least `τ·|rate|`, since a
-    /// limited roll's command can lie anywhere beyond what the lag says.
+    /// for, into `out`: the one nearest to `bank + τ·rate` (τ the centre of its range:
+    /// an unsaturated lag's command, and `bank` itself at rest); while the rate may be
+    /// limited (at least the slowest configured limit) every one ahead of the roll by
+    /// at least `τ_min·|rate|`, since a limited roll's command can lie anywhere beyond
+    /// what the lag says.
     pub fn commands_in_flight(&self, bank: f64, rate: f64, out: &mut Vec<f64>) {
         out.clear();
-        let lead = self.model.tau * rate.abs() - 1e-9;
+        let lead = self.lead_tau * rate.abs() - 1e-9;
         if rate.abs() >= self.slowest_limit {
             out.extend(
                 self.banks
@@ -113,7 +127,7 @@ impl RollingWallLookahead {
             );
         }
         if out.is_empty() {
-            let aim = bank + self.model.tau * rate;
+            let aim = bank + self.aim_tau * rate;
             let nearest = self
                 .banks
                 .iter()
@@ -121,6 +135,16 @@ impl RollingWallLookahead {
                 .min_by(|a, b| (a - aim).abs().total_cmp(&(b - aim).abs()));
             out.push(nearest.expect("a library has maneuvers"));
         }
+    }
+
+    /// The smallest margin the shield allows among `margins`: 0, or where every
+    /// maneuver's is negative the best of them (the maneuver that keeps the most room).
+    pub fn allowed_floor(&self, margins: &[f64]) -> f64 {
+        margins
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .min(0.0)
     }
 
     /// Clearance of the walls at `p`, m (< 0 outside the area).
@@ -218,29 +242,41 @@ mod tests {
         assert!(RollingWallLookahead::of(&Task::from_config(&Config::default())).is_none());
         let w = lookahead();
         let m = w.model();
-        assert!((m.tau - 0.125).abs() < 1e-12 && (m.delay - 0.27).abs() < 1e-12);
-        assert!((m.max_rate - 97.5f64.to_radians()).abs() < 1e-12);
+        assert!((m.tau - 0.16).abs() < 1e-12 && (m.delay - 0.34).abs() < 1e-12);
+        assert!((m.max_rate - 85f64.to_radians()).abs() < 1e-12);
+        assert_eq!(w.lags(), (0.125, 0.09));
     }
 
     /// The command in flight is among the candidates read from the bank and the roll
-    /// rate the roll model gives (at rest, in the lag and rate-limited), and it is the
-    /// only one unless the roll is rate-limited.
+    /// rate that any configured aircraft gives (at rest, in the lag and rate-limited;
+    /// the slowest, the centre and the fastest of the ranges), and it is the only one
+    /// unless the roll may be rate-limited.
     #[test]
     fn the_command_in_flight_is_read_from_bank_and_roll_rate() {
         let w = lookahead();
-        let m = w.model();
+        let roll = Task::from_config(&f16_config()).scenario.roll.unwrap();
+        let fastest = RollModel {
+            tau: roll.tau[0],
+            max_rate: roll.max_rate[1],
+            delay: roll.delay[0],
+        };
         let mut got = Vec::new();
-        for &cmd in &w.banks {
-            w.commands_in_flight(cmd, 0.0, &mut got);
-            assert_eq!(got, [cmd], "settled on {cmd}");
-            for &from in &w.banks {
-                for t in [0.05, 0.3, 0.6, 1.0] {
-                    let phi = m.bank_after(from, cmd, t);
-                    let rate = m.roll_rate(phi, cmd);
-                    w.commands_in_flight(phi, rate, &mut got);
-                    assert!(got.contains(&cmd), "{from} -> {cmd} after {t} s: {got:?}");
-                    if rate.abs() < w.slowest_limit {
-                        assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
+        for m in [roll.slowest(), roll.centre(), fastest] {
+            for &cmd in &w.banks {
+                w.commands_in_flight(cmd, 0.0, &mut got);
+                assert_eq!(got, [cmd], "settled on {cmd}");
+                for &from in &w.banks {
+                    for t in [0.05, 0.3, 0.6, 1.0] {
+                        let phi = m.bank_after(from, cmd, t);
+                        let rate = m.roll_rate(phi, cmd);
+                        w.commands_in_flight(phi, rate, &mut got);
+                        assert!(
+                            got.contains(&cmd),
+                            "{m:?}: {from} -> {cmd} after {t} s: {got:?}"
+                        );
+                        if rate.abs() < w.slowest_limit {
+                            assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
+                        }
                     }
                 }
             }
@@ -313,35 +349,41 @@ mod tests {
         }
     }
 
-    /// The shield's invariant, in the env itself (the assumed aircraft: a start made
-    /// by hand flies the centre of the ranges) with the command in flight known (the
-    /// previous decision's): from random starts near a wall where some maneuver has a
-    /// margin ≥ 0, a random such maneuver leaves a state where one has, and the UAV
-    /// never leaves the area, over 60 decisions.
+    /// The shield's invariant, in the env itself (flying the aircraft the lookahead
+    /// assumes) with the command in flight known (the previous decision's): from random
+    /// starts near a wall where some maneuver has a margin ≥ 0, a random maneuver the
+    /// shield allows leaves a state whose best margin is ≥ 0 but for the difference of
+    /// the two flights' samples (< 1 m), and the UAV never leaves the area, over 60
+    /// decisions.
     #[test]
     fn a_shielded_flight_never_leaves_the_area() {
         let mut cfg = f16_config();
+        // Every episode flies the slowest aircraft of configs/f16.yaml's ranges.
+        cfg.scenario.roll.tau_s = [0.16, 0.16];
+        cfg.scenario.roll.max_rate_deg_s = [85.0, 85.0];
+        cfg.scenario.roll.delay_s = [0.34, 0.34];
         cfg.env.d_min = 1.0; // a pass near the target does not end the flight
         let task = Task::from_config(&cfg);
         let w = RollingWallLookahead::of(&task).unwrap();
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
         let mut margins = vec![0.0; w.banks.len()];
+        // The maneuvers with a margin ≥ 0, and the best margin.
         let mut allowed = |b: &EnvBatch, command: f64| {
             let (bank, _) = b.attitude(0);
             let s = b.flight_state(0);
-            w.margins(
-                BankedPose {
-                    x: s.x,
-                    z: s.z,
-                    psi: s.psi,
-                    bank,
-                },
-                command,
-                &mut margins,
-            );
-            (0..margins.len())
-                .filter(|&a| margins[a] >= 0.0)
-                .collect::<Vec<_>>()
+            let pose = BankedPose {
+                x: s.x,
+                z: s.z,
+                psi: s.psi,
+                bank,
+            };
+            w.margins(pose, command, &mut margins);
+            let best = margins.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let floor = w.allowed_floor(&margins);
+            let ok: Vec<usize> = (0..margins.len())
+                .filter(|&a| margins[a] >= floor)
+                .collect();
+            (ok, best)
         };
         let (mut flights, mut decisions) = (0, 0);
         while flights < 100 {
@@ -355,16 +397,16 @@ mod tests {
             };
             let start = Start::at(x, z, rng.gen_range(0.0..std::f64::consts::TAU));
             let mut b = EnvBatch::with_starts(task.clone(), 1, vec![start]);
-            if allowed(&b, 0.0).is_empty() {
+            if allowed(&b, 0.0).1 < 0.0 {
                 continue;
             }
             flights += 1;
             let (mut out, mut command) = (StepOut::default(), 0.0);
             for k in 0..60 {
-                let ok = allowed(&b, command);
+                let (ok, best) = allowed(&b, command);
                 assert!(
-                    !ok.is_empty(),
-                    "flight {flights}, decision {k}: no maneuver allowed"
+                    best > -1.0,
+                    "flight {flights}, decision {k}: best margin {best} m"
                 );
                 let a = ok[rng.gen_range(0..ok.len())];
                 b.step(&[a], &mut out);

@@ -52,13 +52,24 @@ pub struct Roll {
 
 impl Roll {
     /// The aircraft at the centre of every configured range: what a start made by hand
-    /// flies, and what the rolling wall shield assumes (`sim::rolling_walls`).
+    /// flies.
     pub fn centre(&self) -> crate::sim::roll::RollModel {
         let mid = |[lo, hi]: [f64; 2]| 0.5 * (lo + hi);
         crate::sim::roll::RollModel {
             tau: mid(self.tau),
             max_rate: mid(self.max_rate),
             delay: mid(self.delay),
+        }
+    }
+
+    /// The slowest aircraft the ranges allow: the longest delay and lag and the lowest
+    /// rate limit, whose roll-in bulges furthest (what the rolling wall shield flies,
+    /// so that it holds for every aircraft drawn).
+    pub fn slowest(&self) -> crate::sim::roll::RollModel {
+        crate::sim::roll::RollModel {
+            tau: self.tau[1],
+            max_rate: self.max_rate[0],
+            delay: self.delay[1],
         }
     }
 }
