@@ -96,8 +96,8 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle(core, shield):
     assert some.any() and (~some).any(), "rows with and without an allowed maneuver"
     free = -np.arange(5, dtype=np.float32)
     for qi, mi, ok in zip(q, m, some):
-        # A margin >= 0, or where there is none the best margin (the most room).
-        allowed = mi >= 0 if ok else mi == mi.max()
+        # A margin >= 0, or every maneuver where none has one.
+        allowed = mi >= 0 if ok else np.ones_like(mi, bool)
         assert np.array_equal(qi == rolling_shield.SHIELDED_Q, ~allowed)
         assert np.array_equal(qi[allowed], free[allowed])
 

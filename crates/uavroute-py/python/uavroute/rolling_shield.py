@@ -4,8 +4,7 @@ A policy trained with roll dynamics flies on an aircraft whose first turn begins
 after the command delay and the roll-in, so near a wall the turn it chooses can bulge
 out of the area. The shield lets the policy choose only among the maneuvers after
 which a hard turn's circle, rolled into, still fits inside the walls, when any does
-(the route shield's rule, docs/missions.md, for an aircraft that rolls); where none
-does, only the one that keeps the most room. The lookahead
+(the route shield's rule, docs/missions.md, for an aircraft that rolls). The lookahead
 is the Rust ``sim::rolling_walls`` (``TaskCore.rolling_wall_margins``); this module
 restates it as tensor ops so that the policy file carries it: every consumer of the
 TorchScript policy (``uavroute eval``, the Python envs, the JSBSim check) flies the
@@ -147,8 +146,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
 
     class Shielded(torch.nn.Module):
         """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``:
-        those with a negative margin, or where every margin is negative all but the
-        best (``RollingWallLookahead::allowed_floor``)."""
+        those with a negative margin, none where every margin is negative (the slowest
+        aircraft of the ranges could not turn away there; the one flown may)."""
 
         def __init__(self, inner):
             super().__init__()
@@ -158,8 +157,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             q = self.inner(raw)
-            m = self.shield(raw)
-            allowed = m >= m.amax(1, keepdim=True).clamp(max=0.0)
+            allowed = self.shield(raw) >= 0.0
+            allowed = allowed | ~allowed.any(1, keepdim=True)
             return torch.where(allowed, q, torch.full_like(q, self.forbidden))
 
     return torch.jit.script(Shielded(inner).eval()), torch.jit.script(RollingWallShield().eval())

@@ -137,16 +137,6 @@ impl RollingWallLookahead {
         }
     }
 
-    /// The smallest margin the shield allows among `margins`: 0, or where every
-    /// maneuver's is negative the best of them (the maneuver that keeps the most room).
-    pub fn allowed_floor(&self, margins: &[f64]) -> f64 {
-        margins
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
-            .min(0.0)
-    }
-
     /// Clearance of the walls at `p`, m (< 0 outside the area).
     fn clearance(&self, p: &BankedPose) -> f64 {
         self.half - p.x.abs().max(p.z.abs())
@@ -351,10 +341,9 @@ mod tests {
 
     /// The shield's invariant, in the env itself (flying the aircraft the lookahead
     /// assumes) with the command in flight known (the previous decision's): from random
-    /// starts near a wall where some maneuver has a margin ≥ 0, a random maneuver the
-    /// shield allows leaves a state whose best margin is ≥ 0 but for the difference of
-    /// the two flights' samples (< 1 m), and the UAV never leaves the area, over 60
-    /// decisions.
+    /// starts near a wall where some maneuver has a margin ≥ 0, a random such maneuver
+    /// leaves a state whose best margin is ≥ 0 but for the difference of the two
+    /// flights' samples (< 1 m), and the UAV never leaves the area, over 60 decisions.
     #[test]
     fn a_shielded_flight_never_leaves_the_area() {
         let mut cfg = f16_config();
@@ -378,10 +367,11 @@ mod tests {
                 bank,
             };
             w.margins(pose, command, &mut margins);
+            // Where none is (the two flights' samples differ by < 1 m), the one with
+            // the most room: what this test's policy flies.
             let best = margins.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let floor = w.allowed_floor(&margins);
             let ok: Vec<usize> = (0..margins.len())
-                .filter(|&a| margins[a] >= floor)
+                .filter(|&a| margins[a] >= best.min(0.0))
                 .collect();
             (ok, best)
         };
