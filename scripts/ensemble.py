@@ -16,6 +16,11 @@ member's, with the probe's Q-values recomputed from the ensemble (each member is
 checked against its own sidecar's probe) and an `ensemble` entry listing the members
 (file relative to the ensemble's folder, config hash). Both files are written to
 temporaries and then renamed, so a failure leaves any previous pair as it was.
+
+`--rolling-shield` (a task with roll dynamics) puts the ensemble, or a single policy,
+behind the rolling wall shield (`uavroute.rolling_shield`): the module also outputs
+-1e9 for every maneuver after which a hard turn, rolled into, leaves the area, and the
+sidecar gains a `shield` entry with the constants the graph uses.
 """
 import argparse
 import json
@@ -178,7 +183,8 @@ def main():
                          "the walls; uavroute.rolling_shield, docs/jsbsim.md)")
     a = ap.parse_args()
     if len(a.members) < 2 and not a.rolling_shield:
-        fail("an ensemble needs at least two members (one is enough with --rolling-shield: that policy behind the shield)")
+        fail("an ensemble needs at least two members "
+             "(one is enough with --rolling-shield: that policy behind the shield)")
     for p in a.members:
         if not p.is_file():
             fail(f"'{p}' does not exist")

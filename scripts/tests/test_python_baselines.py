@@ -19,6 +19,9 @@ CONFIGS = {
                                      "dubins_route_search"]),
     "zones": ("configs/zones.yaml", ["pursuit", "random", "zone_pursuit", "tangent_graph"]),
 }
+# The roll model fitted to the JSBSim F-16, for every episode.
+ONE_AIRCRAFT = {"scenario__roll__tau_s": [0.12, 0.12], "scenario__roll__max_rate_deg_s": [97.0, 97.0],
+                "scenario__roll__delay_s": [0.27, 0.27]}
 # Timing and the pairing with the evaluated policy are the binary's alone.
 NOT_COMPARED = {"latency", "paired"}
 
@@ -104,11 +107,14 @@ def test_reference_times_are_the_evaluation_references(case):
 def test_the_policy_step_by_step_flies_the_evaluated_episodes(name, config):
     """A BaselinePolicy on a vector env's raw observations, one env per evaluation
     episode (eval.num_envs = 1000 envs, as the rollout runs them), gives the episodes
-    of `uavroute.evaluate`: the same outcomes and decisions, episode by episode."""
+    of `uavroute.evaluate`: the same outcomes and decisions, episode by episode. (With
+    roll dynamics the evaluation draws each episode's aircraft and a start made by hand
+    flies the centre of the ranges, so the ranges are made one point.)"""
     config = None if config is None else ROOT / config
-    want = uavroute.evaluate(name, config, episodes=N, reference=False)
+    over = ONE_AIRCRAFT if name == "shielded_pursuit" else {}
+    want = uavroute.evaluate(name, config, episodes=N, reference=False, **over)
     assert want["reference_times"] is None and want["reference"] is None
-    venv = uavroute.make_vec_env(N, config)
+    venv = uavroute.make_vec_env(N, config, **over)
     policy = uavroute.BaselinePolicy(name, venv)
     assert policy.name == name
     _, info = venv.reset(options={"starts": venv.episode_starts(N)})

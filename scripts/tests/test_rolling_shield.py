@@ -30,8 +30,8 @@ def core():
 
 @pytest.fixture(scope="module")
 def shield(core):
-    """The shield of models/f16's task around a critic that prefers the hard right
-    turn (Q = -action), and the shield module alone."""
+    """The shield of models/f16's task around a critic that prefers the maneuvers in
+    library order (Q = -action: level first), and the shield module alone."""
 
     class Prefers(torch.nn.Module):
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
@@ -82,6 +82,10 @@ def test_the_graphs_margins_are_the_rust_lookaheads(core, shield):
     with torch.no_grad():
         got = shield[1](torch.from_numpy(rows)).numpy()
     assert (want < 0).any() and (want > 0).any(), "the states straddle the walls"
+    c = rolling_shield.constants(core)
+    rates = np.abs(rows[:, FIELDS.index("roll_rate_rad_s")].astype(np.float64))
+    assert (rates >= c["slowest_limit"] * (1 - rolling_shield.READ_TOLERANCE)).any(), \
+        "some rows roll at the rate limit (several commands may be in flight)"
     # The graph integrates on a 0.1 s grid (the trapezoid rule), the Rust flight
     # with the roll model's substeps: within 2 m of each other.
     assert np.abs(got - want).max() < 2.0
@@ -103,7 +107,7 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle(core, shield):
 
 
 def test_a_policy_without_the_roll_fields_is_refused(core):
-    with pytest.raises(ValueError, match="bank_rad, roll_rate_rad_s"):
+    with pytest.raises(ValueError, match="has no bank_rad, roll_rate_rad_s"):
         rolling_shield.build(torch, None, rolling_shield.constants(core), FIELDS[:5])
 
 

@@ -23,7 +23,7 @@ pub struct EvalArgs {
     pub cfg: ConfigArgs,
     /// A checkpoint (checkpoint.pt, best.pt), an exported policy (with its .json
     /// sidecar), or a baseline: `pursuit`, `random`, `wind_pursuit` (tasks with wind),
-    /// `dubins` (tasks with an approach heading), `shielded_pursuit` (observed roll
+    /// `dubins` (tasks with an approach heading), `shielded_pursuit` (roll
     /// dynamics: pursuit behind the rolling wall shield); on a route `waypoint_pursuit`,
     /// `dubins_route`, `dubins_route_disk`, `dubins_route_search` (with the `area`
     /// encoding); with no-fly zones `zone_pursuit`, `tangent_graph`.

@@ -41,7 +41,7 @@ def _dir(d: str | os.PathLike[str] | None) -> str | None:
 
 def baselines(config: Any = None, **overrides: Any) -> list[str]:
     """The baselines that apply to the config's task, in report order: ``pursuit`` and
-    ``random`` always, ``shielded_pursuit`` with observed roll dynamics, ``wind_pursuit``
+    ``random`` always, ``shielded_pursuit`` with roll dynamics, ``wind_pursuit``
     with wind, ``dubins`` with the approach heading (what ``uavroute eval --baselines``
     adds). ``config`` and ``overrides`` as in :func:`uavroute.make_env`; an env of this
     module stands for its config."""
@@ -179,9 +179,11 @@ class BaselinePolicy:
         ``(len(raw_fields),)`` (a single env's) gives an int.
 
         ``steps``: decisions taken so far in each env's episode (``env.episode_steps()``);
-        a 0 begins a new episode, as :meth:`begin_episode` does. Only the planning
-        baseline (``dubins``) reads it. Without it the policy counts its own calls since
-        each env's :meth:`begin_episode`, so call that when an env starts an episode.
+        a 0 begins a new episode, as :meth:`begin_episode` does. The baselines with
+        per-episode state read it (``dubins``, the route planners, and
+        ``shielded_pursuit``, which keeps its command in flight). Without it the policy
+        counts its own calls since each env's :meth:`begin_episode`, so call that when
+        an env starts an episode.
         Rows are envs: env i must stay row i (``random`` draws one action per row, in
         row order, from one stream)."""
         raw = np.asarray(raw_obs)

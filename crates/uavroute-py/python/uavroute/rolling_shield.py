@@ -11,17 +11,19 @@ TorchScript policy (``uavroute eval``, the Python envs, the JSBSim check) flies 
 shielded policy. ``scripts/tests/test_rolling_shield.py`` checks it against the Rust
 lookahead.
 
-The lookahead flies the slowest aircraft the config's roll ranges allow, so its margins
-hold for any aircraft drawn. The flight is integrated on a time grid (every ``sample_s``, the trapezoid rule on
-halves of it) with the roll model's closed-form bank, vectorised over the batch, the
-commands the roll may be heading for, the maneuvers and both sides: a few dozen
-tensor operations per decision whatever the grid.
+The lookahead flies the slowest aircraft the config's roll ranges allow: exact for it,
+pessimistic for a faster one but not a bound (docs/jsbsim.md). The flight is integrated
+on a time grid (the trapezoid rule every ``sample_s``) with the roll model's closed-form
+bank, vectorised over the batch, the commands the roll may be heading for, the
+maneuvers and both sides: a few dozen tensor operations per decision whatever the grid,
+within 2 m of the Rust flight.
 
->>> import torch, uavroute
+>>> import json, torch
 >>> from uavroute import _native
 >>> from uavroute.rolling_shield import shielded
->>> core = _native.TaskCore("configs/f16.yaml")
->>> policy = shielded(torch, torch.jit.load("models/f16/members/seed1.pt"), core, raw_fields)
+>>> side = json.load(open("models/f16/members/seed1.json"))
+>>> core = _native.TaskCore(None, side["config"])
+>>> policy = shielded(torch, torch.jit.load("models/f16/members/seed1.pt"), core, side["raw_fields"])
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ FIELDS = ("psi_rad", "dx_north_m", "dz_east_m", "bank_rad", "roll_rate_rad_s")
 SUBSTEPS = 1
 """Trapezoid steps per wall sample."""
 
+READ_TOLERANCE = 1e-6
+"""The Rust ``READ_TOLERANCE``: float32 raw fields read a rate at the limit a little below it."""
+
 
 def constants(core: Any) -> dict[str, Any]:
     """Everything the graph needs from the task (``TaskCore``): the lookahead's
@@ -47,21 +52,21 @@ def constants(core: Any) -> dict[str, Any]:
 
 
 def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> Any:
-    """The TorchScript module: ``inner``'s Q-values of ``[B, R]`` raw rows, with every
-    maneuver the shield forbids at :data:`SHIELDED_Q`. ``c`` is :func:`constants`."""
+    """Two TorchScript modules: ``inner``'s Q-values of ``[B, R]`` raw rows with every
+    maneuver the shield forbids at :data:`SHIELDED_Q`, and the shield alone (each
+    maneuver's margin, m). ``c`` is :func:`constants`."""
     missing = [f for f in FIELDS if f not in raw_fields]
     if missing:
         raise ValueError(f"the rolling wall shield reads the raw fields {', '.join(FIELDS)}; "
-                         f"this policy has no {', '.join(missing)} (train it with scenario.roll.observed: true)")
-    f64 = torch.float64
-
+                         f"this policy has no {', '.join(missing)} "
+                         "(its task needs roll dynamics: scenario.roll.enabled: true)")
     class RollingWallShield(torch.nn.Module):
         """Each maneuver's margin (m) for ``[B, R]`` raw rows, ``[B, A]``."""
 
         def __init__(self):
             super().__init__()
-            self.register_buffer("banks", torch.tensor(c["banks"], dtype=f64))
-            self.register_buffer("hard", torch.tensor(c["hard"], dtype=f64))
+            self.register_buffer("banks", torch.tensor(c["banks"], dtype=torch.float64))
+            self.register_buffer("hard", torch.tensor(c["hard"], dtype=torch.float64))
             self.cols = [raw_fields.index(f) for f in FIELDS]
             self.tau = float(c["tau"])
             self.rate = float(c["max_rate"])
@@ -76,6 +81,7 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             self.g = float(c["g"])
             self.dt = float(c["dt"])
             self.substeps = SUBSTEPS
+            self.tolerance = READ_TOLERANCE
 
         def bank_after(self, phi0: torch.Tensor, cmd: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
             """The roll model's closed form (``RollModel::bank_after``)."""
@@ -136,10 +142,13 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             # The commands the roll may be heading for (TaskCore.commands_in_flight).
             p1 = p.reshape([b, 1])
             phi1 = r[:, self.cols[3]].reshape([b, 1])
-            ahead = (self.banks.reshape([1, a]) - phi1) * torch.sign(p1) >= self.lead_tau * p1.abs() - 1e-9
-            limited = (p1.abs() >= self.slowest) & ahead
+            tol = self.tolerance
+            lead = self.lead_tau * p1.abs() * (1.0 - tol) - tol
+            ahead = (self.banks.reshape([1, a]) - phi1) * torch.sign(p1) >= lead
+            limited = (p1.abs() >= self.slowest * (1.0 - tol)) & ahead
             aim = phi1 + self.aim_tau * p1
-            nearest = torch.nn.functional.one_hot((self.banks.reshape([1, a]) - aim).abs().argmin(1), a).to(torch.bool)
+            off = (self.banks.reshape([1, a]) - aim).abs()
+            nearest = torch.nn.functional.one_hot(off.argmin(1), a).to(torch.bool)
             cand = torch.where(limited.any(1, keepdim=True), limited, nearest)
             inf = torch.full_like(m, float("inf"))
             return torch.where(cand.reshape([b, a, 1]), m, inf).amin(1)

@@ -50,12 +50,12 @@ pub const BASELINES: [&str; 11] = [
     "tangent_graph",
 ];
 
-/// The baselines that apply to `task` (SPEC §9, §10, §13): pursuit (named
+/// The baselines that apply to `task` (SPEC §9, §10, §12, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
-/// wind, pursuit behind the rolling wall shield with observed roll dynamics, the Dubins follower with the approach heading on a single target, the route
+/// wind, pursuit behind the rolling wall shield with roll dynamics on a single target,
+/// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
-/// without zones),
-/// the zone baselines with zones.
+/// without zones), the zone baselines with zones.
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
     let route = sc.route.is_some();

@@ -26,15 +26,13 @@ pub struct ShieldedPursuitPolicy {
 }
 
 impl ShieldedPursuitPolicy {
-    /// The baseline of `task`: roll dynamics with the bank observed, a single target
-    /// and a level library.
+    /// The baseline of `task`: roll dynamics (whose raw fields carry the bank and the
+    /// roll rate), a single target and a level library.
     pub fn new(task: &Task) -> Result<ShieldedPursuitPolicy, ConfigError> {
-        let observed = task.scenario.roll.is_some_and(|r| r.observed);
-        let walls =
-            RollingWallLookahead::of(task).filter(|_| observed && task.scenario.route.is_none());
-        let walls = walls.ok_or_else(|| {
+        let single = task.scenario.route.is_none();
+        let walls = RollingWallLookahead::of(task).filter(|_| single).ok_or_else(|| {
             ConfigError(
-                "shielded_pursuit needs roll dynamics with the bank observed (scenario.roll.enabled: true, scenario.roll.observed: true), a single target and level maneuvers (e.g. --config configs/f16.yaml)".into(),
+                "shielded_pursuit needs roll dynamics (scenario.roll.enabled: true), a single target and level maneuvers (e.g. --config configs/f16.yaml)".into(),
             )
         })?;
         Ok(ShieldedPursuitPolicy {
@@ -95,7 +93,6 @@ mod tests {
     fn f16() -> Task {
         let mut c = Config::default();
         c.scenario.roll.enabled = true;
-        c.scenario.roll.observed = true;
         c.scenario.roll.tau_s = [0.09, 0.16];
         c.scenario.roll.max_rate_deg_s = [85.0, 110.0];
         c.scenario.roll.delay_s = [0.20, 0.34];
@@ -104,15 +101,15 @@ mod tests {
     }
 
     #[test]
-    fn it_needs_observed_roll_dynamics() {
-        assert!(ShieldedPursuitPolicy::new(&Task::from_config(&Config::default())).is_err());
+    fn it_needs_roll_dynamics() {
+        let e = ShieldedPursuitPolicy::new(&Task::from_config(&Config::default()))
+            .err()
+            .unwrap();
+        assert!(e.0.contains("scenario.roll.enabled"), "{e}");
         let mut c = Config::default();
         c.scenario.roll.enabled = true;
         c.scenario.roll.observed = false;
-        let e = ShieldedPursuitPolicy::new(&Task::from_config(&c))
-            .err()
-            .unwrap();
-        assert!(e.0.contains("scenario.roll.observed"), "{e}");
+        assert!(ShieldedPursuitPolicy::new(&Task::from_config(&c)).is_ok());
         assert!(ShieldedPursuitPolicy::new(&f16()).is_ok());
     }
 

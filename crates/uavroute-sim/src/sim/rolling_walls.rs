@@ -15,8 +15,10 @@
 //! same side is the same flight, so from a state where some maneuver has a margin ≥ 0
 //! the maneuver taken leaves a state where one has, for the aircraft flown: the slowest
 //! the configured roll ranges allow ([`crate::sim::scenario::Roll::slowest`]: the
-//! longest delay and lag, the lowest rate limit), whose roll-in bulges furthest, so
-//! that the margins hold for any aircraft drawn (the JSBSim F-16 sits near the centre).
+//! longest delay and lag, the lowest rate limit), whose roll-in bulges furthest. For it
+//! the invariant is exact; for a faster aircraft (the JSBSim F-16 sits near the centre)
+//! the margins are pessimistic but not a bound: one that rolls faster into a turn
+//! towards a wall can end where the slow one would not.
 //!
 //! A policy of raw rows observes the bank and the roll rate, not the command in flight:
 //! [`RollingWallLookahead::commands_in_flight`] says which it can be, and
@@ -29,6 +31,10 @@ use crate::sim::task::Task;
 /// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
 /// ≈ 1.8 s (docs/jsbsim.md); 2.5 s leaves the slowest configured aircraft < 0.001 rad.
 pub const ROLL_IN_S: f64 = 2.5;
+
+/// Relative (and, for banks, absolute in rad) tolerance of the command's reading from
+/// float32 raw fields.
+pub const READ_TOLERANCE: f64 = 1e-6;
 
 /// Spacing of the path points checked against the walls, s (10 m at 200 m/s: a turn's
 /// path bulges < 0.1 m between them).
@@ -118,8 +124,10 @@ impl RollingWallLookahead {
     /// what the lag says.
     pub fn commands_in_flight(&self, bank: f64, rate: f64, out: &mut Vec<f64>) {
         out.clear();
-        let lead = self.lead_tau * rate.abs() - 1e-9;
-        if rate.abs() >= self.slowest_limit {
+        // Raw rows are float32: a rate at the limit may read a little below it, a bank
+        // a little off (relative 6e-8); the tolerances keep both on the right side.
+        let lead = self.lead_tau * rate.abs() * (1.0 - READ_TOLERANCE) - READ_TOLERANCE;
+        if rate.abs() >= self.slowest_limit * (1.0 - READ_TOLERANCE) {
             out.extend(
                 self.banks
                     .iter()
@@ -213,7 +221,7 @@ mod tests {
     use crate::sim::task::{Outcome, Start};
     use rand::{Rng, SeedableRng};
 
-    /// configs/f16.yaml's roll ranges (the lookahead assumes their centre).
+    /// configs/f16.yaml's roll ranges (the lookahead flies their slowest aircraft).
     fn f16_config() -> Config {
         let mut c = Config::default();
         c.scenario.roll.enabled = true;
@@ -238,34 +246,44 @@ mod tests {
     }
 
     /// The command in flight is among the candidates read from the bank and the roll
-    /// rate that any configured aircraft gives (at rest, in the lag and rate-limited;
-    /// the slowest, the centre and the fastest of the ranges), and it is the only one
-    /// unless the roll may be rate-limited.
+    /// rate, as float32 raw fields carry them, that any configured aircraft gives (at
+    /// rest, in the lag and rate-limited; the slowest, the centre and the fastest of
+    /// configs/f16.yaml's ranges, and an aircraft whose ranges are one point, so that
+    /// it rolls at exactly the slowest limit), and it is the only one unless the roll
+    /// may be rate-limited.
     #[test]
     fn the_command_in_flight_is_read_from_bank_and_roll_rate() {
-        let w = lookahead();
-        let roll = Task::from_config(&f16_config()).scenario.roll.unwrap();
-        let fastest = RollModel {
-            tau: roll.tau[0],
-            max_rate: roll.max_rate[1],
-            delay: roll.delay[0],
-        };
+        let mut point = f16_config();
+        point.scenario.roll.tau_s = [0.12, 0.12];
+        point.scenario.roll.max_rate_deg_s = [97.0, 97.0];
+        point.scenario.roll.delay_s = [0.27, 0.27];
         let mut got = Vec::new();
-        for m in [roll.slowest(), roll.centre(), fastest] {
-            for &cmd in &w.banks {
-                w.commands_in_flight(cmd, 0.0, &mut got);
-                assert_eq!(got, [cmd], "settled on {cmd}");
-                for &from in &w.banks {
-                    for t in [0.05, 0.3, 0.6, 1.0] {
-                        let phi = m.bank_after(from, cmd, t);
-                        let rate = m.roll_rate(phi, cmd);
-                        w.commands_in_flight(phi, rate, &mut got);
-                        assert!(
-                            got.contains(&cmd),
-                            "{m:?}: {from} -> {cmd} after {t} s: {got:?}"
-                        );
-                        if rate.abs() < w.slowest_limit {
-                            assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
+        for cfg in [f16_config(), point] {
+            let task = Task::from_config(&cfg);
+            let w = RollingWallLookahead::of(&task).unwrap();
+            let roll = task.scenario.roll.unwrap();
+            let fastest = RollModel {
+                tau: roll.tau[0],
+                max_rate: roll.max_rate[1],
+                delay: roll.delay[0],
+            };
+            let f32_read = |v: f64| f64::from(v as f32);
+            for m in [roll.slowest(), roll.centre(), fastest] {
+                for &cmd in &w.banks {
+                    w.commands_in_flight(f32_read(cmd), 0.0, &mut got);
+                    assert_eq!(got, [cmd], "settled on {cmd}");
+                    for &from in &w.banks {
+                        for t in [0.05, 0.3, 0.6, 1.0] {
+                            let phi = m.bank_after(from, cmd, t);
+                            let rate = m.roll_rate(phi, cmd);
+                            w.commands_in_flight(f32_read(phi), f32_read(rate), &mut got);
+                            assert!(
+                                got.contains(&cmd),
+                                "{m:?}: {from} -> {cmd} after {t} s: {got:?}"
+                            );
+                            if rate.abs() < w.slowest_limit * (1.0 - 1e-5) {
+                                assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
+                            }
                         }
                     }
                 }
@@ -304,9 +322,8 @@ mod tests {
         assert!(out[right] < out[left], "{out:?}");
     }
 
-    /// The instant bank's circle fits 1500 m from a wall while the roll-in's may not:
-    /// the margin of a hard turn with the roll-in is smaller than the instant one by
-    /// about the bulge.
+    /// 6 km from a wall, heading at it, every maneuver's margin with the roll-in is
+    /// smaller than the instant bank's by about the roll-in's bulge (50–500 m).
     #[test]
     fn the_roll_in_costs_margin_over_the_instant_bank() {
         let t = Task::from_config(&f16_config());
@@ -340,7 +357,9 @@ mod tests {
     }
 
     /// The shield's invariant, in the env itself (flying the aircraft the lookahead
-    /// assumes) with the command in flight known (the previous decision's): from random
+    /// assumes) with the command in flight known (the previous decision's, as
+    /// `shielded_pursuit` knows it; what a policy of raw rows reads is
+    /// `the_command_in_flight_is_read_from_bank_and_roll_rate`): from random
     /// starts near a wall where some maneuver has a margin ≥ 0, a random such maneuver
     /// leaves a state whose best margin is ≥ 0 but for the difference of the two
     /// flights' samples (< 1 m), and the UAV never leaves the area, over 60 decisions.

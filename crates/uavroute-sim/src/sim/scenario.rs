@@ -63,8 +63,7 @@ impl Roll {
     }
 
     /// The slowest aircraft the ranges allow: the longest delay and lag and the lowest
-    /// rate limit, whose roll-in bulges furthest (what the rolling wall shield flies,
-    /// so that it holds for every aircraft drawn).
+    /// rate limit, whose roll-in bulges furthest (what the rolling wall shield flies).
     pub fn slowest(&self) -> crate::sim::roll::RollModel {
         crate::sim::roll::RollModel {
             tau: self.tau[1],
