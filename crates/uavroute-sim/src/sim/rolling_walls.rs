@@ -24,8 +24,10 @@
 //! [`RollingWallLookahead::commands_in_flight`] says which it can be, and
 //! [`RollingWallLookahead::margins_observed`] takes the smallest margin over them.
 
+use crate::sim::dubins::Pose;
 use crate::sim::roll::{BankedPose, RollModel};
 use crate::sim::task::Task;
+use crate::sim::walls::circle_clearance;
 
 /// How long the lookahead lets a hard turn roll in before it takes the bank as settled
 /// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
@@ -170,11 +172,13 @@ impl RollingWallLookahead {
         let mut worst = self.fly_checked(&mut pose, cmd, self.model.delay);
         worst = worst.min(self.fly_checked(&mut pose, hard, ROLL_IN_S));
         let r = self.v0 * self.v0 / (self.g * hard.abs().tan());
-        // Turn centre: r along the right normal (sin ψ, cos ψ) for a right turn.
-        let (s, c) = pose.psi.sin_cos();
-        let k = hard.signum();
-        let (cx, cz) = (pose.x + k * r * s, pose.z + k * r * c);
-        worst.min(self.half - r - cx.abs().max(cz.abs()))
+        let end = Pose {
+            x: pose.x,
+            z: pose.z,
+            psi: pose.psi,
+        };
+        // A bank > 0 turns right (side −1).
+        worst.min(circle_clearance(self.half, end, -hard.signum(), r))
     }
 
     /// Each maneuver's margin, into `out`, for a UAV at `pose` (its bank included)

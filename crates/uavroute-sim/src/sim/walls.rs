@@ -13,6 +13,15 @@ use crate::sim::dubins::Pose;
 use crate::sim::flight::arc_displacement;
 use crate::sim::maneuvers::ManeuverLibrary;
 
+/// How far inside the walls |x|, |z| ≤ `half` the circle of radius `r` flown from `p`
+/// stays, m: a left turn for `side` = +1, a right one for −1.
+pub fn circle_clearance(half: f64, p: Pose, side: f64, r: f64) -> f64 {
+    let (s, c) = p.psi.sin_cos();
+    // Turn centre: side·r along the left normal (−sin ψ, −cos ψ).
+    let (cx, cz) = (p.x - side * r * s, p.z - side * r * c);
+    half - r - cx.abs().max(cz.abs())
+}
+
 /// The largest library the lookahead holds (it is `Copy`, as the observer is).
 pub const MAX_MANEUVERS: usize = 16;
 
@@ -105,14 +114,9 @@ impl WallLookahead {
     /// the area's frame, its centre at the origin) stays, m: ≥ 0 when the UAV can
     /// circle there.
     pub fn margin(&self, p: Pose) -> f64 {
-        let (s, c) = p.psi.sin_cos();
         self.circles()
             .iter()
-            .map(|&(k, r)| {
-                // Turn centre: k·r along the left normal (−sin ψ, −cos ψ).
-                let (cx, cz) = (p.x - k * r * s, p.z - k * r * c);
-                self.half - r - cx.abs().max(cz.abs())
-            })
+            .map(|&(k, r)| circle_clearance(self.half, p, k, r))
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
