@@ -126,19 +126,20 @@ def build(torch, members):
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
 
 
-def behind_rolling_shield(torch, module, side):
-    """`module` behind the rolling wall shield of the members' task, and the sidecar's
-    `shield` entry (what it assumes)."""
+def behind_rolling_shield(torch, module, side, pursuit_prior):
+    """`module` behind the rolling wall shield of the members' task, with
+    `pursuit_prior` on pursuit's choice, and the sidecar's `shield` entry (what it
+    assumes)."""
     from uavroute import _native
     from uavroute import rolling_shield
 
     try:
         core = _native.TaskCore(None, side["config"], [])
         consts = rolling_shield.constants(core)
-        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"])
+        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"], pursuit_prior)
     except ValueError as e:
         fail(f"--rolling-shield: {e}")
-    return shielded, {"kind": "rolling_walls", **consts}
+    return shielded, {"kind": "rolling_walls", "pursuit_prior": pursuit_prior, **consts}
 
 
 def write_pair(pt, save_module, side):
@@ -181,7 +182,15 @@ def main():
                     help="put the ensemble behind the rolling wall shield (a task with roll dynamics: "
                          "only maneuvers after which a hard turn, rolled into, still circles inside "
                          "the walls; uavroute.rolling_shield, docs/jsbsim.md)")
+    ap.add_argument("--pursuit-prior", type=float, default=0.0, metavar="K",
+                    help="with --rolling-shield: add K (return units, >= 0) to the Q-value of pursuit's "
+                         "maneuver where the shield allows it, so the critic overrides pursuit only "
+                         "where it values another maneuver by more than K (default 0: none)")
     a = ap.parse_args()
+    if a.pursuit_prior != 0.0 and not a.rolling_shield:
+        fail("--pursuit-prior needs --rolling-shield (pursuit's choice is the shield's)")
+    if not (a.pursuit_prior >= 0.0 and a.pursuit_prior < float("inf")):
+        fail(f"--pursuit-prior = {a.pursuit_prior}: give a finite value >= 0")
     if len(a.members) < 2 and not a.rolling_shield:
         fail("an ensemble needs at least two members "
              "(one is enough with --rolling-shield: that policy behind the shield)")
@@ -202,7 +211,7 @@ def main():
     module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
     side = dict(sidecars[0])
     if a.rolling_shield:
-        module, side["shield"] = behind_rolling_shield(torch, module, side)
+        module, side["shield"] = behind_rolling_shield(torch, module, side, a.pursuit_prior)
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))

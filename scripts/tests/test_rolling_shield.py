@@ -1,7 +1,9 @@
 """The rolling wall shield (uavroute.rolling_shield, scripts/ensemble.py --rolling-shield):
-the graph's margins are the Rust lookahead's (sim::rolling_walls), the mask forbids
-exactly the maneuvers without a circle, and behind it the shipped F-16 members win the
-wall starts pursuit loses to the roll-in."""
+the graph's margins are the Rust lookahead's (sim::rolling_walls) and its pursuit
+continuation the Rust one (policy::RollingShield), the mask forbids exactly the
+maneuvers without a circle unless pursuit wins from them, the pursuit prior keeps
+pursuit's choice unless the critic prefers another by more, and behind it the shipped
+F-16 members win the wall starts pursuit loses to the roll-in."""
 import json
 import math
 import shutil
@@ -62,7 +64,9 @@ def states(core, n, seed):
         phi = bank_after(start, cmd, rng.uniform(0, 1.2))
         p = 0.0 if abs(cmd - phi) < 1e-6 else float(np.clip((cmd - phi) / tau, -rate, rate))
         raw = np.zeros(len(FIELDS), np.float32)
-        for k, v in dict(psi_rad=rng.uniform(0, 2 * math.pi), dx_north_m=x, dz_east_m=z,
+        # The target is the origin; ψ_T the azimuth UAV → target, (cos ψ, −sin ψ).
+        for k, v in dict(d_t_m=math.hypot(x, z), psi_t_rad=math.atan2(z, -x) % (2 * math.pi),
+                         psi_rad=rng.uniform(0, 2 * math.pi), dx_north_m=x, dz_east_m=z,
                          bank_rad=phi, roll_rate_rad_s=p).items():
             raw[FIELDS.index(k)] = v
         rows.append(raw)
@@ -91,19 +95,80 @@ def test_the_graphs_margins_are_the_rust_lookaheads(core, shield):
     assert np.abs(got - want).max() < 2.0
 
 
-def test_the_mask_forbids_the_maneuvers_without_a_circle(core, shield):
+def pursuit_wins(core, row, first):
+    """Whether Rust's pursuit continuation from ``row`` after ``first`` wins whatever
+    command the roll may be heading for."""
+    f = {k: float(row[FIELDS.index(k)]) for k in rolling_shield.FIELDS}
+    return all(core.pursuit_capture(f["dx_north_m"], f["dz_east_m"], f["psi_rad"], f["bank_rad"], c, first)
+               is not None for c in core.commands_in_flight(f["bank_rad"], f["roll_rate_rad_s"]))
+
+
+def test_the_mask_forbids_the_maneuvers_without_a_circle_unless_pursuit_wins(core, shield):
     rows = states(core, 400, seed=2)
     with torch.no_grad():
         q = shield[0](torch.from_numpy(rows)).numpy()
         m = shield[1](torch.from_numpy(rows)).numpy()
     some = (m >= 0).any(1)
     assert some.any() and (~some).any(), "rows with and without an allowed maneuver"
+    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
+    pursuit = BaselinePolicy("pursuit", cfg)
     free = -np.arange(5, dtype=np.float32)
-    for qi, mi, ok in zip(q, m, some):
-        # A margin >= 0, or every maneuver where none has one.
+    rescued = 0
+    for row, qi, mi, ok in zip(rows, q, m, some):
+        # A margin >= 0, and pursuit's choice where pursuit flown on from it wins; every
+        # maneuver where no margin is >= 0.
         allowed = mi >= 0 if ok else np.ones_like(mi, bool)
+        own = pursuit.act(row, 0)
+        if not allowed[own] and pursuit_wins(core, row, own):
+            allowed[own] = True
+            rescued += 1
         assert np.array_equal(qi == rolling_shield.SHIELDED_Q, ~allowed)
         assert np.array_equal(qi[allowed], free[allowed])
+    assert rescued > 0, "some rows where the margins forbid pursuit's winning choice"
+
+
+def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield):
+    """Pursuit flown on after a maneuver, vectorised in the graph on its fine time grid,
+    wins exactly where the Rust flight does (up to a few hundred decisions each)."""
+    rows = states(core, 300, seed=4)
+    rng = np.random.default_rng(4)
+    banks = core.maneuver_banks()
+    cmds = rng.choice(banks, len(rows))
+    firsts = rng.integers(0, len(banks), len(rows))
+    r = rows.astype(np.float64)
+    col = {k: torch.from_numpy(r[:, FIELDS.index(k)]) for k in rolling_shield.FIELDS}
+    got = shield[1].pursuit_wins(col["dx_north_m"], col["dz_east_m"], col["psi_rad"], col["bank_rad"],
+                                 torch.from_numpy(cmds), torch.from_numpy(firsts)).numpy()
+    want = np.array([core.pursuit_capture(x[FIELDS.index("dx_north_m")], x[FIELDS.index("dz_east_m")],
+                                          x[FIELDS.index("psi_rad")], x[FIELDS.index("bank_rad")], c, int(a))
+                     is not None for x, c, a in zip(r, cmds, firsts)])
+    assert want.any() and (~want).any(), "wins and losses among the continuations"
+    assert np.array_equal(got, want)
+
+
+def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_another_by_more(core):
+    """Behind the shield with prior K, a critic preferring level flight by 1 per
+    maneuver index (Q = -action) flies pursuit's choice where it is allowed and within
+    K of the best, the best allowed elsewhere."""
+
+    class Prefers(torch.nn.Module):
+        def forward(self, raw: torch.Tensor) -> torch.Tensor:
+            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
+
+    rows = states(core, 300, seed=5)
+    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
+    pursuit = BaselinePolicy("pursuit", cfg)
+    own = np.array([pursuit.act(r, 0) for r in rows])
+    for k in (0.0, 2.5, 10.0):
+        m = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS, pursuit_prior=k)
+        with torch.no_grad():
+            q = m(torch.from_numpy(rows)).numpy()
+        allowed = q != rolling_shield.SHIELDED_Q
+        best = np.where(allowed, -np.arange(5), -np.inf).argmax(1)
+        own_ok = allowed[np.arange(len(rows)), own]
+        want = np.where(own_ok & (own <= k), own, best)
+        assert np.array_equal(q.argmax(1), want), k
+    assert (own_ok & (own > 2.5)).any() and (own_ok & (own > 0)).any(), "the prior changes some choices"
 
 
 def test_a_policy_without_the_roll_fields_is_refused(core):
@@ -125,9 +190,10 @@ def ensemble(out, *flags, members=MEMBERS):
 
 @pytest.fixture(scope="module")
 def f16_ensembles(tmp_path_factory):
-    """The ten shipped members' ensemble, plain and behind the shield."""
+    """The ten shipped members' ensemble, plain and behind the shield with the pursuit
+    prior models/f16 has (1)."""
     d = tmp_path_factory.mktemp("f16")
-    return ensemble(d / "plain.pt"), ensemble(d / "shielded.pt", "--rolling-shield")
+    return ensemble(d / "plain.pt"), ensemble(d / "shielded.pt", "--rolling-shield", "--pursuit-prior", "1")
 
 
 def fly(env, act, start):
@@ -143,7 +209,7 @@ def fly(env, act, start):
 def test_behind_the_shield_the_f16_wins_wall_starts_pursuit_loses(f16_ensembles):
     """Evaluation seed 1's episodes 521 and 927 (docs/jsbsim.md): pursuit and the
     plain ensemble turn into the wall during the roll-in; behind the shield the
-    ensemble does not. The shipped models/f16 is the shielded ensemble."""
+    ensemble does not. The shipped models/f16 is that shielded ensemble."""
     plain_pt, shielded_pt = f16_ensembles
     side = json.loads(shielded_pt.with_suffix(".json").read_text())
     assert side["shield"]["kind"] == "rolling_walls"

@@ -15,6 +15,7 @@ use pyo3::types::{PyDict, PyList};
 use uavroute_sim::config::{Config, Potential};
 use uavroute_sim::evaluate::report;
 use uavroute_sim::evaluate::roll_reference::{self, Verdict};
+use uavroute_sim::policy::RollingShield;
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
 use uavroute_sim::sim::roll::BankedPose;
@@ -407,6 +408,46 @@ impl TaskCore {
             None => w.margins_observed(pose, roll_rate, &mut out),
         }
         Ok(out)
+    }
+
+    /// The banks (rad) the roll at `bank` (rad) and `roll_rate` (rad/s) may be heading
+    /// for, as the rolling wall lookahead reads them (`commands_in_flight`).
+    fn commands_in_flight(&self, bank: f64, roll_rate: f64) -> PyResult<Vec<f64>> {
+        let mut out = vec![];
+        self.rolling_lookahead_of()?
+            .commands_in_flight(bank, roll_rate, &mut out);
+        Ok(out)
+    }
+
+    /// The rolling wall shield's pursuit continuation (`policy::RollingShield`): the
+    /// decisions until pursuit captures the target when maneuver `first` is flown from
+    /// North `north`, East `east` (m), heading `psi` and bank `bank` (rad) with the bank
+    /// `command` in flight and pursuit after it, by the slowest aircraft of the roll
+    /// ranges; None when that flight leaves the area or times out.
+    fn pursuit_capture(
+        &self,
+        north: f64,
+        east: f64,
+        psi: f64,
+        bank: f64,
+        command: f64,
+        first: usize,
+    ) -> PyResult<Option<u32>> {
+        let shield = RollingShield::new(&self.task, "the pursuit continuation")
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let n = self.task.maneuvers.maneuvers.len();
+        if first >= n {
+            return Err(PyValueError::new_err(format!(
+                "first = {first}: give a maneuver index below {n}"
+            )));
+        }
+        let pose = BankedPose {
+            x: north,
+            z: east,
+            psi,
+            bank,
+        };
+        Ok(shield.pursuit_capture(pose, command, first))
     }
 
     /// What the rolling wall lookahead assumes, for a graph that restates it: a dict

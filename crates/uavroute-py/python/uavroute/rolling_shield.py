@@ -4,19 +4,30 @@ A policy trained with roll dynamics flies on an aircraft whose first turn begins
 after the command delay and the roll-in, so near a wall the turn it chooses can bulge
 out of the area. The shield lets the policy choose only among the maneuvers after
 which a hard turn's circle, rolled into, still fits inside the walls, when any does
-(the route shield's rule, docs/missions.md, for an aircraft that rolls). The lookahead
-is the Rust ``sim::rolling_walls`` (``TaskCore.rolling_wall_margins``); this module
-restates it as tensor ops so that the policy file carries it: every consumer of the
-TorchScript policy (``uavroute eval``, the Python envs, the JSBSim check) flies the
-shielded policy. ``scripts/tests/test_rolling_shield.py`` checks it against the Rust
-lookahead.
+(the route shield's rule, docs/missions.md, for an aircraft that rolls), and also
+pursuit's own choice where pursuit flown on from it captures the target inside the
+walls: a circle that can be flown for ever is more than a win needs, and near a wall
+that pursuit clears on its way in the margins alone forbid winning turns and cost a
+decision or two. The lookahead is the Rust ``sim::rolling_walls``
+(``TaskCore.rolling_wall_margins``) and the continuation the Rust
+``policy::RollingShield`` (``TaskCore.pursuit_capture``); this module restates both as
+tensor ops so that the policy file carries them: every consumer of the TorchScript
+policy (``uavroute eval``, the Python envs, the JSBSim check) flies the shielded
+policy. ``scripts/tests/test_rolling_shield.py`` checks it against the Rust.
 
-The lookahead flies the slowest aircraft the config's roll ranges allow: exact for it,
-pessimistic for a faster one but not a bound (docs/jsbsim.md). The flight is integrated
-on a time grid (the trapezoid rule every ``sample_s``) with the roll model's closed-form
-bank, vectorised over the batch, the commands the roll may be heading for, the
-maneuvers and both sides: a few dozen tensor operations per decision whatever the grid,
-within 2 m of the Rust flight.
+With a ``pursuit_prior`` K the shield adds K to the Q-value of pursuit's choice where
+it is allowed: the critic then overrides pursuit only where it values another maneuver
+by more than K. The F-16 critics disagree with pursuit on a third of the decisions in
+open flight, over small corrections that cost 0.04 decisions a win (docs/jsbsim.md).
+
+Both flights are the slowest aircraft's the config's roll ranges allow: exact for it,
+pessimistic for a faster one but not a bound (docs/jsbsim.md). They are integrated on a
+time grid (the trapezoid rule every ``sample_s``, the continuation every
+:data:`CONTINUATION_SAMPLE_S`) with the roll model's closed-form bank, vectorised over
+the batch, the commands the roll may be heading for, the maneuvers and both sides: a
+few dozen tensor operations per decision whatever the grid. The margins are within
+2 m of the Rust flight; the continuation, a loop over decisions run only for the rows
+whose pursuit choice the margins forbid, decides as the Rust one does.
 
 >>> import json, torch
 >>> from uavroute import _native
@@ -28,6 +39,7 @@ within 2 m of the Rust flight.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 SHIELDED_Q = -1e9
@@ -39,6 +51,14 @@ FIELDS = ("psi_rad", "dx_north_m", "dz_east_m", "bank_rad", "roll_rate_rad_s")
 SUBSTEPS = 1
 """Trapezoid steps per wall sample."""
 
+CONTINUATION_SAMPLE_S = 0.02
+"""Time grid of the pursuit continuation, s: it flies up to ``max_steps`` decisions,
+where the wall samples' grid would drift metres from the Rust flight; the cost is the
+same number of tensor operations per decision."""
+
+FIELDS_PURSUIT = ("psi_t_rad",)
+"""The raw field pursuit's rule reads besides :data:`FIELDS`."""
+
 READ_TOLERANCE = 1e-6
 """The Rust ``READ_TOLERANCE``: float32 raw fields read a rate at the limit a little below it."""
 
@@ -47,15 +67,20 @@ def constants(core: Any) -> dict[str, Any]:
     """Everything the graph needs from the task (``TaskCore``): the lookahead's
     assumptions and the task's geometry."""
     c = dict(core.rolling_lookahead())
-    c.update(half=core.half, v0=core.v0, g=core.g, dt=core.dt)
+    c.update(half=core.half, v0=core.v0, g=core.g, dt=core.dt, d_min=core.d_min,
+             max_steps=core.max_steps,
+             step_turns=[w * core.dt for w in core.maneuver_turn_rates()],
+             continuation_sample_s=CONTINUATION_SAMPLE_S)
     return c
 
 
-def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> Any:
+def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
+          pursuit_prior: float = 0.0) -> Any:
     """Two TorchScript modules: ``inner``'s Q-values of ``[B, R]`` raw rows with every
-    maneuver the shield forbids at :data:`SHIELDED_Q`, and the shield alone (each
-    maneuver's margin, m). ``c`` is :func:`constants`."""
-    missing = [f for f in FIELDS if f not in raw_fields]
+    maneuver the shield forbids at :data:`SHIELDED_Q` (and ``pursuit_prior`` added to
+    pursuit's choice where it is allowed), and the shield alone (each maneuver's
+    margin, m). ``c`` is :func:`constants`."""
+    missing = [f for f in FIELDS + FIELDS_PURSUIT if f not in raw_fields]
     if missing:
         raise ValueError(f"the rolling wall shield reads the raw fields {', '.join(FIELDS)}; "
                          f"this policy has no {', '.join(missing)} "
@@ -68,6 +93,11 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             self.register_buffer("banks", torch.tensor(c["banks"], dtype=torch.float64))
             self.register_buffer("hard", torch.tensor(c["hard"], dtype=torch.float64))
             self.cols = [raw_fields.index(f) for f in FIELDS]
+            self.psi_t_col = raw_fields.index("psi_t_rad")
+            self.register_buffer("step_turns", torch.tensor(c["step_turns"], dtype=torch.float64))
+            self.d_min = float(c["d_min"])
+            self.horizon = int(c["max_steps"])
+            self.fine = float(c["continuation_sample_s"])
             self.tau = float(c["tau"])
             self.rate = float(c["max_rate"])
             self.delay = float(c["delay"])
@@ -95,10 +125,11 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             return torch.where(t <= ramp, lin, decay)
 
         def phase(self, x: torch.Tensor, z: torch.Tensor, psi: torch.Tensor, phi: torch.Tensor,
-                  cmd: torch.Tensor, duration: float) -> list[torch.Tensor]:
-            """Flies states (``[..., 1]``) for ``duration`` s under ``cmd``: the end
-            state and the smallest wall clearance at the samples after the start."""
-            k = max(1, int(round(duration / self.sample)))
+                  cmd: torch.Tensor, duration: float, sample: float) -> list[torch.Tensor]:
+            """Flies states (``[..., 1]``) for ``duration`` s under ``cmd``, on a grid of
+            ``sample`` s: the end state and the smallest wall clearance at the samples
+            after the start."""
+            k = max(1, int(round(duration / sample)))
             n = k * self.substeps
             h = duration / n
             t = torch.linspace(0.0, duration, n + 1, dtype=torch.float64, device=x.device)
@@ -115,6 +146,11 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             return [xs[..., -1:], zs[..., -1:], heading[..., -1:], bank[..., -1:], worst]
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
+            return self.margins_and_candidates(raw)[0]
+
+        def margins_and_candidates(self, raw: torch.Tensor) -> list[torch.Tensor]:
+            """Each maneuver's margin ``[B, A]`` (the smallest over the commands the
+            roll may be heading for) and those commands, ``[B, A]`` bool."""
             r = raw.to(torch.float64)
             b = r.shape[0]
             a = self.banks.shape[0]
@@ -126,12 +162,12 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             phi = r[:, self.cols[3]].reshape(shape)
             p = r[:, self.cols[4]].reshape(shape)
             pending = self.banks.reshape([1, a, 1, 1, 1])
-            x, z, psi, phi, before = self.phase(x, z, psi, phi, pending, self.delay)
+            x, z, psi, phi, before = self.phase(x, z, psi, phi, pending, self.delay, self.sample)
             cmd = self.banks.reshape([1, 1, a, 1, 1])
             # The decision, and its command's delay into the next one.
-            x, z, psi, phi, during = self.phase(x, z, psi, phi, cmd, self.dt)
+            x, z, psi, phi, during = self.phase(x, z, psi, phi, cmd, self.dt, self.sample)
             hard = self.hard.reshape([1, 1, 1, -1, 1])
-            x, z, psi, phi, rolling = self.phase(x, z, psi, phi, hard, self.roll_in)
+            x, z, psi, phi, rolling = self.phase(x, z, psi, phi, hard, self.roll_in, self.sample)
             radius = self.v0 * self.v0 / (self.g * torch.tan(hard.abs()))
             side = torch.sign(hard)
             cx = x + side * radius * torch.sin(psi)
@@ -151,29 +187,89 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str]) -> A
             nearest = torch.nn.functional.one_hot(off.argmin(1), a).to(torch.bool)
             cand = torch.where(limited.any(1, keepdim=True), limited, nearest)
             inf = torch.full_like(m, float("inf"))
-            return torch.where(cand.reshape([b, a, 1]), m, inf).amin(1)
+            return [torch.where(cand.reshape([b, a, 1]), m, inf).amin(1), cand]
+
+        def pursuit_action(self, dpsi: torch.Tensor) -> torch.Tensor:
+            """Pursuit's maneuver for bearings ``dpsi`` (rad, > 0 left): the step turn
+            nearest to it, the first of equals (``PursuitPolicy::action_for``)."""
+            return (dpsi.unsqueeze(-1) - self.step_turns).abs().argmin(-1)
+
+        def pursuit_wins(self, x: torch.Tensor, z: torch.Tensor, psi: torch.Tensor,
+                         phi: torch.Tensor, pending: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
+            """Whether maneuver ``first`` (``[N]``) flown from the states ``[N]`` with
+            ``pending`` in flight, and pursuit after it, captures the target before it
+            leaves the area or times out (``RollingShield::pursuit_capture``)."""
+            x, z, psi = x.reshape([-1, 1]), z.reshape([-1, 1]), psi.reshape([-1, 1])
+            phi, pending = phi.reshape([-1, 1]), pending.reshape([-1, 1])
+            a = first
+            won = torch.zeros(a.shape, dtype=torch.bool, device=x.device)
+            done = won.clone()
+            for _ in range(self.horizon):
+                cmd = self.banks[a].reshape([-1, 1])
+                x, z, psi, phi, _w = self.phase(x, z, psi, phi, pending, self.delay, self.fine)
+                x, z, psi, phi, _w = self.phase(x, z, psi, phi, cmd, self.dt - self.delay, self.fine)
+                pending = cmd
+                xs, zs = x.reshape([-1]), z.reshape([-1])
+                captured = (torch.hypot(xs, zs) <= self.d_min) & ~done
+                left = (torch.maximum(xs.abs(), zs.abs()) > self.half) & ~done & ~captured
+                won = won | captured
+                done = done | captured | left
+                if bool(done.all()):
+                    break
+                azimuth = torch.atan2(zs, -xs)
+                dpsi = torch.remainder(azimuth - psi.reshape([-1]) + math.pi, 2.0 * math.pi) - math.pi
+                a = self.pursuit_action(dpsi)
+            return won
+
+        def allowed(self, raw: torch.Tensor) -> list[torch.Tensor]:
+            """Which maneuvers the shield allows ``[B, A]`` and pursuit's own choice
+            ``[B]``: a margin ≥ 0, pursuit's choice also where pursuit flown on from it
+            wins whatever command is in flight, and every maneuver where none is."""
+            m, cand = self.margins_and_candidates(raw)
+            allowed = m >= 0.0
+            r = raw.to(torch.float64)
+            dpsi = torch.remainder(r[:, self.psi_t_col] - r[:, self.cols[0]] + math.pi,
+                                   2.0 * math.pi) - math.pi
+            own = self.pursuit_action(dpsi)
+            need = allowed.any(1) & ~allowed.gather(1, own.reshape([-1, 1])).reshape([-1])
+            if bool(need.any()):
+                pairs = (need.reshape([-1, 1]) & cand).nonzero()
+                rows, pend = pairs[:, 0], pairs[:, 1]
+                won = self.pursuit_wins(r[rows, self.cols[1]], r[rows, self.cols[2]],
+                                        r[rows, self.cols[0]], r[rows, self.cols[3]],
+                                        self.banks[pend], own[rows])
+                lost = torch.zeros(need.shape, dtype=torch.int64, device=raw.device)
+                lost = lost.index_add(0, rows, (~won).to(torch.int64))
+                rescue = need & (lost == 0)
+                allowed = allowed | (rescue.reshape([-1, 1]) & torch.nn.functional.one_hot(own, self.banks.shape[0]).to(torch.bool))
+            allowed = allowed | ~allowed.any(1, keepdim=True)
+            return [allowed, own]
 
     class Shielded(torch.nn.Module):
-        """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``:
-        those with a negative margin, none where every margin is negative (the slowest
-        aircraft of the ranges could not turn away there; the one flown may)."""
+        """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``
+        (:meth:`RollingWallShield.allowed`), and ``pursuit_prior`` added to pursuit's
+        choice where it is allowed: the critic overrides pursuit only where it values
+        another maneuver by more than that."""
 
         def __init__(self, inner):
             super().__init__()
             self.inner = inner
             self.shield = RollingWallShield()
             self.forbidden = SHIELDED_Q
+            self.prior = float(pursuit_prior)
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             q = self.inner(raw)
-            allowed = self.shield(raw) >= 0.0
-            allowed = allowed | ~allowed.any(1, keepdim=True)
-            return torch.where(allowed, q, torch.full_like(q, self.forbidden))
+            allowed, own = self.shield.allowed(raw)
+            bonus = torch.nn.functional.one_hot(own, q.shape[1]).to(q.dtype) * self.prior
+            return torch.where(allowed, q + bonus, torch.full_like(q, self.forbidden))
 
     return torch.jit.script(Shielded(inner).eval()), torch.jit.script(RollingWallShield().eval())
 
 
-def shielded(torch: Any, inner: Any, core: Any, raw_fields: list[str]) -> Any:
+def shielded(torch: Any, inner: Any, core: Any, raw_fields: list[str],
+             pursuit_prior: float = 0.0) -> Any:
     """``inner`` (a TorchScript policy of raw rows) behind the rolling wall shield of
-    the task ``core`` (``uavroute._native.TaskCore``)."""
-    return build(torch, inner, constants(core), raw_fields)[0]
+    the task ``core`` (``uavroute._native.TaskCore``), with ``pursuit_prior`` on
+    pursuit's choice."""
+    return build(torch, inner, constants(core), raw_fields, pursuit_prior)[0]

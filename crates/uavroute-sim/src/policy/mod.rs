@@ -15,7 +15,7 @@ pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
 pub use pursuit::PursuitPolicy;
 pub use random::RandomPolicy;
 pub use route_search::RouteSearchPolicy;
-pub use shielded_pursuit::ShieldedPursuitPolicy;
+pub use shielded_pursuit::{RollingShield, ShieldedPursuitPolicy};
 pub use wind_pursuit::WindPursuitPolicy;
 pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
 

@@ -1,51 +1,138 @@
 //! The `shielded_pursuit` baseline (roll dynamics): pursuit behind the rolling wall
-//! shield (`sim::rolling_walls`). Of the maneuvers after which a hard turn, rolled
-//! into, still circles inside the walls it flies the one pursuit would (the step turn
-//! nearest to the bearing); where none does (the slowest aircraft of the ranges could
-//! not turn away there, a faster one may), pursuit's own choice. It is the strongest
+//! shield (`sim::rolling_walls`), and the shield's rule itself ([`RollingShield`]).
+//!
+//! A maneuver is allowed when after it a hard turn, rolled into, still circles inside
+//! the walls (its margin ≥ 0), and pursuit's own choice also when pursuit flown on from
+//! it captures the target without leaving the area: the margins ask for a circle that
+//! can be flown for ever, and near a wall that pursuit clears on its way in they forbid
+//! turns that win, at a cost of a decision or two (0.002–0.004 decisions a win in
+//! JSBSim, docs/jsbsim.md). Both flights are the slowest aircraft's the configured
+//! ranges allow. Where no maneuver is allowed (the slowest aircraft could not turn away
+//! there, a faster one may), every one is. Of the allowed ones the baseline flies the
+//! one pursuit would (the step turn nearest to the bearing). It is the strongest
 //! rule-based policy this project has for an aircraft that rolls: what a learned policy
 //! behind the same shield must beat to show that it learned more than the shield.
 
 use crate::config::ConfigError;
 use crate::policy::{Policy, PursuitPolicy};
 use crate::sim::observation::{bearing, Observations};
-use crate::sim::roll::BankedPose;
+use crate::sim::roll::{BankedPose, RollModel};
 use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
 
-/// Pursuit behind the rolling wall shield.
-pub struct ShieldedPursuitPolicy {
-    pursuit: PursuitPolicy,
+/// The rolling wall shield as a policy of raw rows flies it: the lookahead, pursuit's
+/// rule, the raw column of the bank, and each env's command in flight, which it keeps
+/// itself (the bank of its previous decision; level at a start, where the aircraft is
+/// trimmed wings level).
+pub struct RollingShield {
     walls: RollingWallLookahead,
+    pursuit: PursuitPolicy,
     /// Raw column of the bank (the roll rate follows).
     bank_at: usize,
-    /// Each env's command in flight: the bank of its previous decision (level at a
-    /// start, where the aircraft is trimmed wings level).
     command: Vec<f64>,
     margins: Vec<f64>,
+    v0: f64,
+    g: f64,
+    dt: f64,
+    step: f64,
+    half: f64,
+    d_min: f64,
+    /// Decisions a pursuit continuation flies before it counts as a time-out.
+    horizon: u32,
 }
 
-impl ShieldedPursuitPolicy {
-    /// The baseline of `task`: roll dynamics (whose raw fields carry the bank and the
-    /// roll rate), a single target and a level library.
-    pub fn new(task: &Task) -> Result<ShieldedPursuitPolicy, ConfigError> {
-        let single = task.scenario.route.is_none();
-        let walls = RollingWallLookahead::of(task).filter(|_| single).ok_or_else(|| {
-            ConfigError(
-                "shielded_pursuit needs roll dynamics (scenario.roll.enabled: true), a single target and level maneuvers (e.g. --config configs/f16.yaml)".into(),
-            )
+impl RollingShield {
+    /// The shield of `task` for `name` (a baseline, in errors): roll dynamics (whose
+    /// raw fields carry the bank and the roll rate), a single target reached by its
+    /// capture disk alone (no approach heading), calm air and a level library.
+    pub fn new(task: &Task, name: &str) -> Result<RollingShield, ConfigError> {
+        let sc = &task.scenario;
+        let plain = sc.route.is_none() && sc.approach.is_none() && sc.wind.is_none();
+        let roll = sc.roll.filter(|_| plain);
+        let walls = roll.and(RollingWallLookahead::of(task)).ok_or_else(|| {
+            ConfigError(format!(
+                "{name} needs roll dynamics (scenario.roll.enabled: true), a single target without an approach heading, calm air and level maneuvers (e.g. --config configs/f16.yaml)"
+            ))
         })?;
-        Ok(ShieldedPursuitPolicy {
-            pursuit: PursuitPolicy::new(task),
+        Ok(RollingShield {
             margins: vec![0.0; walls.banks().len()],
             walls,
+            pursuit: PursuitPolicy::new(task),
             bank_at: task.observer.bank_at(),
             command: Vec::new(),
+            v0: task.v0,
+            g: task.g,
+            dt: task.dt,
+            step: roll.map_or(task.dt, |r| r.step),
+            half: task.half,
+            d_min: task.d_min,
+            horizon: task.max_steps,
         })
     }
 
-    /// The action for raw row `o` with `command` in flight.
-    fn act_one(&mut self, o: &[f32], command: f64) -> usize {
+    /// One decision of bank `cmd` flown by `model`, with `pending` in flight for the
+    /// delay (as `EnvBatch` flies it).
+    fn decide(&self, model: &RollModel, p: &mut BankedPose, pending: f64, cmd: f64) {
+        let delay = model.delay.min(self.dt);
+        model.fly(p, pending, self.v0, self.g, delay, self.step);
+        model.fly(p, cmd, self.v0, self.g, self.dt - delay, self.step);
+    }
+
+    /// Decisions to capture when maneuver `first` is flown from `pose` (the target at
+    /// the origin) with the bank `pending` in flight, and pursuit after it, by the
+    /// slowest aircraft of the ranges; `None` when the flight leaves the area (at a
+    /// decision's end, as the episode does) or times out.
+    pub fn pursuit_capture(&self, pose: BankedPose, pending: f64, first: usize) -> Option<u32> {
+        let (model, banks) = (self.walls.model(), self.walls.banks());
+        let (mut p, mut pending, mut a) = (pose, pending, first);
+        for k in 1..=self.horizon {
+            self.decide(&model, &mut p, pending, banks[a]);
+            pending = banks[a];
+            if p.x.hypot(p.z) <= self.d_min {
+                return Some(k);
+            }
+            if p.x.abs() > self.half || p.z.abs() > self.half {
+                return None;
+            }
+            // The target is the origin: the azimuth UAV → target of (cos ψ, −sin ψ).
+            a = self.pursuit.action_for(bearing(p.z.atan2(-p.x), p.psi));
+        }
+        None
+    }
+
+    /// Raw column of the bank.
+    pub fn bank_at(&self) -> usize {
+        self.bank_at
+    }
+
+    /// Env `env` starts wings level.
+    pub fn begin_episode(&mut self, env: usize) {
+        if let Some(c) = self.command.get_mut(env) {
+            *c = 0.0;
+        }
+    }
+
+    /// Which maneuvers are allowed for a UAV at `pose` with `pending` in flight and
+    /// bearing `dpsi` (see the module's doc), and pursuit's choice among them.
+    pub fn allowed(&mut self, pose: BankedPose, pending: f64, dpsi: f64) -> (Vec<bool>, usize) {
+        self.walls.margins(pose, pending, &mut self.margins);
+        let m = &self.margins;
+        let any = m.iter().any(|&v| v >= 0.0);
+        let mut allowed: Vec<bool> = m.iter().map(|&v| !any || v >= 0.0).collect();
+        let own = self.pursuit.action_for(dpsi);
+        if !allowed[own] && self.pursuit_capture(pose, pending, own).is_some() {
+            allowed[own] = true;
+        }
+        let choice = self.pursuit.action_among(dpsi, |a| allowed[a]);
+        (allowed, choice)
+    }
+
+    /// Pursuit's choice among the allowed maneuvers for raw row `o` of env `env`, whose
+    /// bank becomes that env's command in flight.
+    pub fn act_one(&mut self, env: usize, o: &[f32]) -> usize {
+        if self.command.len() <= env {
+            self.command.resize(env + 1, 0.0);
+        }
         let (d, psi_t, psi) = (f64::from(o[0]), f64::from(o[1]), f64::from(o[2]));
         // The target is the origin and ψ_T the azimuth UAV → target, (cos ψ, −sin ψ).
         let pose = BankedPose {
@@ -54,26 +141,34 @@ impl ShieldedPursuitPolicy {
             psi,
             bank: f64::from(o[self.bank_at]),
         };
-        self.walls.margins(pose, command, &mut self.margins);
-        let m = &self.margins;
-        let any = m.iter().any(|&v| v >= 0.0);
-        self.pursuit
-            .action_among(bearing(psi_t, psi), |a| !any || m[a] >= 0.0)
+        let a = self.allowed(pose, self.command[env], bearing(psi_t, psi)).1;
+        self.command[env] = self.walls.banks()[a];
+        a
+    }
+}
+
+/// Pursuit behind the rolling wall shield.
+pub struct ShieldedPursuitPolicy {
+    shield: RollingShield,
+}
+
+impl ShieldedPursuitPolicy {
+    /// The baseline of `task` (what [`RollingShield::new`] needs).
+    pub fn new(task: &Task) -> Result<ShieldedPursuitPolicy, ConfigError> {
+        Ok(ShieldedPursuitPolicy {
+            shield: RollingShield::new(task, "shielded_pursuit")?,
+        })
     }
 }
 
 impl Policy for ShieldedPursuitPolicy {
     fn begin_episode(&mut self, env: usize) {
-        if let Some(c) = self.command.get_mut(env) {
-            *c = 0.0;
-        }
+        self.shield.begin_episode(env);
     }
 
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
-        self.command.resize(obs.n, 0.0);
         for (i, a) in actions.iter_mut().enumerate() {
-            *a = self.act_one(obs.raw_row(i), self.command[i]);
-            self.command[i] = self.walls.banks()[*a];
+            *a = self.shield.act_one(i, obs.raw_row(i));
         }
         Ok(())
     }
@@ -162,5 +257,85 @@ mod tests {
                 "nothing forbidden in the open"
             );
         }
+    }
+
+    /// configs/f16.yaml's slowest aircraft as the only one: the continuation's model
+    /// is then the aircraft flown.
+    fn slowest_only() -> Task {
+        let mut c = Config::default();
+        c.scenario.roll.enabled = true;
+        c.scenario.roll.tau_s = [0.16, 0.16];
+        c.scenario.roll.max_rate_deg_s = [85.0, 85.0];
+        c.scenario.roll.delay_s = [0.34, 0.34];
+        c.observation.encoding = crate::config::Encoding::Area;
+        Task::from_config(&c)
+    }
+
+    #[test]
+    fn the_continuation_counts_decisions_to_the_capture_disk() {
+        let t = slowest_only();
+        let shield = RollingShield::new(&t, "test").unwrap();
+        // Straight at the target from 10 km, wings level: a straight line at v0.
+        let pose = BankedPose {
+            x: -10_000.0,
+            z: 0.0,
+            psi: 0.0,
+            bank: 0.0,
+        };
+        let k = ((10_000.0 - t.d_min) / (t.v0 * t.dt)).ceil() as u32;
+        assert_eq!(shield.pursuit_capture(pose, 0.0, 0), Some(k));
+        // 100 m from the North wall, heading North: out before any turn bites.
+        let wall = BankedPose {
+            x: t.half - 100.0,
+            z: 0.0,
+            psi: 0.0,
+            bank: 0.0,
+        };
+        assert_eq!(shield.pursuit_capture(wall, 0.0, 0), None);
+    }
+
+    /// Where the continuation's aircraft is the one flown, the shield never stands in
+    /// pursuit's way on an episode pursuit wins: its choice there always has a winning
+    /// continuation, so the two fly the same decisions; and it wins starts pursuit loses.
+    #[test]
+    fn with_the_slowest_aircraft_it_flies_every_episode_pursuit_wins_as_pursuit() {
+        use rand::{Rng, SeedableRng};
+        let t = slowest_only();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let starts: Vec<Start> = (0..300)
+            .map(|_| {
+                let along = rng.gen_range(-0.95..0.95) * t.half;
+                let across = (t.half - rng.gen_range(0.0..4000.0))
+                    * if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+                let (n, e) = if rng.gen_bool(0.5) {
+                    (along, across)
+                } else {
+                    (across, along)
+                };
+                Start::at(n, e, rng.gen_range(0.0..std::f64::consts::TAU))
+            })
+            .collect();
+        let run = |name: &str| {
+            let mut p = crate::policy::baseline(name, &t, 0).unwrap().unwrap();
+            run(&t, p.as_mut(), starts.clone(), 16, &[]).unwrap().ends
+        };
+        let (p, s) = (run("pursuit"), run("shielded_pursuit"));
+        let (mut won, mut rescued) = (0, 0);
+        for (a, b) in p.iter().zip(&s) {
+            assert_eq!(a.episode, b.episode);
+            if a.outcome == Outcome::Success {
+                won += 1;
+                assert_eq!(
+                    (b.outcome, b.steps),
+                    (a.outcome, a.steps),
+                    "{:?}",
+                    starts[a.episode]
+                );
+            } else if b.outcome == Outcome::Success {
+                rescued += 1;
+            }
+        }
+        assert!(won > 200, "{won} wall starts won by pursuit");
+        assert!(rescued > 0, "none of pursuit's losses won");
     }
 }
