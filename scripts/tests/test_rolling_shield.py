@@ -113,23 +113,27 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle_unless_pursuit_wins(cor
     cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
     pursuit = BaselinePolicy("pursuit", cfg)
     free = -np.arange(5, dtype=np.float32)
-    rescued = 0
-    for row, qi, mi, ok in zip(rows, q, m, some):
+    rescued = alone = 0
+    for row, qi, mi in zip(rows, q, m):
         # A margin >= 0, and pursuit's choice where pursuit flown on from it wins; every
-        # maneuver where no margin is >= 0.
-        allowed = mi >= 0 if ok else np.ones_like(mi, bool)
+        # maneuver where neither leaves one.
+        allowed = mi >= 0
         own = pursuit.act(row, 0)
         if not allowed[own] and pursuit_wins(core, row, own):
             allowed[own] = True
             rescued += 1
+            alone += allowed.sum() == 1
+        if not allowed.any():
+            allowed[:] = True
         assert np.array_equal(qi == rolling_shield.SHIELDED_Q, ~allowed)
         assert np.array_equal(qi[allowed], free[allowed])
     assert rescued > 0, "some rows where the margins forbid pursuit's winning choice"
+    assert alone > 0, "some rows where pursuit's winning choice is the only way out"
 
 
 def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield):
     """Pursuit flown on after a maneuver, vectorised in the graph on its fine time grid,
-    wins exactly where the Rust flight does (up to a few hundred decisions each)."""
+    wins exactly where the Rust flight does."""
     rows = states(core, 300, seed=4)
     rng = np.random.default_rng(4)
     banks = core.maneuver_banks()
@@ -147,9 +151,9 @@ def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield):
 
 
 def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_another_by_more(core):
-    """Behind the shield with prior K, a critic preferring level flight by 1 per
-    maneuver index (Q = -action) flies pursuit's choice where it is allowed and within
-    K of the best, the best allowed elsewhere."""
+    """Behind the shield with prior K, a critic preferring the maneuvers in library
+    order by 1 each (Q = -action) flies pursuit's choice where it is allowed and its Q
+    is within K of the best allowed one's, the best allowed elsewhere."""
 
     class Prefers(torch.nn.Module):
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
@@ -166,14 +170,33 @@ def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_anoth
         allowed = q != rolling_shield.SHIELDED_Q
         best = np.where(allowed, -np.arange(5), -np.inf).argmax(1)
         own_ok = allowed[np.arange(len(rows)), own]
-        want = np.where(own_ok & (own <= k), own, best)
+        # Q(own) + K against the best allowed Q = -best; the first of equals wins.
+        want = np.where(own_ok & ((own == best) | (own - best < k)), own, best)
         assert np.array_equal(q.argmax(1), want), k
-    assert (own_ok & (own > 2.5)).any() and (own_ok & (own > 0)).any(), "the prior changes some choices"
+    gap = own - best
+    assert (own_ok & (gap > 2.5)).any() and (own_ok & (gap > 0) & (gap < 2.5)).any(), \
+        "the prior changes some choices and not others"
 
 
 def test_a_policy_without_the_roll_fields_is_refused(core):
     with pytest.raises(ValueError, match="has no bank_rad, roll_rate_rad_s"):
         rolling_shield.build(torch, None, rolling_shield.constants(core), FIELDS[:5])
+
+
+@pytest.mark.parametrize("args, says", [
+    ((0.0, 0.0, 0.0, 0.0, 0.0, -1), "give a maneuver index in 0..5"),
+    ((0.0, 0.0, 0.0, 0.0, 0.0, 5), "give a maneuver index in 0..5"),
+    ((float("nan"), 0.0, 0.0, 0.0, 0.0, 0), "north = NaN: give a finite value"),
+])
+def test_the_continuation_refuses_bad_input(core, args, says):
+    with pytest.raises(ValueError, match=says):
+        core.pursuit_capture(*args)
+
+
+def test_the_shield_refuses_a_task_its_continuation_does_not_fly():
+    windy = _native.TaskCore(None, SIDE["config"], ["scenario.wind.enabled=true"])
+    with pytest.raises(ValueError, match="calm air"):
+        rolling_shield.constants(windy)
 
 
 def test_a_task_without_roll_dynamics_has_no_lookahead():
@@ -252,3 +275,20 @@ def test_one_policy_behind_the_shield_keeps_its_q_where_allowed(core, tmp_path):
     kept = q != rolling_shield.SHIELDED_Q
     assert (~kept).any() and kept.any()
     assert torch.equal(q[kept], plain[kept])
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--pursuit-prior", "1"], "--pursuit-prior needs --rolling-shield"),
+    (["--rolling-shield", "--pursuit-prior", "-1"], "give a finite value >= 0"),
+    (["--rolling-shield", "--pursuit-prior", "nan"], "give a finite value >= 0"),
+])
+def test_ensemble_refuses_a_bad_pursuit_prior(tmp_path, flags, says):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), *map(str, MEMBERS[:2]),
+                        *flags, "--out", str(tmp_path / "e.pt")], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 2 and says in r.stderr, r.stderr
+    assert not (tmp_path / "e.pt").exists()
+
+
+def test_the_shipped_f16_records_its_pursuit_prior():
+    assert SIDE["shield"]["pursuit_prior"] == 1.0
+    assert SIDE["shield"]["continuation_sample_s"] == rolling_shield.CONTINUATION_SAMPLE_S

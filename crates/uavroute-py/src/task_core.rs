@@ -111,6 +111,16 @@ fn ends_of(run: &Run) -> PyResult<Vec<EpisodeEnd>> {
         .collect()
 }
 
+/// An error naming the first of `values` that is not finite.
+fn finite(values: &[(&str, f64)]) -> PyResult<()> {
+    match values.iter().find(|(_, v)| !v.is_finite()) {
+        Some((name, v)) => Err(PyValueError::new_err(format!(
+            "{name} = {v}: give a finite value"
+        ))),
+        None => Ok(()),
+    }
+}
+
 impl TaskCore {
     /// The rolling wall lookahead, or why this task has none.
     fn rolling_lookahead_of(&self) -> PyResult<RollingWallLookahead> {
@@ -413,6 +423,7 @@ impl TaskCore {
     /// The banks (rad) the roll at `bank` (rad) and `roll_rate` (rad/s) may be heading
     /// for, as the rolling wall lookahead reads them (`commands_in_flight`).
     fn commands_in_flight(&self, bank: f64, roll_rate: f64) -> PyResult<Vec<f64>> {
+        finite(&[("bank", bank), ("roll_rate", roll_rate)])?;
         let mut out = vec![];
         self.rolling_lookahead_of()?
             .commands_in_flight(bank, roll_rate, &mut out);
@@ -423,7 +434,8 @@ impl TaskCore {
     /// decisions until pursuit captures the target when maneuver `first` is flown from
     /// North `north`, East `east` (m), heading `psi` and bank `bank` (rad) with the bank
     /// `command` in flight and pursuit after it, by the slowest aircraft of the roll
-    /// ranges; None when that flight leaves the area or times out.
+    /// ranges; None when that flight leaves the area or flies `max_steps` decisions.
+    #[allow(clippy::too_many_arguments)]
     fn pursuit_capture(
         &self,
         north: f64,
@@ -431,16 +443,24 @@ impl TaskCore {
         psi: f64,
         bank: f64,
         command: f64,
-        first: usize,
+        first: i64,
     ) -> PyResult<Option<u32>> {
+        finite(&[
+            ("north", north),
+            ("east", east),
+            ("psi", psi),
+            ("bank", bank),
+            ("command", command),
+        ])?;
         let shield = RollingShield::new(&self.task, "the pursuit continuation")
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let n = self.task.maneuvers.maneuvers.len();
-        if first >= n {
-            return Err(PyValueError::new_err(format!(
-                "first = {first}: give a maneuver index below {n}"
-            )));
-        }
+        let first = usize::try_from(first)
+            .ok()
+            .filter(|&a| a < n)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("first = {first}: give a maneuver index in 0..{n}"))
+            })?;
         let pose = BankedPose {
             x: north,
             z: east,

@@ -41,7 +41,7 @@ def _dir(d: str | os.PathLike[str] | None) -> str | None:
 
 def baselines(config: Any = None, **overrides: Any) -> list[str]:
     """The baselines that apply to the config's task, in report order: ``pursuit`` and
-    ``random`` always, ``shielded_pursuit`` with roll dynamics, ``wind_pursuit``
+    ``random`` always, ``shielded_pursuit`` with roll dynamics in calm air, ``wind_pursuit``
     with wind, ``dubins`` with the approach heading (what ``uavroute eval --baselines``
     adds). ``config`` and ``overrides`` as in :func:`uavroute.make_env`; an env of this
     module stands for its config."""

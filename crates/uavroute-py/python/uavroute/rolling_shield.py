@@ -24,10 +24,11 @@ Both flights are the slowest aircraft's the config's roll ranges allow: exact fo
 pessimistic for a faster one but not a bound (docs/jsbsim.md). They are integrated on a
 time grid (the trapezoid rule every ``sample_s``, the continuation every
 :data:`CONTINUATION_SAMPLE_S`) with the roll model's closed-form bank, vectorised over
-the batch, the commands the roll may be heading for, the maneuvers and both sides: a
-few dozen tensor operations per decision whatever the grid. The margins are within
-2 m of the Rust flight; the continuation, a loop over decisions run only for the rows
-whose pursuit choice the margins forbid, decides as the Rust one does.
+the batch, the commands the roll may be heading for, the maneuvers and both sides. The
+margins are a few dozen tensor operations per decision whatever the grid, within 2 m
+of the Rust flight. The continuation is a loop over the decisions to the capture (up to
+``max_steps``), run only for the rows whose pursuit choice the margins forbid; on the
+tests' 300 states near the walls it decides as the Rust flight does.
 
 >>> import json, torch
 >>> from uavroute import _native
@@ -66,6 +67,9 @@ READ_TOLERANCE = 1e-6
 def constants(core: Any) -> dict[str, Any]:
     """Everything the graph needs from the task (``TaskCore``): the lookahead's
     assumptions and the task's geometry."""
+    # The continuation's own checks (RollingShield::new): it flies calm air to a plain
+    # capture disk, so a route, an approach heading or wind is refused here.
+    core.pursuit_capture(0.0, 0.0, 0.0, 0.0, 0.0, 0)
     c = dict(core.rolling_lookahead())
     c.update(half=core.half, v0=core.v0, g=core.g, dt=core.dt, d_min=core.d_min,
              max_steps=core.max_steps,
@@ -80,9 +84,11 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
     maneuver the shield forbids at :data:`SHIELDED_Q` (and ``pursuit_prior`` added to
     pursuit's choice where it is allowed), and the shield alone (each maneuver's
     margin, m). ``c`` is :func:`constants`."""
+    if not (math.isfinite(pursuit_prior) and pursuit_prior >= 0.0):
+        raise ValueError(f"pursuit_prior = {pursuit_prior}: give a finite value >= 0")
     missing = [f for f in FIELDS + FIELDS_PURSUIT if f not in raw_fields]
     if missing:
-        raise ValueError(f"the rolling wall shield reads the raw fields {', '.join(FIELDS)}; "
+        raise ValueError(f"the rolling wall shield reads the raw fields {', '.join(FIELDS + FIELDS_PURSUIT)}; "
                          f"this policy has no {', '.join(missing)} "
                          "(its task needs roll dynamics: scenario.roll.enabled: true)")
     class RollingWallShield(torch.nn.Module):
@@ -189,11 +195,16 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             inf = torch.full_like(m, float("inf"))
             return [torch.where(cand.reshape([b, a, 1]), m, inf).amin(1), cand]
 
+        def bearing(self, azimuth: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+            """``azimuth − psi`` wrapped to (−π, π], > 0 left (``observation::bearing``)."""
+            return math.pi - torch.remainder(math.pi - (azimuth - psi), 2.0 * math.pi)
+
         def pursuit_action(self, dpsi: torch.Tensor) -> torch.Tensor:
             """Pursuit's maneuver for bearings ``dpsi`` (rad, > 0 left): the step turn
             nearest to it, the first of equals (``PursuitPolicy::action_for``)."""
             return (dpsi.unsqueeze(-1) - self.step_turns).abs().argmin(-1)
 
+        @torch.jit.export
         def pursuit_wins(self, x: torch.Tensor, z: torch.Tensor, psi: torch.Tensor,
                          phi: torch.Tensor, pending: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
             """Whether maneuver ``first`` (``[N]``) flown from the states ``[N]`` with
@@ -216,11 +227,10 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
                 done = done | captured | left
                 if bool(done.all()):
                     break
-                azimuth = torch.atan2(zs, -xs)
-                dpsi = torch.remainder(azimuth - psi.reshape([-1]) + math.pi, 2.0 * math.pi) - math.pi
-                a = self.pursuit_action(dpsi)
+                a = self.pursuit_action(self.bearing(torch.atan2(zs, -xs), psi.reshape([-1])))
             return won
 
+        @torch.jit.export
         def allowed(self, raw: torch.Tensor) -> list[torch.Tensor]:
             """Which maneuvers the shield allows ``[B, A]`` and pursuit's own choice
             ``[B]``: a margin ≥ 0, pursuit's choice also where pursuit flown on from it
@@ -228,10 +238,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             m, cand = self.margins_and_candidates(raw)
             allowed = m >= 0.0
             r = raw.to(torch.float64)
-            dpsi = torch.remainder(r[:, self.psi_t_col] - r[:, self.cols[0]] + math.pi,
-                                   2.0 * math.pi) - math.pi
-            own = self.pursuit_action(dpsi)
-            need = allowed.any(1) & ~allowed.gather(1, own.reshape([-1, 1])).reshape([-1])
+            own = self.pursuit_action(self.bearing(r[:, self.psi_t_col], r[:, self.cols[0]]))
+            need = ~allowed.gather(1, own.reshape([-1, 1])).reshape([-1])
             if bool(need.any()):
                 pairs = (need.reshape([-1, 1]) & cand).nonzero()
                 rows, pend = pairs[:, 0], pairs[:, 1]
@@ -261,8 +269,9 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             q = self.inner(raw)
             allowed, own = self.shield.allowed(raw)
-            bonus = torch.nn.functional.one_hot(own, q.shape[1]).to(q.dtype) * self.prior
-            return torch.where(allowed, q + bonus, torch.full_like(q, self.forbidden))
+            mine = torch.nn.functional.one_hot(own, q.shape[1]).to(torch.bool)
+            q = torch.where(mine, q + self.prior, q)
+            return torch.where(allowed, q, torch.full_like(q, self.forbidden))
 
     return torch.jit.script(Shielded(inner).eval()), torch.jit.script(RollingWallShield().eval())
 

@@ -52,7 +52,8 @@ pub const BASELINES: [&str; 11] = [
 
 /// The baselines that apply to `task` (SPEC §9, §10, §12, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
-/// wind, pursuit behind the rolling wall shield with roll dynamics on a single target,
+/// wind, pursuit behind the rolling wall shield with roll dynamics on a single target
+/// in calm air without an approach heading,
 /// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
 /// without zones), the zone baselines with zones.

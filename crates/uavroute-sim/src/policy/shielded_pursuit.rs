@@ -5,18 +5,20 @@
 //! the walls (its margin ≥ 0), and pursuit's own choice also when pursuit flown on from
 //! it captures the target without leaving the area: the margins ask for a circle that
 //! can be flown for ever, and near a wall that pursuit clears on its way in they forbid
-//! turns that win, at a cost of a decision or two (0.002–0.004 decisions a win in
+//! turns that win, at a cost of a decision or two (0.001–0.004 decisions a win in
 //! JSBSim, docs/jsbsim.md). Both flights are the slowest aircraft's the configured
-//! ranges allow. Where no maneuver is allowed (the slowest aircraft could not turn away
-//! there, a faster one may), every one is. Of the allowed ones the baseline flies the
-//! one pursuit would (the step turn nearest to the bearing). It is the strongest
-//! rule-based policy this project has for an aircraft that rolls: what a learned policy
-//! behind the same shield must beat to show that it learned more than the shield.
+//! ranges allow, so from a state where some maneuver is allowed the one taken leaves a
+//! state where one is, for that aircraft. Where none is (the slowest aircraft could
+//! not get out there, a faster one may), every one is. Of the allowed ones the
+//! baseline flies the one pursuit would (the step turn nearest to the bearing). It is
+//! the strongest rule-based policy this project has for an aircraft that rolls: what a
+//! learned policy behind the same shield must beat to show that it learned more than
+//! the shield.
 
 use crate::config::ConfigError;
 use crate::policy::{Policy, PursuitPolicy};
 use crate::sim::observation::{bearing, Observations};
-use crate::sim::roll::{BankedPose, RollModel};
+use crate::sim::roll::BankedPose;
 use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
 
@@ -31,13 +33,10 @@ pub struct RollingShield {
     bank_at: usize,
     command: Vec<f64>,
     margins: Vec<f64>,
-    v0: f64,
-    g: f64,
-    dt: f64,
-    step: f64,
-    half: f64,
+    allowed: Vec<bool>,
     d_min: f64,
-    /// Decisions a pursuit continuation flies before it counts as a time-out.
+    /// Decisions a pursuit continuation flies before it counts as lost: the episode's
+    /// limit (a raw row does not carry the decisions already flown).
     horizon: u32,
 }
 
@@ -48,61 +47,44 @@ impl RollingShield {
     pub fn new(task: &Task, name: &str) -> Result<RollingShield, ConfigError> {
         let sc = &task.scenario;
         let plain = sc.route.is_none() && sc.approach.is_none() && sc.wind.is_none();
-        let roll = sc.roll.filter(|_| plain);
-        let walls = roll.and(RollingWallLookahead::of(task)).ok_or_else(|| {
+        let walls = RollingWallLookahead::of(task).filter(|_| plain).ok_or_else(|| {
             ConfigError(format!(
-                "{name} needs roll dynamics (scenario.roll.enabled: true), a single target without an approach heading, calm air and level maneuvers (e.g. --config configs/f16.yaml)"
+                "{name} needs roll dynamics (scenario.roll.enabled: true), a single target without an approach heading, calm air and level maneuvers (configs/f16.yaml's task)"
             ))
         })?;
+        let n = walls.banks().len();
         Ok(RollingShield {
-            margins: vec![0.0; walls.banks().len()],
+            margins: vec![0.0; n],
+            allowed: vec![false; n],
             walls,
             pursuit: PursuitPolicy::new(task),
             bank_at: task.observer.bank_at(),
             command: Vec::new(),
-            v0: task.v0,
-            g: task.g,
-            dt: task.dt,
-            step: roll.map_or(task.dt, |r| r.step),
-            half: task.half,
             d_min: task.d_min,
             horizon: task.max_steps,
         })
     }
 
-    /// One decision of bank `cmd` flown by `model`, with `pending` in flight for the
-    /// delay (as `EnvBatch` flies it).
-    fn decide(&self, model: &RollModel, p: &mut BankedPose, pending: f64, cmd: f64) {
-        let delay = model.delay.min(self.dt);
-        model.fly(p, pending, self.v0, self.g, delay, self.step);
-        model.fly(p, cmd, self.v0, self.g, self.dt - delay, self.step);
-    }
-
     /// Decisions to capture when maneuver `first` is flown from `pose` (the target at
     /// the origin) with the bank `pending` in flight, and pursuit after it, by the
     /// slowest aircraft of the ranges; `None` when the flight leaves the area (at a
-    /// decision's end, as the episode does) or times out.
+    /// decision's end, as the episode does) or flies [`Self::horizon`] decisions.
     pub fn pursuit_capture(&self, pose: BankedPose, pending: f64, first: usize) -> Option<u32> {
-        let (model, banks) = (self.walls.model(), self.walls.banks());
+        let banks = self.walls.banks();
         let (mut p, mut pending, mut a) = (pose, pending, first);
         for k in 1..=self.horizon {
-            self.decide(&model, &mut p, pending, banks[a]);
+            self.walls.fly_decision(&mut p, pending, banks[a]);
             pending = banks[a];
             if p.x.hypot(p.z) <= self.d_min {
                 return Some(k);
             }
-            if p.x.abs() > self.half || p.z.abs() > self.half {
+            if !self.walls.inside(&p) {
                 return None;
             }
             // The target is the origin: the azimuth UAV → target of (cos ψ, −sin ψ).
             a = self.pursuit.action_for(bearing(p.z.atan2(-p.x), p.psi));
         }
         None
-    }
-
-    /// Raw column of the bank.
-    pub fn bank_at(&self) -> usize {
-        self.bank_at
     }
 
     /// Env `env` starts wings level.
@@ -113,18 +95,20 @@ impl RollingShield {
     }
 
     /// Which maneuvers are allowed for a UAV at `pose` with `pending` in flight and
-    /// bearing `dpsi` (see the module's doc), and pursuit's choice among them.
-    pub fn allowed(&mut self, pose: BankedPose, pending: f64, dpsi: f64) -> (Vec<bool>, usize) {
+    /// bearing `dpsi` (see the module's doc), one per maneuver.
+    pub fn allowed(&mut self, pose: BankedPose, pending: f64, dpsi: f64) -> &[bool] {
         self.walls.margins(pose, pending, &mut self.margins);
-        let m = &self.margins;
-        let any = m.iter().any(|&v| v >= 0.0);
-        let mut allowed: Vec<bool> = m.iter().map(|&v| !any || v >= 0.0).collect();
-        let own = self.pursuit.action_for(dpsi);
-        if !allowed[own] && self.pursuit_capture(pose, pending, own).is_some() {
-            allowed[own] = true;
+        for (ok, &m) in self.allowed.iter_mut().zip(&self.margins) {
+            *ok = m >= 0.0;
         }
-        let choice = self.pursuit.action_among(dpsi, |a| allowed[a]);
-        (allowed, choice)
+        let own = self.pursuit.action_for(dpsi);
+        if !self.allowed[own] && self.pursuit_capture(pose, pending, own).is_some() {
+            self.allowed[own] = true;
+        }
+        if !self.allowed.contains(&true) {
+            self.allowed.fill(true);
+        }
+        &self.allowed
     }
 
     /// Pursuit's choice among the allowed maneuvers for raw row `o` of env `env`, whose
@@ -141,7 +125,9 @@ impl RollingShield {
             psi,
             bank: f64::from(o[self.bank_at]),
         };
-        let a = self.allowed(pose, self.command[env], bearing(psi_t, psi)).1;
+        let dpsi = bearing(psi_t, psi);
+        self.allowed(pose, self.command[env], dpsi);
+        let a = self.pursuit.action_among(dpsi, |a| self.allowed[a]);
         self.command[env] = self.walls.banks()[a];
         a
     }
@@ -206,6 +192,21 @@ mod tests {
         c.scenario.roll.observed = false;
         assert!(ShieldedPursuitPolicy::new(&Task::from_config(&c)).is_ok());
         assert!(ShieldedPursuitPolicy::new(&f16()).is_ok());
+        // The continuation flies calm air to the capture disk alone.
+        for (wind, approach, route) in [
+            (true, false, false),
+            (false, true, false),
+            (false, false, true),
+        ] {
+            let mut d = c.clone();
+            d.scenario.wind.enabled = wind;
+            d.scenario.approach.enabled = approach;
+            d.scenario.route.enabled = route;
+            let e = ShieldedPursuitPolicy::new(&Task::from_config(&d))
+                .err()
+                .unwrap();
+            assert!(e.0.contains("calm air"), "{e}");
+        }
     }
 
     /// Four wall starts of evaluation seed 1 that pursuit loses to the roll-in
@@ -275,14 +276,15 @@ mod tests {
     fn the_continuation_counts_decisions_to_the_capture_disk() {
         let t = slowest_only();
         let shield = RollingShield::new(&t, "test").unwrap();
-        // Straight at the target from 10 km, wings level: a straight line at v0.
+        // Straight at the target, wings level: a straight line at v0.
         let pose = BankedPose {
-            x: -10_000.0,
+            x: -10_100.0,
             z: 0.0,
             psi: 0.0,
             bank: 0.0,
         };
-        let k = ((10_000.0 - t.d_min) / (t.v0 * t.dt)).ceil() as u32;
+        // 10.1 km: the capture falls inside a decision, away from the disk's edge.
+        let k = ((10_100.0 - t.d_min) / (t.v0 * t.dt)).ceil() as u32;
         assert_eq!(shield.pursuit_capture(pose, 0.0, 0), Some(k));
         // 100 m from the North wall, heading North: out before any turn bites.
         let wall = BankedPose {

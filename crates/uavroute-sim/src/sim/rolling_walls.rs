@@ -13,7 +13,8 @@
 //!
 //! Such a circle can be flown for ever, and the next decision's hard-turn branch of the
 //! same side is the same flight, so from a state where some maneuver has a margin ≥ 0
-//! the maneuver taken leaves a state where one has, for the aircraft flown: the slowest
+//! a maneuver with a margin ≥ 0 leaves a state where one has, for the aircraft flown
+//! (the shield of `policy::RollingShield` also allows pursuit's winning choice): the slowest
 //! the configured roll ranges allow ([`crate::sim::scenario::Roll::slowest`]: the
 //! longest delay and lag, the lowest rate limit), whose roll-in bulges furthest. For it
 //! the invariant is exact; for a faster aircraft (the JSBSim F-16 sits near the centre)
@@ -145,6 +146,21 @@ impl RollingWallLookahead {
                 .min_by(|a, b| (a - aim).abs().total_cmp(&(b - aim).abs()));
             out.push(nearest.expect("a library has maneuvers"));
         }
+    }
+
+    /// One decision of bank `cmd` flown by [`Self::model`] from `pose`, with the bank
+    /// `pending` in flight for the delay (as the env flies a decision).
+    pub fn fly_decision(&self, pose: &mut BankedPose, pending: f64, cmd: f64) {
+        let delay = self.model.delay.min(self.dt);
+        self.model
+            .fly(pose, pending, self.v0, self.g, delay, self.step);
+        self.model
+            .fly(pose, cmd, self.v0, self.g, self.dt - delay, self.step);
+    }
+
+    /// Whether `p` is inside the area (the episode's test at a decision's end).
+    pub fn inside(&self, p: &BankedPose) -> bool {
+        self.clearance(p) >= 0.0
     }
 
     /// Clearance of the walls at `p`, m (< 0 outside the area).
