@@ -17,10 +17,13 @@ checked against its own sidecar's probe) and an `ensemble` entry listing the mem
 (file relative to the ensemble's folder, config hash). Both files are written to
 temporaries and then renamed, so a failure leaves any previous pair as it was.
 
-`--rolling-shield` (a task with roll dynamics) puts the ensemble, or a single policy,
-behind the rolling wall shield (`uavroute.rolling_shield`): the module also outputs
--1e9 for every maneuver after which a hard turn, rolled into, leaves the area, and the
-sidecar gains a `shield` entry with the constants the graph uses.
+`--rolling-shield` (a task with roll dynamics in calm air, a single target) puts the
+ensemble, or a single policy, behind the rolling wall shield (`uavroute.rolling_shield`):
+the module also outputs -1e9 for every maneuver after which a hard turn, rolled into,
+leaves the area, unless it is pursuit's choice and pursuit flown on from it captures the
+target (none where no maneuver is left), and the sidecar gains a `shield` entry with the
+constants the graph uses. `--pursuit-prior K` adds K to the Q-value of pursuit's choice
+where the shield allows it (models/f16 has K = 1, docs/jsbsim.md).
 """
 import argparse
 import json
@@ -181,7 +184,8 @@ def main():
     ap.add_argument("--rolling-shield", action="store_true",
                     help="put the ensemble behind the rolling wall shield (a task with roll dynamics: "
                          "only maneuvers after which a hard turn, rolled into, still circles inside "
-                         "the walls; uavroute.rolling_shield, docs/jsbsim.md)")
+                         "the walls, and pursuit's choice where pursuit wins from it; "
+                         "uavroute.rolling_shield, docs/jsbsim.md)")
     ap.add_argument("--pursuit-prior", type=float, default=0.0, metavar="K",
                     help="with --rolling-shield: add K (return units, >= 0) to the Q-value of pursuit's "
                          "maneuver where the shield allows it, so the critic overrides pursuit only "
