@@ -23,7 +23,9 @@ the module also outputs -1e9 for every maneuver after which a hard turn, rolled 
 leaves the area, unless it is pursuit's choice and pursuit flown on from it captures the
 target (none where no maneuver is left), and the sidecar gains a `shield` entry with the
 constants the graph uses. `--pursuit-prior K` adds K to the Q-value of pursuit's choice
-where the shield allows it (models/f16 has K = 1, docs/jsbsim.md).
+where the shield allows it (models/f16 has K = 1, docs/jsbsim.md), and
+`--keep-winning-pursuit` lets the critic override pursuit's allowed choice only where
+pursuit flown on from it does not capture the target.
 """
 import argparse
 import json
@@ -129,20 +131,22 @@ def build(torch, members):
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
 
 
-def behind_rolling_shield(torch, module, side, pursuit_prior):
+def behind_rolling_shield(torch, module, side, pursuit_prior, keep_winning_pursuit):
     """`module` behind the rolling wall shield of the members' task, with
-    `pursuit_prior` on pursuit's choice, and the sidecar's `shield` entry (what it
-    assumes)."""
+    `pursuit_prior` on pursuit's choice (and `keep_winning_pursuit`), and the sidecar's
+    `shield` entry (what it assumes)."""
     from uavroute import _native
     from uavroute import rolling_shield
 
     try:
         core = _native.TaskCore(None, side["config"], [])
         consts = rolling_shield.constants(core)
-        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"], pursuit_prior)
+        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"], pursuit_prior,
+                                           keep_winning_pursuit)
     except ValueError as e:
         fail(f"--rolling-shield: {e}")
-    return shielded, {"kind": "rolling_walls", "pursuit_prior": pursuit_prior, **consts}
+    return shielded, {"kind": "rolling_walls", "pursuit_prior": pursuit_prior,
+                      "keep_winning_pursuit": keep_winning_pursuit, **consts}
 
 
 def write_pair(pt, save_module, side):
@@ -190,11 +194,17 @@ def main():
                     help="with --rolling-shield: add K (return units, >= 0) to the Q-value of pursuit's "
                          "maneuver where the shield allows it, so the critic overrides pursuit only "
                          "where it values another maneuver by more than K (default 0: none)")
+    ap.add_argument("--keep-winning-pursuit", action="store_true",
+                    help="with --rolling-shield: where the critic would override pursuit's allowed "
+                         "choice, keep pursuit's choice if pursuit flown on from it captures the target "
+                         "(the shield's continuation)")
     a = ap.parse_args()
     if a.pursuit_prior != 0.0 and not a.rolling_shield:
         fail("--pursuit-prior needs --rolling-shield (pursuit's choice is the shield's)")
     if not (a.pursuit_prior >= 0.0 and a.pursuit_prior < float("inf")):
         fail(f"--pursuit-prior = {a.pursuit_prior}: give a finite value >= 0")
+    if a.keep_winning_pursuit and not a.rolling_shield:
+        fail("--keep-winning-pursuit needs --rolling-shield (pursuit's continuation is the shield's)")
     if len(a.members) < 2 and not a.rolling_shield:
         fail("an ensemble needs at least two members "
              "(one is enough with --rolling-shield: that policy behind the shield)")
@@ -215,7 +225,8 @@ def main():
     module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
     side = dict(sidecars[0])
     if a.rolling_shield:
-        module, side["shield"] = behind_rolling_shield(torch, module, side, a.pursuit_prior)
+        module, side["shield"] = behind_rolling_shield(torch, module, side, a.pursuit_prior,
+                                                       a.keep_winning_pursuit)
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))

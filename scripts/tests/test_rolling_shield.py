@@ -95,12 +95,13 @@ def test_the_graphs_margins_are_the_rust_lookaheads(core, shield):
     assert np.abs(got - want).max() < 2.0
 
 
-def pursuit_wins(core, row, first):
-    """Whether Rust's pursuit continuation from ``row`` after ``first`` wins whatever
-    command the roll may be heading for."""
+def pursuit_wins(core, row, first, aircraft="slowest"):
+    """Whether Rust's pursuit continuation from ``row`` after ``first`` (by ``aircraft``)
+    wins whatever command the roll may be heading for."""
     f = {k: float(row[FIELDS.index(k)]) for k in rolling_shield.FIELDS}
-    return all(core.pursuit_capture(f["dx_north_m"], f["dz_east_m"], f["psi_rad"], f["bank_rad"], c, first)
-               is not None for c in core.commands_in_flight(f["bank_rad"], f["roll_rate_rad_s"]))
+    return all(core.pursuit_capture(f["dx_north_m"], f["dz_east_m"], f["psi_rad"], f["bank_rad"], c, first,
+                                    aircraft) is not None
+               for c in core.commands_in_flight(f["bank_rad"], f["roll_rate_rad_s"]))
 
 
 def test_the_mask_forbids_the_maneuvers_without_a_circle_unless_pursuit_wins(core, shield):
@@ -131,9 +132,10 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle_unless_pursuit_wins(cor
     assert alone > 0, "some rows where pursuit's winning choice is the only way out"
 
 
-def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield):
+@pytest.mark.parametrize("aircraft", ["slowest", "centre"])
+def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield, aircraft):
     """Pursuit flown on after a maneuver, vectorised in the graph on its fine time grid,
-    wins exactly where the Rust flight does."""
+    wins exactly where the Rust flight by the same aircraft does."""
     rows = states(core, 300, seed=4)
     rng = np.random.default_rng(4)
     banks = core.maneuver_banks()
@@ -142,9 +144,11 @@ def test_the_graphs_pursuit_continuation_is_the_rust_one(core, shield):
     r = rows.astype(np.float64)
     col = {k: torch.from_numpy(r[:, FIELDS.index(k)]) for k in rolling_shield.FIELDS}
     got = shield[1].pursuit_wins(col["dx_north_m"], col["dz_east_m"], col["psi_rad"], col["bank_rad"],
-                                 torch.from_numpy(cmds), torch.from_numpy(firsts)).numpy()
+                                 torch.from_numpy(cmds), torch.from_numpy(firsts),
+                                 aircraft == "centre").numpy()
     want = np.array([core.pursuit_capture(x[FIELDS.index("dx_north_m")], x[FIELDS.index("dz_east_m")],
-                                          x[FIELDS.index("psi_rad")], x[FIELDS.index("bank_rad")], c, int(a))
+                                          x[FIELDS.index("psi_rad")], x[FIELDS.index("bank_rad")], c, int(a),
+                                          aircraft)
                      is not None for x, c, a in zip(r, cmds, firsts)])
     assert want.any() and (~want).any(), "wins and losses among the continuations"
     assert np.array_equal(got, want)
@@ -178,6 +182,39 @@ def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_anoth
         "the prior changes some choices and not others"
 
 
+def test_keep_winning_pursuit_lets_the_critic_override_pursuit_only_where_pursuit_loses(core):
+    """With ``keep_winning_pursuit`` (and no prior), a critic preferring the maneuvers in
+    library order flies its best allowed maneuver where pursuit's allowed choice differs
+    from it and pursuit flown on from that choice by the centre aircraft does not
+    capture (the Rust continuation), pursuit's choice where it does, and there every
+    other maneuver reads ``SHIELDED_Q``."""
+
+    class Prefers(torch.nn.Module):
+        def forward(self, raw: torch.Tensor) -> torch.Tensor:
+            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
+
+    rows = states(core, 300, seed=6)
+    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
+    pursuit = BaselinePolicy("pursuit", cfg)
+    plain = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS)
+    keep = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS,
+                                   keep_winning_pursuit=True)
+    with torch.no_grad():
+        q0 = plain(torch.from_numpy(rows)).numpy()
+        q = keep(torch.from_numpy(rows)).numpy()
+    kept = overridden = 0
+    for row, a, b in zip(rows, q0, q):
+        own = pursuit.act(row, 0)
+        best = int(a.argmax())
+        if best != own and a[own] != rolling_shield.SHIELDED_Q and pursuit_wins(core, row, own, "centre"):
+            kept += 1
+            assert b.argmax() == own and (b == rolling_shield.SHIELDED_Q).sum() == len(b) - 1
+        else:
+            overridden += best != own
+            assert np.array_equal(a, b)
+    assert kept > 0 and overridden > 0, "some overrides kept, some not"
+
+
 def test_a_policy_without_the_roll_fields_is_refused(core):
     with pytest.raises(ValueError, match="has no bank_rad, roll_rate_rad_s"):
         rolling_shield.build(torch, None, rolling_shield.constants(core), FIELDS[:5])
@@ -187,6 +224,7 @@ def test_a_policy_without_the_roll_fields_is_refused(core):
     ((0.0, 0.0, 0.0, 0.0, 0.0, -1), "give a maneuver index in 0..5"),
     ((0.0, 0.0, 0.0, 0.0, 0.0, 5), "give a maneuver index in 0..5"),
     ((float("nan"), 0.0, 0.0, 0.0, 0.0, 0), "north = NaN: give a finite value"),
+    ((0.0, 0.0, 0.0, 0.0, 0.0, 0, "fastest"), "aircraft = 'fastest': give 'slowest' or 'centre'"),
 ])
 def test_the_continuation_refuses_bad_input(core, args, says):
     with pytest.raises(ValueError, match=says):
@@ -214,9 +252,10 @@ def ensemble(out, *flags, members=MEMBERS):
 @pytest.fixture(scope="module")
 def f16_ensembles(tmp_path_factory):
     """The ten shipped members' ensemble, plain and behind the shield with the pursuit
-    prior models/f16 has (1)."""
+    prior (1) and the keep rule models/f16 has."""
     d = tmp_path_factory.mktemp("f16")
-    return ensemble(d / "plain.pt"), ensemble(d / "shielded.pt", "--rolling-shield", "--pursuit-prior", "1")
+    return ensemble(d / "plain.pt"), ensemble(d / "shielded.pt", "--rolling-shield", "--pursuit-prior", "1",
+                                              "--keep-winning-pursuit")
 
 
 def fly(env, act, start):
@@ -281,6 +320,7 @@ def test_one_policy_behind_the_shield_keeps_its_q_where_allowed(core, tmp_path):
     (["--pursuit-prior", "1"], "--pursuit-prior needs --rolling-shield"),
     (["--rolling-shield", "--pursuit-prior", "-1"], "give a finite value >= 0"),
     (["--rolling-shield", "--pursuit-prior", "nan"], "give a finite value >= 0"),
+    (["--keep-winning-pursuit"], "--keep-winning-pursuit needs --rolling-shield"),
 ])
 def test_ensemble_refuses_a_bad_pursuit_prior(tmp_path, flags, says):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "ensemble.py"), *map(str, MEMBERS[:2]),
@@ -289,6 +329,7 @@ def test_ensemble_refuses_a_bad_pursuit_prior(tmp_path, flags, says):
     assert not (tmp_path / "e.pt").exists()
 
 
-def test_the_shipped_f16_records_its_pursuit_prior():
+def test_the_shipped_f16_records_its_pursuit_prior_and_keep_rule():
     assert SIDE["shield"]["pursuit_prior"] == 1.0
+    assert SIDE["shield"]["keep_winning_pursuit"] is True
     assert SIDE["shield"]["continuation_sample_s"] == rolling_shield.CONTINUATION_SAMPLE_S

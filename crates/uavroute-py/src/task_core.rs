@@ -434,8 +434,10 @@ impl TaskCore {
     /// decisions until pursuit captures the target when maneuver `first` is flown from
     /// North `north`, East `east` (m), heading `psi` and bank `bank` (rad) with the bank
     /// `command` in flight and pursuit after it, by the slowest aircraft of the roll
-    /// ranges; None when that flight leaves the area or flies `max_steps` decisions.
+    /// ranges (`aircraft="slowest"`) or the one at their centre (`"centre"`, the keep
+    /// rule's); None when that flight leaves the area or flies `max_steps` decisions.
     #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (north, east, psi, bank, command, first, aircraft="slowest"))]
     fn pursuit_capture(
         &self,
         north: f64,
@@ -444,6 +446,7 @@ impl TaskCore {
         bank: f64,
         command: f64,
         first: i64,
+        aircraft: &str,
     ) -> PyResult<Option<u32>> {
         finite(&[
             ("north", north),
@@ -467,12 +470,20 @@ impl TaskCore {
             psi,
             bank,
         };
-        Ok(shield.pursuit_capture(pose, command, first))
+        match aircraft {
+            "slowest" => Ok(shield.pursuit_capture(pose, command, first)),
+            "centre" => Ok(shield.centre_pursuit_capture(pose, command, first)),
+            other => Err(PyValueError::new_err(format!(
+                "aircraft = '{other}': give 'slowest' or 'centre'"
+            ))),
+        }
     }
 
     /// What the rolling wall lookahead assumes, for a graph that restates it: a dict
     /// of `tau`, `max_rate`, `delay` (the aircraft it flies: the slowest of the
-    /// configured roll ranges, s and rad/s), `aim_tau`, `lead_tau` (the lags that read
+    /// configured roll ranges, s and rad/s), `centre_tau`, `centre_max_rate`,
+    /// `centre_delay` (the aircraft at their centre, the keep rule's continuation's),
+    /// `aim_tau`, `lead_tau` (the lags that read
     /// the command in flight, s), `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s),
     /// `banks` (each maneuver's, rad) and `hard` (the hardest bank of each side, rad).
     fn rolling_lookahead<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -482,6 +493,10 @@ impl TaskCore {
         d.set_item("tau", m.tau)?;
         d.set_item("max_rate", m.max_rate)?;
         d.set_item("delay", m.delay)?;
+        let c = w.centre();
+        d.set_item("centre_tau", c.tau)?;
+        d.set_item("centre_max_rate", c.max_rate)?;
+        d.set_item("centre_delay", c.delay)?;
         let (aim_tau, lead_tau) = w.lags();
         d.set_item("aim_tau", aim_tau)?;
         d.set_item("lead_tau", lead_tau)?;

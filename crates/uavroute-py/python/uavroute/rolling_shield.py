@@ -19,8 +19,14 @@ With a ``pursuit_prior`` K the shield adds K to the Q-value of pursuit's choice 
 it is allowed: the critic then overrides pursuit only where it values another maneuver
 by more than K. The F-16 critics disagree with pursuit on a third of the decisions in
 open flight, over small corrections that cost 0.04 decisions a win (docs/jsbsim.md).
+With ``keep_winning_pursuit`` the critic's override stands only where pursuit flown on
+from its own choice by the aircraft at the centre of the roll ranges (the nominal one:
+configs/f16.yaml's ranges are centred on the JSBSim F-16's fit) does not capture: where
+it does, pursuit's course is a win already, and the critics' overrides there cost time,
+while those where pursuit loses win episodes (docs/jsbsim.md).
 
-Both flights are the slowest aircraft's the config's roll ranges allow: exact for it,
+Both flights are the slowest aircraft's the config's roll ranges allow (the keep rule's
+the centre's): exact for it,
 pessimistic for a faster one but not a bound (docs/jsbsim.md). They are integrated on a
 time grid (the trapezoid rule every ``sample_s``, the continuation every
 :data:`CONTINUATION_SAMPLE_S`) with the roll model's closed-form bank, vectorised over
@@ -79,11 +85,12 @@ def constants(core: Any) -> dict[str, Any]:
 
 
 def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
-          pursuit_prior: float = 0.0) -> Any:
+          pursuit_prior: float = 0.0, keep_winning_pursuit: bool = False) -> Any:
     """Two TorchScript modules: ``inner``'s Q-values of ``[B, R]`` raw rows with every
     maneuver the shield forbids at :data:`SHIELDED_Q` (and ``pursuit_prior`` added to
-    pursuit's choice where it is allowed), and the shield alone (each maneuver's
-    margin, m). ``c`` is :func:`constants`."""
+    pursuit's choice where it is allowed; with ``keep_winning_pursuit`` only pursuit's
+    choice where the critic would override it and pursuit flown on from it captures),
+    and the shield alone (each maneuver's margin, m). ``c`` is :func:`constants`."""
     if not (math.isfinite(pursuit_prior) and pursuit_prior >= 0.0):
         raise ValueError(f"pursuit_prior = {pursuit_prior}: give a finite value >= 0")
     missing = [f for f in FIELDS + FIELDS_PURSUIT if f not in raw_fields]
@@ -107,6 +114,9 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             self.tau = float(c["tau"])
             self.rate = float(c["max_rate"])
             self.delay = float(c["delay"])
+            self.centre_tau = float(c["centre_tau"])
+            self.centre_rate = float(c["centre_max_rate"])
+            self.centre_delay = float(c["centre_delay"])
             self.slowest = float(c["slowest_limit"])
             self.aim_tau = float(c["aim_tau"])
             self.lead_tau = float(c["lead_tau"])
@@ -119,27 +129,30 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             self.substeps = SUBSTEPS
             self.tolerance = READ_TOLERANCE
 
-        def bank_after(self, phi0: torch.Tensor, cmd: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-            """The roll model's closed form (``RollModel::bank_after``)."""
+        def bank_after(self, phi0: torch.Tensor, cmd: torch.Tensor, t: torch.Tensor,
+                       tau: float, rate: float) -> torch.Tensor:
+            """The roll model's closed form (``RollModel::bank_after``) for lag ``tau``
+            and rate limit ``rate``."""
             e = cmd - phi0
             sign = torch.sign(e)
-            cap = self.rate * self.tau
-            ramp = ((e.abs() - cap) / self.rate).clamp(min=0.0)
+            cap = rate * tau
+            ramp = ((e.abs() - cap) / rate).clamp(min=0.0)
             left = e.abs().clamp(max=cap)
-            lin = phi0 + sign * self.rate * t
-            decay = cmd - sign * left * torch.exp(-(t - ramp).clamp(min=0.0) / self.tau)
+            lin = phi0 + sign * rate * t
+            decay = cmd - sign * left * torch.exp(-(t - ramp).clamp(min=0.0) / tau)
             return torch.where(t <= ramp, lin, decay)
 
         def phase(self, x: torch.Tensor, z: torch.Tensor, psi: torch.Tensor, phi: torch.Tensor,
-                  cmd: torch.Tensor, duration: float, sample: float) -> list[torch.Tensor]:
-            """Flies states (``[..., 1]``) for ``duration`` s under ``cmd``, on a grid of
-            ``sample`` s: the end state and the smallest wall clearance at the samples
-            after the start."""
+                  cmd: torch.Tensor, duration: float, sample: float, tau: float,
+                  rate: float) -> list[torch.Tensor]:
+            """Flies states (``[..., 1]``) for ``duration`` s under ``cmd`` by the aircraft
+            of lag ``tau`` and rate limit ``rate``, on a grid of ``sample`` s: the end
+            state and the smallest wall clearance at the samples after the start."""
             k = max(1, int(round(duration / sample)))
             n = k * self.substeps
             h = duration / n
             t = torch.linspace(0.0, duration, n + 1, dtype=torch.float64, device=x.device)
-            bank = self.bank_after(phi, cmd, t)
+            bank = self.bank_after(phi, cmd, t, tau, rate)
             w = -self.g * torch.tan(bank) / self.v0
             zero = torch.zeros_like(w[..., :1])
             heading = psi + torch.cat([zero, torch.cumsum(0.5 * h * (w[..., 1:] + w[..., :-1]), -1)], -1)
@@ -168,12 +181,15 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             phi = r[:, self.cols[3]].reshape(shape)
             p = r[:, self.cols[4]].reshape(shape)
             pending = self.banks.reshape([1, a, 1, 1, 1])
-            x, z, psi, phi, before = self.phase(x, z, psi, phi, pending, self.delay, self.sample)
+            x, z, psi, phi, before = self.phase(x, z, psi, phi, pending, self.delay, self.sample,
+                                                self.tau, self.rate)
             cmd = self.banks.reshape([1, 1, a, 1, 1])
             # The decision, and its command's delay into the next one.
-            x, z, psi, phi, during = self.phase(x, z, psi, phi, cmd, self.dt, self.sample)
+            x, z, psi, phi, during = self.phase(x, z, psi, phi, cmd, self.dt, self.sample,
+                                                self.tau, self.rate)
             hard = self.hard.reshape([1, 1, 1, -1, 1])
-            x, z, psi, phi, rolling = self.phase(x, z, psi, phi, hard, self.roll_in, self.sample)
+            x, z, psi, phi, rolling = self.phase(x, z, psi, phi, hard, self.roll_in, self.sample,
+                                                 self.tau, self.rate)
             radius = self.v0 * self.v0 / (self.g * torch.tan(hard.abs()))
             side = torch.sign(hard)
             cx = x + side * radius * torch.sin(psi)
@@ -206,10 +222,16 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
 
         @torch.jit.export
         def pursuit_wins(self, x: torch.Tensor, z: torch.Tensor, psi: torch.Tensor,
-                         phi: torch.Tensor, pending: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
+                         phi: torch.Tensor, pending: torch.Tensor, first: torch.Tensor,
+                         centre: bool = False) -> torch.Tensor:
             """Whether maneuver ``first`` (``[N]``) flown from the states ``[N]`` with
             ``pending`` in flight, and pursuit after it, captures the target before it
-            leaves the area or times out (``RollingShield::pursuit_capture``)."""
+            leaves the area or times out, by the slowest aircraft
+            (``RollingShield::pursuit_capture``) or with ``centre`` the one at the centre
+            of the ranges (``RollingShield::centre_pursuit_capture``)."""
+            tau, rate, delay = self.tau, self.rate, self.delay
+            if centre:
+                tau, rate, delay = self.centre_tau, self.centre_rate, self.centre_delay
             x, z, psi = x.reshape([-1, 1]), z.reshape([-1, 1]), psi.reshape([-1, 1])
             phi, pending = phi.reshape([-1, 1]), pending.reshape([-1, 1])
             a = first
@@ -217,8 +239,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             done = won.clone()
             for _ in range(self.horizon):
                 cmd = self.banks[a].reshape([-1, 1])
-                x, z, psi, phi, _w = self.phase(x, z, psi, phi, pending, self.delay, self.fine)
-                x, z, psi, phi, _w = self.phase(x, z, psi, phi, cmd, self.dt - self.delay, self.fine)
+                x, z, psi, phi, _w = self.phase(x, z, psi, phi, pending, delay, self.fine, tau, rate)
+                x, z, psi, phi, _w = self.phase(x, z, psi, phi, cmd, self.dt - delay, self.fine, tau, rate)
                 pending = cmd
                 xs, zs = x.reshape([-1]), z.reshape([-1])
                 captured = (torch.hypot(xs, zs) <= self.d_min) & ~done
@@ -230,34 +252,47 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
                 a = self.pursuit_action(self.bearing(torch.atan2(zs, -xs), psi.reshape([-1])))
             return won
 
-        @torch.jit.export
-        def allowed(self, raw: torch.Tensor) -> list[torch.Tensor]:
-            """Which maneuvers the shield allows ``[B, A]`` and pursuit's own choice
-            ``[B]``: a margin ≥ 0, pursuit's choice also where pursuit flown on from it
-            wins whatever command is in flight, and every maneuver where none is."""
+        def pursuit_captures(self, r: torch.Tensor, rows: torch.Tensor, cand: torch.Tensor,
+                             own: torch.Tensor, centre: bool) -> torch.Tensor:
+            """Where ``rows`` (``[B]`` bool), whether pursuit flown on from its own choice
+            ``own`` captures whatever command in ``cand`` is in flight (by the aircraft
+            :meth:`pursuit_wins` names); ``[B]``, False outside ``rows``."""
+            pairs = (rows.reshape([-1, 1]) & cand).nonzero()
+            at, pend = pairs[:, 0], pairs[:, 1]
+            won = self.pursuit_wins(r[at, self.cols[1]], r[at, self.cols[2]], r[at, self.cols[0]],
+                                    r[at, self.cols[3]], self.banks[pend], own[at], centre)
+            lost = torch.zeros(rows.shape, dtype=torch.int64, device=r.device)
+            lost = lost.index_add(0, at, (~won).to(torch.int64))
+            return rows & (lost == 0)
+
+        def judge(self, raw: torch.Tensor) -> list[torch.Tensor]:
+            """:meth:`allowed`, and the commands the roll may be heading for ``[B, A]``."""
             m, cand = self.margins_and_candidates(raw)
             allowed = m >= 0.0
             r = raw.to(torch.float64)
             own = self.pursuit_action(self.bearing(r[:, self.psi_t_col], r[:, self.cols[0]]))
             need = ~allowed.gather(1, own.reshape([-1, 1])).reshape([-1])
             if bool(need.any()):
-                pairs = (need.reshape([-1, 1]) & cand).nonzero()
-                rows, pend = pairs[:, 0], pairs[:, 1]
-                won = self.pursuit_wins(r[rows, self.cols[1]], r[rows, self.cols[2]],
-                                        r[rows, self.cols[0]], r[rows, self.cols[3]],
-                                        self.banks[pend], own[rows])
-                lost = torch.zeros(need.shape, dtype=torch.int64, device=raw.device)
-                lost = lost.index_add(0, rows, (~won).to(torch.int64))
-                rescue = need & (lost == 0)
+                rescue = self.pursuit_captures(r, need, cand, own, False)
                 allowed = allowed | (rescue.reshape([-1, 1]) & torch.nn.functional.one_hot(own, self.banks.shape[0]).to(torch.bool))
             allowed = allowed | ~allowed.any(1, keepdim=True)
+            return [allowed, own, cand]
+
+        @torch.jit.export
+        def allowed(self, raw: torch.Tensor) -> list[torch.Tensor]:
+            """Which maneuvers the shield allows ``[B, A]`` and pursuit's own choice
+            ``[B]``: a margin ≥ 0, pursuit's choice also where pursuit flown on from it
+            wins whatever command is in flight, and every maneuver where none is."""
+            allowed, own, _cand = self.judge(raw)
             return [allowed, own]
 
     class Shielded(torch.nn.Module):
         """``inner``'s Q-values with the maneuvers the shield forbids at ``SHIELDED_Q``
         (:meth:`RollingWallShield.allowed`), and ``pursuit_prior`` added to pursuit's
         choice where it is allowed: the critic overrides pursuit only where it values
-        another maneuver by more than that."""
+        another maneuver by more than that. With ``keep_winning_pursuit`` an override
+        stands only where pursuit flown on from its own choice by the centre aircraft
+        does not capture; where it does, every other maneuver reads ``SHIELDED_Q``."""
 
         def __init__(self, inner):
             super().__init__()
@@ -265,20 +300,29 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             self.shield = RollingWallShield()
             self.forbidden = SHIELDED_Q
             self.prior = float(pursuit_prior)
+            self.keep = bool(keep_winning_pursuit)
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             q = self.inner(raw)
-            allowed, own = self.shield.allowed(raw)
+            allowed, own, cand = self.shield.judge(raw)
             mine = torch.nn.functional.one_hot(own, q.shape[1]).to(torch.bool)
             q = torch.where(mine, q + self.prior, q)
-            return torch.where(allowed, q, torch.full_like(q, self.forbidden))
+            q = torch.where(allowed, q, torch.full_like(q, self.forbidden))
+            if self.keep:
+                # Only the rows where the critic overrides an allowed pursuit choice
+                # fly the continuation (with the prior, a few in ten thousand).
+                overrides = (q.argmax(1) != own) & allowed.gather(1, own.reshape([-1, 1])).reshape([-1])
+                if bool(overrides.any()):
+                    kept = self.shield.pursuit_captures(raw.to(torch.float64), overrides, cand, own, True)
+                    q = torch.where(kept.reshape([-1, 1]) & ~mine, torch.full_like(q, self.forbidden), q)
+            return q
 
     return torch.jit.script(Shielded(inner).eval()), torch.jit.script(RollingWallShield().eval())
 
 
 def shielded(torch: Any, inner: Any, core: Any, raw_fields: list[str],
-             pursuit_prior: float = 0.0) -> Any:
+             pursuit_prior: float = 0.0, keep_winning_pursuit: bool = False) -> Any:
     """``inner`` (a TorchScript policy of raw rows) behind the rolling wall shield of
     the task ``core`` (``uavroute._native.TaskCore``), with ``pursuit_prior`` on
-    pursuit's choice."""
-    return build(torch, inner, constants(core), raw_fields, pursuit_prior)[0]
+    pursuit's choice (and ``keep_winning_pursuit``, :func:`build`)."""
+    return build(torch, inner, constants(core), raw_fields, pursuit_prior, keep_winning_pursuit)[0]

@@ -28,6 +28,9 @@ use crate::sim::task::Task;
 /// trimmed wings level).
 pub struct RollingShield {
     walls: RollingWallLookahead,
+    /// The lookahead flown by the aircraft at the centre of the ranges (the fitted one
+    /// of configs/f16.yaml): the keep rule's continuation ([`Self::centre_pursuit_capture`]).
+    centre: RollingWallLookahead,
     pursuit: PursuitPolicy,
     /// Raw column of the bank (the roll rate follows).
     bank_at: usize,
@@ -54,6 +57,7 @@ impl RollingShield {
         })?;
         let n = walls.banks().len();
         Ok(RollingShield {
+            centre: walls.at_centre(),
             margins: vec![0.0; n],
             allowed: vec![false; n],
             walls,
@@ -70,15 +74,39 @@ impl RollingShield {
     /// slowest aircraft of the ranges; `None` when the flight leaves the area (at a
     /// decision's end, as the episode does) or flies [`Self::horizon`] decisions.
     pub fn pursuit_capture(&self, pose: BankedPose, pending: f64, first: usize) -> Option<u32> {
-        let banks = self.walls.banks();
+        self.capture_by(&self.walls, pose, pending, first)
+    }
+
+    /// [`Self::pursuit_capture`] flown by the aircraft at the centre of the ranges: the
+    /// keep rule of the exported shield (`scripts/ensemble.py --keep-winning-pursuit`)
+    /// lets a critic override pursuit only where this flight does not capture. The
+    /// centre is the nominal aircraft (configs/f16.yaml's ranges are centred on the
+    /// JSBSim F-16's fit), so there pursuit's course is a win already.
+    pub fn centre_pursuit_capture(
+        &self,
+        pose: BankedPose,
+        pending: f64,
+        first: usize,
+    ) -> Option<u32> {
+        self.capture_by(&self.centre, pose, pending, first)
+    }
+
+    fn capture_by(
+        &self,
+        walls: &RollingWallLookahead,
+        pose: BankedPose,
+        pending: f64,
+        first: usize,
+    ) -> Option<u32> {
+        let banks = walls.banks();
         let (mut p, mut pending, mut a) = (pose, pending, first);
         for k in 1..=self.horizon {
-            self.walls.fly_decision(&mut p, pending, banks[a]);
+            walls.fly_decision(&mut p, pending, banks[a]);
             pending = banks[a];
             if p.x.hypot(p.z) <= self.d_min {
                 return Some(k);
             }
-            if !self.walls.inside(&p) {
+            if !walls.inside(&p) {
                 return None;
             }
             // The target is the origin: the azimuth UAV → target of (cos ψ, −sin ψ).
@@ -294,6 +322,51 @@ mod tests {
             bank: 0.0,
         };
         assert_eq!(shield.pursuit_capture(wall, 0.0, 0), None);
+    }
+
+    /// A task with configs/f16.yaml's roll ranges, or only their centre.
+    fn f16_roll(centre_only: bool) -> Task {
+        let mut c = Config::default();
+        c.scenario.roll.enabled = true;
+        let (tau, rate, delay) = if centre_only {
+            ([0.125, 0.125], [97.5, 97.5], [0.27, 0.27])
+        } else {
+            ([0.09, 0.16], [85.0, 110.0], [0.20, 0.34])
+        };
+        c.scenario.roll.tau_s = tau;
+        c.scenario.roll.max_rate_deg_s = rate;
+        c.scenario.roll.delay_s = delay;
+        c.observation.encoding = crate::config::Encoding::Area;
+        Task::from_config(&c)
+    }
+
+    /// The keep rule's continuation is the centre aircraft's: the one a task whose
+    /// ranges are that aircraft alone flies as its (slowest) continuation, and not
+    /// the slowest aircraft's of the full ranges everywhere.
+    #[test]
+    fn the_centre_continuation_flies_the_aircraft_at_the_centre_of_the_ranges() {
+        use rand::{Rng, SeedableRng};
+        let full = RollingShield::new(&f16_roll(false), "test").unwrap();
+        let centre = RollingShield::new(&f16_roll(true), "test").unwrap();
+        let half = f16_roll(false).half;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut differ = 0;
+        for _ in 0..300 {
+            let pose = BankedPose {
+                x: rng.gen_range(-1.0..1.0) * half,
+                z: half - rng.gen_range(0.0..3000.0),
+                psi: rng.gen_range(0.0..std::f64::consts::TAU),
+                bank: 0.0,
+            };
+            let first = rng.gen_range(0..5);
+            let got = full.centre_pursuit_capture(pose, 0.0, first);
+            assert_eq!(got, centre.pursuit_capture(pose, 0.0, first), "{pose:?}");
+            differ += usize::from(got != full.pursuit_capture(pose, 0.0, first));
+        }
+        assert!(
+            differ > 0,
+            "the slowest aircraft's flight differs somewhere"
+        );
     }
 
     /// Where the continuation's aircraft is the one flown, the shield never stands in

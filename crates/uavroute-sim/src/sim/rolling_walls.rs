@@ -59,6 +59,8 @@ pub struct RollingWallLookahead {
     hard: Vec<f64>,
     /// The aircraft flown: the slowest of the ranges.
     model: RollModel,
+    /// The aircraft at the centre of the ranges.
+    centre: RollModel,
     /// The lag at the centre of its range, which reads an unsaturated roll's command,
     /// and the shortest, which bounds a rate-limited one's lead, s.
     aim_tau: f64,
@@ -88,6 +90,7 @@ impl RollingWallLookahead {
             hard: [right, left].into_iter().filter(|&b| b != 0.0).collect(),
             banks,
             model: roll.slowest(),
+            centre: roll.centre(),
             aim_tau: roll.centre().tau,
             lead_tau: roll.tau[0],
             slowest_limit: roll.max_rate[0],
@@ -97,6 +100,20 @@ impl RollingWallLookahead {
     /// The aircraft the lookahead flies.
     pub fn model(&self) -> RollModel {
         self.model
+    }
+
+    /// The same lookahead flying the aircraft at the centre of the ranges instead of
+    /// the slowest (the shield's keep rule, `policy::RollingShield`).
+    pub fn at_centre(&self) -> RollingWallLookahead {
+        RollingWallLookahead {
+            model: self.centre,
+            ..self.clone()
+        }
+    }
+
+    /// The aircraft at the centre of the configured ranges.
+    pub fn centre(&self) -> RollModel {
+        self.centre
     }
 
     /// The lags that read the command in flight: (the centre's, the shortest), s.
