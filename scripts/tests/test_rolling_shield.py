@@ -25,6 +25,19 @@ SIDE = json.loads((F16 / "policy.json").read_text())
 FIELDS = SIDE["raw_fields"]
 
 
+class Prefers(torch.nn.Module):
+    """A critic preferring the maneuvers in library order by 1 each (Q = -action: level
+    first)."""
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
+
+
+def pursuit_policy():
+    """Pursuit on models/f16's task (the Python binding of the Rust rule)."""
+    return BaselinePolicy("pursuit", type("Cfg", (), {"config_yaml": SIDE["config"]})())
+
+
 @pytest.fixture(scope="module")
 def core():
     return _native.TaskCore(None, SIDE["config"], [])
@@ -34,11 +47,6 @@ def core():
 def shield(core):
     """The shield of models/f16's task around a critic that prefers the maneuvers in
     library order (Q = -action: level first), and the shield module alone."""
-
-    class Prefers(torch.nn.Module):
-        def forward(self, raw: torch.Tensor) -> torch.Tensor:
-            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
-
     return rolling_shield.build(torch, torch.jit.script(Prefers()), rolling_shield.constants(core), FIELDS)
 
 
@@ -111,8 +119,7 @@ def test_the_mask_forbids_the_maneuvers_without_a_circle_unless_pursuit_wins(cor
         m = shield[1](torch.from_numpy(rows)).numpy()
     some = (m >= 0).any(1)
     assert some.any() and (~some).any(), "rows with and without an allowed maneuver"
-    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
-    pursuit = BaselinePolicy("pursuit", cfg)
+    pursuit = pursuit_policy()
     free = -np.arange(5, dtype=np.float32)
     rescued = alone = 0
     for row, qi, mi in zip(rows, q, m):
@@ -159,13 +166,8 @@ def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_anoth
     order by 1 each (Q = -action) flies pursuit's choice where it is allowed and its Q
     is within K of the best allowed one's, the best allowed elsewhere."""
 
-    class Prefers(torch.nn.Module):
-        def forward(self, raw: torch.Tensor) -> torch.Tensor:
-            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
-
     rows = states(core, 300, seed=5)
-    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
-    pursuit = BaselinePolicy("pursuit", cfg)
+    pursuit = pursuit_policy()
     own = np.array([pursuit.act(r, 0) for r in rows])
     for k in (0.0, 2.5, 10.0):
         m = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS, pursuit_prior=k)
@@ -189,13 +191,8 @@ def test_keep_winning_pursuit_lets_the_critic_override_pursuit_only_where_pursui
     capture (the Rust continuation), pursuit's choice where it does, and there every
     other maneuver reads ``SHIELDED_Q``."""
 
-    class Prefers(torch.nn.Module):
-        def forward(self, raw: torch.Tensor) -> torch.Tensor:
-            return -torch.arange(5, dtype=torch.float32).repeat(raw.shape[0], 1)
-
     rows = states(core, 300, seed=6)
-    cfg = type("Cfg", (), {"config_yaml": SIDE["config"]})()
-    pursuit = BaselinePolicy("pursuit", cfg)
+    pursuit = pursuit_policy()
     plain = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS)
     keep = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS,
                                    keep_winning_pursuit=True)
