@@ -25,7 +25,8 @@ target (none where no maneuver is left), and the sidecar gains a `shield` entry 
 constants the graph uses. `--pursuit-prior K` adds K to the Q-value of pursuit's choice
 where the shield allows it (models/f16 has K = 1, docs/jsbsim.md), and
 `--keep-winning-pursuit` lets the critic override pursuit's allowed choice only where
-pursuit flown on from it does not capture the target.
+pursuit flown on from it by the aircraft at the centre of the roll ranges does not
+capture the target.
 """
 import argparse
 import json
@@ -196,8 +197,8 @@ def main():
                          "where it values another maneuver by more than K (default 0: none)")
     ap.add_argument("--keep-winning-pursuit", action="store_true",
                     help="with --rolling-shield: where the critic would override pursuit's allowed "
-                         "choice, keep pursuit's choice if pursuit flown on from it captures the target "
-                         "(the shield's continuation)")
+                         "choice, keep pursuit's choice if pursuit flown on from it by the aircraft at the "
+                         "centre of the roll ranges captures the target")
     a = ap.parse_args()
     if a.pursuit_prior != 0.0 and not a.rolling_shield:
         fail("--pursuit-prior needs --rolling-shield (pursuit's choice is the shield's)")

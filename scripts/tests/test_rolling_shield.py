@@ -184,32 +184,33 @@ def test_the_pursuit_prior_keeps_pursuits_choice_unless_the_critic_prefers_anoth
         "the prior changes some choices and not others"
 
 
-def test_keep_winning_pursuit_lets_the_critic_override_pursuit_only_where_pursuit_loses(core):
-    """With ``keep_winning_pursuit`` (and no prior), a critic preferring the maneuvers in
-    library order flies its best allowed maneuver where pursuit's allowed choice differs
-    from it and pursuit flown on from that choice by the centre aircraft does not
-    capture (the Rust continuation), pursuit's choice where it does, and there every
-    other maneuver reads ``SHIELDED_Q``."""
-
+@pytest.mark.parametrize("k", [0.0, 1.0])
+def test_keep_winning_pursuit_lets_the_critic_override_pursuit_only_where_pursuit_loses(core, k):
+    """With ``keep_winning_pursuit`` (and prior K: 1 is models/f16's), a critic
+    preferring the maneuvers in library order flies what it flies without the rule where
+    pursuit's choice is forbidden or chosen anyway, or where pursuit flown on from that
+    choice by the centre aircraft does not capture (the Rust continuation), and pursuit's
+    choice where it does, every other maneuver then reading ``SHIELDED_Q``."""
     rows = states(core, 300, seed=6)
     pursuit = pursuit_policy()
-    plain = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS)
-    keep = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS,
+    plain = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS, pursuit_prior=k)
+    keep = rolling_shield.shielded(torch, torch.jit.script(Prefers()), core, FIELDS, pursuit_prior=k,
                                    keep_winning_pursuit=True)
     with torch.no_grad():
         q0 = plain(torch.from_numpy(rows)).numpy()
         q = keep(torch.from_numpy(rows)).numpy()
-    kept = overridden = 0
+    kept = stood = 0
     for row, a, b in zip(rows, q0, q):
         own = pursuit.act(row, 0)
         best = int(a.argmax())
-        if best != own and a[own] != rolling_shield.SHIELDED_Q and pursuit_wins(core, row, own, "centre"):
+        override = best != own and a[own] != rolling_shield.SHIELDED_Q
+        if override and pursuit_wins(core, row, own, "centre"):
             kept += 1
             assert b.argmax() == own and (b == rolling_shield.SHIELDED_Q).sum() == len(b) - 1
         else:
-            overridden += best != own
+            stood += override
             assert np.array_equal(a, b)
-    assert kept > 0 and overridden > 0, "some overrides kept, some not"
+    assert kept > 0 and stood > 0, "some overrides kept, some standing"
 
 
 def test_a_policy_without_the_roll_fields_is_refused(core):
@@ -268,7 +269,8 @@ def fly(env, act, start):
 def test_behind_the_shield_the_f16_wins_wall_starts_pursuit_loses(f16_ensembles):
     """Evaluation seed 1's episodes 521 and 927 (docs/jsbsim.md): pursuit and the
     plain ensemble turn into the wall during the roll-in; behind the shield the
-    ensemble does not. The shipped models/f16 is that shielded ensemble."""
+    ensemble does not. The shipped models/f16 is that shielded ensemble (the same
+    Q-values on 300 wall states)."""
     plain_pt, shielded_pt = f16_ensembles
     side = json.loads(shielded_pt.with_suffix(".json").read_text())
     assert side["shield"]["kind"] == "rolling_walls"
@@ -282,6 +284,10 @@ def test_behind_the_shield_the_f16_wins_wall_starts_pursuit_loses(f16_ensembles)
         m = torch.jit.load(str(path))
         return lambda raw, _: int(m(torch.from_numpy(np.asarray(raw, np.float32)[None]))[0].argmax())
 
+    rows = torch.from_numpy(states(_native.TaskCore(None, SIDE["config"], []), 300, seed=7))
+    with torch.no_grad():
+        assert torch.equal(torch.jit.load(str(F16 / "policy.pt"))(rows), torch.jit.load(str(shielded_pt))(rows)), \
+            "the shipped policy is the rebuilt one"
     plain, shielded, shipped = greedy(plain_pt), greedy(shielded_pt), greedy(F16 / "policy.pt")
     for j in (521, 927):
         assert fly(env, pursuit.act, starts[j]) == "left_area"

@@ -25,16 +25,18 @@ configs/f16.yaml's ranges are centred on the JSBSim F-16's fit) does not capture
 it does, pursuit's course is a win already, and the critics' overrides there cost time,
 while those where pursuit loses win episodes (docs/jsbsim.md).
 
-Both flights are the slowest aircraft's the config's roll ranges allow (the keep rule's
-the centre's): exact for it,
+The margins and the shield's continuation are the slowest aircraft's the config's roll
+ranges allow (the keep rule's continuation is the centre aircraft's, a prediction for an
+aircraft near it and no bound for any): exact for the slowest,
 pessimistic for a faster one but not a bound (docs/jsbsim.md). They are integrated on a
 time grid (the trapezoid rule every ``sample_s``, the continuation every
 :data:`CONTINUATION_SAMPLE_S`) with the roll model's closed-form bank, vectorised over
 the batch, the commands the roll may be heading for, the maneuvers and both sides. The
 margins are a few dozen tensor operations per decision whatever the grid, within 2 m
 of the Rust flight. The continuation is a loop over the decisions to the capture (up to
-``max_steps``), run only for the rows whose pursuit choice the margins forbid; on the
-tests' 300 states near the walls it decides as the Rust flight does.
+``max_steps``), run only for the rows whose pursuit choice the margins forbid and, with
+the keep rule, those where the critic overrides pursuit; on the tests' 300 states near
+the walls it decides as the Rust flight does, for either aircraft.
 
 >>> import json, torch
 >>> from uavroute import _native
@@ -89,7 +91,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
     """Two TorchScript modules: ``inner``'s Q-values of ``[B, R]`` raw rows with every
     maneuver the shield forbids at :data:`SHIELDED_Q` (and ``pursuit_prior`` added to
     pursuit's choice where it is allowed; with ``keep_winning_pursuit`` only pursuit's
-    choice where the critic would override it and pursuit flown on from it captures),
+    choice where the critic would override it and pursuit flown on from it by the
+    centre aircraft captures),
     and the shield alone (each maneuver's margin, m). ``c`` is :func:`constants`."""
     if not (math.isfinite(pursuit_prior) and pursuit_prior >= 0.0):
         raise ValueError(f"pursuit_prior = {pursuit_prior}: give a finite value >= 0")
@@ -232,6 +235,7 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
             tau, rate, delay = self.tau, self.rate, self.delay
             if centre:
                 tau, rate, delay = self.centre_tau, self.centre_rate, self.centre_delay
+            # The config requires a delay in [0, dt): the Rust flight's min(delay, dt).
             x, z, psi = x.reshape([-1, 1]), z.reshape([-1, 1]), psi.reshape([-1, 1])
             phi, pending = phi.reshape([-1, 1]), pending.reshape([-1, 1])
             a = first

@@ -199,14 +199,19 @@ mod tests {
     use crate::evaluate::rollout::run;
     use crate::sim::task::{Outcome, Start};
 
-    fn f16() -> Task {
+    /// configs/f16.yaml's task with the roll ranges `tau` (s), `rate` (°/s), `delay` (s).
+    fn roll_task(tau: [f64; 2], rate: [f64; 2], delay: [f64; 2]) -> Task {
         let mut c = Config::default();
         c.scenario.roll.enabled = true;
-        c.scenario.roll.tau_s = [0.09, 0.16];
-        c.scenario.roll.max_rate_deg_s = [85.0, 110.0];
-        c.scenario.roll.delay_s = [0.20, 0.34];
+        c.scenario.roll.tau_s = tau;
+        c.scenario.roll.max_rate_deg_s = rate;
+        c.scenario.roll.delay_s = delay;
         c.observation.encoding = crate::config::Encoding::Area;
         Task::from_config(&c)
+    }
+
+    fn f16() -> Task {
+        roll_task([0.09, 0.16], [85.0, 110.0], [0.20, 0.34])
     }
 
     #[test]
@@ -291,13 +296,7 @@ mod tests {
     /// configs/f16.yaml's slowest aircraft as the only one: the continuation's model
     /// is then the aircraft flown.
     fn slowest_only() -> Task {
-        let mut c = Config::default();
-        c.scenario.roll.enabled = true;
-        c.scenario.roll.tau_s = [0.16, 0.16];
-        c.scenario.roll.max_rate_deg_s = [85.0, 85.0];
-        c.scenario.roll.delay_s = [0.34, 0.34];
-        c.observation.encoding = crate::config::Encoding::Area;
-        Task::from_config(&c)
+        roll_task([0.16; 2], [85.0; 2], [0.34; 2])
     }
 
     #[test]
@@ -324,20 +323,9 @@ mod tests {
         assert_eq!(shield.pursuit_capture(wall, 0.0, 0), None);
     }
 
-    /// A task with configs/f16.yaml's roll ranges, or only their centre.
-    fn f16_roll(centre_only: bool) -> Task {
-        let mut c = Config::default();
-        c.scenario.roll.enabled = true;
-        let (tau, rate, delay) = if centre_only {
-            ([0.125, 0.125], [97.5, 97.5], [0.27, 0.27])
-        } else {
-            ([0.09, 0.16], [85.0, 110.0], [0.20, 0.34])
-        };
-        c.scenario.roll.tau_s = tau;
-        c.scenario.roll.max_rate_deg_s = rate;
-        c.scenario.roll.delay_s = delay;
-        c.observation.encoding = crate::config::Encoding::Area;
-        Task::from_config(&c)
+    /// configs/f16.yaml's roll ranges shrunk to their centre.
+    fn centre_only() -> Task {
+        roll_task([0.125; 2], [97.5; 2], [0.27; 2])
     }
 
     /// The keep rule's continuation is the centre aircraft's: the one a task whose
@@ -346,9 +334,9 @@ mod tests {
     #[test]
     fn the_centre_continuation_flies_the_aircraft_at_the_centre_of_the_ranges() {
         use rand::{Rng, SeedableRng};
-        let full = RollingShield::new(&f16_roll(false), "test").unwrap();
-        let centre = RollingShield::new(&f16_roll(true), "test").unwrap();
-        let half = f16_roll(false).half;
+        let full = RollingShield::new(&f16(), "test").unwrap();
+        let centre = RollingShield::new(&centre_only(), "test").unwrap();
+        let half = f16().half;
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let mut differ = 0;
         for _ in 0..300 {

@@ -57,7 +57,7 @@ pub struct RollingWallLookahead {
     banks: Vec<f64>,
     /// The hardest bank of each side the library has, rad.
     hard: Vec<f64>,
-    /// The aircraft flown: the slowest of the ranges.
+    /// The aircraft flown: the slowest of the ranges ([`Self::at_centre`]: the centre).
     model: RollModel,
     /// The aircraft at the centre of the ranges.
     centre: RollModel,
