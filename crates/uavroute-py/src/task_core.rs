@@ -483,9 +483,9 @@ impl TaskCore {
     /// of `tau`, `max_rate`, `delay` (the aircraft it flies: the slowest of the
     /// configured roll ranges, s and rad/s), `centre_tau`, `centre_max_rate`,
     /// `centre_delay` (the aircraft at their centre, the keep rule's continuation's),
-    /// `aim_tau`, `lead_tau` (the lags that read
-    /// the command in flight, s), `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s),
-    /// `banks` (each maneuver's, rad) and `hard` (the hardest bank of each side, rad).
+    /// `aim_tau`, `lead_tau` (the lags that read the command in flight, s),
+    /// `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s), `banks` (each maneuver's,
+    /// rad) and `hard` (the hardest bank of each side, rad).
     fn rolling_lookahead<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let w = self.rolling_lookahead_of()?;
         let m = w.model();

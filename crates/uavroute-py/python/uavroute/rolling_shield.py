@@ -21,7 +21,7 @@ by more than K. The F-16 critics disagree with pursuit on a third of the decisio
 open flight, over small corrections that cost 0.04 decisions a win (docs/jsbsim.md).
 With ``keep_winning_pursuit`` the critic's override stands only where pursuit flown on
 from its own choice by the aircraft at the centre of the roll ranges (the nominal one:
-configs/f16.yaml's ranges are centred on the JSBSim F-16's fit) does not capture: where
+configs/f16.yaml's ranges are centred near the JSBSim F-16's fit) does not capture: where
 it does, pursuit's course is a win already, and the critics' overrides there cost time,
 while those where pursuit loses win episodes (docs/jsbsim.md).
 
@@ -92,8 +92,8 @@ def build(torch: Any, inner: Any, c: dict[str, Any], raw_fields: list[str],
     maneuver the shield forbids at :data:`SHIELDED_Q` (and ``pursuit_prior`` added to
     pursuit's choice where it is allowed; with ``keep_winning_pursuit`` only pursuit's
     choice where the critic would override it and pursuit flown on from it by the
-    centre aircraft captures),
-    and the shield alone (each maneuver's margin, m). ``c`` is :func:`constants`."""
+    centre aircraft captures), and the shield alone (each maneuver's margin, m). ``c``
+    is :func:`constants`."""
     if not (math.isfinite(pursuit_prior) and pursuit_prior >= 0.0):
         raise ValueError(f"pursuit_prior = {pursuit_prior}: give a finite value >= 0")
     missing = [f for f in FIELDS + FIELDS_PURSUIT if f not in raw_fields]

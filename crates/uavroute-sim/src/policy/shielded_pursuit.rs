@@ -28,8 +28,9 @@ use crate::sim::task::Task;
 /// trimmed wings level).
 pub struct RollingShield {
     walls: RollingWallLookahead,
-    /// The lookahead flown by the aircraft at the centre of the ranges (the fitted one
-    /// of configs/f16.yaml): the keep rule's continuation ([`Self::centre_pursuit_capture`]).
+    /// The lookahead flown by the aircraft at the centre of the ranges (configs/f16.yaml's
+    /// is within 0.003 s and 0.6 °/s of the JSBSim F-16's fit): the keep rule's
+    /// continuation ([`Self::centre_pursuit_capture`]).
     centre: RollingWallLookahead,
     pursuit: PursuitPolicy,
     /// Raw column of the bank (the roll rate follows).
@@ -80,8 +81,8 @@ impl RollingShield {
     /// [`Self::pursuit_capture`] flown by the aircraft at the centre of the ranges: the
     /// keep rule of the exported shield (`scripts/ensemble.py --keep-winning-pursuit`)
     /// lets a critic override pursuit only where this flight does not capture. The
-    /// centre is the nominal aircraft (configs/f16.yaml's ranges are centred on the
-    /// JSBSim F-16's fit), so there pursuit's course is a win already.
+    /// centre is the nominal aircraft (configs/f16.yaml's ranges are centred near the
+    /// JSBSim F-16's fit), so there pursuit's course is predicted to win already.
     pub fn centre_pursuit_capture(
         &self,
         pose: BankedPose,

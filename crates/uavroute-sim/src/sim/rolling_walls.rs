@@ -59,11 +59,10 @@ pub struct RollingWallLookahead {
     hard: Vec<f64>,
     /// The aircraft flown: the slowest of the ranges ([`Self::at_centre`]: the centre).
     model: RollModel,
-    /// The aircraft at the centre of the ranges.
+    /// The aircraft at the centre of the ranges; its lag reads an unsaturated roll's
+    /// command.
     centre: RollModel,
-    /// The lag at the centre of its range, which reads an unsaturated roll's command,
-    /// and the shortest, which bounds a rate-limited one's lead, s.
-    aim_tau: f64,
+    /// The shortest lag, which bounds a rate-limited roll's lead, s.
     lead_tau: f64,
     /// The slowest roll-rate limit of the configured range, rad/s.
     slowest_limit: f64,
@@ -91,7 +90,6 @@ impl RollingWallLookahead {
             banks,
             model: roll.slowest(),
             centre: roll.centre(),
-            aim_tau: roll.centre().tau,
             lead_tau: roll.tau[0],
             slowest_limit: roll.max_rate[0],
         })
@@ -118,7 +116,7 @@ impl RollingWallLookahead {
 
     /// The lags that read the command in flight: (the centre's, the shortest), s.
     pub fn lags(&self) -> (f64, f64) {
-        (self.aim_tau, self.lead_tau)
+        (self.centre.tau, self.lead_tau)
     }
 
     /// The slowest roll-rate limit of the configured range, rad/s.
@@ -155,7 +153,7 @@ impl RollingWallLookahead {
             );
         }
         if out.is_empty() {
-            let aim = bank + self.aim_tau * rate;
+            let aim = bank + self.centre.tau * rate;
             let nearest = self
                 .banks
                 .iter()
