@@ -17,7 +17,7 @@ pub mod runtime;
 pub mod training;
 
 /// The torch-free layers below the trainer (crate `uavroute-sim`).
-pub use uavroute_sim::{atomic, config, evaluate, fingerprint, policy, seeding, sim};
+pub use uavroute_sim::{atomic, config, evaluate, filter, fingerprint, policy, seeding, sim};
 
 pub use agent::replay::Replay;
 pub use config::{Config, ConfigError};

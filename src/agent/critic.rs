@@ -344,6 +344,28 @@ impl Policy for Critic {
     }
 }
 
+/// The critic's Q-values are the scores a safety filter chooses among
+/// (`crate::filter`; evaluation flies a checkpoint so).
+impl crate::filter::Scorer for Critic {
+    fn scores(&mut self, obs: &Observations, out: &mut [f64]) -> anyhow::Result<()> {
+        if obs.dim != self.obs_dim {
+            anyhow::bail!(
+                "the critic reads {} encoded inputs, the environment gives {}: evaluate it on its own run's observation.encoding",
+                self.obs_dim,
+                obs.dim
+            );
+        }
+        for (dst, src) in out.iter_mut().zip(self.q_values(&obs.encoded[..obs.n * obs.dim])) {
+            *dst = f64::from(src);
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "critic".into()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -597,7 +597,7 @@ mod tests {
         let mut c = cfg();
         c.observation.encoding = crate::config::Encoding::Area;
         c.observation.maneuver_margins_m = Some(1000.0);
-        c.agent.wall_shield = true;
+        c.filter.walls = crate::config::WallTest::Instant;
         // Demonstrations with the margin loss: rows whose demonstrated maneuver the
         // shield forbids teach nothing, the others' max is over the allowed ones.
         c.replay.demonstrations.policy = Some("pursuit".into());

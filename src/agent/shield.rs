@@ -1,16 +1,15 @@
-//! The wall shield (`agent.wall_shield`; Alshiekh et al. 2018, "Safe reinforcement
-//! learning via shielding"): the agent chooses only among the maneuvers after which
-//! the UAV can still circle inside the area, when any can.
+//! The instant wall filter in training (`filter.walls: instant`, `crate::filter`):
+//! the learner chooses only among the maneuvers after which the UAV can still circle
+//! inside the area, when any can.
 //!
-//! It reads the encoded observation's maneuver margins (`observation.maneuver_margins_m`,
-//! `sim::walls`): a margin ≥ 0 means that one decision of the maneuver leaves a
-//! hard-turn circle inside the walls. From such a pose, in calm air with an instant
-//! bank, some maneuver always does, so a shielded policy is never lost to a wall it
-//! could have avoided. Where no maneuver is allowed (a start already heading at a
-//! wall) the shield lets the critic choose among all of them. It applies wherever the
-//! critic chooses: greedy acting (in [`crate::agent::critic::Critic::forward`], and
-//! so in the exported graph), ε-exploration, and the Double-DQN target's argmax,
-//! which makes the learned Q the value of the shielded policy.
+//! It reads the encoded observation's maneuver margins (`observation.maneuver_margins_m`),
+//! which the sim crate's observer computes with the filter's own geometry
+//! (`sim::walls`): a margin ≥ 0 exactly where the filter allows the maneuver (tested
+//! there), so training needs no second copy of the test and masks a whole batch of
+//! next states as one tensor op. It applies wherever the learner chooses: greedy and
+//! ε-exploration acting, and the Double-DQN target's argmax, which makes the learned
+//! Q the value of the filtered policy. Evaluation and export fly the network behind
+//! the filter itself.
 
 use crate::config::Config;
 use crate::sim::task::Task;
@@ -31,10 +30,10 @@ pub struct Shield {
 }
 
 impl Shield {
-    /// The shield of a validated config (`None` without `agent.wall_shield`, or
+    /// The shield of a validated config (`None` unless `filter.walls: instant`, or
     /// without the margins it reads).
     pub fn of(cfg: &Config) -> Option<Shield> {
-        if !cfg.agent.wall_shield {
+        if cfg.filter.walls != crate::config::WallTest::Instant {
             return None;
         }
         let o = Task::from_config(cfg).observer;
@@ -120,7 +119,7 @@ mod tests {
         let mut c = Config::default();
         c.observation.encoding = crate::config::Encoding::Area;
         c.observation.maneuver_margins_m = Some(1000.0);
-        c.agent.wall_shield = true;
+        c.filter.walls = crate::config::WallTest::Instant;
         c.validate().unwrap();
         let task = Task::from_config(&c);
         let walls = task.wall_lookahead().unwrap();

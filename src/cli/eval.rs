@@ -3,10 +3,10 @@
 use super::ConfigArgs;
 use crate::config::Config;
 use crate::evaluate::reference;
-use crate::evaluate::report::{self, EvalDoc, Report};
+use crate::evaluate::report::{self, EvalDoc, FilterReport, Report};
 use crate::evaluate::roll_reference::{self, Verdict};
 use crate::evaluate::rollout;
-use crate::io::load::LoadedPolicy;
+use crate::io::load::{LoadedPolicy, FILTER_OFF};
 use crate::policy::{applicable_baselines, baseline, Policy};
 use crate::seeding::Domain;
 use crate::sim::task::{episode_starts, Start, Task};
@@ -53,6 +53,20 @@ pub struct EvalArgs {
     pub trajectories: usize,
 }
 
+fn rep_has_filter(r: &Report) -> bool {
+    r.filter.is_some()
+}
+
+/// The network-alone row's name: with the instant filter the network was trained
+/// behind it, so with it off the network meets states it never learned from.
+fn alone_note(cfg: &Config) -> String {
+    if cfg.filter.walls == crate::config::WallTest::Instant {
+        " (network alone; trained behind the filter, so off its training distribution)".into()
+    } else {
+        " (network alone)".into()
+    }
+}
+
 /// The references of the episodes: the minimum-time reference, and with roll
 /// dynamics the lag-aware verdicts on its winnable episodes.
 struct References {
@@ -71,6 +85,15 @@ fn evaluate(
     let r = rollout::run(task, policy, starts.to_vec(), cfg.eval.num_envs, record)?;
     let times = refs.map(|r| r.times.as_slice());
     let mut rep = report::report_for(task, &policy.name(), &r.ends, times);
+    // Counted before the latency runs add decisions of their own.
+    rep.filter = policy.interventions().map(|c| {
+        let f = &cfg.filter;
+        let name = format!(
+            "{:?}, pursuit prior {}, keep rule {}",
+            f.walls, f.pursuit_prior, f.keep_winning_pursuit
+        );
+        FilterReport::new(name.to_lowercase(), c)
+    });
     if let Some(v) = refs.and_then(|r| r.rolling.as_deref()) {
         report::add_rolling(&mut rep, &r.ends, v);
     }
@@ -98,6 +121,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let LoadedPolicy {
         mut policy,
         config: cfg,
+        learned,
     } = args.policy(&a.policy)?;
     cfg.validate()?;
     let task = Task::from_config(&cfg);
@@ -119,6 +143,16 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )?;
     let name = rep.policy.clone();
     reports.push(rep);
+    if learned && rep_has_filter(&reports[0]) {
+        // What decided: the same network with the filter off, on the same episodes.
+        let mut alone = args.clone();
+        alone.set.extend(FILTER_OFF.iter().map(|s| s.to_string()));
+        let mut p = alone.policy(&a.policy)?.policy;
+        let (mut rep, r) = evaluate(p.as_mut(), &task, &starts, refs.as_ref(), &cfg, &[])?;
+        rep.policy = format!("{}{}", p.name(), alone_note(&cfg));
+        rep.paired = Some(report::paired(&name, &roll.ends, &r.ends));
+        reports.push(rep);
+    }
     if a.baselines {
         for b in applicable_baselines(&task) {
             let mut p = baseline(b, &task, cfg.eval.seed)?.expect("a listed baseline");

@@ -91,6 +91,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let LoadedPolicy {
         mut policy,
         config: cfg,
+        ..
     } = a.cfg.policy(&a.policy)?;
     let task = Task::from_config(&cfg);
     let drawn = episode_starts(&task, a.seed, Domain::Eval, 1)[0];

@@ -15,7 +15,6 @@ use crate::agent::critic::Critic;
 use crate::agent::learner::{LearnerCounters, LearnerState};
 use crate::agent::nstep::NStep;
 use crate::agent::replay::{ReplayMeta, ReplayState, Transitions};
-use crate::agent::shield::Shield;
 use crate::config::Config;
 use crate::fingerprint::{fnv1a_update, FNV1A_START};
 use crate::sim::batch::BatchState;
@@ -392,8 +391,7 @@ pub fn load_critic(path: &Path) -> Result<(Critic, Config)> {
         task.maneuvers.len(),
         cfg.agent.dueling,
         Device::Cpu,
-    )
-    .with_shield(Shield::of(&cfg));
+    );
     critic
         .load_named(ck.online())
         .with_context(|| format!("checkpoint '{}'", path.display()))?;

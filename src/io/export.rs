@@ -5,13 +5,16 @@
 //! and returns Q-values `[B, A]`; a sidecar JSON records the raw fields and their
 //! ranges, actions, maneuvers, encoding and config. Loading an exported policy back
 //! (for `eval`) checks its shape against the sidecar.
+//!
+//! The graph is the network alone. A policy that flies behind the safety filter
+//! (`filter.*`, `crate::filter`) names it in the sidecar's `filter` entry (and in its
+//! config); `uavroute eval` and Python's `uavroute.load_policy` compose the two.
 
 use crate::agent::critic::Critic;
-use crate::agent::shield::SHIELDED_Q;
-use crate::config::{Config, ConfigError, Encoding, ManeuverSpec};
+use crate::config::{Config, ConfigError, Encoding, FilterConfig, ManeuverSpec};
+use crate::filter::Scorer;
 use crate::fingerprint::fnv1a;
 use crate::io::checkpoint;
-use crate::policy::Policy;
 use crate::sim::maneuvers::default_table;
 use crate::sim::observation::{Observations, Observer};
 use crate::sim::task::Task;
@@ -24,6 +27,10 @@ use tch::{CModule, Device, Kind, Tensor};
 
 /// Format tag of the sidecar.
 pub const FORMAT: &str = "uavroute-policy";
+
+/// Sidecar version: 3 since the graph holds the network alone and the sidecar names
+/// the safety filter (2 could carry a TorchScript wall shield inside the graph).
+pub const VERSION: u32 = 3;
 
 /// The sidecar JSON written beside an exported policy.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -49,6 +56,13 @@ pub struct Sidecar {
     /// Raw observations and the Rust critic's Q-values on them: a check that any
     /// loader of the module reproduces the critic.
     pub probe: Probe,
+    /// The safety filter the policy's decisions are taken behind (the config's
+    /// `filter` section; the graph does not apply it).
+    #[serde(default)]
+    pub filter: FilterConfig,
+    /// A version-2 sidecar's TorchScript wall shield (refused on load).
+    #[serde(default, skip_serializing)]
+    shield: Option<serde_json::Value>,
 }
 
 /// Task constants recorded in the sidecar.
@@ -273,16 +287,16 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     let yaml = cfg.to_yaml();
     let side = Sidecar {
         format: FORMAT.into(),
-        version: 2,
+        version: VERSION,
         input: format!(
             "float32 [B, {}] = ({}); angles from North, positive West, any range",
             task.raw_dim(),
             o.raw_fields().join(", ")
         ),
-        output: if cfg.agent.wall_shield {
-            format!("float32 [B, A] Q-values, {SHIELDED_Q:e} for the maneuvers the wall shield forbids; act with argmax over dim 1")
-        } else {
+        output: if cfg.filter.walls == crate::config::WallTest::None {
             "float32 [B, A] Q-values; act with argmax over dim 1".into()
+        } else {
+            "float32 [B, A] Q-values of the network alone; the policy acts behind the safety filter named in `filter` (uavroute.load_policy composes both)".into()
         },
         raw_fields: o.raw_fields().iter().map(|s| s.to_string()).collect(),
         raw_ranges: o.raw_ranges(),
@@ -305,6 +319,8 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
         config_hash: fnv1a(yaml.as_bytes()),
         config: yaml,
         probe: probe(&critic, &task),
+        filter: cfg.filter.clone(),
+        shield: None,
     };
     crate::atomic::write(
         &sidecar_path(out),
@@ -340,6 +356,13 @@ impl ScriptPolicy {
                 sidecar.format
             );
         }
+        if sidecar.shield.is_some() {
+            bail!(ConfigError(format!(
+                "'{}' is a version-{} policy with the TorchScript wall shield inside its graph, which this version no longer builds: rebuild it from its members with scripts/ensemble.py (and --filter for the shield; docs/python.md)",
+                sp.display(),
+                sidecar.version
+            )));
+        }
         let module = CModule::load_on_device(path, Device::Cpu).map_err(|e| {
             anyhow::anyhow!(
                 "'{}' is not a TorchScript module: {}",
@@ -369,10 +392,16 @@ impl ScriptPolicy {
         Ok(p)
     }
 
-    /// The config the policy was trained with.
+    /// The config the policy flies with (its `filter` the sidecar's).
     pub fn config(&self) -> Result<Config> {
-        Config::from_yaml(&self.sidecar.config, &[])
-            .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)).into())
+        let cfg = Config::from_yaml(&self.sidecar.config, &[])
+            .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)))?;
+        if self.sidecar.version >= VERSION && cfg.filter != self.sidecar.filter {
+            bail!(ConfigError(
+                "policy sidecar: its `filter` entry and its config's `filter` section disagree: export it again".into()
+            ));
+        }
+        Ok(cfg)
     }
 
     /// Width of the raw input: the sidecar's raw fields.
@@ -387,8 +416,9 @@ impl ScriptPolicy {
     }
 }
 
-impl Policy for ScriptPolicy {
-    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> Result<()> {
+/// The network's Q-values are the scores the safety filter chooses among.
+impl Scorer for ScriptPolicy {
+    fn scores(&mut self, obs: &Observations, out: &mut [f64]) -> Result<()> {
         if obs.raw_dim != self.raw_dim() {
             bail!(
                 "the exported policy reads {} raw fields, the environment gives {}",
@@ -397,9 +427,9 @@ impl Policy for ScriptPolicy {
             );
         }
         let raw = Tensor::from_slice(obs.raw).view([obs.n as i64, obs.raw_dim as i64]);
-        let a: Vec<i64> = Vec::try_from(self.q_values(&raw)?.argmax(1, false))?;
-        for (dst, src) in actions.iter_mut().zip(a) {
-            *dst = src as usize;
+        let q: Vec<f32> = Vec::try_from(self.q_values(&raw)?.flatten(0, -1))?;
+        for (dst, &src) in out.iter_mut().zip(&q) {
+            *dst = f64::from(src);
         }
         Ok(())
     }
@@ -412,7 +442,6 @@ impl Policy for ScriptPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::shield::Shield;
     use crate::io::checkpoint::{save_policy, Progress};
     use std::f32::consts::TAU as TAU32;
 
@@ -494,7 +523,7 @@ mod tests {
                 c.scenario.route.enabled = true;
                 c.observation.wall_clearance_m = Some(1000.0);
                 c.observation.maneuver_margins_m = Some(1000.0);
-                c.agent.wall_shield = true;
+                c.filter.walls = crate::config::WallTest::Instant;
                 c.validate().unwrap();
                 out.push(c);
             }
@@ -562,7 +591,7 @@ mod tests {
                 cfg.agent.dueling,
                 Device::Cpu,
             )
-            .with_shield(Shield::of(&cfg));
+            ;
             let ck = d.path().join(format!("{k}.pt"));
             save_policy(&ck, &cfg, &Progress::default(), &critic).unwrap();
             let out = d.path().join(format!("{k}-policy.pt"));
@@ -576,27 +605,24 @@ mod tests {
                 Vec::try_from(p.q_values(&t).unwrap().flatten(0, -1)).unwrap()
             };
             let base = q(&raw);
-            if cfg.agent.wall_shield {
-                // Forbidden exactly where the encoded margins say, and some are: rows
-                // 0.7–1.5 km from the North wall, heading a little either side of it.
+            if cfg.filter.walls != crate::config::WallTest::None {
+                // The graph is the network alone: rows 0.7–1.5 km from the North wall,
+                // heading a little either side of it, get the critic's own Q-values,
+                // none masked.
                 let mut near = raw.clone();
                 for (i, row) in near.chunks_mut(r).enumerate() {
                     let f = i as f32;
                     row[2] = 0.8 - 0.1 * f;
                     row[3] = o.half as f32 - 700.0 - 50.0 * f;
                 }
-                let (n_a, mut masked) = (task.maneuvers.len(), 0);
-                let shield = Shield::of(&cfg).expect("a shielded config");
-                for (row, qs) in near.chunks(r).zip(q(&near).chunks(n_a)) {
-                    let mut enc = vec![0f32; o.dim()];
-                    o.encode(&row.iter().map(|&v| v as f64).collect::<Vec<_>>(), &mut enc);
-                    for (a, &qa) in qs.iter().enumerate() {
-                        let forbidden = !shield.allowed(&enc, a);
-                        assert_eq!(qa == SHIELDED_Q as f32, forbidden, "{row:?} {enc:?}");
-                        masked += usize::from(forbidden);
-                    }
+                let mut enc = vec![0f32; near.len() / r * o.dim()];
+                for (row, e) in near.chunks(r).zip(enc.chunks_mut(o.dim())) {
+                    o.encode(&row.iter().map(|&v| v as f64).collect::<Vec<_>>(), e);
                 }
-                assert!(masked > 0);
+                for (a, b) in q(&near).iter().zip(critic.q_values(&enc)) {
+                    assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{a} vs {b}");
+                }
+                assert_eq!(side.filter, cfg.filter);
             }
             for col in angle_cols(&o) {
                 for shift in [TAU32, -2.0 * TAU32] {

@@ -3,6 +3,7 @@
 //! and the config of the task it was made for (plus the caller's overrides).
 
 use crate::config::{Config, ConfigError};
+use crate::filter::{Filtered, SafetyFilter, Scorer};
 use crate::io::checkpoint;
 use crate::io::export::{sidecar_path, ScriptPolicy};
 use crate::policy::{baseline, Policy, BASELINES};
@@ -14,6 +15,31 @@ use std::path::Path;
 pub struct LoadedPolicy {
     pub policy: Box<dyn Policy>,
     pub config: Config,
+    /// Whether it is a learned network (behind its config's safety filter, if any).
+    pub learned: bool,
+}
+
+/// Overrides that take a learned policy's safety filter off: its network alone.
+pub const FILTER_OFF: [&str; 3] = [
+    "filter.walls=none",
+    "filter.pursuit_prior=0",
+    "filter.keep_winning_pursuit=false",
+];
+
+/// `scorer` behind the safety filter `cfg` asks for.
+fn filtered(scorer: Box<dyn Scorer>, cfg: Config) -> Result<LoadedPolicy> {
+    let task = Task::from_config(&cfg);
+    let filter = SafetyFilter::of(&task)?;
+    let name = scorer.name();
+    let name = match &filter {
+        Some(f) => format!("{name} + filter ({})", f.describe()),
+        None => name,
+    };
+    Ok(LoadedPolicy {
+        policy: Box::new(Filtered::new(scorer, filter, task.maneuvers.len(), name)),
+        config: cfg,
+        learned: true,
+    })
 }
 
 /// Keys that fix what a learned policy's inputs and outputs mean: the encoding and its
@@ -60,6 +86,7 @@ pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<Lo
         return Ok(LoadedPolicy {
             policy,
             config: base.clone(),
+            learned: false,
         });
     }
     let path = Path::new(spec);
@@ -73,18 +100,12 @@ pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<Lo
     // One read decides: a file that loads as a checkpoint is one; otherwise a file with
     // a sidecar is an exported policy; otherwise the checkpoint's error explains.
     match checkpoint::load_critic(path) {
-        Ok((critic, cfg)) => Ok(LoadedPolicy {
-            policy: Box::new(critic),
-            config: with_overrides(cfg)?,
-        }),
+        Ok((critic, cfg)) => filtered(Box::new(critic), with_overrides(cfg)?),
         Err(e) if !sidecar_path(path).is_file() => Err(e),
         Err(_) => {
             let p = ScriptPolicy::load(path)?;
             let cfg = with_overrides(p.config()?)?;
-            Ok(LoadedPolicy {
-                policy: Box::new(p),
-                config: cfg,
-            })
+            filtered(Box::new(p), cfg)
         }
     }
 }

@@ -131,6 +131,9 @@ const BAKED_KEYS: &[&str] = &[
     "agent.n_step",
     "agent.time_limit_bootstrap",
     "agent.device",
+    // The instant filter masks the Double-DQN target's argmax: the learned Q is the
+    // filtered policy's value, so the filter cannot change inside a run.
+    "filter",
     "replay.kind",
     "replay.capacity",
     "replay.alpha",

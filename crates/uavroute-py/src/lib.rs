@@ -8,6 +8,8 @@
 //!   over the evaluation episodes with `uavroute eval`'s report (`evaluate`), and the
 //!   minimum-time references (`reference_times`, and the lag-aware
 //!   `rolling_verdicts`).
+//! - [`filter::SafetyFilter`]: the safety filter (`uavroute_sim::filter`) that
+//!   `uavroute.load_policy` puts between a network's Q-values and the maneuver flown.
 //!
 //! Config errors surface as `ValueError` with the trainer's message (same config
 //! tree, same validation); bad actions are rejected before any env moves, so the
@@ -15,6 +17,7 @@
 
 mod batch;
 mod common;
+mod filter;
 mod policies;
 mod task_core;
 
@@ -25,6 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::Batch>()?;
     m.add_class::<policies::Baseline>()?;
     m.add_class::<task_core::TaskCore>()?;
+    m.add_class::<filter::SafetyFilter>()?;
     m.add_function(wrap_pyfunction!(policies::baselines, m)?)?;
     m.add_function(wrap_pyfunction!(policies::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(policies::reference_times, m)?)?;

@@ -38,6 +38,9 @@ pub struct Config {
     /// default, combinable.
     pub scenario: ScenarioConfig,
     pub agent: AgentConfig,
+    /// The safety filter between a policy's scores and the maneuver flown
+    /// (`crate::filter`): training's acting and targets, evaluation, export.
+    pub filter: FilterConfig,
     pub replay: ReplayConfig,
     pub training: TrainingConfig,
     pub logging: LoggingConfig,
@@ -180,7 +183,7 @@ pub struct ObservationConfig {
     /// this scale in m and clipped to [−1, 1] (`null`: none). ≥ 0 means the UAV could
     /// still circle inside the area, and so is never lost to a wall (`sim::walls`):
     /// what the critic must otherwise infer from the position, which the walls'
-    /// nearness shows only on each axis, and what `agent.wall_shield` acts on.
+    /// nearness shows only on each axis, and what `filter.walls: instant` reads in training.
     pub maneuver_margins_m: Option<f64>,
 }
 
@@ -345,13 +348,41 @@ pub struct AgentConfig {
     /// torch intra-op threads (set deliberately: tiny ops are slower on many threads).
     /// Trainer-only, inert here like `device`.
     pub threads: usize,
-    /// A shield (Alshiekh et al. 2018) on the walls: acting, and the Double-DQN
-    /// target's argmax, choose only among the maneuvers whose
-    /// `observation.maneuver_margins_m` feature is ≥ 0, when any is. From a pose where
-    /// the UAV can circle inside the area one always is, so a shielded policy is never
-    /// lost to a wall it could have avoided. Needs the margins, calm air and an
-    /// instant bank (where the invariant holds).
-    pub wall_shield: bool,
+}
+
+/// The safety filter's parameters (`crate::filter`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterConfig {
+    /// The wall test: `none`, `instant` (the hard-turn circle after each maneuver,
+    /// instant bank; training's acting and Double-DQN targets obey it too) or
+    /// `rolling` (the same flown with the roll-in by the slowest configured aircraft,
+    /// plus pursuit's choice where pursuit wins from it; a decision-time filter).
+    pub walls: WallTest,
+    /// Added to the score of pursuit's choice where it is allowed (`rolling`; ≥ 0).
+    pub pursuit_prior: f64,
+    /// An override of pursuit's allowed choice stands only where pursuit flown on from
+    /// it by the centre aircraft of the roll ranges does not capture (`rolling`).
+    pub keep_winning_pursuit: bool,
+}
+
+/// The safety filter's wall test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallTest {
+    None,
+    Instant,
+    Rolling,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            walls: WallTest::None,
+            pursuit_prior: 0.0,
+            keep_winning_pursuit: false,
+        }
+    }
 }
 
 /// TD loss.
@@ -512,6 +543,7 @@ impl Default for Config {
             observation: ObservationConfig::default(),
             scenario: ScenarioConfig::default(),
             agent: AgentConfig::default(),
+            filter: FilterConfig::default(),
             replay: ReplayConfig::default(),
             training: TrainingConfig::default(),
             logging: LoggingConfig::default(),
@@ -596,7 +628,6 @@ impl Default for AgentConfig {
             eps_decay_steps: 50_000,
             device: "cpu".into(),
             threads: 1,
-            wall_shield: false,
         }
     }
 }
@@ -672,6 +703,7 @@ impl Config {
             doc = serde_yaml::Value::Mapping(Default::default());
         }
         rename_legacy_keys(&mut doc)?;
+        migrate_wall_shield(&mut doc)?;
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
@@ -1029,26 +1061,36 @@ impl Config {
             )));
         }
         positive("agent.threads", a.threads as f64)?;
-        self.validate_wall_shield()
+        self.validate_filter()
     }
 
-    /// `agent.wall_shield`: it reads the maneuver margins, and its invariant holds in
-    /// calm air with an instant bank.
-    fn validate_wall_shield(&self) -> Result<(), ConfigError> {
-        if !self.agent.wall_shield {
-            return Ok(());
+    /// `filter`: what each wall test needs from the config (what it needs from the
+    /// task is checked where the filter is built, `crate::filter::SafetyFilter::of`).
+    fn validate_filter(&self) -> Result<(), ConfigError> {
+        let f = &self.filter;
+        if !(f.pursuit_prior >= 0.0 && f.pursuit_prior.is_finite()) {
+            return Err(bad(format!(
+                "filter.pursuit_prior = {} must be a finite number >= 0",
+                f.pursuit_prior
+            )));
         }
-        if self.observation.maneuver_margins_m.is_none() {
+        if f.walls != WallTest::Rolling && (f.pursuit_prior != 0.0 || f.keep_winning_pursuit) {
             return Err(bad(
-                "agent.wall_shield acts on the maneuvers' wall margins: set observation.maneuver_margins_m (e.g. 1000)",
+                "filter.pursuit_prior and filter.keep_winning_pursuit need filter.walls: rolling (pursuit's choice and its continuation are the rolling filter's)",
             ));
         }
-        if self.scenario.wind.enabled || self.scenario.roll.enabled {
-            return Err(bad(
-                "agent.wall_shield's circles assume calm air and an instant bank: set scenario.wind.enabled=false and scenario.roll.enabled=false (a shielded policy is flown only there), or train with agent.wall_shield=false",
-            ));
+        match f.walls {
+            WallTest::Instant if self.observation.maneuver_margins_m.is_none() => Err(bad(
+                "filter.walls: instant trains on the maneuvers' wall margins: set observation.maneuver_margins_m (e.g. 1000)",
+            )),
+            WallTest::Instant if self.scenario.wind.enabled || self.scenario.roll.enabled => Err(bad(
+                "filter.walls: instant's circles assume calm air and an instant bank: set scenario.wind.enabled=false and scenario.roll.enabled=false, or use filter.walls: rolling with roll dynamics",
+            )),
+            WallTest::Rolling if !self.scenario.roll.enabled => Err(bad(
+                "filter.walls: rolling flies the roll-in: set scenario.roll.enabled=true, or use filter.walls: instant",
+            )),
+            _ => Ok(()),
         }
-        Ok(())
     }
 }
 
@@ -1093,6 +1135,38 @@ const RENAMED: &[(&str, &str, &str)] = &[
 ];
 
 /// Rewrites renamed keys of a YAML document to their current names.
+/// `agent.wall_shield: true` (checkpoints and sidecars before the safety filter) is
+/// `filter.walls: instant`; `false` is the default.
+fn migrate_wall_shield(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
+    let Some(old) = doc
+        .get_mut("agent")
+        .and_then(|s| s.as_mapping_mut())
+        .and_then(|m| m.remove("wall_shield"))
+    else {
+        return Ok(());
+    };
+    let on = old.as_bool().ok_or_else(|| {
+        bad("agent.wall_shield (now filter.walls) must be true or false")
+    })?;
+    if !on {
+        return Ok(());
+    }
+    let map = doc.as_mapping_mut().expect("a mapping: it has an agent section");
+    let filter = map
+        .entry("filter".into())
+        .or_insert_with(|| serde_yaml::Value::Mapping(Default::default()));
+    let f = filter
+        .as_mapping_mut()
+        .ok_or_else(|| bad("filter must be a section"))?;
+    if f.get("walls").is_some_and(|w| w.as_str() != Some("instant")) {
+        return Err(bad(
+            "agent.wall_shield: true is the old name of filter.walls: instant, and filter.walls says otherwise: keep filter.walls",
+        ));
+    }
+    f.insert("walls".into(), "instant".into());
+    Ok(())
+}
+
 fn rename_legacy_keys(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
     for &(section, old, new) in RENAMED {
         let Some(map) = doc.get_mut(section).and_then(|s| s.as_mapping_mut()) else {
@@ -1391,18 +1465,56 @@ mod tests {
     }
 
     #[test]
-    fn the_wall_shield_needs_the_margins_calm_air_and_an_instant_bank() {
+    fn the_instant_filter_needs_the_margins_calm_air_and_an_instant_bank() {
         let (area, margins) = (
             "observation.encoding=area",
             "observation.maneuver_margins_m=1000",
         );
-        let e = err("", &[area, "agent.wall_shield=true"]);
+        let e = err("", &[area, "filter.walls=instant"]);
         assert!(e.contains("observation.maneuver_margins_m"), "{e}");
         for scenario in ["scenario.wind.enabled=true", "scenario.roll.enabled=true"] {
-            let e = err("", &[area, margins, "agent.wall_shield=true", scenario]);
-            assert!(e.contains("agent.wall_shield=false"), "{scenario}: {e}");
+            let e = err("", &[area, margins, "filter.walls=instant", scenario]);
+            assert!(e.contains("filter.walls: rolling"), "{scenario}: {e}");
         }
-        accepted(&[area, margins, "agent.wall_shield=true"]);
+        accepted(&[area, margins, "filter.walls=instant"]);
+    }
+
+    #[test]
+    fn the_prior_and_the_keep_rule_need_the_rolling_filter() {
+        for k in ["filter.pursuit_prior=1", "filter.keep_winning_pursuit=true"] {
+            let e = err("", &[k]);
+            assert!(e.contains("filter.walls: rolling"), "{k}: {e}");
+        }
+        let e = err("", &["filter.walls=rolling"]);
+        assert!(e.contains("scenario.roll.enabled=true"), "{e}");
+        for bad in ["-1", ".nan", ".inf"] {
+            let e = err("", &["scenario.roll.enabled=true", "filter.walls=rolling", &format!("filter.pursuit_prior={bad}")]);
+            assert!(e.contains("filter.pursuit_prior"), "{bad}: {e}");
+        }
+        accepted(&[
+            "scenario.roll.enabled=true",
+            "filter.walls=rolling",
+            "filter.pursuit_prior=1",
+            "filter.keep_winning_pursuit=true",
+        ]);
+    }
+
+    /// Checkpoints and sidecars written before the filter say `agent.wall_shield`.
+    #[test]
+    fn the_old_wall_shield_key_reads_as_the_instant_filter() {
+        let base = "observation:\n  encoding: area\n  maneuver_margins_m: 1000\n";
+        let on = Config::from_yaml(&format!("{base}agent:\n  wall_shield: true\n"), &[]).unwrap();
+        assert_eq!(on.filter.walls, WallTest::Instant);
+        let off = Config::from_yaml(&format!("{base}agent:\n  wall_shield: false\n"), &[]).unwrap();
+        assert_eq!(off.filter.walls, WallTest::None);
+        let e = Config::from_yaml(
+            &format!("{base}agent:\n  wall_shield: true\nfilter:\n  walls: none\n"),
+            &[],
+        )
+        .unwrap_err();
+        assert!(e.0.contains("keep filter.walls"), "{e}");
+        let e = Config::from_yaml("agent:\n  wall_shield: 3\n", &[]).unwrap_err();
+        assert!(e.0.contains("true or false"), "{e}");
     }
 
     #[test]

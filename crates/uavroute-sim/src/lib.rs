@@ -3,7 +3,8 @@
 //! Layers, each using only those above it in this list: [`config`] (the one config
 //! tree) and [`seeding`] (named RNG streams) → [`sim`] (flight model, maneuvers,
 //! observations, scenarios, the task, the env batch) → [`policy`] (the `Policy`
-//! trait and the classical baselines) → [`evaluate`] (rollouts, minimum-time
+//! trait and the classical baselines) and [`filter`] (the safety filter any policy
+//! can fly behind) → [`evaluate`] (rollouts, minimum-time
 //! references, the report); [`atomic`] and [`fingerprint`] are leaf helpers.
 //!
 //! The trainer (`uavroute`, on libtorch) builds its critic as one more [`Policy`] on
@@ -14,6 +15,7 @@
 pub mod atomic;
 pub mod config;
 pub mod evaluate;
+pub mod filter;
 pub mod fingerprint;
 pub mod policy;
 pub mod seeding;

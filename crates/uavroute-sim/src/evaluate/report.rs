@@ -136,6 +136,8 @@ pub struct Latency {
     /// One state, forward + argmax, after warm-up, µs.
     pub single_p50_us: f64,
     pub single_p99_us: f64,
+    /// The slowest single-state decision measured, µs.
+    pub single_max_us: f64,
     /// Batch size of the batched measurement.
     pub batch: usize,
     pub batched_decisions_per_s: f64,
@@ -158,6 +160,36 @@ pub struct Report {
     /// episode (`eval --baselines`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub paired: Option<Paired>,
+    /// For a policy behind a safety filter: what the filter changed (`crate::filter`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter: Option<FilterReport>,
+}
+
+/// What a safety filter changed over an evaluation: the share of decisions and of
+/// episodes where the flown maneuver is not the wrapped policy's, by cause.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FilterReport {
+    /// The filter's wall test and parameters.
+    pub filter: String,
+    #[serde(flatten)]
+    pub counts: crate::filter::Interventions,
+    /// Changed decisions over all decisions.
+    pub changed_share: f64,
+    /// Episodes with a changed decision over all episodes.
+    pub episodes_changed_share: f64,
+}
+
+impl FilterReport {
+    /// The report of `counts` for the filter described as `filter`.
+    pub fn new(filter: String, counts: crate::filter::Interventions) -> FilterReport {
+        let share = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        FilterReport {
+            filter,
+            changed_share: share(counts.changed(), counts.decisions),
+            episodes_changed_share: share(counts.episodes_changed, counts.episodes),
+            counts,
+        }
+    }
 }
 
 /// Two policies on the same episodes (SPEC §11): the episodes only one of them wins,
@@ -326,6 +358,7 @@ pub fn report(
         reference: gap,
         latency: None,
         paired: None,
+        filter: None,
     }
 }
 
@@ -363,6 +396,7 @@ pub fn latency(
     Ok(Latency {
         single_p50_us: quantile(&times, 0.5),
         single_p99_us: quantile(&times, 0.99),
+        single_max_us: times.iter().copied().fold(0.0, f64::max),
         batch,
         batched_decisions_per_s: per_s,
     })
@@ -403,13 +437,19 @@ pub fn table(reports: &[Report]) -> String {
     add("  median", &|r| opt(r.steps_to_success, &|d| d.median, 0));
     add("  p90", &|r| opt(r.steps_to_success, &|d| d.p90, 0));
     add("mean return", &|r| format!("{:.3}", r.mean_return));
-    add("reference can win", &|r| {
+    // One word, one meaning: the denominator is named by what decides it.
+    let denominator = match reports.iter().find_map(|r| r.reference.as_ref()) {
+        Some(g) if g.winnable_by_baselines => "won by some baseline",
+        Some(g) if g.feasible_only => "not lost to a wall",
+        _ => "reference-winnable",
+    };
+    add(denominator, &|r| {
         r.reference
             .as_ref()
             .map(|g| pct(g.winnable_fraction))
             .unwrap_or("-".into())
     });
-    add("success where winnable", &|r| {
+    add(&format!("success where {denominator}"), &|r| {
         r.reference
             .as_ref()
             .map(|g| pct(g.success_among_winnable))
@@ -487,6 +527,28 @@ pub fn table(reports: &[Report]) -> String {
                 .unwrap_or("-".into())
         })
     });
+    if reports.iter().any(|r| r.filter.is_some()) {
+        let filt = |r: &Report, f: &dyn Fn(&FilterReport) -> String| {
+            r.filter.as_ref().map(f).unwrap_or("-".into())
+        };
+        let share = |x: f64| format!("{:.3}%", 100.0 * x);
+        add("filter changed: decisions", &|r| {
+            filt(r, &|f| format!("{} ({})", f.counts.changed(), share(f.changed_share)))
+        });
+        add("  by mask / prior / keep rule", &|r| {
+            filt(r, &|f| {
+                format!("{} / {} / {}", f.counts.by_mask, f.counts.by_prior, f.counts.by_keep)
+            })
+        });
+        add("  episodes", &|r| {
+            filt(r, &|f| {
+                format!("{} ({})", f.counts.episodes_changed, share(f.episodes_changed_share))
+            })
+        });
+        add("  no safe action (all let through)", &|r| {
+            filt(r, &|f| f.counts.no_safe_action.to_string())
+        });
+    }
     add("latency p50 (µs)", &|r| {
         r.latency
             .as_ref()
@@ -497,6 +559,12 @@ pub fn table(reports: &[Report]) -> String {
         r.latency
             .as_ref()
             .map(|l| format!("{:.1}", l.single_p99_us))
+            .unwrap_or("-".into())
+    });
+    add("latency max (µs)", &|r| {
+        r.latency
+            .as_ref()
+            .map(|l| format!("{:.1}", l.single_max_us))
             .unwrap_or("-".into())
     });
     add("batched decisions/s", &|r| {

@@ -15,7 +15,7 @@ pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
 pub use pursuit::PursuitPolicy;
 pub use random::RandomPolicy;
 pub use route_search::RouteSearchPolicy;
-pub use shielded_pursuit::{RollingShield, ShieldedPursuitPolicy};
+pub use shielded_pursuit::shielded_pursuit;
 pub use wind_pursuit::WindPursuitPolicy;
 pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
 
@@ -33,21 +33,29 @@ pub trait Policy {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()>;
     /// Name for reports.
     fn name(&self) -> String;
+    /// What a safety filter around the policy changed so far (`None`: no filter).
+    fn interventions(&self) -> Option<crate::filter::Interventions> {
+        None
+    }
 }
 
-/// Names of the built-in baselines, in report order.
+/// Names of the built-in baselines, in report order: of those that apply to a task the
+/// strongest comes first, the one a learned policy's headline is compared with
+/// (`shielded_pursuit` with roll dynamics, `dubins_route_search` on a route without
+/// zones, `tangent_graph` with zones, `dubins` with an approach heading, `wind_pursuit`
+/// in wind; docs/results.md).
 pub const BASELINES: [&str; 11] = [
-    "pursuit",
     "shielded_pursuit",
+    "dubins_route_search",
+    "tangent_graph",
+    "zone_pursuit",
+    "dubins",
+    "wind_pursuit",
+    "dubins_route_disk",
+    "dubins_route",
+    "pursuit",
     "waypoint_pursuit",
     "random",
-    "wind_pursuit",
-    "dubins",
-    "dubins_route",
-    "dubins_route_disk",
-    "dubins_route_search",
-    "zone_pursuit",
-    "tangent_graph",
 ];
 
 /// The baselines that apply to `task` (SPEC §9, §10, §12, §13): pursuit (named
@@ -69,7 +77,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
                 route && sc.zones.is_none() && task.observer.encoding == Encoding::Area
             }
             "wind_pursuit" => sc.wind.is_some() && !route,
-            "shielded_pursuit" => ShieldedPursuitPolicy::new(task).is_ok(),
+            "shielded_pursuit" => shielded_pursuit(task).is_ok(),
             "dubins" => sc.approach.is_some() && !route,
             "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             _ => true,
@@ -94,7 +102,7 @@ pub fn baseline(
             Box::new(PursuitPolicy::new(task))
         }
         "random" => Box::new(RandomPolicy::new(task.maneuvers.len(), seed)),
-        "shielded_pursuit" => Box::new(ShieldedPursuitPolicy::new(task)?),
+        "shielded_pursuit" => Box::new(shielded_pursuit(task)?),
         "wind_pursuit" => Box::new(WindPursuitPolicy::new(task)?),
         "dubins" => Box::new(DubinsPolicy::new(task)?),
         "dubins_route" => Box::new(DubinsRoutePolicy::new(task, false)?),

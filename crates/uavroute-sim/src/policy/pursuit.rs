@@ -37,6 +37,14 @@ impl PursuitPolicy {
         self.action_among(dpsi, |_| true)
     }
 
+    /// Minus each maneuver's miss of bearing Δψ, into `out` (the safety filter's
+    /// scores: their best is [`Self::action_for`]'s choice).
+    pub fn scores_for(&self, dpsi: f64, out: &mut [f64]) {
+        for (s, &turn) in out.iter_mut().zip(&self.step_turn) {
+            *s = -(dpsi - turn).abs();
+        }
+    }
+
     /// The action of [`Self::action_for`] among those `allowed` says (the first, in
     /// library order, on a tie); `action_for`'s where none is.
     pub fn action_among(&self, dpsi: f64, allowed: impl Fn(usize) -> bool) -> usize {

@@ -1,195 +1,48 @@
-//! The `shielded_pursuit` baseline (roll dynamics): pursuit behind the rolling wall
-//! shield (`sim::rolling_walls`), and the shield's rule itself ([`RollingShield`]).
+//! The `shielded_pursuit` baseline (roll dynamics): pursuit behind the rolling safety
+//! filter (`crate::filter`, `walls: rolling`, no prior, no keep rule).
 //!
-//! A maneuver is allowed when after it a hard turn, rolled into, still circles inside
-//! the walls (its margin ≥ 0), and pursuit's own choice also when pursuit flown on from
-//! it captures the target without leaving the area: the margins ask for a circle that
-//! can be flown for ever, and near a wall that pursuit clears on its way in they forbid
-//! turns that win, at a cost of a decision or two (0.001–0.004 decisions a win in
-//! JSBSim, docs/jsbsim.md). Both flights are the slowest aircraft's the configured
-//! ranges allow, so from a state where some maneuver is allowed the one taken leaves a
-//! state where one is, for that aircraft. Where none is (the slowest aircraft could
-//! not get out there, a faster one may), every one is. Of the allowed ones the
-//! baseline flies the one pursuit would (the step turn nearest to the bearing). It is
-//! the strongest rule-based policy this project has for an aircraft that rolls: what a
-//! learned policy behind the same shield must beat to show that it learned more than
-//! the shield.
+//! Pursuit scores each maneuver by how near its one-decision turn is to the bearing,
+//! so the filter flies the allowed step turn nearest to the bearing. It is the
+//! strongest rule-based policy this project has for an aircraft that rolls: what a
+//! learned policy behind the same filter must beat to show that it learned more than
+//! the filter.
 
-use crate::config::ConfigError;
-use crate::policy::{Policy, PursuitPolicy};
-use crate::sim::observation::{bearing, Observations};
-use crate::sim::roll::BankedPose;
-use crate::sim::rolling_walls::RollingWallLookahead;
+use crate::config::{ConfigError, WallTest};
+use crate::filter::{Filtered, SafetyFilter, Scorer};
+use crate::policy::PursuitPolicy;
+use crate::sim::observation::Observations;
 use crate::sim::task::Task;
 
-/// The rolling wall shield as a policy of raw rows flies it: the lookahead, pursuit's
-/// rule, the raw column of the bank, and each env's command in flight, which it keeps
-/// itself (the bank of its previous decision; level at a start, where the aircraft is
-/// trimmed wings level).
-pub struct RollingShield {
-    walls: RollingWallLookahead,
-    /// The lookahead flown by the aircraft at the centre of the ranges (configs/f16.yaml's
-    /// is within 0.003 s and 0.6 °/s of the JSBSim F-16's fit): the keep rule's
-    /// continuation ([`Self::centre_pursuit_capture`]).
-    centre: RollingWallLookahead,
-    pursuit: PursuitPolicy,
-    /// Raw column of the bank (the roll rate follows).
-    bank_at: usize,
-    command: Vec<f64>,
-    margins: Vec<f64>,
-    allowed: Vec<bool>,
-    d_min: f64,
-    /// Decisions a pursuit continuation flies before it counts as lost: the episode's
-    /// limit (a raw row does not carry the decisions already flown).
-    horizon: u32,
+/// Pursuit behind the rolling wall filter of `task`.
+pub fn shielded_pursuit(task: &Task) -> Result<Filtered, ConfigError> {
+    let filter = SafetyFilter::new(task, WallTest::Rolling, 0.0, false)
+        .map_err(|e| ConfigError(format!("shielded_pursuit: {}", e.0)))?;
+    let n = task.maneuvers.len();
+    Ok(Filtered::new(
+        Box::new(PursuitPolicy::new(task)),
+        Some(filter),
+        n,
+        "shielded_pursuit".into(),
+    ))
 }
 
-impl RollingShield {
-    /// The shield of `task` for `name` (a baseline, in errors): roll dynamics (whose
-    /// raw fields carry the bank and the roll rate), a single target reached by its
-    /// capture disk alone (no approach heading), calm air and a level library.
-    pub fn new(task: &Task, name: &str) -> Result<RollingShield, ConfigError> {
-        let sc = &task.scenario;
-        let plain = sc.route.is_none() && sc.approach.is_none() && sc.wind.is_none();
-        let walls = RollingWallLookahead::of(task).filter(|_| plain).ok_or_else(|| {
-            ConfigError(format!(
-                "{name} needs roll dynamics (scenario.roll.enabled: true), a single target without an approach heading, calm air and level maneuvers (configs/f16.yaml's task)"
-            ))
-        })?;
-        let n = walls.banks().len();
-        Ok(RollingShield {
-            centre: walls.at_centre(),
-            margins: vec![0.0; n],
-            allowed: vec![false; n],
-            walls,
-            pursuit: PursuitPolicy::new(task),
-            bank_at: task.observer.bank_at(),
-            command: Vec::new(),
-            d_min: task.d_min,
-            horizon: task.max_steps,
-        })
-    }
-
-    /// Decisions to capture when maneuver `first` is flown from `pose` (the target at
-    /// the origin) with the bank `pending` in flight, and pursuit after it, by the
-    /// slowest aircraft of the ranges; `None` when the flight leaves the area (at a
-    /// decision's end, as the episode does) or flies [`Self::horizon`] decisions.
-    pub fn pursuit_capture(&self, pose: BankedPose, pending: f64, first: usize) -> Option<u32> {
-        self.capture_by(&self.walls, pose, pending, first)
-    }
-
-    /// [`Self::pursuit_capture`] flown by the aircraft at the centre of the ranges: the
-    /// keep rule of the exported shield (`scripts/ensemble.py --keep-winning-pursuit`)
-    /// lets a critic override pursuit only where this flight does not capture. The
-    /// centre is the nominal aircraft (configs/f16.yaml's ranges are centred near the
-    /// JSBSim F-16's fit), so there pursuit's course is predicted to win already.
-    pub fn centre_pursuit_capture(
-        &self,
-        pose: BankedPose,
-        pending: f64,
-        first: usize,
-    ) -> Option<u32> {
-        self.capture_by(&self.centre, pose, pending, first)
-    }
-
-    fn capture_by(
-        &self,
-        walls: &RollingWallLookahead,
-        pose: BankedPose,
-        pending: f64,
-        first: usize,
-    ) -> Option<u32> {
-        let banks = walls.banks();
-        let (mut p, mut pending, mut a) = (pose, pending, first);
-        for k in 1..=self.horizon {
-            walls.fly_decision(&mut p, pending, banks[a]);
-            pending = banks[a];
-            if p.x.hypot(p.z) <= self.d_min {
-                return Some(k);
-            }
-            if !walls.inside(&p) {
-                return None;
-            }
-            // The target is the origin: the azimuth UAV → target of (cos ψ, −sin ψ).
-            a = self.pursuit.action_for(bearing(p.z.atan2(-p.x), p.psi));
-        }
-        None
-    }
-
-    /// Env `env` starts wings level.
-    pub fn begin_episode(&mut self, env: usize) {
-        if let Some(c) = self.command.get_mut(env) {
-            *c = 0.0;
-        }
-    }
-
-    /// Which maneuvers are allowed for a UAV at `pose` with `pending` in flight and
-    /// bearing `dpsi` (see the module's doc), one per maneuver.
-    pub fn allowed(&mut self, pose: BankedPose, pending: f64, dpsi: f64) -> &[bool] {
-        self.walls.margins(pose, pending, &mut self.margins);
-        for (ok, &m) in self.allowed.iter_mut().zip(&self.margins) {
-            *ok = m >= 0.0;
-        }
-        let own = self.pursuit.action_for(dpsi);
-        if !self.allowed[own] && self.pursuit_capture(pose, pending, own).is_some() {
-            self.allowed[own] = true;
-        }
-        if !self.allowed.contains(&true) {
-            self.allowed.fill(true);
-        }
-        &self.allowed
-    }
-
-    /// Pursuit's choice among the allowed maneuvers for raw row `o` of env `env`, whose
-    /// bank becomes that env's command in flight.
-    pub fn act_one(&mut self, env: usize, o: &[f32]) -> usize {
-        if self.command.len() <= env {
-            self.command.resize(env + 1, 0.0);
-        }
-        let (d, psi_t, psi) = (f64::from(o[0]), f64::from(o[1]), f64::from(o[2]));
-        // The target is the origin and ψ_T the azimuth UAV → target, (cos ψ, −sin ψ).
-        let pose = BankedPose {
-            x: -d * psi_t.cos(),
-            z: d * psi_t.sin(),
-            psi,
-            bank: f64::from(o[self.bank_at]),
-        };
-        let dpsi = bearing(psi_t, psi);
-        self.allowed(pose, self.command[env], dpsi);
-        let a = self.pursuit.action_among(dpsi, |a| self.allowed[a]);
-        self.command[env] = self.walls.banks()[a];
-        a
-    }
-}
-
-/// Pursuit behind the rolling wall shield.
-pub struct ShieldedPursuitPolicy {
-    shield: RollingShield,
-}
-
-impl ShieldedPursuitPolicy {
-    /// The baseline of `task` (what [`RollingShield::new`] needs).
-    pub fn new(task: &Task) -> Result<ShieldedPursuitPolicy, ConfigError> {
-        Ok(ShieldedPursuitPolicy {
-            shield: RollingShield::new(task, "shielded_pursuit")?,
-        })
-    }
-}
-
-impl Policy for ShieldedPursuitPolicy {
-    fn begin_episode(&mut self, env: usize) {
-        self.shield.begin_episode(env);
-    }
-
-    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
-        for (i, a) in actions.iter_mut().enumerate() {
-            *a = self.shield.act_one(i, obs.raw_row(i));
+impl Scorer for PursuitPolicy {
+    /// Minus each maneuver's miss of the bearing: the best score is pursuit's choice,
+    /// and among allowed ones the nearest step turn (the first on a tie).
+    fn scores(&mut self, obs: &Observations, out: &mut [f64]) -> anyhow::Result<()> {
+        let k = out.len() / obs.n.max(1);
+        for i in 0..obs.n {
+            let o = obs.raw_row(i);
+            self.scores_for(
+                crate::sim::observation::bearing(f64::from(o[1]), f64::from(o[2])),
+                &mut out[i * k..(i + 1) * k],
+            );
         }
         Ok(())
     }
 
     fn name(&self) -> String {
-        "shielded_pursuit".into()
+        crate::policy::Policy::name(self)
     }
 }
 
@@ -198,6 +51,7 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::evaluate::rollout::run;
+    use crate::sim::roll::BankedPose;
     use crate::sim::task::{Outcome, Start};
 
     /// configs/f16.yaml's task with the roll ranges `tau` (s), `rate` (°/s), `delay` (s).
@@ -217,15 +71,15 @@ mod tests {
 
     #[test]
     fn it_needs_roll_dynamics() {
-        let e = ShieldedPursuitPolicy::new(&Task::from_config(&Config::default()))
+        let e = shielded_pursuit(&Task::from_config(&Config::default()))
             .err()
             .unwrap();
         assert!(e.0.contains("scenario.roll.enabled"), "{e}");
         let mut c = Config::default();
         c.scenario.roll.enabled = true;
         c.scenario.roll.observed = false;
-        assert!(ShieldedPursuitPolicy::new(&Task::from_config(&c)).is_ok());
-        assert!(ShieldedPursuitPolicy::new(&f16()).is_ok());
+        assert!(shielded_pursuit(&Task::from_config(&c)).is_ok());
+        assert!(shielded_pursuit(&f16()).is_ok());
         // The continuation flies calm air to the capture disk alone.
         for (wind, approach, route) in [
             (true, false, false),
@@ -236,7 +90,7 @@ mod tests {
             d.scenario.wind.enabled = wind;
             d.scenario.approach.enabled = approach;
             d.scenario.route.enabled = route;
-            let e = ShieldedPursuitPolicy::new(&Task::from_config(&d))
+            let e = shielded_pursuit(&Task::from_config(&d))
                 .err()
                 .unwrap();
             assert!(e.0.contains("calm air"), "{e}");
@@ -303,7 +157,7 @@ mod tests {
     #[test]
     fn the_continuation_counts_decisions_to_the_capture_disk() {
         let t = slowest_only();
-        let shield = RollingShield::new(&t, "test").unwrap();
+        let shield = SafetyFilter::new(&t, WallTest::Rolling, 0.0, false).unwrap();
         // Straight at the target, wings level: a straight line at v0.
         let pose = BankedPose {
             x: -10_100.0,
@@ -335,8 +189,8 @@ mod tests {
     #[test]
     fn the_centre_continuation_flies_the_aircraft_at_the_centre_of_the_ranges() {
         use rand::{Rng, SeedableRng};
-        let full = RollingShield::new(&f16(), "test").unwrap();
-        let centre = RollingShield::new(&centre_only(), "test").unwrap();
+        let full = SafetyFilter::new(&f16(), WallTest::Rolling, 0.0, false).unwrap();
+        let centre = SafetyFilter::new(&centre_only(), WallTest::Rolling, 0.0, false).unwrap();
         let half = f16().half;
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let mut differ = 0;

@@ -14,16 +14,16 @@
 //! Such a circle can be flown for ever, and the next decision's hard-turn branch of the
 //! same side is the same flight, so from a state where some maneuver has a margin ≥ 0
 //! a maneuver with a margin ≥ 0 leaves a state where one has, for the aircraft flown
-//! (the shield of `policy::RollingShield` also allows pursuit's winning choice): the slowest
+//! (the rolling safety filter, `crate::filter`, also allows pursuit's winning choice): the slowest
 //! the configured roll ranges allow ([`crate::sim::scenario::Roll::slowest`]: the
 //! longest delay and lag, the lowest rate limit), whose roll-in bulges furthest. For it
 //! the invariant is exact; for a faster aircraft (the JSBSim F-16 sits near the centre)
 //! the margins are pessimistic but not a bound: one that rolls faster into a turn
 //! towards a wall can end where the slow one would not.
+
 //!
-//! A policy of raw rows observes the bank and the roll rate, not the command in flight:
-//! [`RollingWallLookahead::commands_in_flight`] says which it can be, and
-//! [`RollingWallLookahead::margins_observed`] takes the smallest margin over them.
+//! The command in flight is the previous decision's bank: the safety filter
+//! (`crate::filter`) remembers it, or is told it by the JSBSim env.
 
 use crate::sim::dubins::Pose;
 use crate::sim::roll::{BankedPose, RollModel};
@@ -34,10 +34,6 @@ use crate::sim::walls::circle_clearance;
 /// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
 /// ≈ 1.8 s (docs/jsbsim.md); 2.5 s leaves the slowest configured aircraft < 0.001 rad.
 pub const ROLL_IN_S: f64 = 2.5;
-
-/// Relative (and, for banks, absolute in rad) tolerance of the command's reading from
-/// float32 raw fields.
-pub const READ_TOLERANCE: f64 = 1e-6;
 
 /// Spacing of the path points checked against the walls, s (10 m at 200 m/s: a turn's
 /// path bulges < 0.1 m between them).
@@ -59,13 +55,8 @@ pub struct RollingWallLookahead {
     hard: Vec<f64>,
     /// The aircraft flown: the slowest of the ranges ([`Self::at_centre`]: the centre).
     model: RollModel,
-    /// The aircraft at the centre of the ranges; its lag reads an unsaturated roll's
-    /// command.
+    /// The aircraft at the centre of the ranges (the keep rule's).
     centre: RollModel,
-    /// The shortest lag, which bounds a rate-limited roll's lead, s.
-    lead_tau: f64,
-    /// The slowest roll-rate limit of the configured range, rad/s.
-    slowest_limit: f64,
 }
 
 impl RollingWallLookahead {
@@ -90,8 +81,6 @@ impl RollingWallLookahead {
             banks,
             model: roll.slowest(),
             centre: roll.centre(),
-            lead_tau: roll.tau[0],
-            slowest_limit: roll.max_rate[0],
         })
     }
 
@@ -101,7 +90,7 @@ impl RollingWallLookahead {
     }
 
     /// The same lookahead flying the aircraft at the centre of the ranges instead of
-    /// the slowest (the shield's keep rule, `policy::RollingShield`).
+    /// the slowest (the safety filter's keep rule, `crate::filter`).
     pub fn at_centre(&self) -> RollingWallLookahead {
         RollingWallLookahead {
             model: self.centre,
@@ -109,58 +98,9 @@ impl RollingWallLookahead {
         }
     }
 
-    /// The aircraft at the centre of the configured ranges.
-    pub fn centre(&self) -> RollModel {
-        self.centre
-    }
-
-    /// The lags that read the command in flight: (the centre's, the shortest), s.
-    pub fn lags(&self) -> (f64, f64) {
-        (self.centre.tau, self.lead_tau)
-    }
-
-    /// The slowest roll-rate limit of the configured range, rad/s.
-    pub fn slowest_limit(&self) -> f64 {
-        self.slowest_limit
-    }
-
     /// Bank command of each maneuver, rad.
     pub fn banks(&self) -> &[f64] {
         &self.banks
-    }
-
-    /// The hardest bank of each side, rad.
-    pub fn hard(&self) -> &[f64] {
-        &self.hard
-    }
-
-    /// The library's banks the roll at `bank` (rad) and `rate` (rad/s) may be heading
-    /// for, into `out`: the one nearest to `bank + τ·rate` (τ the centre of its range:
-    /// an unsaturated lag's command, and `bank` itself at rest); while the rate may be
-    /// limited (at least the slowest configured limit) every one ahead of the roll by
-    /// at least `τ_min·|rate|`, since a limited roll's command can lie anywhere beyond
-    /// what the lag says.
-    pub fn commands_in_flight(&self, bank: f64, rate: f64, out: &mut Vec<f64>) {
-        out.clear();
-        // Raw rows are float32: a rate at the limit may read a little below it, a bank
-        // a little off (relative 6e-8); the tolerances keep both on the right side.
-        let lead = self.lead_tau * rate.abs() * (1.0 - READ_TOLERANCE) - READ_TOLERANCE;
-        if rate.abs() >= self.slowest_limit * (1.0 - READ_TOLERANCE) {
-            out.extend(
-                self.banks
-                    .iter()
-                    .filter(|&&b| (b - bank) * rate.signum() >= lead),
-            );
-        }
-        if out.is_empty() {
-            let aim = bank + self.centre.tau * rate;
-            let nearest = self
-                .banks
-                .iter()
-                .copied()
-                .min_by(|a, b| (a - aim).abs().total_cmp(&(b - aim).abs()));
-            out.push(nearest.expect("a library has maneuvers"));
-        }
     }
 
     /// One decision of bank `cmd` flown by [`Self::model`] from `pose`, with the bank
@@ -231,21 +171,6 @@ impl RollingWallLookahead {
             *m = before.min(during).min(after);
         }
     }
-
-    /// [`Self::margins`] when only the bank and the roll rate `rate` are known: the
-    /// smallest margin over the [`Self::commands_in_flight`].
-    pub fn margins_observed(&self, pose: BankedPose, rate: f64, out: &mut [f64]) {
-        let mut pending = Vec::with_capacity(self.banks.len());
-        self.commands_in_flight(pose.bank, rate, &mut pending);
-        let mut one = vec![0.0; out.len()];
-        out.fill(f64::INFINITY);
-        for &command in &pending {
-            self.margins(pose, command, &mut one);
-            for (m, &v) in out.iter_mut().zip(&one) {
-                *m = m.min(v);
-            }
-        }
-    }
 }
 
 #[cfg(test)]
@@ -277,53 +202,6 @@ mod tests {
         let m = w.model();
         assert!((m.tau - 0.16).abs() < 1e-12 && (m.delay - 0.34).abs() < 1e-12);
         assert!((m.max_rate - 85f64.to_radians()).abs() < 1e-12);
-        assert_eq!(w.lags(), (0.125, 0.09));
-    }
-
-    /// The command in flight is among the candidates read from the bank and the roll
-    /// rate, as float32 raw fields carry them, that any configured aircraft gives (at
-    /// rest, in the lag and rate-limited; the slowest, the centre and the fastest of
-    /// configs/f16.yaml's ranges, and an aircraft whose ranges are one point, so that
-    /// it rolls at exactly the slowest limit), and it is the only one unless the roll
-    /// may be rate-limited.
-    #[test]
-    fn the_command_in_flight_is_read_from_bank_and_roll_rate() {
-        let mut point = f16_config();
-        point.scenario.roll.tau_s = [0.12, 0.12];
-        point.scenario.roll.max_rate_deg_s = [97.0, 97.0];
-        point.scenario.roll.delay_s = [0.27, 0.27];
-        let mut got = Vec::new();
-        for cfg in [f16_config(), point] {
-            let task = Task::from_config(&cfg);
-            let w = RollingWallLookahead::of(&task).unwrap();
-            let roll = task.scenario.roll.unwrap();
-            let fastest = RollModel {
-                tau: roll.tau[0],
-                max_rate: roll.max_rate[1],
-                delay: roll.delay[0],
-            };
-            let f32_read = |v: f64| f64::from(v as f32);
-            for m in [roll.slowest(), roll.centre(), fastest] {
-                for &cmd in &w.banks {
-                    w.commands_in_flight(f32_read(cmd), 0.0, &mut got);
-                    assert_eq!(got, [cmd], "settled on {cmd}");
-                    for &from in &w.banks {
-                        for t in [0.05, 0.3, 0.6, 1.0] {
-                            let phi = m.bank_after(from, cmd, t);
-                            let rate = m.roll_rate(phi, cmd);
-                            w.commands_in_flight(f32_read(phi), f32_read(rate), &mut got);
-                            assert!(
-                                got.contains(&cmd),
-                                "{m:?}: {from} -> {cmd} after {t} s: {got:?}"
-                            );
-                            if rate.abs() < w.slowest_limit * (1.0 - 1e-5) {
-                                assert_eq!(got.len(), 1, "{from} -> {cmd} after {t} s: {got:?}");
-                            }
-                        }
-                    }
-                }
-            }
-        }
     }
 
     /// Far from the walls every margin is the area less a hard circle and the flight

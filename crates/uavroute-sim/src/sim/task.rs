@@ -2,7 +2,7 @@
 //! everything about one episode that does not depend on how many envs fly at once.
 //! [`crate::sim::batch`] steps many of them in lockstep.
 
-use crate::config::{Config, Integrator, Potential, RoutePotential, Shaping, ZonePotential};
+use crate::config::{Config, FilterConfig, Integrator, Potential, RoutePotential, Shaping, ZonePotential};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;
@@ -125,6 +125,8 @@ pub struct Task {
     /// Approach heading and wind (SPEC §10), when on.
     pub scenario: Scenario,
     pub maneuvers: ManeuverLibrary,
+    /// The safety filter's parameters (`crate::filter`).
+    pub filter: FilterConfig,
 }
 
 impl Task {
@@ -167,6 +169,7 @@ impl Task {
             ),
             scenario,
             maneuvers,
+            filter: cfg.filter.clone(),
         }
     }
 

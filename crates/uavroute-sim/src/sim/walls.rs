@@ -7,7 +7,7 @@
 //! being flown stays such a circle, so from a pose with one, some maneuver always
 //! ends at a pose with one: the invariant that `dubins_route_search` keeps, that the
 //! observation's `maneuver_margins_m` features show the critic, and that the agent's
-//! `wall_shield` enforces.
+//! `filter.walls: instant` enforces (`crate::filter`).
 
 use crate::sim::dubins::Pose;
 use crate::sim::flight::arc_displacement;
