@@ -106,8 +106,12 @@ agent:
   eps_decay_steps: 50000
   device: cpu           # cpu | cuda
   threads: 1            # torch intra-op threads
-  wall_shield: false    # true (needs observation.maneuver_margins_m): act, and take the target's
-                        # argmax, only among maneuvers with a margin >= 0 when any (docs/missions.md)
+
+filter:                 # the safety filter between the scores and the maneuver flown (docs/python.md)
+  walls: none           # none | instant (needs observation.maneuver_margins_m; training acts and takes the
+                        # target's argmax behind it too) | rolling (roll dynamics; decision time only)
+  pursuit_prior: 0.0    # rolling: added to pursuit's choice where allowed (models/f16: 1)
+  keep_winning_pursuit: false  # rolling: an override of pursuit stands only where pursuit would not capture
 
 replay:
   kind: prioritized     # prioritized (PER-DDQN) | uniform (UER-DDQN)

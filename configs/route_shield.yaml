@@ -1,7 +1,7 @@
 # configs/route_demos.yaml with the wall shield (docs/missions.md): the critic sees, per
 # maneuver, whether one decision of it leaves a hard-turn circle inside the walls
 # (observation.maneuver_margins_m), and acts, explores and takes its targets only among
-# those that do (agent.wall_shield), so it is never lost to a wall it could avoid.
+# those that do (filter.walls: instant), so it is never lost to a wall it could avoid.
 # As there, before training the wall-aware search planner (dubins_route_search) flies
 # training-like routes into the replay memory (3000 here), and the routes it wins of
 # 50 000 more that pursuit loses (its rescues, ~200), all kept for the whole run, with
@@ -28,7 +28,9 @@ agent:
   hidden: [256, 256]
   lr_decay_steps: 360000  # ~9000 route episodes of gradient steps
   n_step: 3               # a waypoint's turn is prepared long before it
-  wall_shield: true       # only maneuvers with a margin >= 0, when any
+
+filter:
+  walls: instant          # only maneuvers with a margin >= 0, when any
 
 replay:
   capacity: 600000        # ~457 000 demonstration rows, kept, and the agent's ring

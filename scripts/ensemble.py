@@ -17,16 +17,12 @@ checked against its own sidecar's probe) and an `ensemble` entry listing the mem
 (file relative to the ensemble's folder, config hash). Both files are written to
 temporaries and then renamed, so a failure leaves any previous pair as it was.
 
-`--rolling-shield` (a task with roll dynamics in calm air, a single target) puts the
-ensemble, or a single policy, behind the rolling wall shield (`uavroute.rolling_shield`):
-the module also outputs -1e9 for every maneuver after which a hard turn, rolled into,
-leaves the area, unless it is pursuit's choice and pursuit flown on from it captures the
-target (none where no maneuver is left), and the sidecar gains a `shield` entry with the
-constants the graph uses. `--pursuit-prior K` adds K to the Q-value of pursuit's choice
-where the shield allows it (models/f16 has K = 1, docs/jsbsim.md), and
-`--keep-winning-pursuit` lets the critic override pursuit's allowed choice only where
-pursuit flown on from it by the aircraft at the centre of the roll ranges does not
-capture the target.
+`--set KEY=VALUE` sets a key of the ensemble's config, validated as `uavroute train
+--set` is: the safety filter that makes a shipped policy what it is (`filter.walls`,
+`filter.pursuit_prior`, `filter.keep_winning_pursuit`; models/f16 is the ten members
+behind `filter.walls=rolling`, prior 1, the keep rule). The graph stays the networks
+alone; the sidecar's `filter` entry and its config name the filter, and
+`uavroute eval` and `uavroute.load_policy` compose the two (docs/python.md).
 """
 import argparse
 import json
@@ -34,6 +30,7 @@ import os
 import pathlib
 import sys
 import tempfile
+import types
 
 import yaml
 
@@ -52,29 +49,23 @@ REQUIRED = SAME + ("config", "config_hash", "probe")
 
 
 def sidecar_of(policy):
-    """The member's sidecar, checked to be one."""
-    path = policy.with_suffix(".json")
-    if not path.is_file():
-        fail(f"'{policy}' has no sidecar '{path}' (export it with `uavroute export`)")
+    """The member's sidecar, checked to be one (the module's reader)."""
+    from uavroute.sidecar import read_sidecar
+
     try:
-        side = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        fail(f"'{path}' is not a readable JSON sidecar: {e}")
-    if not isinstance(side, dict) or side.get("format") != "uavroute-policy":
-        fail(f"'{path}' is not a uavroute policy sidecar (no `format: uavroute-policy`)")
-    for key in REQUIRED:
-        if key not in side:
-            fail(f"'{path}' lacks `{key}`: export the policy again with `uavroute export`")
+        side = read_sidecar(policy, REQUIRED)
+    except (FileNotFoundError, ValueError) as e:
+        fail(str(e))
     probe = side["probe"]
     if not (isinstance(probe, dict) and isinstance(probe.get("raw"), list)
             and isinstance(probe.get("q"), list)):
-        fail(f"'{path}': `probe` must hold the lists `raw` and `q`")
+        fail(f"'{policy}': `probe` must hold the lists `raw` and `q`")
     try:
         cfg = yaml.safe_load(side["config"])
     except yaml.YAMLError as e:
-        fail(f"'{path}': `config` is not YAML: {e}")
+        fail(f"'{policy}': `config` is not YAML: {e}")
     if not isinstance(cfg, dict):
-        fail(f"'{path}': `config` is not a YAML mapping")
+        fail(f"'{policy}': `config` is not a YAML mapping")
     return side
 
 
@@ -132,22 +123,24 @@ def build(torch, members):
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
 
 
-def behind_rolling_shield(torch, module, side, pursuit_prior, keep_winning_pursuit):
-    """`module` behind the rolling wall shield of the members' task, with
-    `pursuit_prior` on pursuit's choice (and `keep_winning_pursuit`), and the sidecar's
-    `shield` entry (what it assumes)."""
-    from uavroute import _native
-    from uavroute import rolling_shield
+def with_settings(side, sets):
+    """The sidecar with `sets` applied to its config (validated by the Rust config) and
+    its `filter` entry the resulting filter section."""
+    import uavroute
 
     try:
-        core = _native.TaskCore(None, side["config"], [])
-        consts = rolling_shield.constants(core)
-        shielded, _ = rolling_shield.build(torch, module, consts, side["raw_fields"], pursuit_prior,
-                                           keep_winning_pursuit)
-    except ValueError as e:
-        fail(f"--rolling-shield: {e}")
-    return shielded, {"kind": "rolling_walls", "pursuit_prior": pursuit_prior,
-                      "keep_winning_pursuit": keep_winning_pursuit, **consts}
+        env = uavroute.UavRouteEnv(types.SimpleNamespace(config_yaml=side["config"]),
+                                   **{k.replace(".", "__"): yaml.safe_load(v) for k, v in sets})
+    except (ValueError, TypeError) as e:
+        fail(f"--set: {e}")
+    side = dict(side)
+    side["config"] = env.config_yaml
+    side["filter"] = yaml.safe_load(env.config_yaml)["filter"]
+    side["version"] = 3
+    if side["filter"]["walls"] != "none":
+        side["output"] = ("float32 [B, A] Q-values of the network alone; the policy acts behind the "
+                          "safety filter named in `filter` (uavroute.load_policy composes both)")
+    return side
 
 
 def write_pair(pt, save_module, side):
@@ -184,31 +177,20 @@ def write_pair(pt, save_module, side):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("members", nargs="+", type=pathlib.Path,
-                    help="exported policy.pt files (one, with --rolling-shield)")
+                    help="exported policy.pt files (one, with --set)")
     ap.add_argument("--out", type=pathlib.Path, required=True, help="ensemble policy.pt")
-    ap.add_argument("--rolling-shield", action="store_true",
-                    help="put the ensemble behind the rolling wall shield (a task with roll dynamics: "
-                         "only maneuvers after which a hard turn, rolled into, still circles inside "
-                         "the walls, and pursuit's choice where pursuit wins from it; "
-                         "uavroute.rolling_shield, docs/jsbsim.md)")
-    ap.add_argument("--pursuit-prior", type=float, default=0.0, metavar="K",
-                    help="with --rolling-shield: add K (return units, >= 0) to the Q-value of pursuit's "
-                         "maneuver where the shield allows it, so the critic overrides pursuit only "
-                         "where it values another maneuver by more than K (default 0: none)")
-    ap.add_argument("--keep-winning-pursuit", action="store_true",
-                    help="with --rolling-shield: where the critic would override pursuit's allowed "
-                         "choice, keep pursuit's choice if pursuit flown on from it by the aircraft at the "
-                         "centre of the roll ranges captures the target")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="set a key of the ensemble's config, e.g. filter.walls=rolling (repeatable)")
     a = ap.parse_args()
-    if a.pursuit_prior != 0.0 and not a.rolling_shield:
-        fail("--pursuit-prior needs --rolling-shield (pursuit's choice is the shield's)")
-    if not (a.pursuit_prior >= 0.0 and a.pursuit_prior < float("inf")):
-        fail(f"--pursuit-prior = {a.pursuit_prior}: give a finite value >= 0")
-    if a.keep_winning_pursuit and not a.rolling_shield:
-        fail("--keep-winning-pursuit needs --rolling-shield (pursuit's continuation is the shield's)")
-    if len(a.members) < 2 and not a.rolling_shield:
-        fail("an ensemble needs at least two members "
-             "(one is enough with --rolling-shield: that policy behind the shield)")
+    sets = []
+    for kv in a.set:
+        k, eq, v = kv.partition("=")
+        if not eq or not k.strip():
+            fail(f"--set '{kv}' is not KEY=VALUE (e.g. --set filter.walls=rolling)")
+        sets.append((k.strip(), v))
+    if len(a.members) < 2 and not sets:
+        fail("an ensemble needs at least two members (one is enough with --set: that network "
+             "with another filter)")
     for p in a.members:
         if not p.is_file():
             fail(f"'{p}' does not exist")
@@ -224,10 +206,7 @@ def main():
     import torch
 
     module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
-    side = dict(sidecars[0])
-    if a.rolling_shield:
-        module, side["shield"] = behind_rolling_shield(torch, module, side, a.pursuit_prior,
-                                                       a.keep_winning_pursuit)
+    side = with_settings(sidecars[0], sets)
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))

@@ -1,5 +1,7 @@
-# models/f16: an ensemble of ten networks trained with this config on seeds 1-10
-# (scripts/stability.py configs/f16.yaml --seeds 1-10; docs/jsbsim.md).
+# models/f16: an ensemble of ten networks trained with this config (filter.walls: none) on
+# seeds 1-10 (scripts/stability.py configs/f16.yaml --seeds 1-10; docs/jsbsim.md), flown
+# behind the rolling safety filter below (scripts/ensemble.py --set filter.walls=rolling
+# --set filter.pursuit_prior=1 --set filter.keep_winning_pursuit=true).
 env:
   num_envs: 16
   area_size: 50000.0
@@ -97,6 +99,10 @@ agent:
   eps_decay_steps: 50000
   device: cpu
   threads: 1
+filter:
+  walls: rolling
+  pursuit_prior: 1.0
+  keep_winning_pursuit: true
 replay:
   kind: prioritized
   capacity: 100000

@@ -97,7 +97,10 @@ agent:
   eps_decay_steps: 50000
   device: cpu
   threads: 1
-  wall_shield: true
+filter:
+  walls: instant
+  pursuit_prior: 0.0
+  keep_winning_pursuit: false
 replay:
   kind: prioritized
   capacity: 600000

@@ -143,6 +143,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )?;
     let name = rep.policy.clone();
     reports.push(rep);
+    if !learned && rep_has_filter(&reports[0]) {
+        eprintln!("note: this export (sidecar version 2) traced the instant wall mask into its graph, so its network alone cannot be flown; export it again from its checkpoint for that row");
+    }
     if learned && rep_has_filter(&reports[0]) {
         // What decided: the same network with the filter off, on the same episodes.
         let mut alone = args.clone();

@@ -404,6 +404,15 @@ impl ScriptPolicy {
         Ok(cfg)
     }
 
+    /// Whether the graph applies the instant wall mask itself (version-2 exports of a
+    /// shielded run): its Q-values are then not the network's alone.
+    pub fn masks_inside(&self) -> bool {
+        self.sidecar.version < VERSION
+            && self
+                .config()
+                .is_ok_and(|c| c.filter.walls == crate::config::WallTest::Instant)
+    }
+
     /// Width of the raw input: the sidecar's raw fields.
     pub fn raw_dim(&self) -> usize {
         self.sidecar.raw_fields.len()

@@ -15,7 +15,9 @@ use std::path::Path;
 pub struct LoadedPolicy {
     pub policy: Box<dyn Policy>,
     pub config: Config,
-    /// Whether it is a learned network (behind its config's safety filter, if any).
+    /// Whether it is a learned network whose Q-values the graph gives unfiltered, so
+    /// that its filter can be taken off (`false` for baselines, and for version-2
+    /// exports that traced the instant wall mask into the graph).
     pub learned: bool,
 }
 
@@ -27,7 +29,7 @@ pub const FILTER_OFF: [&str; 3] = [
 ];
 
 /// `scorer` behind the safety filter `cfg` asks for.
-fn filtered(scorer: Box<dyn Scorer>, cfg: Config) -> Result<LoadedPolicy> {
+fn filtered(scorer: Box<dyn Scorer>, cfg: Config, unmasked: bool) -> Result<LoadedPolicy> {
     let task = Task::from_config(&cfg);
     let filter = SafetyFilter::of(&task)?;
     let name = scorer.name();
@@ -38,7 +40,7 @@ fn filtered(scorer: Box<dyn Scorer>, cfg: Config) -> Result<LoadedPolicy> {
     Ok(LoadedPolicy {
         policy: Box::new(Filtered::new(scorer, filter, task.maneuvers.len(), name)),
         config: cfg,
-        learned: true,
+        learned: unmasked,
     })
 }
 
@@ -100,12 +102,13 @@ pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<Lo
     // One read decides: a file that loads as a checkpoint is one; otherwise a file with
     // a sidecar is an exported policy; otherwise the checkpoint's error explains.
     match checkpoint::load_critic(path) {
-        Ok((critic, cfg)) => filtered(Box::new(critic), with_overrides(cfg)?),
+        Ok((critic, cfg)) => filtered(Box::new(critic), with_overrides(cfg)?, true),
         Err(e) if !sidecar_path(path).is_file() => Err(e),
         Err(_) => {
             let p = ScriptPolicy::load(path)?;
             let cfg = with_overrides(p.config()?)?;
-            filtered(Box::new(p), cfg)
+            let unmasked = !p.masks_inside();
+            filtered(Box::new(p), cfg, unmasked)
         }
     }
 }

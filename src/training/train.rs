@@ -320,6 +320,12 @@ pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     install_signal_handler();
     STOP.store(false, Ordering::SeqCst);
     let dir = &opts.out;
+    if cfg.filter.walls == crate::config::WallTest::Rolling {
+        return Err(ConfigError(
+            "filter.walls: rolling is a decision-time filter (uavroute eval, export, uavroute.load_policy): train the network with filter.walls: none and put the filter on its export (scripts/ensemble.py --set filter.walls=rolling), as models/f16 is built".into(),
+        )
+        .into());
+    }
     // The run is built (a resume checked against its checkpoint, the demonstrations
     // flown) before anything in the folder changes.
     refuse_occupied(opts)?;

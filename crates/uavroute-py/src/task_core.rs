@@ -15,11 +15,8 @@ use pyo3::types::{PyDict, PyList};
 use uavroute_sim::config::{Config, Potential};
 use uavroute_sim::evaluate::report;
 use uavroute_sim::evaluate::roll_reference::{self, Verdict};
-use uavroute_sim::policy::RollingShield;
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
-use uavroute_sim::sim::roll::BankedPose;
-use uavroute_sim::sim::rolling_walls::{self, RollingWallLookahead};
 use uavroute_sim::sim::scenario::Conditions;
 use uavroute_sim::sim::task::{Outcome, Task};
 
@@ -122,15 +119,6 @@ fn finite(values: &[(&str, f64)]) -> PyResult<()> {
 }
 
 impl TaskCore {
-    /// The rolling wall lookahead, or why this task has none.
-    fn rolling_lookahead_of(&self) -> PyResult<RollingWallLookahead> {
-        RollingWallLookahead::of(&self.task).ok_or_else(|| {
-            PyValueError::new_err(
-                "the rolling wall lookahead needs roll dynamics (scenario.roll.enabled: true) and a library of level maneuvers",
-            )
-        })
-    }
-
     /// The episode conditions of a start row (`start_fields` columns), checked as a
     /// reset to that start is, completed as the batch completes a start made by hand.
     fn conditions(&self, row: &[f64]) -> PyResult<Conditions> {
@@ -190,7 +178,7 @@ impl TaskCore {
     /// with heading `psi` (rad, from North, positive West), bank (rad, > 0 right wing
     /// down) and roll rate (rad/s; both read only with roll dynamics) in the episode
     /// of `start_row`: float32 arrays of `raw_dim` and `obs_dim`, exactly as the batch
-    /// writes them.
+    /// writes them. Every value must be finite (ValueError naming the first that is not).
     #[pyo3(signature = (north, east, psi, bank, roll_rate, start_row))]
     #[allow(clippy::too_many_arguments)]
     fn observe<'py>(
@@ -203,6 +191,13 @@ impl TaskCore {
         roll_rate: f64,
         start_row: Vec<f64>,
     ) -> PyResult<ObsPair<'py>> {
+        finite(&[
+            ("north", north),
+            ("east", east),
+            ("psi", psi),
+            ("bank", bank),
+            ("roll_rate", roll_rate),
+        ])?;
         let c = self.conditions(&start_row)?;
         let t = &self.task;
         let mut raw = vec![0.0f32; t.raw_dim()];
@@ -226,6 +221,8 @@ impl TaskCore {
     /// the reward is `reward.success` on success, `reward.failure` on leaving, else the
     /// shaping reward of the potential's change (`prev_psi` is needed with
     /// `reward.potential: dubins`). Returns (reward as float64, outcome name or None).
+    /// Poses must be finite (ValueError naming the first that is not): a flight that
+    /// failed passes its last finite pose with `in_envelope=False`.
     #[pyo3(signature = (prev_north, prev_east, north, east, psi, steps, start_row, prev_psi=None, in_envelope=true))]
     #[allow(clippy::too_many_arguments)]
     fn reward_and_outcome(
@@ -240,6 +237,19 @@ impl TaskCore {
         prev_psi: Option<f64>,
         in_envelope: bool,
     ) -> PyResult<(f64, Option<&'static str>)> {
+        // A non-finite pose would give a NaN reward and no outcome (every comparison
+        // false): an episode that never ends. A failed flight is `in_envelope=False`
+        // with the last finite pose.
+        finite(&[
+            ("prev_north", prev_north),
+            ("prev_east", prev_east),
+            ("north", north),
+            ("east", east),
+            ("psi", psi),
+        ])?;
+        if let Some(p) = prev_psi {
+            finite(&[("prev_psi", p)])?;
+        }
         let c = self.conditions(&start_row)?;
         let t = &self.task;
         let psi = wrap_2pi(psi);
@@ -389,125 +399,6 @@ impl TaskCore {
         self.task.g
     }
 
-    /// The rolling wall shield's lookahead (`sim::rolling_walls`) for a UAV at North
-    /// `north`, East `east` (m), heading `psi`, bank `bank` (rad) and roll rate
-    /// `roll_rate` (rad/s): each maneuver's margin, m (≥ 0: after one decision of it
-    /// a hard turn's circle still fits inside the walls), with the previous decision's
-    /// bank `command` in flight, or when it is None the smallest margin over the
-    /// commands the bank and roll rate allow. Needs roll dynamics and a level library.
-    #[pyo3(signature = (north, east, psi, bank, roll_rate, command=None))]
-    fn rolling_wall_margins(
-        &self,
-        north: f64,
-        east: f64,
-        psi: f64,
-        bank: f64,
-        roll_rate: f64,
-        command: Option<f64>,
-    ) -> PyResult<Vec<f64>> {
-        let w = self.rolling_lookahead_of()?;
-        let pose = BankedPose {
-            x: north,
-            z: east,
-            psi,
-            bank,
-        };
-        let mut out = vec![0.0; self.task.maneuvers.maneuvers.len()];
-        match command {
-            Some(c) => w.margins(pose, c, &mut out),
-            None => w.margins_observed(pose, roll_rate, &mut out),
-        }
-        Ok(out)
-    }
-
-    /// The banks (rad) the roll at `bank` (rad) and `roll_rate` (rad/s) may be heading
-    /// for, as the rolling wall lookahead reads them (`commands_in_flight`).
-    fn commands_in_flight(&self, bank: f64, roll_rate: f64) -> PyResult<Vec<f64>> {
-        finite(&[("bank", bank), ("roll_rate", roll_rate)])?;
-        let mut out = vec![];
-        self.rolling_lookahead_of()?
-            .commands_in_flight(bank, roll_rate, &mut out);
-        Ok(out)
-    }
-
-    /// The rolling wall shield's pursuit continuation (`policy::RollingShield`): the
-    /// decisions until pursuit captures the target when maneuver `first` is flown from
-    /// North `north`, East `east` (m), heading `psi` and bank `bank` (rad) with the bank
-    /// `command` in flight and pursuit after it, by the slowest aircraft of the roll
-    /// ranges (`aircraft="slowest"`) or the one at their centre (`"centre"`, the keep
-    /// rule's); None when that flight leaves the area or flies `max_steps` decisions.
-    #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (north, east, psi, bank, command, first, aircraft="slowest"))]
-    fn pursuit_capture(
-        &self,
-        north: f64,
-        east: f64,
-        psi: f64,
-        bank: f64,
-        command: f64,
-        first: i64,
-        aircraft: &str,
-    ) -> PyResult<Option<u32>> {
-        finite(&[
-            ("north", north),
-            ("east", east),
-            ("psi", psi),
-            ("bank", bank),
-            ("command", command),
-        ])?;
-        let shield = RollingShield::new(&self.task, "the pursuit continuation")
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let n = self.task.maneuvers.maneuvers.len();
-        let first = usize::try_from(first)
-            .ok()
-            .filter(|&a| a < n)
-            .ok_or_else(|| {
-                PyValueError::new_err(format!("first = {first}: give a maneuver index in 0..{n}"))
-            })?;
-        let pose = BankedPose {
-            x: north,
-            z: east,
-            psi,
-            bank,
-        };
-        match aircraft {
-            "slowest" => Ok(shield.pursuit_capture(pose, command, first)),
-            "centre" => Ok(shield.centre_pursuit_capture(pose, command, first)),
-            other => Err(PyValueError::new_err(format!(
-                "aircraft = '{other}': give 'slowest' or 'centre'"
-            ))),
-        }
-    }
-
-    /// What the rolling wall lookahead assumes, for a graph that restates it: a dict
-    /// of `tau`, `max_rate`, `delay` (the aircraft it flies: the slowest of the
-    /// configured roll ranges, s and rad/s), `centre_tau`, `centre_max_rate`,
-    /// `centre_delay` (the aircraft at their centre, the keep rule's continuation's),
-    /// `aim_tau`, `lead_tau` (the lags that read the command in flight, s),
-    /// `slowest_limit` (rad/s), `roll_in_s`, `sample_s` (s), `banks` (each maneuver's,
-    /// rad) and `hard` (the hardest bank of each side, rad).
-    fn rolling_lookahead<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let w = self.rolling_lookahead_of()?;
-        let m = w.model();
-        let d = PyDict::new(py);
-        d.set_item("tau", m.tau)?;
-        d.set_item("max_rate", m.max_rate)?;
-        d.set_item("delay", m.delay)?;
-        let c = w.centre();
-        d.set_item("centre_tau", c.tau)?;
-        d.set_item("centre_max_rate", c.max_rate)?;
-        d.set_item("centre_delay", c.delay)?;
-        let (aim_tau, lead_tau) = w.lags();
-        d.set_item("aim_tau", aim_tau)?;
-        d.set_item("lead_tau", lead_tau)?;
-        d.set_item("slowest_limit", w.slowest_limit())?;
-        d.set_item("roll_in_s", rolling_walls::ROLL_IN_S)?;
-        d.set_item("sample_s", rolling_walls::SAMPLE_S)?;
-        d.set_item("banks", w.banks().to_vec())?;
-        d.set_item("hard", w.hard().to_vec())?;
-        Ok(d)
-    }
-
     /// Half the side of the square flight area, m.
     #[getter]
     fn half(&self) -> f64 {
@@ -605,5 +496,20 @@ impl TaskCore {
     #[getter]
     fn config_yaml(&self) -> String {
         self.config.to_yaml()
+    }
+
+    /// FNV-1a (64 bit, 16 hex digits; `uavroute_sim::fingerprint`) of `config_yaml`:
+    /// the `config_hash` of `uavroute eval`'s report and of `uavroute export`'s sidecar.
+    #[getter]
+    fn config_hash(&self) -> String {
+        uavroute_sim::fingerprint::fnv1a(self.config.to_yaml().as_bytes())
+    }
+
+    /// Two-sided exact McNemar p-value for `b` and `c` discordant episodes (the ones
+    /// only one of two policies wins): `uavroute eval`'s paired test
+    /// (`report::mcnemar_exact`), `min(1, 2·P(X ≤ min(b, c)))`, X ~ Bin(b + c, ½).
+    #[staticmethod]
+    fn mcnemar_exact(b: usize, c: usize) -> f64 {
+        report::mcnemar_exact(b, c)
     }
 }

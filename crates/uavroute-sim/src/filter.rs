@@ -119,8 +119,8 @@ pub struct SafetyFilter {
     horizon: u32,
     /// Each env's bank command in flight (rolling): its previous decision's.
     command: Vec<f64>,
-    /// Each env's "changed a decision this episode".
-    changed: Vec<bool>,
+    /// Each env's (decided, changed a decision) in its current episode.
+    episode: Vec<(bool, bool)>,
     margins: Vec<f64>,
     allowed: Vec<bool>,
     counts: Interventions,
@@ -186,7 +186,7 @@ impl SafetyFilter {
             d_min: task.d_min,
             horizon: task.max_steps,
             command: Vec::new(),
-            changed: Vec::new(),
+            episode: Vec::new(),
             margins: vec![0.0; n],
             allowed: vec![false; n],
             counts: Interventions::default(),
@@ -205,11 +205,12 @@ impl SafetyFilter {
         }
     }
 
-    /// What the filter changed so far (episodes counted when they end or a new one
-    /// begins).
+    /// What the filter changed so far (an episode counts once it has a decision).
     pub fn interventions(&self) -> Interventions {
         let mut c = self.counts;
-        c.episodes_changed += self.changed.iter().filter(|&&x| x).count() as u64;
+        for &e in &self.episode {
+            count_episode(&mut c, e);
+        }
         c
     }
 
@@ -217,14 +218,13 @@ impl SafetyFilter {
     pub fn begin_episode(&mut self, env: usize) {
         self.grow(env);
         self.command[env] = 0.0;
-        self.counts.episodes += 1;
-        self.counts.episodes_changed += u64::from(std::mem::take(&mut self.changed[env]));
+        count_episode(&mut self.counts, std::mem::take(&mut self.episode[env]));
     }
 
     fn grow(&mut self, env: usize) {
         if self.command.len() <= env {
             self.command.resize(env + 1, 0.0);
-            self.changed.resize(env + 1, false);
+            self.episode.resize(env + 1, (false, false));
         }
     }
 
@@ -248,7 +248,8 @@ impl SafetyFilter {
             self.command[env] = slowest.banks()[d.action];
         }
         self.counts.count(&d);
-        self.changed[env] |= d.cause.is_some();
+        let e = &mut self.episode[env];
+        *e = (true, e.1 || d.cause.is_some());
         d
     }
 
@@ -297,6 +298,10 @@ impl SafetyFilter {
                     psi: pose.psi,
                 };
                 w.margins_after(p, &mut self.margins);
+            }
+            Walls::Rolling { slowest, .. } if slowest.surely_clear(&pose) => {
+                self.allowed.fill(true);
+                return true;
             }
             Walls::Rolling { slowest, .. } => slowest.margins(pose, command, &mut self.margins),
         }
@@ -405,6 +410,12 @@ impl SafetyFilter {
         }
         None
     }
+}
+
+/// Adds an episode's (decided, changed) to `c`.
+fn count_episode(c: &mut Interventions, (decided, changed): (bool, bool)) {
+    c.episodes += u64::from(decided);
+    c.episodes_changed += u64::from(decided && changed);
 }
 
 /// The first maneuver with the best score among those `ok` admits.

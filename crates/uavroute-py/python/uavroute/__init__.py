@@ -22,20 +22,25 @@ from typing import Any
 import gymnasium
 from gymnasium.vector import AutoresetMode
 
-from .baselines import BASELINES, BaselinePolicy, baselines, evaluate, reference_times, rolling_verdicts, rolling_witness
+from .baselines import (BASELINES, BaselinePolicy, baselines, evaluate, mcnemar_exact, reference_times,
+                        rolling_verdicts, rolling_witness)
 from .envs import OUTCOMES, UavRouteEnv, UavRouteVectorEnv
+from .policy import Policy, load_policy
 
 __all__ = [
     "BASELINES",
     "ENV_ID",
     "OUTCOMES",
+    "Policy",
     "BaselinePolicy",
     "UavRouteEnv",
     "UavRouteVectorEnv",
     "baselines",
     "evaluate",
+    "load_policy",
     "make_env",
     "make_vec_env",
+    "mcnemar_exact",
     "reference_times",
     "rolling_verdicts",
     "rolling_witness",

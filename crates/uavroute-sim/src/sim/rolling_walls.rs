@@ -152,6 +152,21 @@ impl RollingWallLookahead {
         worst.min(circle_clearance(self.half, end, -hard.signum(), r))
     }
 
+    /// Whether every maneuver's margin at `pose` is ≥ 0 without flying them: the
+    /// margins fly `dt + delay + ROLL_IN_S` at v0 and then a circle of at most the
+    /// gentler hard turn's radius, so a pose further from every wall than that flight
+    /// and the circle's diameter (1 m spare for rounding) keeps them all inside. Most
+    /// decisions are in the open, where this makes the filter cost nothing.
+    pub fn surely_clear(&self, pose: &BankedPose) -> bool {
+        let r = self
+            .hard
+            .iter()
+            .map(|h| self.v0 * self.v0 / (self.g * h.abs().tan()))
+            .fold(0.0, f64::max);
+        let reach = self.v0 * (self.dt + self.model.delay + ROLL_IN_S) + 2.0 * r + 1.0;
+        self.clearance(pose) > reach
+    }
+
     /// Each maneuver's margin, into `out`, for a UAV at `pose` (its bank included)
     /// whose roll is heading for the bank `command` (the previous decision's, in
     /// flight for the delay): ≥ 0 when after one decision of it the UAV can still turn
@@ -202,6 +217,30 @@ mod tests {
         let m = w.model();
         assert!((m.tau - 0.16).abs() < 1e-12 && (m.delay - 0.34).abs() < 1e-12);
         assert!((m.max_rate - 85f64.to_radians()).abs() < 1e-12);
+    }
+
+    /// The shortcut never says "clear" where a flown margin is < 0: on poses whose
+    /// clearance lies around the bound, every one it passes has every margin ≥ 0.
+    #[test]
+    fn surely_clear_poses_have_every_margin_nonnegative() {
+        let w = lookahead();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+        let (mut clear, mut out) = (0, vec![0.0; w.banks.len()]);
+        for _ in 0..2000 {
+            let inset = rng.gen_range(0.0..6000.0);
+            let pose = BankedPose {
+                x: w.half - inset,
+                z: rng.gen_range(-0.5..0.5) * w.half,
+                psi: rng.gen_range(0.0..std::f64::consts::TAU),
+                bank: w.banks[rng.gen_range(0..w.banks.len())],
+            };
+            if w.surely_clear(&pose) {
+                clear += 1;
+                w.margins(pose, w.banks[rng.gen_range(0..w.banks.len())], &mut out);
+                assert!(out.iter().all(|&m| m >= 0.0), "{pose:?}: {out:?}");
+            }
+        }
+        assert!(clear > 300 && clear < 1900, "{clear}");
     }
 
     /// Far from the walls every margin is the area less a hard circle and the flight
