@@ -32,8 +32,6 @@ reward:
                         # without it circling the target is free and learning collapses
   potential: distance   # progress measured in: distance (eq. 8) | dubins (approach scenario:
                         # the shortest Dubins path to the approach line, which sees psi_f)
-  potential_based: false  # true: progress (Phi_k - gamma Phi_k+1)/(v_max Ts), Ng et al.'s
-                          # potential-based form (false: SPEC's Phi_k - Phi_k+1; docs/stability.md)
 
 observation:
   encoding: relative    # paper: [D/Dmax, psi_T/2pi, psi/2pi] | relative: [D/Dmax, sin dpsi, cos dpsi]

@@ -22,7 +22,7 @@ CONFIGS = {
     "area_paper_cost": {"observation__encoding": "area", "reward__shaping": "paper", "reward__step_cost": 0.3},
     "approach_dubins": {"scenario__approach__enabled": True, "reward__potential": "dubins", **SMALL},
     "roll": {"scenario__roll__enabled": True, "scenario__roll__tau_s": [0.05, 0.3], **SMALL},
-    "potential_based": {"reward__potential_based": True, "observation__encoding": "paper"},
+    "paper_encoding": {"observation__encoding": "paper"},
 }
 
 
@@ -111,6 +111,48 @@ def test_task_core_reports_as_uavroute_evaluate():
         core_of(CONFIGS["approach_dubins"]).reward_and_outcome(0.0, 5e3, 0.0, 4.8e3, 0.0, 1, [0.0, 5e3, 0.0, 1.0])
     with pytest.raises(ValueError, match="start_row"):
         core.observe(0.0, 5e3, 0.0, 0.0, 0.0, [0.0, 5e3])
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_task_core_refuses_non_finite_states_naming_the_argument(bad):
+    """A NaN or infinite pose would give a NaN reward and no outcome (an episode that
+    never ends): observe and reward_and_outcome refuse it, naming the argument."""
+    core = core_of(CONFIGS["roll"])
+    row = [3000.0, 1000.0, 0.5]
+    good = {"north": 2000.0, "east": 500.0, "psi": 0.3, "bank": 0.2, "roll_rate": 0.1}
+    core.observe(*good.values(), row)
+    for name in good:
+        with pytest.raises(ValueError, match=rf"^{name} = .*finite"):
+            core.observe(*{**good, name: bad}.values(), row)
+    step = {"prev_north": 3000.0, "prev_east": 1000.0, "north": 2800.0, "east": 1000.0, "psi": 0.5}
+    r, outcome = core.reward_and_outcome(*step.values(), 1, row, prev_psi=0.5)
+    assert math.isfinite(r) and outcome is None
+    for name in step:
+        with pytest.raises(ValueError, match=rf"^{name} = .*finite"):
+            core.reward_and_outcome(*{**step, name: bad}.values(), 1, row, prev_psi=0.5)
+        with pytest.raises(ValueError, match=rf"^{name} = .*finite"):  # also for a failed flight
+            core.reward_and_outcome(*{**step, name: bad}.values(), 1, row, in_envelope=False)
+    with pytest.raises(ValueError, match=r"^prev_psi = .*finite"):
+        core_of(CONFIGS["approach_dubins"]).reward_and_outcome(0.0, 5e3, 0.0, 4.8e3, 0.0, 1, [0.0, 5e3, 0.0, 1.0],
+                                                             prev_psi=bad)
+
+
+def test_task_core_config_hash_is_uavroute_evals():
+    """TaskCore.config_hash is the Rust FNV-1a of config_yaml, the config_hash that
+    uavroute eval reports (the JSBSim eval writes it; no Python copy of FNV-1a)."""
+    import re
+
+    from uavroute.jsbsim import eval as jeval
+
+    hashes = set()
+    for name in ("default", "small", "roll"):
+        core = core_of({**CONFIGS[name], "eval__episodes": 3})
+        assert re.fullmatch("[0-9a-f]{16}", core.config_hash)
+        assert core.config_hash == uavroute.evaluate("pursuit", episodes=3, **CONFIGS[name])["config_hash"]
+        assert _native.TaskCore(None, core.config_yaml, []).config_hash == core.config_hash
+        hashes.add(core.config_hash)
+    assert len(hashes) == 3
+    assert not hasattr(jeval, "fnv1a")
 
 
 def test_the_lag_aware_reference_refines_the_report():
@@ -226,6 +268,33 @@ def test_jsbsim_env_passes_the_checker_and_flies_an_episode(jsb):
         jsb.make_env(heading="nose")
 
 
+def test_the_observed_roll_rate_is_the_bank_rate_phidot_not_the_body_rate_p(jsb):
+    """With roll dynamics the raw roll_rate_rad_s is dφ/dt (the roll model's φ̇, JSBSim's
+    velocities/phidot-rad_sec), not the body roll rate p = φ̇ − ψ̇·sin θ: in a steady
+    hard turn (the autopilot holding it, nose a little up) φ̇ ≈ 0 while p is not."""
+    env = jsb.make_env(scenario__roll__enabled=True)
+    fields = env.raw_fields
+    _, info = env.reset(options={"start": [20000.0, 0.0, 0.0]})
+    right = env.action_names.index("right")
+    for k in range(6):
+        _, _, term, trunc, info = env.step(right)
+        assert not (term or trunc)
+    fdm = env.fdm
+    bank = float(info["raw_obs"][fields.index("bank_rad")])
+    rate = float(info["raw_obs"][fields.index("roll_rate_rad_s")])
+    phidot, p = fdm["velocities/phidot-rad_sec"], fdm["velocities/p-rad_sec"]
+    theta, psidot = fdm["attitude/theta-rad"], fdm["velocities/psidot-rad_sec"]
+    assert bank == pytest.approx(fdm["attitude/phi-rad"], abs=1e-6) and bank > 1.0, "banked hard right"
+    assert theta > 0.02 and psidot > 0.1, "a level turn with the nose up"
+    assert p == pytest.approx(phidot - psidot * math.sin(theta), abs=1e-4), "JSBSim's kinematics"
+    assert abs(phidot) < 1e-3 and abs(p) > 3e-3, (phidot, p)
+    assert rate == pytest.approx(phidot, abs=1e-6), (rate, phidot, p)
+    assert abs(rate - p) > 3e-3, (rate, p)
+    # FlightState carries both: the bank rate (observed) and p (the autopilot's loop).
+    s = env.state
+    assert (s.bank_rate, s.roll_rate) == (phidot, p)
+
+
 def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     from uavroute.jsbsim import eval as jeval
 
@@ -240,6 +309,7 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     want = uavroute.evaluate("pursuit", episodes=3)
     got = doc["detail"]["runs"]["pursuit (point mass)"]
     assert got["outcomes"] == list(want["outcomes"]) and got["steps"] == want["steps"].tolist()
+    assert doc["config_hash"] == want["config_hash"], "uavroute eval's hash of the same config"
     assert pm_rep["successes"] == want["successes"]
     assert pm_rep["paired"]["against"] == "pursuit"
     # Flying the decisions takes a little longer than the point mass (the roll-in).
@@ -251,6 +321,7 @@ def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):
     assert jsb_rep["reference"]["rolling"]["winnable"] == 3
     again = jeval.rereport(doc, reference_cache=tmp_path / "fresh")  # recomputed, not cached
     assert again["reports"] == doc["reports"] and again["table"] == doc["table"]
+    assert not any("hash" in n for n in again["notes"]), again["notes"]
     with pytest.raises(ValueError, match="holds its config"):
         jeval.rereport(doc, config_yaml=doc["config_yaml"])
     old = {k: v for k, v in doc.items() if k != "config_yaml"}

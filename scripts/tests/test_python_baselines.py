@@ -210,12 +210,13 @@ def test_bad_names_and_inputs_say_what_to_give():
         p.act(np.zeros((2, 3), np.float32), np.zeros(3, np.uint32))
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
-    assert uavroute.BASELINES == ("pursuit", "shielded_pursuit", "waypoint_pursuit", "random", "wind_pursuit", "dubins",
-                                  "dubins_route", "dubins_route_disk", "dubins_route_search", "zone_pursuit",
-                                  "tangent_graph")
+    # The registry's order: of those that apply, the strongest first.
+    assert uavroute.BASELINES == ("shielded_pursuit", "dubins_route_search", "tangent_graph", "zone_pursuit", "dubins",
+                                  "wind_pursuit", "dubins_route_disk", "dubins_route", "pursuit", "waypoint_pursuit",
+                                  "random")
     assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == [
-        "pursuit", "random", "wind_pursuit", "dubins"]
+        "dubins", "wind_pursuit", "pursuit", "random"]
     assert uavroute.baselines(scenario__route__enabled=True, scenario__zones__enabled=True) == [
-        "waypoint_pursuit", "random", "dubins_route", "dubins_route_disk", "zone_pursuit", "tangent_graph"]
+        "tangent_graph", "zone_pursuit", "dubins_route_disk", "dubins_route", "waypoint_pursuit", "random"]
     # 5 km South of the target heading North: straight to the 1 km disk at 200 m/s.
     assert uavroute.reference_times(starts=[[-5000.0, 0.0, 0.0]])[0] == pytest.approx(20.0, abs=1e-9)

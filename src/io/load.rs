@@ -2,7 +2,7 @@
 //! (`checkpoint.pt`, `best.pt`), or an exported TorchScript policy with its sidecar;
 //! and the config of the task it was made for (plus the caller's overrides).
 
-use crate::config::{Config, ConfigError};
+use crate::config::{Config, ConfigError, POLICY_MEANING_KEYS};
 use crate::filter::{Filtered, SafetyFilter, Scorer};
 use crate::io::checkpoint;
 use crate::io::export::{sidecar_path, ScriptPolicy};
@@ -44,28 +44,6 @@ fn filtered(scorer: Box<dyn Scorer>, cfg: Config, unmasked: bool) -> Result<Load
     })
 }
 
-/// Keys that fix what a learned policy's inputs and outputs mean: the encoding and its
-/// scales (the area for D_max and positions, v0 for the wind), which raw fields exist
-/// (the scenarios' switches) and the maneuver each output is. An override of one keeps
-/// the network's input width but feeds it numbers of another meaning, so it is refused.
-pub const POLICY_MEANING_KEYS: &[&str] = &[
-    "observation",
-    "env.area_size",
-    "env.v0",
-    "env.dt",
-    "maneuvers",
-    "scenario.approach.enabled",
-    "scenario.wind.enabled",
-    "scenario.wind.observed",
-    "scenario.roll.enabled",
-    "scenario.roll.observed",
-    "scenario.route.enabled",
-    "scenario.route.waypoints",
-    "scenario.route.lookahead",
-    "scenario.zones.enabled",
-    "scenario.zones.observed",
-    "scenario.zones.clearance_m",
-];
 
 /// The learned policy's own config with the caller's `--set` overrides, refusing those
 /// that change what its inputs or outputs mean.

@@ -170,7 +170,12 @@ pub fn fill(task: &Task, cfg: &Config, replay: &mut Replay) -> Result<Option<Dem
     } else {
         let mut pilot = policy::baseline(name, task, cfg.seed)
             .map_err(|e| ConfigError(format!("replay.demonstrations.policy: {}", e.0)))?
-            .expect("validated as a baseline name");
+            .ok_or_else(|| {
+                ConfigError(format!(
+                    "replay.demonstrations.policy = '{name}' is not a baseline; use one of {}, {ROLLING_WITNESS} (or null for none)",
+                    policy::BASELINES.join(", ")
+                ))
+            })?;
         fly_baseline(task, pilot.as_mut(), starts, &mut rec)?;
         let rescued = rescues(task, pilot.as_mut(), screened)?;
         episodes += rescued.len();
@@ -303,6 +308,18 @@ mod tests {
         let task = Task::from_config(cfg);
         let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
         fill(&task, cfg, &mut replay).unwrap_err().to_string()
+    }
+
+    /// The config knows no policies: the name is checked here, against the registry.
+    #[test]
+    fn a_demonstrator_that_is_no_baseline_is_named_with_the_registry() {
+        let mut cfg = Config::from_yaml("", &[]).unwrap();
+        cfg.replay.demonstrations.policy = Some("pursuuit".into());
+        let e = fill_error(&cfg);
+        assert!(
+            e.contains("'pursuuit' is not a baseline") && e.contains("tangent_graph"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -580,4 +580,18 @@ mod tests {
         assert!(better_heldout(&p, BestBy::SuccessThenSteps, 0.9, 110.0));
         assert!(!better_heldout(&p, BestBy::SuccessThenSteps, 0.9, 120.0));
     }
+
+    /// The instant filter masks the Double-DQN target: a resume may not switch it.
+    #[test]
+    fn a_resume_may_not_switch_the_filter() {
+        let on = Config::from_yaml(
+            "observation:\n  encoding: area\n  maneuver_margins_m: 1000\nfilter:\n  walls: instant\n",
+            &[],
+        )
+        .unwrap();
+        let off = Config::from_yaml(&on.to_yaml(), &["filter.walls=none".into()]).unwrap();
+        let e = check_resume_config(&on, &off).unwrap_err();
+        assert!(e.0.contains("'filter'"), "{e}");
+        assert!(check_resume_config(&on, &on).is_ok());
+    }
 }

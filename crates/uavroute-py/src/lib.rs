@@ -36,5 +36,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policies::rolling_witness, m)?)?;
     m.add("OUTCOMES", batch::outcome_names())?;
     m.add("BASELINES", uavroute_sim::policy::BASELINES.to_vec())?;
+    m.add(
+        "POLICY_MEANING_KEYS",
+        uavroute_sim::config::POLICY_MEANING_KEYS.to_vec(),
+    )?;
     Ok(())
 }

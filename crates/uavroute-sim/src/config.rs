@@ -117,6 +117,46 @@ pub struct ManeuverSpec {
     pub gamma_deg: f64,
 }
 
+/// Keys that fix what a learned policy's inputs and outputs mean: the encoding and its
+/// scales (the area for D_max and positions, v0 for the wind), which raw fields exist
+/// (the scenarios' switches) and the maneuver each output is. An override of one keeps
+/// the network's input width but feeds it numbers of another meaning, so it is refused.
+pub const POLICY_MEANING_KEYS: &[&str] = &[
+    "observation",
+    "env.area_size",
+    "env.v0",
+    "env.dt",
+    "maneuvers",
+    "scenario.approach.enabled",
+    "scenario.wind.enabled",
+    "scenario.wind.observed",
+    "scenario.roll.enabled",
+    "scenario.roll.observed",
+    "scenario.route.enabled",
+    "scenario.route.waypoints",
+    "scenario.route.lookahead",
+    "scenario.zones.enabled",
+    "scenario.zones.observed",
+    "scenario.zones.clearance_m",
+];
+
+/// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level. Config
+/// files hold angles with a few decimals (γ = 70.528779° for Ny = 3 leaves
+/// `Ny·cos γ − 1 ≈ 2·10⁻⁸`); over an episode of 1000 s such an error climbs by
+/// `g·10⁻⁶·t²/2 ≈ 5 m`, far below anything the task measures, so the exact level arc
+/// stands for it.
+pub const LEVEL_TOL: f64 = 1e-6;
+
+/// The largest library the wall lookahead holds (it is `Copy`, as the observer is).
+pub const MAX_MANEUVERS: usize = 16;
+
+impl ManeuverSpec {
+    /// Whether the maneuver holds θ = 0 and v constant (its flight is an exact arc).
+    pub fn is_level(&self) -> bool {
+        self.nx.abs() < LEVEL_TOL && (self.ny * self.gamma_deg.to_radians().cos() - 1.0).abs() < LEVEL_TOL
+    }
+}
+
 /// Reward (paper eq. 8–9, SPEC §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -137,17 +177,9 @@ pub struct RewardConfig {
     /// with the approach scenario, the length of the shortest Dubins path to the
     /// approach line (a time-to-go that sees the required heading).
     pub potential: Potential,
-    /// Discount the potential as Ng et al. (1999) do: progress `(Φ_k − γ·Φ_k+1)/(v_max·Ts)`
-    /// instead of SPEC §5's `(Φ_k − Φ_k+1)/(v_max·Ts)` (γ = `agent.gamma`). SPEC §5's
-    /// form telescopes in the undiscounted return but, discounted, adds
-    /// `−(1−γ)·Φ_k+1/(v_max·Ts)` a step (≈ −1.8 at the far corner of the default area,
-    /// more than the step cost): a state-dependent pressure to get close, not a pure
-    /// time cost. `true` leaves the optimal policy of the discounted task unchanged.
-    pub potential_based: bool,
 }
 
-/// The quantity whose decrease eq. 8 rewards (with `potential_based`, a true potential:
-/// Ng et al. 1999).
+/// The quantity whose decrease eq. 8 rewards.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Potential {
@@ -590,7 +622,6 @@ impl Default for RewardConfig {
             v_max: 200.0,
             step_cost: 0.8,
             potential: Potential::Distance,
-            potential_based: false,
         }
     }
 }
@@ -704,6 +735,7 @@ impl Config {
         }
         rename_legacy_keys(&mut doc)?;
         migrate_wall_shield(&mut doc)?;
+        drop_potential_based(&mut doc)?;
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
@@ -752,8 +784,8 @@ impl Config {
         serde_yaml::to_string(self).expect("config serialises")
     }
 
-    /// The demonstrator must be a baseline by name (whether it applies to the task is
-    /// checked when the task is built, by [`crate::policy::baseline`]).
+    /// The demonstrations' counts and margin (the demonstrator's name is checked where
+    /// they are flown, against the baseline registry: the config knows no policies).
     fn validate_demonstrations(&self) -> Result<(), ConfigError> {
         let d = &self.replay.demonstrations;
         let Some(name) = &d.policy else {
@@ -765,12 +797,6 @@ impl Config {
             }
             return Ok(());
         };
-        if !crate::policy::BASELINES.contains(&name.as_str()) && name != ROLLING_WITNESS {
-            return Err(bad(format!(
-                "replay.demonstrations.policy = '{name}' is not a baseline; use one of {}, {ROLLING_WITNESS} (or null for none)",
-                crate::policy::BASELINES.join(", ")
-            )));
-        }
         positive("replay.demonstrations.episodes", d.episodes as f64)?;
         if d.rescues > 0 && name == ROLLING_WITNESS {
             return Err(bad(format!(
@@ -811,11 +837,11 @@ impl Config {
                 "observation.maneuver_margins_m needs observation.encoding = area (the walls are only seen there)",
             ));
         }
-        let lib = crate::sim::maneuvers::ManeuverLibrary::from_config(&self.maneuvers, self.env.g);
-        if crate::sim::walls::WallLookahead::of(&lib, 1.0, self.env.v0, self.env.dt).is_none() {
+        // The default table is five level maneuvers.
+        let list = self.maneuvers.list.as_deref().unwrap_or_default();
+        if list.len() > MAX_MANEUVERS || list.iter().any(|m| !m.is_level()) {
             return Err(bad(format!(
-                "observation.maneuver_margins_m needs a library of at most {} level maneuvers (maneuvers.list): their flight is an arc",
-                crate::sim::walls::MAX_MANEUVERS
+                "observation.maneuver_margins_m needs a library of at most {MAX_MANEUVERS} level maneuvers (maneuvers.list): their flight is an arc"
             )));
         }
         Ok(())
@@ -1135,6 +1161,24 @@ const RENAMED: &[(&str, &str, &str)] = &[
 ];
 
 /// Rewrites renamed keys of a YAML document to their current names.
+/// `reward.potential_based` was removed: `false` (every config written before) is what
+/// the reward is; `true` is refused with the reason.
+fn drop_potential_based(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
+    let Some(v) = doc
+        .get_mut("reward")
+        .and_then(|s| s.as_mapping_mut())
+        .and_then(|m| m.remove("potential_based"))
+    else {
+        return Ok(());
+    };
+    if v.as_bool() == Some(false) {
+        return Ok(());
+    }
+    Err(bad(
+        "reward.potential_based was removed: with the terminal reward in place of the last step's shaping it was not potential-based, and a potential-based form keeps the base reward's optimum, which with success +1 and failure 0 is to crash into the nearest wall; it collapsed on 5 of 10 seeds (docs/stability.md). Drop the key",
+    ))
+}
+
 /// `agent.wall_shield: true` (checkpoints and sidecars before the safety filter) is
 /// `filter.walls: instant`; `false` is the default.
 fn migrate_wall_shield(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
@@ -1343,12 +1387,7 @@ mod tests {
     }
 
     #[test]
-    fn a_demonstrator_must_be_a_baseline_with_episodes() {
-        let e = err("", &["replay.demonstrations.policy=pursuuit"]);
-        assert!(
-            e.contains("replay.demonstrations.policy") && e.contains("tangent_graph"),
-            "{e}"
-        );
+    fn a_demonstrator_needs_episodes() {
         let e = err(
             "",
             &[
@@ -1497,6 +1536,17 @@ mod tests {
             "filter.pursuit_prior=1",
             "filter.keep_winning_pursuit=true",
         ]);
+    }
+
+    /// Configs written before the removal say `reward.potential_based: false`.
+    #[test]
+    fn the_removed_potential_based_key_reads_when_false_and_is_refused_when_true() {
+        assert_eq!(
+            Config::from_yaml("reward:\n  potential_based: false\n", &[]).unwrap(),
+            Config::default()
+        );
+        let e = err("reward:\n  potential_based: true\n", &[]);
+        assert!(e.contains("was removed") && e.contains("Drop the key"), "{e}");
     }
 
     /// Checkpoints and sidecars written before the filter say `agent.wall_shield`.

@@ -85,7 +85,8 @@ mod tests {
         assert!(WindPursuitPolicy::new(&Task::from_config(&Config::default())).is_err());
         assert_eq!(
             applicable_baselines(&task),
-            ["pursuit", "random", "wind_pursuit"]
+            ["wind_pursuit", "pursuit", "random"],
+            "the strongest first"
         );
         assert_eq!(
             applicable_baselines(&Task::from_config(&Config::default())),

@@ -673,19 +673,6 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_potential_based_form_discounts_the_next_potential() {
-        let mut c = Config::default();
-        c.reward.potential_based = true;
-        c.agent.gamma = 0.9;
-        let t = Task::from_config(&c);
-        // (Φ − γΦ′)/(v·Ts) − cost: (5000 − 0.9·4800)/200 − 0.8.
-        assert!((t.shaping_reward(5000.0, 4800.0) - (680.0 / 200.0 - 0.8)).abs() < 1e-12);
-        // Off: Φ − Φ′, bit for bit the same as the default task's.
-        let plain = Task::from_config(&Config::default());
-        assert_eq!(plain.shaping_reward(5000.0, 4800.0), 1.0 - 0.8);
-    }
-
     fn batch_at(x: f64, z: f64, psi: f64) -> EnvBatch {
         EnvBatch::with_starts(task(), 1, vec![Start::at(x, z, psi)])
     }

@@ -7,12 +7,7 @@
 use crate::config::{ManeuverConfig, ManeuverSpec};
 use crate::sim::flight::{level_turn_rate, Controls};
 
-/// Tolerance on `Ny·cos γ = 1` and `Nx = 0` for a maneuver to count as level. Config
-/// files hold angles with a few decimals (γ = 70.528779° for Ny = 3 leaves
-/// `Ny·cos γ − 1 ≈ 2·10⁻⁸`); over an episode of 1000 s such an error climbs by
-/// `g·10⁻⁶·t²/2 ≈ 5 m`, far below anything the task measures, so the exact level arc
-/// stands for it.
-const LEVEL_TOL: f64 = 1e-6;
+use crate::config::LEVEL_TOL;
 
 /// One action: named constant controls.
 #[derive(Debug, Clone, PartialEq)]

@@ -115,9 +115,6 @@ pub struct Task {
     pub edge_start: (f64, f64),
     /// What the shaping's progress is measured in.
     pub potential: Potential,
-    /// γ of the potential-based form (`reward.potential_based`), else 1: the next
-    /// potential's weight in the progress.
-    pub potential_discount: f64,
     /// Hard-turn radius v0/|ω_max|, m (the Dubins potential's curvature bound).
     pub turn_radius: f64,
     /// Raw fields and their encoding (SPEC §4, §10).
@@ -154,11 +151,6 @@ impl Task {
             near_start: (e.near_start_fraction, e.near_start_radius),
             edge_start: (e.edge_start_fraction, e.edge_start_width),
             potential: cfg.reward.potential,
-            potential_discount: if cfg.reward.potential_based {
-                cfg.agent.gamma
-            } else {
-                1.0
-            },
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
             observer: Observer::new(
                 &cfg.observation,
@@ -359,10 +351,9 @@ impl Task {
     }
 
     /// Reward of one non-terminal step: the shaping of paper eq. 8 (SPEC §5) minus the
-    /// step cost; with `reward.potential_based` the next potential is discounted by γ.
+    /// step cost.
     pub fn shaping_reward(&self, d_prev: f64, d_next: f64) -> f64 {
-        // 1.0·d_next is d_next exactly: the SPEC §5 form is unchanged bit for bit.
-        let progress = (d_prev - self.potential_discount * d_next) / self.step_scale;
+        let progress = (d_prev - d_next) / self.step_scale;
         let shaped = match self.shaping {
             Shaping::Paper => (progress + 1.0) / 2.0,
             Shaping::Centered => progress,

@@ -22,8 +22,7 @@ pub fn circle_clearance(half: f64, p: Pose, side: f64, r: f64) -> f64 {
     half - r - cx.abs().max(cz.abs())
 }
 
-/// The largest library the lookahead holds (it is `Copy`, as the observer is).
-pub const MAX_MANEUVERS: usize = 16;
+pub use crate::config::MAX_MANEUVERS;
 
 /// One decision of every maneuver of a level library, and the walls of the area.
 #[derive(Debug, Clone, Copy, PartialEq)]
