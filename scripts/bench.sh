@@ -19,7 +19,11 @@ for n in 1 8 64; do
   done | sort -t'|' -k5 -n | sed -n "$(( (REPEATS + 1) / 2 ))p" | sed "s/^/num_envs=$n: /"
 done
 rm -rf "$out"
-echo "== decision latency and batched inference through eval (best.pt of the shipped model)"
-if [ -f models/default/best.pt ]; then
-  target/release/uavroute eval --policy models/default/best.pt --episodes 1000 --no-reference --out "$(mktemp -d)/eval.json" | grep -E "latency|batched"
-fi
+echo "== decision latency of every shipped policy, one run (p50 / p99 / max, µs; behind its filter and its network alone)"
+for m in default walls wind approach approach_wind route route_zones zones f16; do
+  p=models/$m/policy.pt
+  [ -f "$p" ] || continue
+  target/release/uavroute eval --policy "$p" --episodes 200 --no-reference --out "$(mktemp -d)/eval.json" \
+    | awk -v m="$m" '/^latency p50/ {p50=$0} /^latency p99/ {p99=$0} /^latency max/ {mx=$0}
+        END {gsub(/ +/, " ", p50); gsub(/ +/, " ", p99); gsub(/ +/, " ", mx); print m ": " p50 " | " p99 " | " mx}'
+done

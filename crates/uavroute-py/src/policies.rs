@@ -374,7 +374,9 @@ impl Baseline {
         }
         encode_rows(&self.task, raw, &mut self.encoded);
         self.actions.resize(n, 0);
+        let active = vec![true; n];
         let obs = Observations {
+            active: &active,
             n,
             steps: &self.steps,
             raw,

@@ -491,8 +491,11 @@ impl Policy for Filtered {
         for (i, a) in actions.iter_mut().enumerate().take(obs.n) {
             let s = &self.scores[i * k..(i + 1) * k];
             *a = match &mut self.filter {
-                Some(f) => f.choose(i, obs.raw_row(i), s, None).action,
-                None => best(s, |_| true),
+                // An idle env's action is never flown: not a decision to count.
+                Some(f) if obs.active.get(i).copied().unwrap_or(true) => {
+                    f.choose(i, obs.raw_row(i), s, None).action
+                }
+                _ => best(s, |_| true),
             };
         }
         Ok(())

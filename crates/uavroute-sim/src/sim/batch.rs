@@ -215,6 +215,7 @@ impl EnvBatch {
         Observations {
             n: self.len(),
             steps: &self.state.steps,
+            active: &self.state.active,
             raw: &self.obs_raw,
             raw_dim: self.task.raw_dim(),
             encoded: &self.obs,

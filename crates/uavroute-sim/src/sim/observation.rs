@@ -508,6 +508,9 @@ pub struct Observations<'a> {
     /// Decisions taken so far in each env's episode (0 right after a reset): lets a
     /// planning baseline tell a new episode from the next decision of the last one.
     pub steps: &'a [u32],
+    /// Whether each env is in an episode (an idle one, whose list of starts is
+    /// exhausted, gets an action that is never flown).
+    pub active: &'a [bool],
     /// `[n, raw_dim]`: D_T m, ψ_T rad, ψ rad (and the position for `area`).
     pub raw: &'a [f32],
     pub raw_dim: usize,
