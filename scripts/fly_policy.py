@@ -1,67 +1,65 @@
 #!/usr/bin/env python3
-"""Fly one episode with an exported uavroute policy, in a few lines of NumPy physics.
+"""Fly episodes with an exported uavroute policy from Python.
 
-    python scripts/fly_policy.py policy.pt [--seed 0]
+    python scripts/fly_policy.py policy.pt [--seed 0] [--episodes 1]
 
-The policy takes raw observations of shape [B, R] -- the fields its sidecar lists in
-`raw_fields`: (D_T m, psi_T rad, psi rad), plus the position relative to the target
-(dx North m, dz East m) for the `area` encoding; angles in any range -- and returns
-Q-values [B, A]; the encoding is inside. The physics is the closed-form
-coordinated level turn of SPEC §1: x North, z East, heading psi from North, positive
-towards West, turn rate -Ny g sin(gamma) / v.
+The policy is `uavroute export`'s pair: the TorchScript network (raw observations
+[B, R] -- the fields its sidecar lists in `raw_fields`, which the env hands over as
+`info["raw_obs"]`; the encoding is inside -- to Q-values [B, A]) and its `.json`
+sidecar. `uavroute.load_policy` decides as `uavroute eval` does: the argmax of the
+Q-values, behind the safety filter where the sidecar names one. The episodes are flown
+by the Python module's env (`uavroute.make_env` with the sidecar's config: the task and
+flight model the policy was trained on, Rust code), so any export flies: the paper's
+task, roll dynamics, approach headings, wind, routes and zones. `--seed S` gives the
+env's episode starts under seed S (later episodes continue its stream).
 """
 import argparse
-import json
 import pathlib
+import sys
 
-import numpy as np
-import torch
-
-
-def observe(x, z, psi, fields):
-    """Raw observation of a UAV at (x, z) heading psi; the target is the origin."""
-    values = {"d_t_m": np.hypot(x, z), "psi_t_rad": np.arctan2(z, -x), "psi_rad": psi,
-              "dx_north_m": x, "dz_east_m": z}
-    return [values[f] for f in fields]
+import uavroute
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("policy", type=pathlib.Path)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
-    policy = torch.jit.load(str(args.policy))
-    side = json.loads(args.policy.with_suffix(".json").read_text())
-    t = side["task"]
-    rates = [-m["ny"] * t["g"] * np.sin(np.radians(m["gamma_deg"])) / t["v0"] for m in side["maneuvers"]]
-
-    rng = np.random.default_rng(args.seed)
-    half = t["area_size"] / 2
+def fly(env, policy, seed=None):
+    """One episode; returns (outcome, decisions, return)."""
+    _, info = env.reset(seed=seed)
+    policy.begin_episode()
+    steps, ret = 0, 0.0
     while True:
-        x, z = rng.uniform(-half, half, size=2)
-        if np.hypot(x, z) > t["d_min"]:
-            break
-    psi = rng.uniform(0, 2 * np.pi)
-    v, dt = t["v0"], t["dt"]
-    outcome = "timeout"
-    for step in range(1, t["max_steps"] + 1):
-        with torch.no_grad():
-            q = policy(torch.tensor([observe(x, z, psi, side["raw_fields"])], dtype=torch.float32))
-        w = rates[int(q.argmax(1))]
-        psi1 = psi + w * dt
-        if abs(w) < 1e-12:
-            x, z = x + v * dt * np.cos(psi), z - v * dt * np.sin(psi)
-        else:
-            x, z = x + v / w * (np.sin(psi1) - np.sin(psi)), z + v / w * (np.cos(psi1) - np.cos(psi))
-        psi = psi1
-        if np.hypot(x, z) <= t["d_min"]:
-            outcome = "success"
-            break
-        if abs(x) > half or abs(z) > half:
-            outcome = "left_area"
-            break
-    print(f"outcome {outcome} after {step} steps ({side['actions']})")
+        _, r, terminated, truncated, info = env.step(policy.act(info["raw_obs"]))
+        steps += 1
+        ret += r
+        if terminated or truncated:
+            return info["outcome"], steps, ret
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("policy", type=pathlib.Path, help="exported policy .pt (with its .json sidecar)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the episode starts (default 0)")
+    ap.add_argument("--episodes", type=int, default=1, help="episodes to fly (default 1)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    try:
+        policy = uavroute.load_policy(args.policy)
+        env = uavroute.make_env(policy.config)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"fly_policy: {e}", file=sys.stderr)
+        return 2
+    side = policy.sidecar
+    if env.raw_fields != side["raw_fields"] or env.action_names != side["actions"]:
+        print(f"fly_policy: the sidecar's task observes {env.raw_fields} with actions {env.action_names}, "
+              f"not the policy's {side['raw_fields']} / {side['actions']}: export it again", file=sys.stderr)
+        return 2
+    walls = (side.get("filter") or {}).get("walls", "none")
+    print(f"{args.policy}: actions {side['actions']}, raw fields {side['raw_fields']}, "
+          f"safety filter {walls}")
+    for k in range(args.episodes):
+        outcome, steps, ret = fly(env, policy, args.seed if k == 0 else None)
+        print(f"episode {k}: outcome {outcome} after {steps} steps, return {ret:.3f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -13,23 +13,16 @@ Writes DIR/paired.json and DIR/paired.md; prints the markdown table.
 """
 import argparse
 import json
-import math
 import pathlib
 import subprocess
 import sys
 
+# The paired test of `uavroute eval`'s report itself (the Rust evaluate::report).
+from uavroute import mcnemar_exact
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BIN = ROOT / "target" / "release" / "uavroute"
 DEFAULT_SEEDS = "20240607,1,2"
-
-
-def mcnemar_exact(b, c):
-    """Two-sided exact McNemar p-value for b and c discordant episodes."""
-    n = b + c
-    if n == 0:
-        return 1.0
-    tail = sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2**n
-    return min(1.0, 2.0 * tail)
 
 
 def evaluate(policy, seed, args, out):

@@ -6,7 +6,9 @@
 
 One machine by default (an embedded Ray with this machine's CPUs); `--address auto`
 (or `ray://…`, `HOST:PORT`) runs the same sweep on a Ray cluster. The sweep file format,
-the folder layout and the cluster commands are in docs/sweeps.md.
+the folder layout and the cluster commands are in docs/sweeps.md. Called as a function
+(`main(argv)`) in a process where Ray is already initialised, a sweep uses that Ray
+session and leaves it running.
 
 Each trial runs `target/release/uavroute train --progress-json - --out <trial>/run` as a
 subprocess and turns its progress lines into `tune.report` calls (the run folder's
@@ -455,9 +457,14 @@ def evaluate(run_dir: pathlib.Path, ev: dict) -> dict:
 
 
 def build_tuner(spec: dict, exp_dir: pathlib.Path, resume: bool):
-    from ray import tune
+    from ray import cloudpickle, tune
     from ray.tune.schedulers import ASHAScheduler
 
+    if __name__ != "__main__":
+        # Imported (`main` called from another program): a Ray worker need not be able to
+        # import this script by name, so the trainable's functions travel by value, as
+        # they do when the script runs as __main__.
+        cloudpickle.register_pickle_by_value(sys.modules[__name__])
     trainable = tune.with_resources(
         tune.with_parameters(trainer_trial_class(), spec=spec), {"cpu": spec["resources"]["cpu"]}
     )
@@ -658,7 +665,13 @@ def main(argv=None) -> int:
 
     # Short tiny-budget trials checkpoint often; Ray's warning about it is noise here.
     os.environ.setdefault("TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S", "0")
-    if a.address:
+    if ray.is_initialized():
+        # A caller that already runs Ray in this process (several sweeps in one Python,
+        # the tests): the sweep uses that session and leaves it running.
+        if a.address or a.num_cpus is not None:
+            print("sweep: note: Ray is already initialised in this process; "
+                  "--address and --num-cpus are not used", file=sys.stderr)
+    elif a.address:
         ray.init(address=a.address, log_to_driver=False)
     else:
         ray.init(num_cpus=a.num_cpus, include_dashboard=False, log_to_driver=False)

@@ -51,7 +51,10 @@ fn config_errors_name_the_key_and_exit_2() {
 #[test]
 fn bad_policies_and_checkpoints_are_explained() {
     let d = tempfile::tempdir().unwrap();
-    assert_usage_error(&["eval", "--policy", "nosuch"], "is neither shielded_pursuit");
+    assert_usage_error(
+        &["eval", "--policy", "nosuch"],
+        "is neither shielded_pursuit",
+    );
     let junk = write(d.path(), "junk.pt", "this is not a checkpoint");
     let o = uavroute(&["eval", "--policy", &junk, "--episodes", "5"]);
     assert_eq!(o.status.code(), Some(1));

@@ -3,6 +3,7 @@ critic on the probe inputs the exporter recorded, takes any batch size and any a
 range, and refuses inputs of the wrong width -- for every encoding."""
 import json
 import math
+import pathlib
 
 import pytest
 import torch
@@ -102,3 +103,89 @@ def test_example_script_flies_an_area_policy(exported_all):
     r = subprocess.run([sys.executable, str(root / "scripts" / "fly_policy.py"), str(exported_all["area"]),
                         "--seed", "3"], capture_output=True, text=True, check=True)
     assert "outcome" in r.stdout
+
+
+@pytest.mark.parametrize("policy", ["models/f16/members/seed1.pt", "models/route_zones/policy.pt",
+                                    "models/f16/policy.pt"])
+def test_example_script_flies_any_export_in_the_modules_env(policy):
+    """scripts/fly_policy.py flies roll and zone policies (their bank, roll rate, waypoint
+    and zone fields) and a policy behind the safety filter in uavroute's own env with the
+    sidecar's config: its episodes are the env's under the same seed, decision for
+    decision (the argmax of the network's Q-values; with a filter, load_policy's)."""
+    import subprocess
+    import sys
+    import types
+
+    import numpy as np
+    import uavroute
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, str(root / "scripts" / "fly_policy.py"), str(root / policy),
+                        "--seed", "3", "--episodes", "2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stdout.splitlines() if line.startswith("episode ")]
+    side = sidecar(root / policy)
+    walls = (side.get("filter") or {}).get("walls", "none")
+    assert f"safety filter {walls}" in r.stdout
+    env = uavroute.make_env(types.SimpleNamespace(config_yaml=side["config"]))
+    if walls == "none":
+        module = torch.jit.load(str(root / policy))
+
+        def act(raw):
+            with torch.no_grad():
+                return int(module(torch.from_numpy(np.asarray(raw, np.float32)[None])).argmax(1)[0])
+    else:
+        filtered = uavroute.load_policy(root / policy)
+        act = filtered.act
+    want = []
+    for k in range(2):
+        _, info = env.reset(seed=3 if k == 0 else None)
+        if walls != "none":
+            filtered.begin_episode()
+        steps, ret = 0, 0.0
+        while True:
+            _, rew, term, trunc, info = env.step(act(info["raw_obs"]))
+            steps, ret = steps + 1, ret + rew
+            if term or trunc:
+                break
+        assert info["outcome"] in uavroute.OUTCOMES
+        want.append(f"episode {k}: outcome {info['outcome']} after {steps} steps, return {ret:.3f}")
+    assert lines == want, r.stdout
+
+
+def test_one_sidecar_reader_for_every_python_caller(tmp_path):
+    """uavroute.sidecar.read_sidecar: the sidecar of any export, and each malformed one
+    refused naming the file and what is wrong (messages scripts/ensemble.py reports);
+    the JSBSim eval reads sidecars with it (no copy of its own)."""
+    import shutil
+
+    from uavroute.jsbsim import eval as jeval
+    from uavroute.sidecar import config_of, read_sidecar, sidecar_path
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    for model in ("default", "f16", "route_zones"):
+        pt = root / "models" / model / "policy.pt"
+        side = read_sidecar(pt, required=("raw_fields", "actions", "probe"))
+        assert side == sidecar(pt) and sidecar_path(pt) == pt.with_suffix(".json")
+        assert config_of(side).config_yaml == side["config"]
+    assert not hasattr(jeval, "sidecar_of") and not hasattr(jeval, "fnv1a")
+    with pytest.raises(FileNotFoundError, match="missing.pt' does not exist"):
+        read_sidecar(tmp_path / "missing.pt")
+    lone = tmp_path / "lone.pt"
+    shutil.copy(root / "models" / "default" / "policy.pt", lone)
+    with pytest.raises(FileNotFoundError, match="has no sidecar .*lone.json"):
+        read_sidecar(lone)
+    for text, says in (("[1, 2]", "not a uavroute policy sidecar"),
+                       ("{not json", "not a readable JSON sidecar"),
+                       ('{"format": "uavroute-policy"}', "lacks `version`"),
+                       ('{"format": "uavroute-policy", "version": 2}', "lacks `config`"),
+                       ('{"format": "uavroute-policy", "version": 2, "config": 7}', "`config` is not the YAML text")):
+        lone.with_suffix(".json").write_text(text)
+        with pytest.raises(ValueError, match=says):
+            read_sidecar(lone, required=("format", "version"))
+    # The JSBSim eval: the option named, and a sidecar without raw fields refused, not a KeyError.
+    lone.with_suffix(".json").write_text('{"format": "uavroute-policy", "config": "seed: 1"}')
+    with pytest.raises(ValueError, match=r"^--policy .*lone.pt: .*lacks `raw_fields`"):
+        jeval.task_config(str(lone), None, [], None, None)
+    with pytest.raises(FileNotFoundError, match=r"^--policy .*gone.pt: .*does not exist"):
+        jeval.task_config(str(tmp_path / "gone.pt"), None, [], None, None)

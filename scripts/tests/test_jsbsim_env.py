@@ -378,12 +378,15 @@ def test_eval_cli_flies_an_exported_policy_and_writes_the_report(jsb, tmp_path):
     assert bad.returncode == 2 and "neither a baseline" in bad.stderr
 
 
-def test_the_policy_meaning_keys_are_uavroute_evals():
-    """The JSBSim eval refuses the same overrides of a learned policy's task as the CLI."""
-    import re
-
+def test_the_jsbsim_eval_refuses_the_policy_meaning_keys_uavroute_eval_refuses(tmp_path):
+    """One list, the Rust config's (uavroute._native.POLICY_MEANING_KEYS): the JSBSim eval
+    refuses an override of each for a learned policy, as `uavroute eval` does."""
     from uavroute.jsbsim import eval as jsbsim_eval
 
-    rust = (ROOT / "src" / "io" / "load.rs").read_text()
-    block = re.search(r"POLICY_MEANING_KEYS: &\[&str\] = &\[(.*?)\];", rust, re.S).group(1)
-    assert tuple(re.findall(r'"([^"]+)"', block)) == jsbsim_eval.POLICY_MEANING_KEYS
+    keys = list(_native.POLICY_MEANING_KEYS)
+    assert "observation" in keys and "scenario.roll.enabled" in keys
+    policy = str(ROOT / "models" / "default" / "policy.pt")
+    for key in ("observation.encoding", "env.dt", "scenario.roll.enabled"):
+        with pytest.raises(ValueError, match=f"different '{key}'"):
+            jsbsim_eval.task_config(policy, None, [f"{key}=1"], 3, 1)
+    jsbsim_eval.task_config(policy, None, ["eval.num_envs=4"], 3, 1)

@@ -3,6 +3,8 @@ import json
 import pathlib
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
 import paired  # noqa: E402
@@ -14,6 +16,31 @@ def test_mcnemar_matches_the_binomial_test():
     assert abs(paired.mcnemar_exact(0, 5) - 0.0625) < 1e-12
     assert abs(paired.mcnemar_exact(8, 12) - 0.5034446716308594) < 1e-12
     assert paired.mcnemar_exact(0, 0) == 1.0
+
+
+def test_the_mcnemar_test_is_the_one_of_uavroute_evals_report():
+    """No copy: paired.py pools with the test `uavroute eval` pairs policies with (Rust
+    evaluate::report), the same p-values as the report's paired rows."""
+    import uavroute
+
+    assert paired.mcnemar_exact is uavroute.mcnemar_exact
+    assert uavroute.mcnemar_exact(8, 2) == uavroute.mcnemar_exact(2, 8)
+    assert abs(uavroute.mcnemar_exact(2, 8) - 0.109375) < 1e-12
+    assert abs(uavroute.mcnemar_exact(43, 0) - 2.0 ** -42) < 1e-24
+    ev = uavroute.evaluate("pursuit", episodes=60, env__area_size=10000.0)
+    rnd = uavroute.evaluate("random", episodes=60, env__area_size=10000.0)
+    won = [o == "success" for o in ev["outcomes"]], [o == "success" for o in rnd["outcomes"]]
+    b = sum(x and not y for x, y in zip(*won))
+    c = sum(y and not x for x, y in zip(*won))
+    assert b > c
+    core = uavroute._native.TaskCore(None, None, ["env.area_size=10000"])
+    runs = [(r["policy"], list(r["outcomes"]), r["steps"].tolist(), r["returns"].tolist()) for r in (ev, rnd)]
+    (_, rep), _ = core.evaluation_report(runs)
+    assert (rep["paired"]["only_a_wins"], rep["paired"]["only_b_wins"]) == (b, c)
+    assert rep["paired"]["mcnemar_p"] == uavroute.mcnemar_exact(b, c)
+    for bad in (-1, 1.5, None):
+        with pytest.raises(TypeError):
+            uavroute.mcnemar_exact(bad, 3)
 
 
 def report(name, wins, only_a=None, only_b=None):

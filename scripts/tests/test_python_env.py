@@ -86,6 +86,32 @@ def test_vector_env_equals_sync_vector_env_over_single_envs(mode):
     assert_same(vec.reset(seed=[3, None, 5, 6, 7, 8, 9, 10])[0][[0, 2]], sync.reset(seed=[3, None, 5, 6, 7, 8, 9, 10])[0][[0, 2]], "reseed")
 
 
+def test_same_step_final_rows_carry_the_final_bank_and_roll_rate():
+    """With roll dynamics a SAME_STEP env's final raw row (rebuilt from the episode's
+    end record after the reset) is the row a NEXT_STEP env shows at the end: the final
+    pose and the final bank and roll rate, not zeros."""
+    over = {"scenario__roll__enabled": True, **SMALL}
+    vec = uavroute.make_vec_env(1, autoreset_mode="same_step", **over)
+    one = uavroute.make_env(**over)
+    fields = one.raw_fields
+    vec.reset(seed=4)
+    one.reset(seed=4)
+    rng = np.random.default_rng(1)
+    ends, banked = 0, 0
+    for _ in range(600):
+        a = int(rng.integers(0, 5))
+        _, _, term, trunc, info = one.step(a)
+        _, _, vterm, vtrunc, vinfo = vec.step(np.array([a]))
+        assert (vterm[0], vtrunc[0]) == (term, trunc)
+        if term or trunc:
+            final = vinfo["final_info"]["raw_obs"][0]
+            np.testing.assert_array_equal(final, info["raw_obs"])
+            banked += final[fields.index("bank_rad")] != 0 and final[fields.index("roll_rate_rad_s")] != 0
+            ends += 1
+            one.reset()
+    assert ends >= 10 and banked >= ends // 2, (ends, banked)
+
+
 def test_reset_mask_resets_only_the_masked_envs():
     vec = uavroute.make_vec_env(4, **SMALL)
     obs0, _ = vec.reset(seed=1)

@@ -1,8 +1,13 @@
-"""scripts/sweep.py on an embedded Ray with 2 CPUs: a tiny grid, ASHA stopping a bad
-arm, a failing trial among good ones, an interrupted and resumed sweep, trainers
-interrupted from outside the sweep (and a lost worker) resuming their run folders,
-and bad sweep files refused before anything starts."""
+"""scripts/sweep.py on one Ray session with 2 CPUs, shared by this module's sweeps (the
+`ray_session` fixture: most sweeps run `sweep.main` in this process, the ones signalled
+from here run as their own process joined to the session with --address): a tiny grid,
+ASHA stopping a bad arm, a failing trial among good ones, an interrupted and resumed
+sweep, trainers interrupted from outside the sweep (and a lost worker) resuming their
+run folders, and bad sweep files refused before anything starts (the command line, no
+Ray). The two-node cluster test starts a cluster of its own."""
+import contextlib
 import csv
+import io
 import json
 import os
 import pathlib
@@ -10,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import NamedTuple
 
 import pytest
 import yaml
@@ -33,7 +39,44 @@ def write_sweep(tmp_path, name, **spec):
     return path
 
 
+@pytest.fixture(scope="module")
+def ray_session():
+    """One Ray session (2 CPUs) in this process for the module's sweeps: `sweep` runs
+    `sweep.main` on it, `start_sweep` joins it with --address. Yields its address."""
+    ray = pytest.importorskip("ray")
+    assert not ray.is_initialized(), "another test left Ray running"
+    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        yield ctx.address_info["gcs_address"]
+    finally:
+        ray.shutdown()
+
+
+class Run(NamedTuple):
+    returncode: int
+    stdout: str
+    stderr: str
+
+
 def sweep(path, root, *args, check=None):
+    """scripts/sweep.py's `main` in this process, on the Ray session of `ray_session`
+    (which the calling test must use)."""
+    import ray
+
+    assert ray.is_initialized(), "use the ray_session fixture"
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = driver.main([str(path), "--root", str(root), *map(str, args)])
+    assert ray.is_initialized(), "the sweep left the session running for the next one"
+    r = Run(rc, out.getvalue(), err.getvalue())
+    if check is not None:
+        assert r.returncode == check, r.stdout[-3000:] + r.stderr[-3000:]
+    return r
+
+
+def sweep_cli(path, root, *args, check=None):
+    """scripts/sweep.py as a command, with its own embedded Ray (for the exit codes of
+    bad sweep files, which stop before Ray starts)."""
     r = subprocess.run([sys.executable, str(SWEEP), str(path), "--root", str(root), "--num-cpus", "2", *args],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     if check is not None:
@@ -46,8 +89,9 @@ def table(root, name):
         return list(csv.DictReader(f))
 
 
-def start_sweep(path, root, *args):
-    return subprocess.Popen([sys.executable, str(SWEEP), str(path), "--root", str(root), "--num-cpus", "2", *args],
+def start_sweep(address, path, root, *args):
+    """scripts/sweep.py as its own process (to be signalled) on the shared Ray session."""
+    return subprocess.Popen([sys.executable, str(SWEEP), str(path), "--root", str(root), "--address", address, *args],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -96,7 +140,7 @@ def assert_resumed_to_the_end(trial_dir, episodes, attempts=2):
     assert logged == [str(i) for i in range(1, episodes + 1)], "each episode once across the interruption"
 
 
-def test_tiny_grid_runs_every_trial_as_a_real_run(tmp_path):
+def test_tiny_grid_runs_every_trial_as_a_real_run(ray_session, tmp_path):
     path = write_sweep(tmp_path, "grid", seeds=[1, 2], space={"replay.alpha": {"grid": [0.4, 0.8]}})
     sweep(path, tmp_path, check=0)
     rows = table(tmp_path, "grid")
@@ -121,7 +165,7 @@ def test_tiny_grid_runs_every_trial_as_a_real_run(tmp_path):
     assert len(manifest) == 4 and all(line.startswith("grid\treplay.alpha=") for line in manifest)
 
 
-def test_asha_stops_the_clearly_worse_arm(tmp_path):
+def test_asha_stops_the_clearly_worse_arm(ray_session, tmp_path):
     path = write_sweep(
         tmp_path, "asha", seeds=[1, 2], space={"agent.lr": {"grid": [1e-3, 1e-12]}},
         scheduler={"asha": {"grace_period": 20, "max_t": 60, "reduction_factor": 2}},
@@ -141,7 +185,7 @@ def test_asha_stops_the_clearly_worse_arm(tmp_path):
         assert (run / "checkpoint.pt").is_file() and not list(run.glob(".*.tmp"))
 
 
-def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path):
+def test_a_failing_trial_is_reported_and_the_others_finish(ray_session, tmp_path):
     # Each value alone is valid; together area 3000 m and D_min 1600 m are not.
     path = write_sweep(tmp_path, "fail", space={"env.area_size": {"grid": [50000.0, 3000.0]},
                                                 "env.d_min": {"grid": [1000.0, 1600.0]}})
@@ -154,11 +198,11 @@ def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path):
     assert sum(x["status"] == "finished" for x in rows) == 3, rows
 
 
-def test_an_interrupted_sweep_resumes_and_runs_every_trial_once(tmp_path):
+def test_an_interrupted_sweep_resumes_and_runs_every_trial_once(ray_session, tmp_path):
     path = write_sweep(tmp_path, "intr", seeds=[1],
                        variants={"short": {"training.episodes": 20}, "long": {"training.episodes": 700}},
                        max_concurrent=2)
-    p = start_sweep(path, tmp_path)
+    p = start_sweep(ray_session, path, tmp_path)
     exp = tmp_path / "intr"
     deadline = time.time() + 300
     while not list(exp.glob("*/run/summary.json")) and time.time() < deadline:
@@ -190,12 +234,12 @@ LONG = 400  # episodes: long enough to be signalled in the middle
 
 
 @pytest.mark.parametrize("victim", ["trainer", "worker"])
-def test_an_interrupted_trainer_is_retried_from_its_run_folder(tmp_path, victim):
+def test_an_interrupted_trainer_is_retried_from_its_run_folder(ray_session, tmp_path, victim):
     """SIGTERM to the trainer from outside the sweep, or SIGKILL to its Ray worker (the
     trainer then gets SIGTERM from the kernel): Tune retries the trial, which resumes
     the run folder (train --resume) and finishes with every episode trained once."""
     path = write_sweep(tmp_path, victim, seeds=[1], set={**TINY, "training.episodes": LONG})
-    p = start_sweep(path, tmp_path)
+    p = start_sweep(ray_session, path, tmp_path)
     exp = tmp_path / victim
     pid = mid_run_trainer(exp, p)
     if victim == "trainer":
@@ -214,12 +258,12 @@ def test_an_interrupted_trainer_is_retried_from_its_run_folder(tmp_path, victim)
     assert_resumed_to_the_end(trial, LONG)
 
 
-def test_an_interrupted_trial_without_retries_is_continued_by_resume(tmp_path):
+def test_an_interrupted_trial_without_retries_is_continued_by_resume(ray_session, tmp_path):
     """With max_failures: 0 a trainer interrupted from outside ends the sweep as
     `interrupted` (not `stopped early`: the scheduler did not stop it), exit 1, and
     --resume continues it from its run folder to the last episode."""
     path = write_sweep(tmp_path, "noretry", seeds=[1], max_failures=0, set={**TINY, "training.episodes": LONG})
-    p = start_sweep(path, tmp_path)
+    p = start_sweep(ray_session, path, tmp_path)
     os.kill(mid_run_trainer(tmp_path / "noretry", p), signal.SIGTERM)
     out, _ = p.communicate(timeout=600)
     assert p.returncode == 1, out[-3000:]
@@ -317,7 +361,7 @@ def test_the_exit_codes_agree_with_the_docs():
 ])
 def test_bad_sweep_files_are_refused_before_any_trial(tmp_path, spec, message):
     path = write_sweep(tmp_path, "bad", **spec)
-    r = sweep(path, tmp_path, check=2)
+    r = sweep_cli(path, tmp_path, check=2)
     assert message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "bad").exists(), "nothing started"
@@ -340,7 +384,7 @@ def test_the_tiny_sweep_runs_on_a_two_node_cluster(tmp_path):
     assert "cluster: token authentication on" in r.stdout, r.stdout[-3000:] + r.stderr[-3000:]
 
 
-def test_optuna_samples_within_the_ranges(tmp_path):
+def test_optuna_samples_within_the_ranges(ray_session, tmp_path):
     path = write_sweep(tmp_path, "optuna", num_samples=2, search="optuna",
                        space={"agent.lr": {"loguniform": [1e-4, 1e-2]}, "replay.alpha": {"uniform": [0.2, 0.9]}})
     sweep(path, tmp_path, check=0)

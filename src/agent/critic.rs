@@ -355,7 +355,10 @@ impl crate::filter::Scorer for Critic {
                 obs.dim
             );
         }
-        for (dst, src) in out.iter_mut().zip(self.q_values(&obs.encoded[..obs.n * obs.dim])) {
+        for (dst, src) in out
+            .iter_mut()
+            .zip(self.q_values(&obs.encoded[..obs.n * obs.dim]))
+        {
             *dst = f64::from(src);
         }
         Ok(())

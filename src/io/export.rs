@@ -18,7 +18,6 @@ use crate::io::checkpoint;
 use crate::sim::maneuvers::default_table;
 use crate::sim::observation::{Observations, Observer};
 use crate::sim::task::Task;
-use crate::sim::walls::WallLookahead;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -128,6 +127,17 @@ fn probe(critic: &Critic, task: &Task) -> Probe {
                     2000.0 + 150.0 * j as f32,
                 ]);
             }
+            if let Some((walls, _)) = o.maneuver_margins {
+                // The observer's margins at the row's pose.
+                let mut m = vec![0.0; o.margins_dim()];
+                let p = crate::sim::dubins::Pose {
+                    x: f64::from(row[3]),
+                    z: f64::from(row[4]),
+                    psi: crate::sim::angles::wrap_2pi(f64::from(row[2])),
+                };
+                walls.margins_after(p, &mut m);
+                row.extend(m.iter().map(|&v| v as f32));
+            }
             row
         })
         .collect();
@@ -180,13 +190,10 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
             out.push(d.sign() * (-gap / scale).exp());
         }
     }
-    if let Some((walls, scale)) = o.maneuver_margins {
-        // In f64, as the observer computes them: a margin is a difference of
-        // positions of tens of km, where f32 keeps only millimetres.
-        let f64_col = |c: &Tensor| c.to_kind(Kind::Double);
-        let pose = (f64_col(&cols[3]), f64_col(&cols[4]), f64_col(&cols[2]));
-        let margins = maneuver_margins_tensor((&pose.0, &pose.1, &pose.2), &walls, scale);
-        out.extend(margins.into_iter().map(|m| m.to_kind(Kind::Float)));
+    if let Some((_, scale)) = o.maneuver_margins {
+        // The margins are raw fields, computed by the sim crate's observer.
+        let at = o.margins_raw_at();
+        out.extend((0..o.margins_dim()).map(|k| (&cols[at + k] / scale).clamp(-1.0, 1.0)));
     }
     if o.approach {
         let psi_f = &cols[o.psi_f_at()];
@@ -233,46 +240,6 @@ pub fn encode_tensor(raw: &Tensor, o: &Observer) -> Tensor {
     Tensor::cat(&out, 1)
 }
 
-/// [`Observer::encode`]'s maneuver margins as tensor ops: per maneuver, the pose one
-/// decision ahead (the closed-form arc of `sim::flight::arc_displacement`), the better
-/// hard-turn circle's clearance of the walls (`WallLookahead::margin`), over `scale`
-/// and clipped to [−1, 1].
-///
-/// # Shapes
-/// `x`, `z`, `psi`: `[B, 1]` → one `[B, 1]` per maneuver.
-fn maneuver_margins_tensor(
-    (x, z, psi): (&Tensor, &Tensor, &Tensor),
-    walls: &WallLookahead,
-    scale: f64,
-) -> Vec<Tensor> {
-    let (v0, dt) = walls.v0_dt();
-    let (s0, c0) = (psi.sin(), psi.cos());
-    walls
-        .omegas()
-        .iter()
-        .map(|&w| {
-            let psi1 = psi + w * dt;
-            let (s1, c1) = (psi1.sin(), psi1.cos());
-            let (x1, z1) = if (w * dt).abs() < 1e-9 {
-                (x + &c0 * (v0 * dt), z - &s0 * (v0 * dt))
-            } else {
-                let r = v0 / w;
-                (x + (&s1 - &s0) * r, z + (&c1 - &c0) * r)
-            };
-            let circle = |&(k, r): &(f64, f64)| {
-                let cx = &x1 - &s1 * (k * r);
-                let cz = &z1 - &c1 * (k * r);
-                -cx.abs().maximum(&cz.abs()) + (walls.half() - r)
-            };
-            let mut cs = walls.circles().iter();
-            let first = circle(cs.next().expect("a library turns"));
-            let margin = cs.fold(first, |m, c| m.maximum(&circle(c)));
-            (margin / scale).clamp(-1.0, 1.0)
-        })
-        .collect()
-}
-
-/// Exports the checkpoint's online critic to `out` (TorchScript) plus its sidecar.
 pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     let (mut critic, cfg) = checkpoint::load_critic(checkpoint)?;
     critic.freeze();
@@ -599,8 +566,7 @@ mod tests {
                 task.maneuvers.len(),
                 cfg.agent.dueling,
                 Device::Cpu,
-            )
-            ;
+            );
             let ck = d.path().join(format!("{k}.pt"));
             save_policy(&ck, &cfg, &Progress::default(), &critic).unwrap();
             let out = d.path().join(format!("{k}-policy.pt"));

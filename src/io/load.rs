@@ -44,7 +44,6 @@ fn filtered(scorer: Box<dyn Scorer>, cfg: Config, unmasked: bool) -> Result<Load
     })
 }
 
-
 /// The learned policy's own config with the caller's `--set` overrides, refusing those
 /// that change what its inputs or outputs mean.
 fn policy_config(own: Config, overrides: &[String]) -> Result<Config> {

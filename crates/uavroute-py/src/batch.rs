@@ -119,8 +119,10 @@ impl Batch {
                 self.final_raw[row.clone()].copy_from_slice(&self.env.obs_raw[row]);
                 continue;
             }
-            // Reset already: the final pose from the episode's end record. It has no
-            // attitude, so with roll dynamics the final bank and roll rate read 0.
+            // Reset already: the final row rebuilt from the episode's end record, which
+            // holds everything the observer reads (pose, conditions, waypoint leg, and
+            // the final bank and roll rate, zero without roll dynamics): the row the
+            // step wrote before the reset.
             self.env.task.observer.raw(
                 (e.north, e.east, e.psi),
                 e.attitude,

@@ -45,7 +45,9 @@ impl SafetyFilter {
         let f = filter::SafetyFilter::of(&task)
             .map_err(|e| PyValueError::new_err(e.0))?
             .ok_or_else(|| {
-                PyValueError::new_err("the config's filter.walls is none: there is no filter to build")
+                PyValueError::new_err(
+                    "the config's filter.walls is none: there is no filter to build",
+                )
             })?;
         Ok(SafetyFilter {
             filter: f,

@@ -153,7 +153,8 @@ pub const MAX_MANEUVERS: usize = 16;
 impl ManeuverSpec {
     /// Whether the maneuver holds θ = 0 and v constant (its flight is an exact arc).
     pub fn is_level(&self) -> bool {
-        self.nx.abs() < LEVEL_TOL && (self.ny * self.gamma_deg.to_radians().cos() - 1.0).abs() < LEVEL_TOL
+        self.nx.abs() < LEVEL_TOL
+            && (self.ny * self.gamma_deg.to_radians().cos() - 1.0).abs() < LEVEL_TOL
     }
 }
 
@@ -1189,20 +1190,24 @@ fn migrate_wall_shield(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
     else {
         return Ok(());
     };
-    let on = old.as_bool().ok_or_else(|| {
-        bad("agent.wall_shield (now filter.walls) must be true or false")
-    })?;
+    let on = old
+        .as_bool()
+        .ok_or_else(|| bad("agent.wall_shield (now filter.walls) must be true or false"))?;
     if !on {
         return Ok(());
     }
-    let map = doc.as_mapping_mut().expect("a mapping: it has an agent section");
+    let map = doc
+        .as_mapping_mut()
+        .expect("a mapping: it has an agent section");
     let filter = map
         .entry("filter".into())
         .or_insert_with(|| serde_yaml::Value::Mapping(Default::default()));
     let f = filter
         .as_mapping_mut()
         .ok_or_else(|| bad("filter must be a section"))?;
-    if f.get("walls").is_some_and(|w| w.as_str() != Some("instant")) {
+    if f.get("walls")
+        .is_some_and(|w| w.as_str() != Some("instant"))
+    {
         return Err(bad(
             "agent.wall_shield: true is the old name of filter.walls: instant, and filter.walls says otherwise: keep filter.walls",
         ));
@@ -1527,7 +1532,14 @@ mod tests {
         let e = err("", &["filter.walls=rolling"]);
         assert!(e.contains("scenario.roll.enabled=true"), "{e}");
         for bad in ["-1", ".nan", ".inf"] {
-            let e = err("", &["scenario.roll.enabled=true", "filter.walls=rolling", &format!("filter.pursuit_prior={bad}")]);
+            let e = err(
+                "",
+                &[
+                    "scenario.roll.enabled=true",
+                    "filter.walls=rolling",
+                    &format!("filter.pursuit_prior={bad}"),
+                ],
+            );
             assert!(e.contains("filter.pursuit_prior"), "{bad}: {e}");
         }
         accepted(&[
@@ -1546,7 +1558,10 @@ mod tests {
             Config::default()
         );
         let e = err("reward:\n  potential_based: true\n", &[]);
-        assert!(e.contains("was removed") && e.contains("Drop the key"), "{e}");
+        assert!(
+            e.contains("was removed") && e.contains("Drop the key"),
+            "{e}"
+        );
     }
 
     /// Checkpoints and sidecars written before the filter say `agent.wall_shield`.

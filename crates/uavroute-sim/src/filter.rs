@@ -7,7 +7,9 @@
 //!
 //! Its parameters:
 //! - `walls: instant` — a maneuver is allowed when after it the hard-turn circle of
-//!   the instant-bank flight model still lies inside the area ([`WallLookahead`]). In
+//!   the instant-bank flight model still lies inside the area ([`WallLookahead`]; a
+//!   decision reads the margins the observer wrote into the raw row, the numbers
+//!   training's mask encodes). In
 //!   calm air with an instant bank the circle being flown stays such a circle, so from
 //!   a pose where some maneuver is allowed the one taken leaves a pose where one is.
 //! - `walls: rolling` — the same test flown with the roll-in ([`RollingWallLookahead`],
@@ -95,7 +97,9 @@ impl Interventions {
 
 /// The wall test of the filter.
 enum Walls {
-    Instant(WallLookahead),
+    /// The lookahead, and the raw column of the first maneuver margin: a decision reads
+    /// the margins the observer wrote (the very numbers training's mask encodes).
+    Instant(WallLookahead, usize),
     Rolling {
         /// Flown by the slowest aircraft of the ranges: the margins and the rescue of
         /// pursuit's choice.
@@ -133,8 +137,9 @@ impl SafetyFilter {
         let f = &task.filter;
         match f.walls {
             WallTest::None => Ok(None),
-            walls => SafetyFilter::new(task, walls, f.pursuit_prior, f.keep_winning_pursuit)
-                .map(Some),
+            walls => {
+                SafetyFilter::new(task, walls, f.pursuit_prior, f.keep_winning_pursuit).map(Some)
+            }
         }
     }
 
@@ -150,13 +155,16 @@ impl SafetyFilter {
             WallTest::None => return Err(ConfigError("a filter needs a wall test".into())),
             WallTest::Instant => {
                 let w = task.wall_lookahead().filter(|_| {
-                    sc.roll.is_none() && sc.wind.is_none() && task.observer.encoding == crate::config::Encoding::Area
+                    sc.roll.is_none()
+                        && sc.wind.is_none()
+                        && task.observer.encoding == crate::config::Encoding::Area
                 });
-                Walls::Instant(w.ok_or_else(|| {
+                let w = w.filter(|_| task.observer.margins_dim() > 0).ok_or_else(|| {
                     ConfigError(
-                        "filter.walls: instant needs the area encoding (observation.encoding: area), level maneuvers, calm air and no roll dynamics (its circles assume an instant bank); with roll dynamics use filter.walls: rolling".into(),
+                        "filter.walls: instant needs the area encoding (observation.encoding: area) with observation.maneuver_margins_m, level maneuvers, calm air and no roll dynamics (its circles assume an instant bank); with roll dynamics use filter.walls: rolling".into(),
                     )
-                })?)
+                })?;
+                Walls::Instant(w, task.observer.margins_raw_at())
             }
             WallTest::Rolling => {
                 let plain = sc.route.is_none() && sc.approach.is_none() && sc.wind.is_none();
@@ -173,7 +181,8 @@ impl SafetyFilter {
         };
         if !matches!(walls, Walls::Rolling { .. }) && (prior != 0.0 || keep) {
             return Err(ConfigError(
-                "filter.pursuit_prior and filter.keep_winning_pursuit need filter.walls: rolling".into(),
+                "filter.pursuit_prior and filter.keep_winning_pursuit need filter.walls: rolling"
+                    .into(),
             ));
         }
         let n = task.maneuvers.len();
@@ -196,7 +205,7 @@ impl SafetyFilter {
     /// The filter's name for reports: its wall test and parameters.
     pub fn describe(&self) -> String {
         match self.walls {
-            Walls::Instant(_) => "instant walls".into(),
+            Walls::Instant(..) => "instant walls".into(),
             Walls::Rolling { .. } => format!(
                 "rolling walls, pursuit prior {}{}",
                 self.prior,
@@ -257,7 +266,7 @@ impl SafetyFilter {
     pub fn decide(&mut self, raw: &[f32], scores: &[f64], command: f64) -> Decision {
         assert_eq!(scores.len(), self.allowed.len(), "one score per maneuver");
         let (pose, dpsi) = self.pose_of(raw);
-        let no_safe_action = !self.judge(pose, command, dpsi);
+        let no_safe_action = !self.judge(pose, command, dpsi, Some(raw));
         let policy = best(scores, |_| true);
         let masked = best(scores, |a| self.allowed[a]);
         let own = self.pursuit.action_for(dpsi);
@@ -265,15 +274,20 @@ impl SafetyFilter {
         let mut cause = (masked != policy).then_some(Cause::Mask);
         if self.prior != 0.0 && self.allowed[own] {
             let prior = self.prior;
-            let boosted = best_by(scores.len(), |a| self.allowed[a], |a| {
-                scores[a] + if a == own { prior } else { 0.0 }
-            });
+            let boosted = best_by(
+                scores.len(),
+                |a| self.allowed[a],
+                |a| scores[a] + if a == own { prior } else { 0.0 },
+            );
             if boosted != action {
                 action = boosted;
                 cause = (action != policy).then_some(cause.unwrap_or(Cause::Prior));
             }
         }
-        if self.keep && action != own && self.allowed[own] && self.centre_captures(pose, command, own)
+        if self.keep
+            && action != own
+            && self.allowed[own]
+            && self.centre_captures(pose, command, own)
         {
             action = own;
             cause = (action != policy).then_some(cause.unwrap_or(Cause::Keep));
@@ -289,9 +303,15 @@ impl SafetyFilter {
     /// Which maneuvers the walls allow at `pose` (with `command` in flight, rolling) and
     /// bearing `dpsi`, into [`Self::allowed`]; `false` where none passed the test and
     /// every one is let through.
-    fn judge(&mut self, pose: BankedPose, command: f64, dpsi: f64) -> bool {
+    fn judge(&mut self, pose: BankedPose, command: f64, dpsi: f64, raw: Option<&[f32]>) -> bool {
         match &self.walls {
-            Walls::Instant(w) => {
+            Walls::Instant(_, at) if raw.is_some() => {
+                let m = &raw.expect("checked")[*at..*at + self.margins.len()];
+                for (dst, &v) in self.margins.iter_mut().zip(m) {
+                    *dst = f64::from(v);
+                }
+            }
+            Walls::Instant(w, _) => {
                 let p = Pose {
                     x: pose.x,
                     z: pose.z,
@@ -325,7 +345,7 @@ impl SafetyFilter {
     /// `dpsi` to the target, and whether any passed the test (where none did, all are
     /// let through).
     pub fn allowed_at(&mut self, pose: BankedPose, command: f64, dpsi: f64) -> (&[bool], bool) {
-        let any = self.judge(pose, command, dpsi);
+        let any = self.judge(pose, command, dpsi, None);
         (&self.allowed, any)
     }
 
@@ -336,7 +356,7 @@ impl SafetyFilter {
         let (d, psi_t, psi) = (f64::from(raw[0]), f64::from(raw[1]), f64::from(raw[2]));
         let dpsi = bearing(psi_t, psi);
         let pose = match self.walls {
-            Walls::Instant(_) => BankedPose {
+            Walls::Instant(..) => BankedPose {
                 x: f64::from(raw[3]),
                 z: f64::from(raw[4]),
                 psi,
@@ -357,8 +377,10 @@ impl SafetyFilter {
     /// the target (the keep rule).
     fn centre_captures(&self, pose: BankedPose, command: f64, first: usize) -> bool {
         match &self.walls {
-            Walls::Rolling { centre, .. } => self.capture_by(centre, pose, command, first).is_some(),
-            Walls::Instant(_) => false,
+            Walls::Rolling { centre, .. } => {
+                self.capture_by(centre, pose, command, first).is_some()
+            }
+            Walls::Instant(..) => false,
         }
     }
 
@@ -370,7 +392,7 @@ impl SafetyFilter {
     pub fn pursuit_capture(&self, pose: BankedPose, pending: f64, first: usize) -> Option<u32> {
         match &self.walls {
             Walls::Rolling { slowest, .. } => self.capture_by(slowest, pose, pending, first),
-            Walls::Instant(_) => None,
+            Walls::Instant(..) => None,
         }
     }
 
@@ -383,7 +405,7 @@ impl SafetyFilter {
     ) -> Option<u32> {
         match &self.walls {
             Walls::Rolling { centre, .. } => self.capture_by(centre, pose, pending, first),
-            Walls::Instant(_) => None,
+            Walls::Instant(..) => None,
         }
     }
 
@@ -539,8 +561,13 @@ mod tests {
     /// A pose within 4 km of a wall, any heading.
     fn near_a_wall(rng: &mut impl Rng, half: f64) -> (f64, f64, f64) {
         let along = rng.gen_range(-1.0..1.0) * half;
-        let across = (half - rng.gen_range(0.0..4000.0)) * if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
-        let (x, z) = if rng.gen_bool(0.5) { (along, across) } else { (across, along) };
+        let across =
+            (half - rng.gen_range(0.0..4000.0)) * if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        let (x, z) = if rng.gen_bool(0.5) {
+            (along, across)
+        } else {
+            (across, along)
+        };
         (x, z, rng.gen_range(0.0..TAU))
     }
 
@@ -582,12 +609,21 @@ mod tests {
                 }
                 let d = bearing(azimuth_to_origin(&next), next.psi);
                 let (_, again) = f.allowed_at(next, banks[a], d);
-                assert!(again, "{pose:?} with {command} in flight, maneuver {a} -> {next:?}");
+                assert!(
+                    again,
+                    "{pose:?} with {command} in flight, maneuver {a} -> {next:?}"
+                );
                 steps += 1;
             }
         }
-        assert!(admitted > 200 && steps > 600, "{admitted} states, {steps} steps");
-        assert!(rescued_own > 0, "no pursuit choice allowed by its continuation alone");
+        assert!(
+            admitted > 200 && steps > 600,
+            "{admitted} states, {steps} steps"
+        );
+        assert!(
+            rescued_own > 0,
+            "no pursuit choice allowed by its continuation alone"
+        );
     }
 
     /// The same for the instant bank: the hard-turn circle being flown stays one.
@@ -600,7 +636,12 @@ mod tests {
         let mut steps = 0;
         for _ in 0..2000 {
             let (x, z, psi) = near_a_wall(&mut rng, task.half);
-            let pose = BankedPose { x, z, psi, bank: 0.0 };
+            let pose = BankedPose {
+                x,
+                z,
+                psi,
+                bank: 0.0,
+            };
             let (allowed, any) = f.allowed_at(pose, 0.0, 0.0);
             if !any {
                 continue;
@@ -608,7 +649,12 @@ mod tests {
             let allowed = allowed.to_vec();
             for (a, &omega) in w.omegas().iter().enumerate().filter(|&(a, _)| allowed[a]) {
                 let n = w.fly(Pose { x, z, psi }, omega);
-                let next = BankedPose { x: n.x, z: n.z, psi: n.psi, bank: 0.0 };
+                let next = BankedPose {
+                    x: n.x,
+                    z: n.z,
+                    psi: n.psi,
+                    bank: 0.0,
+                };
                 assert!(f.allowed_at(next, 0.0, 0.0).1, "{pose:?}, maneuver {a}");
                 steps += 1;
             }
@@ -635,27 +681,49 @@ mod tests {
     #[test]
     fn each_change_is_counted_by_its_cause() {
         let task = slowest_roll_task();
-        let open = BankedPose { x: -8000.0, z: 3000.0, psi: 0.3, bank: 0.0 };
+        let open = BankedPose {
+            x: -8000.0,
+            z: 3000.0,
+            psi: 0.3,
+            bank: 0.0,
+        };
         let raw = raw_row(&task, open);
-        let own = PursuitPolicy::new(&task).action_for(bearing(f64::from(raw[1]), f64::from(raw[2])));
+        let own =
+            PursuitPolicy::new(&task).action_for(bearing(f64::from(raw[1]), f64::from(raw[2])));
         let other = (own + 1) % task.maneuvers.len();
         let mut scores = vec![0.0; task.maneuvers.len()];
         scores[other] = 0.5;
         let mut plain = SafetyFilter::new(&task, WallTest::Rolling, 0.0, false).unwrap();
         let d = plain.decide(&raw, &scores, 0.0);
-        assert_eq!((d.action, d.cause), (other, None), "nothing forbidden in the open");
+        assert_eq!(
+            (d.action, d.cause),
+            (other, None),
+            "nothing forbidden in the open"
+        );
         let mut prior = SafetyFilter::new(&task, WallTest::Rolling, 1.0, false).unwrap();
         let d = prior.decide(&raw, &scores, 0.0);
-        assert_eq!((d.action, d.policy, d.cause), (own, other, Some(Cause::Prior)));
+        assert_eq!(
+            (d.action, d.policy, d.cause),
+            (own, other, Some(Cause::Prior))
+        );
         let mut keep = SafetyFilter::new(&task, WallTest::Rolling, 0.0, true).unwrap();
         let d = keep.decide(&raw, &scores, 0.0);
-        assert_eq!((d.action, d.cause), (own, Some(Cause::Keep)), "pursuit wins from the open");
+        assert_eq!(
+            (d.action, d.cause),
+            (own, Some(Cause::Keep)),
+            "pursuit wins from the open"
+        );
         // Heading straight at the North wall: somewhere between 1 and 4 km from it
         // flying on is forbidden while a turn is not.
         let mut straight = vec![0.0; task.maneuvers.len()];
         straight[0] = 1.0;
         let masked = (10..40).find_map(|k| {
-            let wall = BankedPose { x: task.half - 100.0 * f64::from(k), z: 0.0, psi: 0.0, bank: 0.0 };
+            let wall = BankedPose {
+                x: task.half - 100.0 * f64::from(k),
+                z: 0.0,
+                psi: 0.0,
+                bank: 0.0,
+            };
             let d = plain.choose(0, &raw_row(&task, wall), &straight, Some(0.0));
             (d.cause == Some(Cause::Mask)).then_some(d)
         });
@@ -678,22 +746,18 @@ mod tests {
         for _ in 0..3000 {
             let (x, z, psi) = near_a_wall(&mut rng, task.half);
             let mut raw64 = vec![0.0; o.raw_dim()];
-            raw64[0] = x.hypot(z);
-            raw64[1] = z.atan2(-x);
-            raw64[2] = psi;
-            raw64[3] = x;
-            raw64[4] = z;
+            let c = crate::sim::scenario::Conditions::default();
+            o.raw((x, z, psi), (0.0, 0.0), &c, 0, &mut raw64);
             let raw: Vec<f32> = raw64.iter().map(|&v| v as f32).collect();
-            let back: Vec<f64> = raw.iter().map(|&v| f64::from(v)).collect();
             let mut enc = vec![0f32; o.dim()];
-            o.encode(&back, &mut enc);
+            o.encode(&raw64, &mut enc);
             let m = &enc[at..at + n];
             let any = m.iter().any(|&v| v >= 0.0);
             let d = f.decide(&raw, &vec![0.0; n], 0.0);
             assert_eq!(!any, d.no_safe_action);
-            for a in 0..n {
-                assert_eq!(f.allowed[a], m[a] >= 0.0 || !any, "{raw:?} maneuver {a}");
-                forbidden += usize::from(!f.allowed[a]);
+            for (a, (&ok, &margin)) in f.allowed.iter().zip(m).enumerate() {
+                assert_eq!(ok, margin >= 0.0 || !any, "{raw:?} maneuver {a}");
+                forbidden += usize::from(!ok);
             }
         }
         assert!(forbidden > 300, "{forbidden}");

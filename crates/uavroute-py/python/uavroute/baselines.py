@@ -151,6 +151,15 @@ def rolling_witness(episode: int, config: Any = None, *, seed: int | None = None
                                    _count("seed", seed), bool(fitted))
 
 
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value for ``b`` and ``c`` discordant episodes (those
+    only one of two policies wins on the same starts): the paired test of
+    ``uavroute eval``'s report (``evaluate::report::mcnemar_exact``), the binomial test
+    ``min(1, 2·P(X ≤ min(b, c)))`` with X ~ Bin(b + c, ½)."""
+    b, c = _count("b", b), _count("c", c)
+    return _native.TaskCore.mcnemar_exact(b, c)
+
+
 class BaselinePolicy:
     """Baseline ``name`` (see :func:`baselines`) acting on raw observations from Python:
     the Rust policy ``uavroute eval`` flies, so on the same observations it picks the

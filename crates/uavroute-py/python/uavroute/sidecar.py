@@ -1,6 +1,6 @@
 """The ``.json`` sidecar of an exported policy (``uavroute export``): the one reader for
-every Python caller (``uavroute.jsbsim`` eval, ``scripts/fly_policy.py``,
-``scripts/ensemble.py``).
+every Python caller (:func:`uavroute.load_policy`, hence ``scripts/fly_policy.py``; the
+``uavroute.jsbsim`` eval; ``scripts/ensemble.py``).
 
 >>> import uavroute
 >>> from uavroute.sidecar import config_of, read_sidecar

@@ -533,16 +533,25 @@ pub fn table(reports: &[Report]) -> String {
         };
         let share = |x: f64| format!("{:.3}%", 100.0 * x);
         add("filter changed: decisions", &|r| {
-            filt(r, &|f| format!("{} ({})", f.counts.changed(), share(f.changed_share)))
+            filt(r, &|f| {
+                format!("{} ({})", f.counts.changed(), share(f.changed_share))
+            })
         });
         add("  by mask / prior / keep rule", &|r| {
             filt(r, &|f| {
-                format!("{} / {} / {}", f.counts.by_mask, f.counts.by_prior, f.counts.by_keep)
+                format!(
+                    "{} / {} / {}",
+                    f.counts.by_mask, f.counts.by_prior, f.counts.by_keep
+                )
             })
         });
         add("  episodes", &|r| {
             filt(r, &|f| {
-                format!("{} ({})", f.counts.episodes_changed, share(f.episodes_changed_share))
+                format!(
+                    "{} ({})",
+                    f.counts.episodes_changed,
+                    share(f.episodes_changed_share)
+                )
             })
         });
         add("  no safe action (all let through)", &|r| {

@@ -90,9 +90,7 @@ mod tests {
             d.scenario.wind.enabled = wind;
             d.scenario.approach.enabled = approach;
             d.scenario.route.enabled = route;
-            let e = shielded_pursuit(&Task::from_config(&d))
-                .err()
-                .unwrap();
+            let e = shielded_pursuit(&Task::from_config(&d)).err().unwrap();
             assert!(e.0.contains("calm air"), "{e}");
         }
     }

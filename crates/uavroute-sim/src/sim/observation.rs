@@ -25,7 +25,27 @@ use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// The widest raw observation (`area` with every scenario, the longest lookahead and
 /// the most zones).
-pub const MAX_RAW_DIM: usize = 10 + 2 * (MAX_WAYPOINTS - 1) + 1 + 3 * MAX_ZONES;
+pub const MAX_RAW_DIM: usize = 10 + 2 * (MAX_WAYPOINTS - 1) + 1 + 3 * MAX_ZONES + MAX_MANEUVERS;
+
+/// Raw field names of the maneuvers' wall margins (`observation.maneuver_margins_m`).
+const MARGIN_FIELDS: [&str; MAX_MANEUVERS] = [
+    "margin0_m",
+    "margin1_m",
+    "margin2_m",
+    "margin3_m",
+    "margin4_m",
+    "margin5_m",
+    "margin6_m",
+    "margin7_m",
+    "margin8_m",
+    "margin9_m",
+    "margin10_m",
+    "margin11_m",
+    "margin12_m",
+    "margin13_m",
+    "margin14_m",
+    "margin15_m",
+];
 
 /// Raw field names of the lookahead waypoints: distance and azimuth of each.
 const LOOKAHEAD_FIELDS: [[&str; 2]; MAX_WAYPOINTS - 1] = [
@@ -199,6 +219,7 @@ impl Observer {
             f.push("waypoints_left");
         }
         f.extend(ZONE_FIELDS[..self.zones].iter().flatten());
+        f.extend(&MARGIN_FIELDS[..self.margins_dim()]);
         f
     }
 
@@ -210,6 +231,14 @@ impl Observer {
             + 2 * usize::from(self.roll)
             + self.route_raw_dim()
             + 3 * self.zones
+            + self.margins_dim()
+    }
+
+    /// Index of the first maneuver margin in the raw fields (the last fields): the
+    /// margins are computed once, here in the sim crate, and every consumer (the
+    /// encoding, the exported graph, Python) reads them.
+    pub fn margins_raw_at(&self) -> usize {
+        self.zones_at() + 3 * self.zones
     }
 
     /// Raw width of the route fields.
@@ -316,6 +345,11 @@ impl Observer {
         if self.zones > 0 {
             self.zone_raw((x, z, psi), c, &mut raw[self.zones_at()..]);
         }
+        if let Some((walls, _)) = self.maneuver_margins {
+            let at = self.margins_raw_at();
+            let p = Pose { x, z, psi: raw[2] };
+            walls.margins_after(p, &mut raw[at..at + self.margins_dim()]);
+        }
     }
 
     /// The nearest zones' raw fields, padded with zero-radius zones `d_max` ahead.
@@ -373,16 +407,9 @@ impl Observer {
             out[k + 1] = wall_clearance(raw[4], self.half, scale) as f32;
             k += 2;
         }
-        if let Some((walls, scale)) = self.maneuver_margins {
-            let n = walls.omegas().len();
-            let mut m = [0.0; MAX_MANEUVERS];
-            let p = Pose {
-                x: raw[3],
-                z: raw[4],
-                psi: raw[2],
-            };
-            walls.margins_after(p, &mut m[..n]);
-            for (dst, &v) in out[k..k + n].iter_mut().zip(&m[..n]) {
+        if let Some((_, scale)) = self.maneuver_margins {
+            let (n, at) = (self.margins_dim(), self.margins_raw_at());
+            for (dst, &v) in out[k..k + n].iter_mut().zip(&raw[at..at + n]) {
                 *dst = (v / scale).clamp(-1.0, 1.0) as f32;
             }
             k += n;
@@ -494,6 +521,7 @@ impl Observer {
                     self.d_max
                 ),
                 f if f.ends_with("_radius_m") => "zone radius, m (0 for a missing zone)".into(),
+                f if f.starts_with("margin") => "how far inside the walls the better hard-turn circle lies after one decision of this maneuver, m (>= 0: the UAV can still circle inside)".into(),
                 _ => format!("[-{h}, {h}] m (inside the area)", h = self.half),
             })
             .collect()

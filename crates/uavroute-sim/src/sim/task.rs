@@ -2,7 +2,9 @@
 //! everything about one episode that does not depend on how many envs fly at once.
 //! [`crate::sim::batch`] steps many of them in lockstep.
 
-use crate::config::{Config, FilterConfig, Integrator, Potential, RoutePotential, Shaping, ZonePotential};
+use crate::config::{
+    Config, FilterConfig, Integrator, Potential, RoutePotential, Shaping, ZonePotential,
+};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;

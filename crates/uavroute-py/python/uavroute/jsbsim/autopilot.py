@@ -340,7 +340,11 @@ class FlightState:
     [0, 2π)): ``heading`` is the **ground track** (direction of the velocity over the
     ground: what the point mass's ψ is), ``body_heading`` the nose's Euler yaw. They
     differ by several degrees in a hard turn (the nose points α into the turn).
-    ``bank`` is the Euler roll, > 0 right wing down (a right turn, as the task's γ).
+    ``bank`` is the Euler roll, > 0 right wing down (a right turn, as the task's γ);
+    ``bank_rate`` its rate dφ/dt (``velocities/phidot-rad_sec``: the roll model's φ̇,
+    what the observation's ``roll_rate_rad_s`` is), ``roll_rate`` the body roll rate p
+    (the autopilot's inner loop): p = φ̇ − ψ̇·sin θ (JSBSim's Euler rates), so in a steady
+    turn with the nose up φ̇ = 0 while p is not.
     ``turn_rate`` is dψ/dt of the ground track, ``body_turn_rate`` that of the nose.
     """
 
@@ -353,6 +357,7 @@ class FlightState:
     turn_rate: float
     body_turn_rate: float
     bank: float
+    bank_rate: float
     roll_rate: float
     pitch: float
     tas_mps: float
@@ -383,6 +388,7 @@ class FlightState:
             turn_rate=track_rate,
             body_turn_rate=-fdm["velocities/psidot-rad_sec"],
             bank=fdm["attitude/phi-rad"],
+            bank_rate=fdm["velocities/phidot-rad_sec"],
             roll_rate=fdm["velocities/p-rad_sec"],
             pitch=fdm["attitude/theta-rad"],
             tas_mps=fdm["velocities/vt-fps"] * FT,

@@ -24,7 +24,10 @@ convention: from North, positive towards West.
 Not flown here: wind (``scenario.wind``: the trim would need the wind in the initial
 condition) and libraries with climbs or speed changes (the autopilot holds altitude and
 speed). The approach heading and roll dynamics work: with ``scenario.roll`` the
-observation's bank and roll rate are the F-16's own (Euler bank φ, body roll rate p).
+observation's bank and roll rate are the F-16's own: the Euler bank φ and its rate
+dφ/dt (JSBSim's ``velocities/phidot-rad_sec``), the roll model's φ̇ that the policy was
+trained on, not the body roll rate p = φ̇ − ψ̇·sin θ (not 0 in a steady turn with the
+nose up).
 """
 from __future__ import annotations
 
@@ -64,7 +67,9 @@ class JSBSimRouteEnv(gym.Env):
 
     Spaces, ``action_names``, ``raw_fields``, ``obs_fields`` and ``start_fields`` are
     :class:`uavroute.UavRouteEnv`'s for the same config; so are ``info["raw_obs"]``,
-    ``info["outcome"]``/``info["is_success"]`` (on the step that ends an episode),
+    ``info["outcome"]``/``info["is_success"]`` (on the step that ends an episode);
+    ``info["command"]`` is the bank of the maneuver in flight (rad; 0 at a start), which
+    :meth:`uavroute.Policy.act` takes as the filter's command in flight,
     ``terminated`` (success, left_area, left_envelope: the FDM failed or went
     non-finite) and ``truncated`` (``env.max_steps`` decisions).
 
@@ -215,7 +220,7 @@ class JSBSimRouteEnv(gym.Env):
         self._steps = 0
         self._done = False
         raw, obs = self.core.observe(north, east, psi, 0.0, 0.0, self.start)
-        return obs, {"raw_obs": raw}
+        return obs, {"raw_obs": raw, "command": 0.0}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._done or self._ap is None:
@@ -242,7 +247,7 @@ class JSBSimRouteEnv(gym.Env):
         s = self.state = FlightState.read(self._fdm)
         north, east = s.north_m, s.east_m
         psi = s.heading if self.heading == "track" else s.body_heading
-        ok = ok and all(math.isfinite(v) for v in (north, east, psi, s.bank, s.roll_rate, s.altitude_m))
+        ok = ok and all(math.isfinite(v) for v in (north, east, psi, s.bank, s.bank_rate, s.altitude_m))
         self._steps += 1
         (pn, pe, ppsi) = self._pose
         if not ok:
@@ -251,9 +256,11 @@ class JSBSimRouteEnv(gym.Env):
             pn, pe, north, east, psi, self._steps, self.start, prev_psi=ppsi, in_envelope=ok
         )
         self._pose = (north, east, psi)
-        bank, rate = (s.bank, s.roll_rate) if ok else (0.0, 0.0)
+        bank, rate = (s.bank, s.bank_rate) if ok else (0.0, 0.0)
         raw, obs = self.core.observe(north, east, psi, bank, rate, self.start)
-        info: dict[str, Any] = {"raw_obs": raw}
+        # The maneuver's bank, now in flight: what the safety filter's roll model flies
+        # for the next decision's command delay (uavroute.load_policy's ``command``).
+        info: dict[str, Any] = {"raw_obs": raw, "command": self.banks[a]}
         terminated = truncated = False
         if outcome is not None:
             info["outcome"] = outcome

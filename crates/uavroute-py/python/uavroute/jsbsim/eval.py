@@ -35,33 +35,12 @@ from typing import Any
 
 import numpy as np
 
-POLICY_MEANING_KEYS = (
-    "observation",
-    "env.area_size",
-    "env.v0",
-    "env.dt",
-    "maneuvers",
-    "scenario.approach.enabled",
-    "scenario.wind.enabled",
-    "scenario.wind.observed",
-    "scenario.roll.enabled",
-    "scenario.roll.observed",
-    "scenario.route.enabled",
-    "scenario.route.waypoints",
-    "scenario.route.lookahead",
-    "scenario.zones.enabled",
-    "scenario.zones.observed",
-    "scenario.zones.clearance_m",
-)
-"""Keys a learned policy's task may not be overridden on (``uavroute eval``'s list)."""
+def _policy_meaning_keys() -> tuple[str, ...]:
+    """Keys a learned policy's task may not be overridden on (``uavroute eval``'s list,
+    from the Rust config)."""
+    from uavroute import _native
 
-
-def fnv1a(data: bytes) -> str:
-    """FNV-1a, 64 bit, as 16 hex digits: the ``config_hash`` of ``uavroute eval``."""
-    h = 0xCBF29CE484222325
-    for b in data:
-        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return f"{h:016x}"
+    return tuple(_native.POLICY_MEANING_KEYS)
 
 
 def _is_script(spec: str) -> bool:
@@ -69,22 +48,6 @@ def _is_script(spec: str) -> bool:
     from uavroute import BASELINES
 
     return spec not in BASELINES and (spec.endswith(".pt") or os.path.isfile(spec))
-
-
-def sidecar_of(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The ``.json`` sidecar of an exported policy (``uavroute export``)."""
-    p = pathlib.Path(path)
-    side = p.with_suffix(".json")
-    if not p.is_file():
-        raise FileNotFoundError(f"--policy {path}: no such file")
-    if not side.is_file():
-        raise FileNotFoundError(
-            f"--policy {path}: no sidecar {side} (an exported policy is the .pt and its .json, from uavroute export)"
-        )
-    doc = json.loads(side.read_text())
-    if doc.get("format") != "uavroute-policy" or not isinstance(doc.get("config"), str):
-        raise ValueError(f"{side} is not a uavroute-policy sidecar with a config (re-export with uavroute export)")
-    return doc
 
 
 def task_config(policy: str, config: str | None, overrides: list[str], episodes: int | None,
@@ -102,7 +65,13 @@ def task_config(policy: str, config: str | None, overrides: list[str], episodes:
     if seed is not None:
         sets.append(f"eval.seed={int(seed)}")
     if _is_script(policy):
-        side = sidecar_of(policy)
+        from uavroute.sidecar import read_sidecar
+
+        try:
+            side = read_sidecar(policy, required=("raw_fields", "actions"))
+        except (FileNotFoundError, ValueError) as e:
+            raise type(e)(f"--policy {policy}: {e}") from None
+
         import importlib.util
 
         if importlib.util.find_spec("torch") is None:
@@ -111,7 +80,7 @@ def task_config(policy: str, config: str | None, overrides: list[str], episodes:
             notes.append(f"--config {config} is not used: an exported policy flies the task of its sidecar")
         for s in overrides:
             key = s.split("=", 1)[0].strip()
-            if any(key == k or key.startswith(k + ".") for k in POLICY_MEANING_KEYS):
+            if any(key == k or key.startswith(k + ".") for k in _policy_meaning_keys()):
                 raise ValueError(
                     f"a learned policy cannot fly with a different '{key}': its network reads its "
                     f"inputs and names its actions in the trained meaning; drop that --set"
@@ -144,32 +113,65 @@ class _Baseline:
             self._p = BaselinePolicy("random", self._cfg, seed=s)
         self._p.begin_episode(0)
 
-    def act(self, raw: np.ndarray, steps: int) -> int:
+    def act(self, raw: np.ndarray, steps: int, command: float | None = None) -> int:
         return self._p.act(raw, steps)
 
 
-class _Script:
-    """An exported TorchScript policy: Q-values of ``[1, raw_dim]`` float32 raw rows, argmax."""
+ALONE = "#network-alone"
+"""Suffix of a policy spec that flies an exported policy's network with its filter off."""
 
-    def __init__(self, path: str) -> None:
+
+class _Script:
+    """An exported policy as it decides (:func:`uavroute.load_policy`: the network behind
+    its safety filter, told the env's command in flight), or its network alone (argmax of
+    the Q-values); counts what the filter changed in the current episode."""
+
+    def __init__(self, spec: str) -> None:
         import torch
 
+        import uavroute
+
         torch.set_num_threads(1)
-        self._torch = torch
-        self._m = torch.jit.load(str(path), map_location="cpu").eval()
+        self.alone = spec.endswith(ALONE)
+        self._p = uavroute.load_policy(spec[: -len(ALONE)] if self.alone else spec)
+        self.counts = np.zeros(5, np.int64)
 
     def begin(self, episode: int) -> None:
-        pass
+        self._p.begin_episode()
+        self.counts[:] = 0
 
-    def act(self, raw: np.ndarray, steps: int) -> int:
-        x = self._torch.from_numpy(np.ascontiguousarray(raw, dtype=np.float32).reshape(1, -1))
-        with self._torch.inference_mode():
-            q = self._m(x)
-        return int(q.argmax(dim=1)[0])
+    def act(self, raw: np.ndarray, steps: int, command: float | None = None) -> int:
+        if self.alone:
+            return int(self._p.q_values(raw).argmax())
+        a, _, cause, no_safe = self._p.decide(raw, command)
+        # decisions, changed by the mask, the prior, the keep rule; no safe action.
+        self.counts[0] += 1
+        if cause[0]:
+            self.counts[int(cause[0])] += 1
+        self.counts[4] += int(no_safe[0])
+        return int(a[0])
 
 
 def _make_policy(spec: str, cfg: Any, eval_seed: int):
-    return _Script(spec) if _is_script(spec) else _Baseline(spec, cfg, eval_seed)
+    return _Script(spec) if _is_script(spec.removesuffix(ALONE)) else _Baseline(spec, cfg, eval_seed)
+
+
+def filter_summary(counts: np.ndarray, episodes_changed: int, episodes: int) -> dict[str, Any]:
+    """What the filter changed over the episodes: counts and shares, as the Rust report's
+    ``filter`` entry."""
+    d, m, p, k, ns = (int(v) for v in counts)
+    return {"decisions": d, "by_mask": m, "by_prior": p, "by_keep": k, "no_safe_action": ns,
+            "episodes": episodes, "episodes_changed": episodes_changed,
+            "changed_share": (m + p + k) / d if d else 0.0,
+            "episodes_changed_share": episodes_changed / episodes if episodes else 0.0}
+
+
+def filter_lines(f: dict[str, Any]) -> str:
+    return (f"filter changed: decisions {f['by_mask'] + f['by_prior'] + f['by_keep']} "
+            f"({100 * f['changed_share']:.3f} %): by mask / prior / keep rule "
+            f"{f['by_mask']} / {f['by_prior']} / {f['by_keep']}; episodes {f['episodes_changed']} "
+            f"({100 * f['episodes_changed_share']:.2f} %); no safe action (all let through) "
+            f"{f['no_safe_action']}\n")
 
 
 def fly_episode(env, policy, start: np.ndarray, episode: int = 0) -> tuple[str, int, float]:
@@ -179,7 +181,7 @@ def fly_episode(env, policy, start: np.ndarray, episode: int = 0) -> tuple[str, 
     policy.begin(episode)
     steps, ret = 0, 0.0
     while True:
-        a = policy.act(info["raw_obs"], steps)
+        a = policy.act(info["raw_obs"], steps, info.get("command"))
         _, r, terminated, truncated, info = env.step(a)
         steps += 1
         ret += r
@@ -203,30 +205,32 @@ def _init(cfg_text: str, specs: list[tuple[str, str]], eval_seed: int, env_kw: d
 
 
 def _run(task: tuple[int, int, list[float]]) -> tuple[int, int, str, int, float]:
-    """Run ``k`` on episode ``j`` from its start row; returns (k, j, outcome, steps, return).
+    """Run ``k`` on episode ``j`` from its start row; returns (k, j, outcome, steps, return,
+    the filter's counts for an exported policy, else None).
     Point-mass returns are summed from the env's float32 rewards; JSBSim's from TaskCore's
     float64 ones (the Rust batch's return)."""
     k, j, start = task
     sim, policy = _W["policies"][k]
     outcome, steps, ret = fly_episode(_W["envs"][sim], policy, np.asarray(start), j)
-    return k, j, outcome, steps, ret
+    counts = getattr(policy, "counts", None)
+    return k, j, outcome, steps, ret, None if counts is None else counts.tolist()
 
 
 def run_episodes(cfg_text: str, specs: list[tuple[str, str]], starts: np.ndarray, eval_seed: int,
                  jobs: int, env_kw: dict[str, Any] | None = None, progress=None):
     """Flies every (simulator, policy spec) of ``specs`` on every start: ``jobs`` spawned
     worker processes (in this process when 1). Returns, per spec, (outcomes, steps,
-    returns) in start order."""
+    returns, the filter's counts per episode or None) in start order."""
     env_kw = env_kw or {}
     n = len(starts)
     tasks = [(k, j, [float(v) for v in starts[j]]) for j in range(n) for k in range(len(specs))]
-    out = [([None] * n, [0] * n, [0.0] * n) for _ in specs]
+    out = [([None] * n, [0] * n, [0.0] * n, [None] * n) for _ in specs]
     done = 0
 
     def record(res):
         nonlocal done
-        k, j, o, s, r = res
-        out[k][0][j], out[k][1][j], out[k][2][j] = o, s, r
+        k, j, o, s, r, c = res
+        out[k][0][j], out[k][1][j], out[k][2][j], out[k][3][j] = o, s, r, c
         done += 1
         if progress is not None:
             progress(done, len(tasks))
@@ -258,6 +262,7 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     ``scenario.roll``, ``"off"`` leaves it out (:func:`rolling_reference_of`)."""
     import uavroute
     from uavroute import _native
+    from uavroute.sidecar import read_sidecar
 
     _check_rolling(rolling_reference)
     t0 = time.perf_counter()
@@ -276,6 +281,11 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
         )
     specs = [("jsbsim", policy)]
     names = [name]
+    filtered = _is_script(policy) and (read_sidecar(policy).get("filter") or {}).get("walls", "none") != "none"
+    if filtered:
+        # What decided: the same network with its filter off, on the same episodes.
+        specs.append(("jsbsim", policy + ALONE))
+        names.append(f"{name} (network alone)")
     if baselines:
         task_baselines = uavroute.baselines(cfg)
         chosen = task_baselines if baselines is True else list(baselines)
@@ -306,8 +316,13 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
             print(f"  {done}/{total} episodes flown ({now - t0:.0f} s)", file=sys.stderr, flush=True)
 
     results = run_episodes(cfg_text, specs, starts, eval_seed, jobs, {"heading": heading}, progress)
-    runs = [(nm, list(o), list(s), list(r)) for nm, (o, s, r) in zip(names, results)]
+    runs = [(nm, list(o), list(s), list(r)) for nm, (o, s, r, _) in zip(names, results)]
     reports, table = _report(core, runs, [sim for sim, _ in specs], refs, rolling)
+    if filtered:
+        per_episode = np.asarray(results[0][3], np.int64)
+        changed = int((per_episode[:, 1:4].sum(1) > 0).sum())
+        reports[0]["filter"] = filter_summary(per_episode.sum(0), changed, len(per_episode))
+        table += filter_lines(reports[0]["filter"])
     doc = {
         "policy": policy,
         "simulator": "jsbsim",
@@ -315,7 +330,7 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
         "heading": heading,
         "seed": eval_seed,
         "episodes": len(starts),
-        "config_hash": fnv1a(cfg_text.encode()),
+        "config_hash": core.config_hash,
         "config_yaml": cfg_text,
         "rolling_reference": rolling_reference if rolling is not None else "off",
         "reports": reports,
@@ -395,7 +410,8 @@ def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
     if cfg_text is None:
         raise ValueError("the document does not hold its config: give the --config and --set the run used")
     notes = list(doc.get("notes", []))
-    if fnv1a(cfg_text.encode()) != doc["config_hash"]:
+    core = _native.TaskCore(None, cfg_text, [])
+    if core.config_hash != doc["config_hash"]:
         notes.append("the config's hash is not the run's (the config tree may have gained keys since); "
                      "its evaluation episodes are the document's")
     cfg = types.SimpleNamespace(config_yaml=cfg_text)
@@ -403,7 +419,6 @@ def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
     if not np.array_equal(np.asarray(starts), np.asarray(doc["detail"]["starts"], dtype=np.float64)):
         raise ValueError(
             "the config's evaluation episodes are not the document's starts: give the --config and --set the run used")
-    core = _native.TaskCore(None, cfg_text, [])
     detail = doc["detail"]
     runs_in = detail["runs"]
     names = [rep["policy"] for rep in doc["reports"]]
@@ -417,6 +432,9 @@ def rereport(doc: dict[str, Any], *, rolling_reference: str = "fit",
     elif rolling_reference != "off":
         notes.append("the run was evaluated without a reference (--no-reference): none added")
     reports, table = _report(core, runs, [runs_in[nm]["simulator"] for nm in names], refs, rolling)
+    if "filter" in doc["reports"][0]:
+        reports[0]["filter"] = doc["reports"][0]["filter"]
+        table += filter_lines(reports[0]["filter"])
     out = dict(doc, reports=reports, table=table, config_yaml=cfg_text, notes=notes,
                rolling_reference=rolling_reference if rolling is not None else "off")
     out["detail"] = dict(detail, rolling_verdicts=rolling,
