@@ -42,6 +42,21 @@ fn config_errors_name_the_key_and_exit_2() {
     assert_usage_error(&["train", "--set", "replay.alpha"], "key=value");
     assert_usage_error(&["train", "--set", "replay.capacity=-3"], "replay.capacity");
     assert_usage_error(&["train", "--set", "env.d_min=40000"], "env.d_min");
+    // The rolling filter is a decision-time filter: training is refused, with the fix.
+    let out = d.path().join("rolling");
+    assert_usage_error(
+        &[
+            "train",
+            "--set",
+            "scenario.roll.enabled=true",
+            "--set",
+            "filter.walls=rolling",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "train the network with filter.walls: none",
+    );
+    assert!(!out.exists(), "no run folder for a refused filter");
     assert!(
         !std::path::Path::new("/tmp/never").exists(),
         "no output folder for a bad config"

@@ -325,7 +325,7 @@ impl ScriptPolicy {
         }
         if sidecar.shield.is_some() {
             bail!(ConfigError(format!(
-                "'{}' is a version-{} policy with the TorchScript wall shield inside its graph, which this version no longer builds: rebuild it from its members with scripts/ensemble.py (and --filter for the shield; docs/python.md)",
+                "'{}' is a version-{} policy with the TorchScript wall shield inside its graph, which this version no longer builds: rebuild it from its members with scripts/ensemble.py --set filter.walls=rolling (docs/python.md)",
                 sp.display(),
                 sidecar.version
             )));
