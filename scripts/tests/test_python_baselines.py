@@ -13,11 +13,11 @@ N = 1000
 # config (None: the built-in defaults), the baselines `eval --baselines` adds.
 CONFIGS = {
     "default": (None, ["pursuit", "random"]),
-    "wind": ("configs/wind.yaml", ["pursuit", "random", "wind_pursuit"]),
-    "approach": ("configs/approach.yaml", ["pursuit", "random", "dubins"]),
-    "route": ("configs/route.yaml", ["waypoint_pursuit", "random", "dubins_route", "dubins_route_disk",
-                                     "dubins_route_search"]),
-    "zones": ("configs/zones.yaml", ["pursuit", "random", "zone_pursuit", "tangent_graph"]),
+    "wind": ("configs/wind.yaml", ["wind_pursuit", "pursuit", "random"]),
+    "approach": ("configs/approach.yaml", ["dubins", "pursuit", "random"]),
+    "route": ("configs/route.yaml", ["dubins_route_search", "dubins_route_disk", "dubins_route",
+                                     "waypoint_pursuit", "random"]),
+    "zones": ("configs/zones.yaml", ["tangent_graph", "zone_pursuit", "pursuit", "random"]),
 }
 # The roll model fitted to the JSBSim F-16, for every episode.
 ONE_AIRCRAFT = {"scenario__roll__tau_s": [0.12, 0.12], "scenario__roll__max_rate_deg_s": [97.0, 97.0],
