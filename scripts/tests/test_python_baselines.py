@@ -40,14 +40,15 @@ def case(request, tmp_path_factory):
     name = request.param
     config, expected = CONFIGS[name]
     tmp = tmp_path_factory.mktemp(f"eval-{name}")
-    doc = cli_eval(tmp, config, "--policy", expected[0], "--baselines")
+    # The cheapest baseline (random, last) as the policy: its report comes first.
+    doc = cli_eval(tmp, config, "--policy", expected[-1], "--baselines")
     return (None if config is None else ROOT / config), expected, doc, tmp / "reference-cache"
 
 
 def test_every_report_equals_uavroute_eval(case):
     config, expected, doc, cache = case
     assert uavroute.baselines(config) == expected
-    assert [r["policy"] for r in doc["reports"]] == [expected[0], *expected]
+    assert [r["policy"] for r in doc["reports"]] == [expected[-1], *expected]
     for want in doc["reports"]:
         got = uavroute.evaluate(want["policy"], config, episodes=N, cache_dir=cache)
         keys = set(want) - NOT_COMPARED
@@ -86,7 +87,7 @@ def test_every_report_equals_uavroute_eval(case):
 
 def test_reference_times_are_the_evaluation_references(case):
     config, expected, doc, cache = case
-    got = uavroute.evaluate(expected[0], config, episodes=N, cache_dir=cache)
+    got = uavroute.evaluate(expected[-1], config, episodes=N, cache_dir=cache)
     # Computed afresh (no cache) on a prefix: episode j's start depends on j alone.
     fresh = uavroute.reference_times(config, episodes=200)
     assert fresh.dtype == np.float64 and fresh.shape == (200,)
@@ -189,7 +190,7 @@ def test_dubins_replans_for_a_new_episode():
 
 
 def test_bad_names_and_inputs_say_what_to_give():
-    with pytest.raises(ValueError, match="pursuit, random, wind_pursuit, dubins"):
+    with pytest.raises(ValueError, match="dubins, wind_pursuit, dubins_route_disk"):
         uavroute.BaselinePolicy("nope")
     with pytest.raises(ValueError, match="approach"):
         uavroute.BaselinePolicy("dubins")

@@ -218,11 +218,10 @@ def test_a_start_row_of_the_wrong_width_names_the_columns():
         vec.reset(options={"starts": np.array([[9e3, 0, 0, 0, 250.0, 0], [9e3, 0, 0, 0, 1.0, 0]])})
 
 
-def fly_first_episodes(vec, policy, starts):
-    """Each env flies the episode starting at its row of `starts` under `policy(raw)`;
-    returns outcome names, step counts and returns per episode."""
-    import torch
-
+def fly_first_episodes(vec, act, starts):
+    """Each env flies the episode starting at its row of `starts` under `act(raw)` (the
+    actions of a batch of raw rows); returns outcome names, step counts and returns per
+    episode."""
     n = len(starts)
     _, info = vec.reset(options={"starts": starts})
     raw = info["raw_obs"]
@@ -230,33 +229,31 @@ def fly_first_episodes(vec, policy, starts):
     steps = np.zeros(n, np.int64)
     ret = np.zeros(n)
     live = np.ones(n, bool)
-    with torch.no_grad():
-        while live.any():
-            actions = policy(torch.from_numpy(raw)).argmax(1).numpy()
-            _, reward, term, trunc, info = vec.step(actions)
-            raw = info["raw_obs"]
-            ret[live] += reward[live]
-            steps[live] += 1
-            done = live & (term | trunc)
-            if done.any():
-                outcome[done] = info["outcome"][done]
-            live &= ~done
+    while live.any():
+        _, reward, term, trunc, info = vec.step(act(raw))
+        raw = info["raw_obs"]
+        ret[live] += reward[live]
+        steps[live] += 1
+        done = live & (term | trunc)
+        if done.any():
+            outcome[done] = info["outcome"][done]
+        live &= ~done
     return outcome, steps, ret
 
 
 @pytest.mark.parametrize("model, n", [("default", 1000), ("route", 300)])
 def test_exported_policy_in_python_matches_uavroute_eval(tmp_path, model, n):
-    """Also for the route policy, whose export carries the wall shield."""
-    import torch
-
+    """Also for the route policy, which decides behind the instant safety filter:
+    uavroute.load_policy composes its network and the filter as `uavroute eval` does."""
     policy_file = ROOT / "models" / model / "policy.pt"
     config = ROOT / "models" / model / "config.yaml"
     report = tmp_path / "eval.json"
     run_cli("eval", "--policy", policy_file, "--episodes", n, "--no-reference", "--out", report)
     want = json.loads(report.read_text())["reports"][0]
-    policy = torch.jit.load(str(policy_file))
+    policy = uavroute.load_policy(policy_file)
+    assert (policy.filter is not None) == (model == "route")
     vec = uavroute.make_vec_env(n, config)
-    outcome, steps, ret = fly_first_episodes(vec, policy, vec.episode_starts(n))
+    outcome, steps, ret = fly_first_episodes(vec, policy.act, vec.episode_starts(n))
     wins = outcome == "success"
     assert int(wins.sum()) == want["successes"]
     for cause, count in want["failures"].items():

@@ -23,4 +23,4 @@ def test_simulate_flies_a_checkpoint_and_an_exported_policy_and_plots(run_dir, e
 
 def test_simulate_refuses_an_unknown_policy(tmp_path):
     r = uavroute("simulate", "--policy", tmp_path / "nope.pt", check=False)
-    assert r.returncode == 2 and "neither pursuit" in r.stderr
+    assert r.returncode == 2 and "is neither shielded_pursuit" in r.stderr
