@@ -29,10 +29,13 @@ import json
 import os
 import pathlib
 import sys
+import subprocess
 import tempfile
 import types
 
 import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # What must agree between members for their Q-values to be averaged.
 SAME = ("format", "version", "input", "output", "raw_fields", "raw_ranges", "actions",
@@ -105,7 +108,60 @@ def load_member(torch, path, side):
     return module
 
 
-def build(torch, members):
+def layers_of(torch, module):
+    """The (weight [in, out], bias [out]) of each affine layer of an exported member, in
+    order: `uavroute export` traces its MLP as a chain of `addmm(bias, x, weight)` with
+    the parameters as constants. None when the graph is not such a chain (a dueling
+    head, say)."""
+    graph = module.inlined_graph
+    layers = []
+    for node in graph.nodes():
+        kind = node.kind()
+        if kind == "aten::addmm":
+            bias, _, weight = list(node.inputs())[:3]
+            if bias.node().kind() != "prim::Constant" or weight.node().kind() != "prim::Constant":
+                return None
+            layers.append((weight.node().t("value"), bias.node().t("value")))
+        elif layers and kind not in ("aten::relu", "prim::Constant"):
+            return None  # something other than ReLU between or after the layers
+    return layers or None
+
+
+def build_stacked(torch, encoder, members):
+    """One network for the ensemble: the shared encoder, then every layer of all S
+    members as one batched matmul `[S, B, in] × [S, in, out]`, the mean over S: about
+    the ops of one member (`scripts/bench.sh`). None when a member is not a plain chain."""
+    stacks = [layers_of(torch, m) for m in members]
+    if any(s is None for s in stacks) or len({len(s) for s in stacks}) != 1:
+        return None
+    weights = [torch.stack([s[k][0] for s in stacks]) for k in range(len(stacks[0]))]
+    biases = [torch.stack([s[k][1] for s in stacks]).unsqueeze(1) for k in range(len(stacks[0]))]
+    if any(len({tuple(t.shape) for t in (s[k][0] for s in stacks)}) != 1 for k in range(len(weights))):
+        return None
+
+    class Stacked(torch.nn.Module):
+        """Mean Q-values of S stacked members, `[B, R]` raw observations to `[B, A]`."""
+
+        def __init__(self, encoder, weights, biases):
+            super().__init__()
+            self.encoder = encoder
+            self.weights = weights
+            self.biases = biases
+
+        def forward(self, raw: torch.Tensor) -> torch.Tensor:
+            x = self.encoder(raw)
+            h = x.unsqueeze(0).expand(self.weights[0].shape[0], x.shape[0], x.shape[1])
+            last = len(self.weights) - 1
+            for k, (w, b) in enumerate(zip(self.weights, self.biases)):
+                h = torch.baddbmm(b, h, w)
+                if k < last:
+                    h = torch.relu(h)
+            return h.mean(0)
+
+    return torch.jit.script(Stacked(encoder, weights, biases).eval())
+
+
+def build_loop(torch, members):
     class Ensemble(torch.nn.Module):
         """Mean Q-values of the members, `[B, R]` raw observations to `[B, A]`."""
 
@@ -121,6 +177,38 @@ def build(torch, members):
         return torch.jit.script(Ensemble(members).eval())
     except RuntimeError as e:
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
+
+
+def encoder_of(torch, member):
+    """The members' observation encoder, traced by `uavroute export --encoder-of`."""
+    binary = ROOT / "target" / "release" / "uavroute"
+    with tempfile.TemporaryDirectory() as d:
+        out = pathlib.Path(d) / "encoder.pt"
+        r = subprocess.run([str(binary), "export", "--encoder-of", str(member), "--out", str(out)],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            return None
+        return torch.jit.load(str(out))
+
+
+def build(torch, paths, members, sidecars):
+    """The stacked ensemble where the members are plain chains and it reproduces every
+    member's probe Q-values (to 1e-4 relative) and the loop ensemble's; else the loop
+    over the members."""
+    loop = build_loop(torch, members)
+    if len(members) < 2:
+        return loop, "single"
+    encoder = encoder_of(torch, paths[0])
+    stacked = None if encoder is None else build_stacked(torch, encoder, members)
+    if stacked is None:
+        return loop, "loop"
+    with torch.no_grad():
+        for side in sidecars:
+            raw = torch.tensor(side["probe"]["raw"], dtype=torch.float32)
+            a, b = stacked(raw), loop(raw)
+            if a.shape != b.shape or not torch.allclose(a, b, rtol=1e-4, atol=1e-4):
+                return loop, "loop"
+    return stacked, "stacked"
 
 
 def with_settings(side, sets):
@@ -205,7 +293,8 @@ def main():
 
     import torch
 
-    module = build(torch, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)])
+    module, form = build(torch, a.members, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)],
+                         sidecars)
     side = with_settings(sidecars[0], sets)
     probe = sidecars[0]["probe"]
     with torch.no_grad():
@@ -214,11 +303,12 @@ def main():
     # sidecar's, the Rust critic's, above).
     side["probe"] = {"raw": probe["raw"], "q": q.tolist()}
     a.out.parent.mkdir(parents=True, exist_ok=True)
+    side["ensemble_form"] = form
     side["ensemble"] = [
         {"policy": os.path.relpath(p.resolve(), out.parent), "config_hash": s["config_hash"]}
         for p, s in zip(a.members, sidecars)]
     write_pair(a.out, lambda t: module.save(t), side)
-    print(f"ensemble of {len(a.members)}: {a.out} (+ {a.out.with_suffix('.json').name})")
+    print(f"ensemble of {len(a.members)} ({form}): {a.out} (+ {a.out.with_suffix('.json').name})")
 
 
 if __name__ == "__main__":

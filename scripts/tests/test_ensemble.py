@@ -53,6 +53,30 @@ def test_q_is_the_mean_of_the_members(members, ens):
     torch.testing.assert_close(q, (qs[0] + qs[1]) / 2, rtol=1e-6, atol=1e-6)
 
 
+def test_plain_members_are_stacked_into_one_network_and_dueling_ones_are_looped(members, ens, tmp_path):
+    """One batched matmul per layer over the members (the ensemble decides in about one
+    member's time); a member that is no chain of affine layers and ReLUs (a dueling
+    head) keeps the loop over the members, with the same mean."""
+    assert json.loads(ens.with_suffix(".json").read_text())["ensemble_form"] == "stacked"
+    graph = str(torch.jit.load(str(ens)).inlined_graph)
+    assert "aten::baddbmm" in graph and graph.count("aten::addmm") == 0
+    duel = []
+    for seed in (1, 2):
+        run = tmp_path / f"d{seed}"
+        uavroute("train", "--quiet", "--out", run, "--set", f"seed={seed}", "--set", "agent.dueling=true",
+                 "--set", "training.episodes=5", "--set", "training.heldout_every=0",
+                 "--set", "agent.warmup_steps=300", "--set", "env.max_steps=100")
+        uavroute("export", "--checkpoint", run / "checkpoint.pt", "--out", run / "policy.pt")
+        duel.append(run / "policy.pt")
+    out = tmp_path / "duel.pt"
+    r = ensemble(*duel, "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out.with_suffix(".json").read_text())["ensemble_form"] == "loop"
+    raw = torch.tensor(json.loads(duel[0].with_suffix(".json").read_text())["probe"]["raw"])
+    mean = sum(torch.jit.load(str(m))(raw) for m in duel) / 2
+    torch.testing.assert_close(torch.jit.load(str(out))(raw), mean, rtol=1e-6, atol=1e-6)
+
+
 def test_sidecar_probe_is_the_ensembles_and_lists_the_members(members, ens):
     side = json.loads(ens.with_suffix(".json").read_text())
     q = torch.jit.load(str(ens))(torch.tensor(side["probe"]["raw"]))

@@ -296,6 +296,22 @@ pub fn export(checkpoint: &Path, out: &Path) -> Result<Sidecar> {
     Ok(side)
 }
 
+/// The observation encoder of the exported policy `policy`'s task ([`encode_tensor`],
+/// traced) into `out`: the shared front of a stacked ensemble (scripts/ensemble.py).
+/// Returns the raw and encoded widths.
+pub fn export_encoder(policy: &Path, out: &Path) -> Result<(usize, usize)> {
+    let p = ScriptPolicy::load(policy)?;
+    let task = Task::from_config(&p.config()?);
+    let o = task.observer;
+    let example = Tensor::zeros([2, task.raw_dim() as i64], (Kind::Float, Device::Cpu));
+    let module = CModule::create_by_tracing("UavEncoder", "forward", &[example], &mut |inputs| {
+        vec![encode_tensor(&inputs[0], &o)]
+    })
+    .context("tracing the encoder failed")?;
+    crate::atomic::write_with(out, |tmp| Ok(module.save(tmp)?))?;
+    Ok((task.raw_dim(), task.obs_dim()))
+}
+
 /// An exported policy loaded for evaluation.
 pub struct ScriptPolicy {
     module: CModule,
