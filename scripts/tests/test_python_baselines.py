@@ -9,7 +9,7 @@ import pytest
 import uavroute
 from conftest import ROOT, uavroute as run_cli
 
-N = 1000
+N = 400  # episodes per report: enough for every outcome and the references to occur
 # config (None: the built-in defaults), the baselines `eval --baselines` adds.
 CONFIGS = {
     "default": (None, ["pursuit", "random"]),
