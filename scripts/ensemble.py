@@ -221,8 +221,11 @@ def with_settings(side, sets):
                                    **{k.replace(".", "__"): yaml.safe_load(v) for k, v in sets})
     except (ValueError, TypeError) as e:
         fail(f"--set: {e}")
+    from uavroute import _native
+
     side = dict(side)
     side["config"] = env.config_yaml
+    side["config_hash"] = _native.fingerprint(env.config_yaml)
     side["filter"] = yaml.safe_load(env.config_yaml)["filter"]
     side["version"] = 3
     if side["filter"]["walls"] != "none":

@@ -179,6 +179,68 @@ fn the_shipped_policy_evaluates_without_training() {
     );
 }
 
+/// A policy behind a filter is reported with its network alone beside it, paired, and
+/// what the filter changed; the filter's own name labels it (a baseline's is its own).
+#[test]
+fn eval_says_what_decided_for_a_filtered_policy() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("eval.json");
+    let o = uavroute(&[
+        "eval",
+        "--policy",
+        "models/route/policy.pt",
+        "--episodes",
+        "60",
+        "--no-reference",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let (composed, alone) = (&v["reports"][0], &v["reports"][1]);
+    assert!(composed["policy"]
+        .as_str()
+        .unwrap()
+        .contains("filter (instant walls)"));
+    assert!(alone["policy"].as_str().unwrap().contains("network alone"));
+    assert!(alone.get("filter").is_none());
+    let f = &composed["filter"];
+    assert_eq!(f["filter"], "instant walls");
+    assert_eq!(f["episodes"], 60, "one per episode, idle envs not counted");
+    let changed = f["by_mask"].as_u64().unwrap();
+    assert_eq!(f["by_prior"], 0);
+    let decisions = f["decisions"].as_u64().unwrap();
+    assert!(decisions >= 60 * 20 && changed < decisions);
+    assert!(alone["paired"]["against"]
+        .as_str()
+        .unwrap()
+        .contains("filter"));
+}
+
+/// Before version 3 a margin policy's graph computed the margins itself (and a shielded
+/// run's mask was traced in): such an export is refused, naming the fix.
+#[test]
+fn a_version_2_margin_export_is_refused_with_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let pt = d.path().join("old.pt");
+    std::fs::copy("models/route/policy.pt", &pt).unwrap();
+    let mut side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/route/policy.json").unwrap())
+            .unwrap();
+    side["version"] = 2.into();
+    let fields = side["raw_fields"].as_array_mut().unwrap();
+    fields.retain(|f| !f.as_str().unwrap().starts_with("margin"));
+    std::fs::write(d.path().join("old.json"), side.to_string()).unwrap();
+    let o = uavroute(&["eval", "--policy", pt.to_str().unwrap(), "--episodes", "2"]);
+    assert_ne!(o.status.code(), Some(0));
+    let e = stderr(&o);
+    assert!(
+        e.contains("export it again") && !e.contains("panicked"),
+        "{e}"
+    );
+}
+
 #[test]
 fn rerunning_the_default_train_command_starts_a_new_folder() {
     let d = tempfile::tempdir().unwrap();

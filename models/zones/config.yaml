@@ -24,7 +24,6 @@ reward:
   v_max: 200.0
   step_cost: 0.8
   potential: distance
-  potential_based: false
 observation:
   encoding: area
   wall_clearance_m: null

@@ -92,7 +92,7 @@ pub struct Critic {
     n_actions: usize,
     /// Dueling head: the last layer has `n_actions + 1` outputs, `[V, A…]`.
     dueling: bool,
-    /// The wall shield on the greedy choice (`agent.wall_shield`).
+    /// The instant wall filter on training's greedy choice (`filter.walls: instant`).
     shield: Option<Shield>,
 }
 
@@ -212,8 +212,8 @@ impl Critic {
         self.vs.freeze();
     }
 
-    /// Q-values of a batch, without gradients (acting, targets, export); with a
-    /// shield, the forbidden maneuvers' at [`crate::agent::shield::SHIELDED_Q`].
+    /// Q-values of a batch, without gradients (acting, targets); with training's instant
+    /// filter, the forbidden maneuvers' at [`crate::agent::shield::SHIELDED_Q`].
     ///
     /// # Shapes
     /// `obs: [B, 3]` (encoded) → `[B, n_actions]`.

@@ -86,14 +86,9 @@ fn evaluate(
     let times = refs.map(|r| r.times.as_slice());
     let mut rep = report::report_for(task, &policy.name(), &r.ends, times);
     // Counted before the latency runs add decisions of their own.
-    rep.filter = policy.interventions().map(|c| {
-        let f = &cfg.filter;
-        let name = format!(
-            "{:?}, pursuit prior {}, keep rule {}",
-            f.walls, f.pursuit_prior, f.keep_winning_pursuit
-        );
-        FilterReport::new(name.to_lowercase(), c)
-    });
+    rep.filter = policy
+        .interventions()
+        .map(|(name, c)| FilterReport::new(name, c));
     if let Some(v) = refs.and_then(|r| r.rolling.as_deref()) {
         report::add_rolling(&mut rep, &r.ends, v);
     }
@@ -143,9 +138,6 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )?;
     let name = rep.policy.clone();
     reports.push(rep);
-    if !learned && rep_has_filter(&reports[0]) {
-        eprintln!("note: this export (sidecar version 2) traced the instant wall mask into its graph, so its network alone cannot be flown; export it again from its checkpoint for that row");
-    }
     if learned && rep_has_filter(&reports[0]) {
         // What decided: the same network with the filter off, on the same episodes.
         let mut alone = args.clone();

@@ -312,6 +312,13 @@ pub fn export_encoder(policy: &Path, out: &Path) -> Result<(usize, usize)> {
     Ok((task.raw_dim(), task.obs_dim()))
 }
 
+/// The raw width the sidecar's task has today (its config's observer).
+fn sidecar_raw_dim(side: &Sidecar) -> Result<usize> {
+    let cfg = Config::from_yaml(&side.config, &[])
+        .map_err(|e| ConfigError(format!("policy sidecar config: {}", e.0)))?;
+    Ok(Task::from_config(&cfg).raw_dim())
+}
+
 /// An exported policy loaded for evaluation.
 pub struct ScriptPolicy {
     module: CModule,
@@ -339,9 +346,24 @@ impl ScriptPolicy {
                 sidecar.format
             );
         }
-        if sidecar.shield.is_some() {
+        if let Some(shield) = &sidecar.shield {
+            let prior = shield
+                .get("pursuit_prior")
+                .and_then(|v| v.as_f64())
+                .unwrap_or(0.0);
+            let keep = shield
+                .get("keep_winning_pursuit")
+                .and_then(|v| v.as_bool())
+                .unwrap_or(false);
             bail!(ConfigError(format!(
-                "'{}' is a version-{} policy with the TorchScript wall shield inside its graph, which this version no longer builds: rebuild it from its members with scripts/ensemble.py --set filter.walls=rolling (docs/python.md)",
+                "'{}' is a version-{} policy with the TorchScript wall shield inside its graph, which this version no longer builds: rebuild it from its members with scripts/ensemble.py --set filter.walls=rolling --set filter.pursuit_prior={prior} --set filter.keep_winning_pursuit={keep} (docs/checkpoints.md)",
+                sp.display(),
+                sidecar.version
+            )));
+        }
+        if sidecar.version < VERSION && sidecar.raw_fields.len() != sidecar_raw_dim(&sidecar)? {
+            bail!(ConfigError(format!(
+                "'{}' is a version-{} export whose graph computes the maneuver margins itself (since version {VERSION} they are raw fields, and a shielded run's mask is no longer traced in): export it again from its checkpoint with `uavroute export`",
                 sp.display(),
                 sidecar.version
             )));
@@ -385,15 +407,6 @@ impl ScriptPolicy {
             ));
         }
         Ok(cfg)
-    }
-
-    /// Whether the graph applies the instant wall mask itself (version-2 exports of a
-    /// shielded run): its Q-values are then not the network's alone.
-    pub fn masks_inside(&self) -> bool {
-        self.sidecar.version < VERSION
-            && self
-                .config()
-                .is_ok_and(|c| c.filter.walls == crate::config::WallTest::Instant)
     }
 
     /// Width of the raw input: the sidecar's raw fields.
@@ -470,6 +483,8 @@ mod tests {
                     let g = f + j as f32;
                     row.extend([500.0 + 100.0 * g, -3.0 + 0.4 * g, 2000.0 + 50.0 * g]);
                 }
+                // Any values: the encoding only scales and clips them.
+                row.extend((0..o.margins_dim()).map(|k| -3000.0 + 260.0 * f + 90.0 * k as f32));
                 row
             })
             .collect()

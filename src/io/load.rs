@@ -15,9 +15,7 @@ use std::path::Path;
 pub struct LoadedPolicy {
     pub policy: Box<dyn Policy>,
     pub config: Config,
-    /// Whether it is a learned network whose Q-values the graph gives unfiltered, so
-    /// that its filter can be taken off (`false` for baselines, and for version-2
-    /// exports that traced the instant wall mask into the graph).
+    /// Whether it is a learned network (whose filter can be taken off), not a baseline.
     pub learned: bool,
 }
 
@@ -29,7 +27,7 @@ pub const FILTER_OFF: [&str; 3] = [
 ];
 
 /// `scorer` behind the safety filter `cfg` asks for.
-fn filtered(scorer: Box<dyn Scorer>, cfg: Config, unmasked: bool) -> Result<LoadedPolicy> {
+fn filtered(scorer: Box<dyn Scorer>, cfg: Config) -> Result<LoadedPolicy> {
     let task = Task::from_config(&cfg);
     let filter = SafetyFilter::of(&task)?;
     let name = scorer.name();
@@ -40,7 +38,7 @@ fn filtered(scorer: Box<dyn Scorer>, cfg: Config, unmasked: bool) -> Result<Load
     Ok(LoadedPolicy {
         policy: Box::new(Filtered::new(scorer, filter, task.maneuvers.len(), name)),
         config: cfg,
-        learned: unmasked,
+        learned: true,
     })
 }
 
@@ -79,13 +77,12 @@ pub fn load_policy(spec: &str, base: &Config, overrides: &[String]) -> Result<Lo
     // One read decides: a file that loads as a checkpoint is one; otherwise a file with
     // a sidecar is an exported policy; otherwise the checkpoint's error explains.
     match checkpoint::load_critic(path) {
-        Ok((critic, cfg)) => filtered(Box::new(critic), with_overrides(cfg)?, true),
+        Ok((critic, cfg)) => filtered(Box::new(critic), with_overrides(cfg)?),
         Err(e) if !sidecar_path(path).is_file() => Err(e),
         Err(_) => {
             let p = ScriptPolicy::load(path)?;
             let cfg = with_overrides(p.config()?)?;
-            let unmasked = !p.masks_inside();
-            filtered(Box::new(p), cfg, unmasked)
+            filtered(Box::new(p), cfg)
         }
     }
 }

@@ -23,12 +23,20 @@ mod task_core;
 
 use pyo3::prelude::*;
 
+/// `fingerprint(text)`: the FNV-1a hash of a config's YAML text, as `uavroute export`
+/// writes it into a sidecar's `config_hash`.
+#[pyfunction]
+fn fingerprint(text: &str) -> String {
+    uavroute_sim::fingerprint::fnv1a(text.as_bytes())
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::Batch>()?;
     m.add_class::<policies::Baseline>()?;
     m.add_class::<task_core::TaskCore>()?;
     m.add_class::<filter::SafetyFilter>()?;
+    m.add_function(wrap_pyfunction!(fingerprint, m)?)?;
     m.add_function(wrap_pyfunction!(policies::baselines, m)?)?;
     m.add_function(wrap_pyfunction!(policies::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(policies::reference_times, m)?)?;

@@ -740,6 +740,10 @@ impl Config {
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
+        // Again for old names given as overrides (a file's were mapped before them,
+        // so that an override of the new name wins over a file's old one).
+        migrate_wall_shield(&mut doc)?;
+        drop_potential_based(&mut doc)?;
         let cfg: Config = serde_path_to_error::deserialize(doc).map_err(|e| {
             bad(format!(
                 "key '{}': {} (see configs/default.yaml for every key with its default)",
@@ -1042,10 +1046,11 @@ impl Config {
                 r.step_s
             )));
         }
-        let coordinated = self.maneuvers.list.as_ref().is_none_or(|lib| {
-            lib.iter()
-                .all(|m| m.nx == 0.0 && (m.ny * m.gamma_deg.to_radians().cos() - 1.0).abs() < 1e-9)
-        });
+        let coordinated = self
+            .maneuvers
+            .list
+            .as_ref()
+            .is_none_or(|lib| lib.iter().all(ManeuverSpec::is_level));
         if !coordinated {
             return Err(bad(
                 "scenario.roll needs a library of level coordinated turns (nx = 0, ny·cos γ = 1, as the default library): the bank model turns a maneuver into a bank command",
@@ -1161,7 +1166,6 @@ const RENAMED: &[(&str, &str, &str)] = &[
     ("training", "eval_seed", "heldout_seed"),
 ];
 
-/// Rewrites renamed keys of a YAML document to their current names.
 /// `reward.potential_based` was removed: `false` (every config written before) is what
 /// the reward is; `true` is refused with the reason.
 fn drop_potential_based(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
@@ -1209,13 +1213,14 @@ fn migrate_wall_shield(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
         .is_some_and(|w| w.as_str() != Some("instant"))
     {
         return Err(bad(
-            "agent.wall_shield: true is the old name of filter.walls: instant, and filter.walls says otherwise: keep filter.walls",
+            "agent.wall_shield: true is the old name of filter.walls: instant, and filter.walls says otherwise: drop agent.wall_shield",
         ));
     }
     f.insert("walls".into(), "instant".into());
     Ok(())
 }
 
+/// Rewrites renamed keys of a YAML document to their current names.
 fn rename_legacy_keys(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
     for &(section, old, new) in RENAMED {
         let Some(map) = doc.get_mut(section).and_then(|s| s.as_mapping_mut()) else {
@@ -1577,7 +1582,10 @@ mod tests {
             &[],
         )
         .unwrap_err();
-        assert!(e.0.contains("keep filter.walls"), "{e}");
+        assert!(e.0.contains("drop agent.wall_shield"), "{e}");
+        // Given as an override, too.
+        let set = Config::from_yaml(base, &["agent.wall_shield=true".into()]).unwrap();
+        assert_eq!(set.filter.walls, WallTest::Instant);
         let e = Config::from_yaml("agent:\n  wall_shield: 3\n", &[]).unwrap_err();
         assert!(e.0.contains("true or false"), "{e}");
     }

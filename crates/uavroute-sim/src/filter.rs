@@ -1,9 +1,10 @@
 //! The safety filter (`filter.*`; Alshiekh et al. 2018, "Safe reinforcement learning
 //! via shielding"): wraps any policy that scores the maneuvers — a learned critic, an
-//! ensemble, a baseline — and returns the best-scored maneuver the walls allow. It is
-//! the only implementation of the wall geometry a decision is judged by: training's
-//! acting, `uavroute eval`, the Python policy loader, the Gymnasium env and the JSBSim
-//! check all call it.
+//! ensemble, a baseline — and returns the best-scored maneuver the walls allow.
+//! `uavroute eval`, `uavroute simulate`, `shielded_pursuit`, the Python policy loader
+//! (and so the Gymnasium and JSBSim evaluations) decide through it; training's instant
+//! test masks whole batches from the margins the observer computed with the same
+//! geometry (`sim::walls`, tested equal here).
 //!
 //! Its parameters:
 //! - `walls: instant` — a maneuver is allowed when after it the hard-turn circle of
@@ -527,8 +528,10 @@ impl Policy for Filtered {
         self.name.clone()
     }
 
-    fn interventions(&self) -> Option<Interventions> {
-        self.filter.as_ref().map(SafetyFilter::interventions)
+    fn interventions(&self) -> Option<(String, Interventions)> {
+        self.filter
+            .as_ref()
+            .map(|f| (f.describe(), f.interventions()))
     }
 }
 

@@ -33,21 +33,32 @@ CAUSES = ("none", "mask", "prior", "keep")
 class Policy:
     """The network of an exported policy behind its safety filter (if any)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], config_text: str | None = None) -> None:
+        """``config_text``: the task to decide in, where the caller changed the policy's
+        own (the JSBSim eval's ``--set``); its raw fields must be the policy's."""
         import torch
+        import yaml
 
         self.sidecar = read_sidecar(path, ("raw_fields", "actions"))
         if "shield" in self.sidecar:
             raise ValueError(
                 f"'{path}' carries the TorchScript wall shield of sidecar version "
-                f"{self.sidecar.get('version')} inside its graph: rebuild it from its members "
-                "with scripts/ensemble.py --set filter.walls=rolling (docs/python.md)")
-        self.config = config_of(self.sidecar)
+                f"{self.sidecar.get('version')} inside its graph: rebuild it from its members with "
+                "scripts/ensemble.py --set filter.walls=rolling --set filter.pursuit_prior="
+                f"{self.sidecar['shield'].get('pursuit_prior', 0)} --set filter.keep_winning_pursuit="
+                f"{str(self.sidecar['shield'].get('keep_winning_pursuit', False)).lower()} "
+                "(docs/checkpoints.md)")
+        text = self.sidecar["config"] if config_text is None else config_text
+        own = (yaml.safe_load(text) or {}).get("filter") or {}
+        if (config_text is None and self.sidecar.get("version", 0) >= 3
+                and self.sidecar.get("filter") != own):
+            raise ValueError(f"'{path}': the sidecar's `filter` entry and its config's `filter` "
+                             "section disagree: export it again")
+        self.config = config_of({"config": text})
         self._torch = torch
         self.network = torch.jit.load(str(path), map_location="cpu").eval()
-        walls = (self.sidecar.get("filter") or {}).get("walls", "none")
-        self.filter = (_native.SafetyFilter(config_text=self.sidecar["config"])
-                       if walls != "none" else None)
+        self.filter = (_native.SafetyFilter(config_text=text)
+                       if own.get("walls", "none") != "none" else None)
         self.raw_dim = len(self.sidecar["raw_fields"])
 
     def q_values(self, raw: Any) -> np.ndarray:
@@ -95,6 +106,7 @@ class Policy:
         return x
 
 
-def load_policy(path: str | os.PathLike[str]) -> Policy:
-    """The exported policy at ``path`` (``.pt`` with its ``.json``) as it decides."""
-    return Policy(path)
+def load_policy(path: str | os.PathLike[str], config_text: str | None = None) -> Policy:
+    """The exported policy at ``path`` (``.pt`` with its ``.json``) as it decides (in the
+    task of ``config_text`` where given, else its own)."""
+    return Policy(path, config_text)

@@ -362,7 +362,8 @@ pub fn report(
     }
 }
 
-/// Measures decision latency: single-state p50/p99 over `reps` calls after warm-up,
+/// Measures decision latency: single-state p50/p99/max over `reps` calls (over the first
+/// 256 starts' states in turn) after warm-up,
 /// and batched decisions per second at batch size `batch`.
 pub fn latency(
     task: &Task,
@@ -371,13 +372,19 @@ pub fn latency(
     batch: usize,
     reps: usize,
 ) -> anyhow::Result<Latency> {
-    let one = EnvBatch::with_starts(task.clone(), 1, starts[..1].to_vec());
+    // One state per call, in turn over the first starts: a filter's cost depends on the
+    // state (a flight near a wall, a continuation), so one state would say little.
+    let ones: Vec<EnvBatch> = starts
+        .iter()
+        .take(256)
+        .map(|s| EnvBatch::with_starts(task.clone(), 1, vec![*s]))
+        .collect();
     let mut a = [0usize];
-    for _ in 0..200 {
+    for one in ones.iter().cycle().take(200) {
         policy.act(&one.observations(), &mut a)?;
     }
     let mut times = Vec::with_capacity(reps);
-    for _ in 0..reps {
+    for one in ones.iter().cycle().take(reps) {
         let t = Instant::now();
         policy.act(&one.observations(), &mut a)?;
         times.push(t.elapsed().as_secs_f64() * 1e6);

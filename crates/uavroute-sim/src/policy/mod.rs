@@ -33,8 +33,9 @@ pub trait Policy {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()>;
     /// Name for reports.
     fn name(&self) -> String;
-    /// What a safety filter around the policy changed so far (`None`: no filter).
-    fn interventions(&self) -> Option<crate::filter::Interventions> {
+    /// The safety filter around the policy, described, and what it changed so far
+    /// (`None`: no filter).
+    fn interventions(&self) -> Option<(String, crate::filter::Interventions)> {
         None
     }
 }

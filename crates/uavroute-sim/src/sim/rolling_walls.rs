@@ -158,6 +158,9 @@ impl RollingWallLookahead {
     /// and the circle's diameter (1 m spare for rounding) keeps them all inside. Most
     /// decisions are in the open, where this makes the filter cost nothing.
     pub fn surely_clear(&self, pose: &BankedPose) -> bool {
+        if self.hard.is_empty() {
+            return false; // no circle to fly: every margin is −∞
+        }
         let r = self
             .hard
             .iter()

@@ -126,14 +126,14 @@ class _Script:
     its safety filter, told the env's command in flight), or its network alone (argmax of
     the Q-values); counts what the filter changed in the current episode."""
 
-    def __init__(self, spec: str) -> None:
+    def __init__(self, spec: str, cfg_text: str) -> None:
         import torch
 
         import uavroute
 
         torch.set_num_threads(1)
         self.alone = spec.endswith(ALONE)
-        self._p = uavroute.load_policy(spec[: -len(ALONE)] if self.alone else spec)
+        self._p = uavroute.load_policy(spec[: -len(ALONE)] if self.alone else spec, cfg_text)
         self.counts = np.zeros(5, np.int64)
 
     def begin(self, episode: int) -> None:
@@ -153,7 +153,9 @@ class _Script:
 
 
 def _make_policy(spec: str, cfg: Any, eval_seed: int):
-    return _Script(spec) if _is_script(spec.removesuffix(ALONE)) else _Baseline(spec, cfg, eval_seed)
+    if _is_script(spec.removesuffix(ALONE)):
+        return _Script(spec, cfg.config_yaml)
+    return _Baseline(spec, cfg, eval_seed)
 
 
 def filter_summary(counts: np.ndarray, episodes_changed: int, episodes: int) -> dict[str, Any]:
@@ -262,7 +264,6 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
     ``scenario.roll``, ``"off"`` leaves it out (:func:`rolling_reference_of`)."""
     import uavroute
     from uavroute import _native
-    from uavroute.sidecar import read_sidecar
 
     _check_rolling(rolling_reference)
     t0 = time.perf_counter()
@@ -281,7 +282,10 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
         )
     specs = [("jsbsim", policy)]
     names = [name]
-    filtered = _is_script(policy) and (read_sidecar(policy).get("filter") or {}).get("walls", "none") != "none"
+    import yaml
+
+    filtered = _is_script(policy) and ((yaml.safe_load(cfg_text) or {}).get("filter") or {}).get(
+        "walls", "none") != "none"
     if filtered:
         # What decided: the same network with its filter off, on the same episodes.
         specs.append(("jsbsim", policy + ALONE))
