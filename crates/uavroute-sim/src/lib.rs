@@ -4,7 +4,8 @@
 //! tree) and [`seeding`] (named RNG streams) → [`sim`] (flight model, maneuvers,
 //! observations, scenarios, the task, the env batch) → [`policy`] (the `Policy`
 //! trait and the classical baselines) and [`filter`] (the safety filter any policy
-//! can fly behind) → [`evaluate`] (rollouts, minimum-time
+//! can fly behind; the two use each other: the filter's prior follows pursuit, and
+//! `shielded_pursuit` is pursuit behind the filter) → [`evaluate`] (rollouts, minimum-time
 //! references, the report); [`atomic`] and [`fingerprint`] are leaf helpers.
 //!
 //! The trainer (`uavroute`, on libtorch) builds its critic as one more [`Policy`] on
