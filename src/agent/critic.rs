@@ -325,9 +325,9 @@ impl PairedCritics {
     }
 }
 
-/// A critic acts greedily: no hidden exploration in evaluation.
-impl Policy for Critic {
-    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+impl Critic {
+    /// Refuses observations of another encoding than the critic's.
+    fn check_width(&self, obs: &Observations) -> anyhow::Result<()> {
         if obs.dim != self.obs_dim {
             anyhow::bail!(
                 "the critic reads {} encoded inputs, the environment gives {}: evaluate it on its own run's observation.encoding",
@@ -335,6 +335,14 @@ impl Policy for Critic {
                 obs.dim
             );
         }
+        Ok(())
+    }
+}
+
+/// A critic acts greedily: no hidden exploration in evaluation.
+impl Policy for Critic {
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        self.check_width(obs)?;
         self.greedy(obs.encoded, obs.n, actions);
         Ok(())
     }
@@ -348,13 +356,7 @@ impl Policy for Critic {
 /// (`crate::filter`; evaluation flies a checkpoint so).
 impl crate::filter::Scorer for Critic {
     fn scores(&mut self, obs: &Observations, out: &mut [f64]) -> anyhow::Result<()> {
-        if obs.dim != self.obs_dim {
-            anyhow::bail!(
-                "the critic reads {} encoded inputs, the environment gives {}: evaluate it on its own run's observation.encoding",
-                self.obs_dim,
-                obs.dim
-            );
-        }
+        self.check_width(obs)?;
         for (dst, src) in out
             .iter_mut()
             .zip(self.q_values(&obs.encoded[..obs.n * obs.dim]))

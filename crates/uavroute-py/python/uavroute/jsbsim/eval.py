@@ -124,7 +124,9 @@ ALONE = "#network-alone"
 class _Script:
     """An exported policy as it decides (:func:`uavroute.load_policy`: the network behind
     its safety filter, told the env's command in flight), or its network alone (argmax of
-    the Q-values); counts what the filter changed in the current episode."""
+    the Q-values). ``counts``: what the Rust filter counted in the current episode."""
+
+    COUNTED = ("decisions", "by_mask", "by_prior", "by_keep", "no_safe_action")
 
     def __init__(self, spec: str, cfg_text: str) -> None:
         import torch
@@ -134,22 +136,24 @@ class _Script:
         torch.set_num_threads(1)
         self.alone = spec.endswith(ALONE)
         self._p = uavroute.load_policy(spec[: -len(ALONE)] if self.alone else spec, cfg_text)
-        self.counts = np.zeros(5, np.int64)
+        self._start = self._totals()
+
+    def _totals(self) -> np.ndarray:
+        c = self._p.interventions() or {}
+        return np.array([c.get(k, 0) for k in self.COUNTED], np.int64)
+
+    @property
+    def counts(self) -> np.ndarray:
+        return self._totals() - self._start
 
     def begin(self, episode: int) -> None:
         self._p.begin_episode()
-        self.counts[:] = 0
+        self._start = self._totals()
 
     def act(self, raw: np.ndarray, steps: int, command: float | None = None) -> int:
         if self.alone:
             return int(self._p.q_values(raw).argmax())
-        a, _, cause, no_safe = self._p.decide(raw, command)
-        # decisions, changed by the mask, the prior, the keep rule; no safe action.
-        self.counts[0] += 1
-        if cause[0]:
-            self.counts[int(cause[0])] += 1
-        self.counts[4] += int(no_safe[0])
-        return int(a[0])
+        return int(self._p.act(raw, command))
 
 
 def _make_policy(spec: str, cfg: Any, eval_seed: int):
