@@ -390,3 +390,19 @@ def test_the_jsbsim_eval_refuses_the_policy_meaning_keys_uavroute_eval_refuses(t
         with pytest.raises(ValueError, match=f"different '{key}'"):
             jsbsim_eval.task_config(policy, None, [f"{key}=1"], 3, 1)
     jsbsim_eval.task_config(policy, None, ["eval.num_envs=4"], 3, 1)
+
+
+def test_the_jsbsim_eval_says_what_decided_for_a_filtered_policy():
+    """models/f16 in JSBSim: a network-alone column beside the composed policy, and the
+    filter's counts (the Rust filter's own) cover every decision the policy flew."""
+    from uavroute.jsbsim import eval as jsbsim_eval
+
+    doc = jsbsim_eval.evaluate(str(ROOT / "models" / "f16" / "policy.pt"), episodes=2, seed=7,
+                               point_mass=False, reference=False, jobs=1)
+    names = [r["policy"] for r in doc["reports"]]
+    assert names == ["policy.pt", "policy.pt (network alone)"]
+    f = doc["reports"][0]["filter"]
+    steps = doc["detail"]["runs"]["policy.pt"]["steps"]
+    assert f["decisions"] == sum(steps) and f["episodes"] == 2
+    assert f["by_prior"] > 0 and f["by_mask"] + f["by_prior"] + f["by_keep"] <= f["decisions"]
+    assert "filter changed" in doc["table"]
