@@ -9,8 +9,7 @@ scenario:
     tolerance_deg: 30.0
 
 env:
-  near_start_fraction: 0.3  # 30 % of training episodes start within 5 km: the tight turns into
-  near_start_radius: 5000.0 # the heading window near the target are rare under uniform starts
+  near_start_fraction: 0.3  # 30 % of training episodes start within 5 km: the tight turns into the heading window are rare under uniform starts
 
 observation:
   encoding: area

@@ -14,12 +14,10 @@ env:
   v0: 200.0             # speed, m/s
   g: 9.81
   near_start_fraction: 0.0  # share of training episodes starting near the target (0: uniform starts)
-  near_start_radius: 5000.0 # ... between d_min and this radius, m
   edge_start_fraction: 0.0  # share of training episodes starting in the band along the walls
-  edge_start_width: 3000.0  # ... within this distance of the edge, m
 
 maneuvers:
-  ny_max: 3.0           # hard-turn load; the default library is SPEC §2's corrected Table I
+  ny_max: 3.0           # hard-turn load; the default library is the paper's Table I, corrected (docs/conventions.md)
   # list:               # or an explicit library:
   #   - {name: level, nx: 0.0, ny: 1.0, gamma_deg: 0.0}
 
@@ -59,7 +57,6 @@ scenario:               # beyond the paper (docs/scenarios.md); all off = the pa
     max_rate_deg_s: [97.0, 97.0]  # roll-rate limit, deg/s (fit to the JSBSim F-16)
     delay_s: [0.27, 0.27] # delay of a new bank command, s, < env.dt
     observed: true        # the critic sees the bank and the roll rate (false: hidden)
-    step_s: 0.25          # integration substep while the bank moves, s (settled: exact arcs)
   route:                  # waypoint routes (docs/scenarios.md): capture N waypoints in order,
     enabled: false        # the last one at the centre of the area (false: one target)
     waypoints: 3          # N, 2..8 (the start is not one)

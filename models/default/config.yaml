@@ -10,9 +10,7 @@ env:
   v0: 200.0
   g: 9.81
   near_start_fraction: 0.0
-  near_start_radius: 5000.0
   edge_start_fraction: 0.0
-  edge_start_width: 3000.0
 maneuvers:
   ny_max: 3.0
   list: null

@@ -275,11 +275,11 @@ mod tests {
         let mut cfg = Config::from_yaml("", &[]).unwrap();
         cfg.scenario.roll.enabled = true;
         cfg.env.edge_start_fraction = 1.0;
-        cfg.env.edge_start_width = 2500.0;
         cfg.replay.capacity = 200_000;
         cfg.replay.demonstrations.policy = Some(ROLLING_WITNESS.into());
         cfg.replay.demonstrations.episodes = 300;
-        let task = Task::from_config(&cfg);
+        let mut task = Task::from_config(&cfg);
+        task.edge_start.1 = 2500.0; // a narrower band: more starts that pursuit loses
         let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
         let got = fill(&task, &cfg, &mut replay).unwrap().unwrap();
         let mut pursuit = PursuitPolicy::new(&task);

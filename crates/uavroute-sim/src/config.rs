@@ -70,20 +70,16 @@ pub struct EnvConfig {
     /// Gravity, m/s².
     pub g: f64,
     /// Share of training episodes (env streams) that start near the target, between
-    /// D_min and `near_start_radius`: close starts are rare under uniform starts (3 %
+    /// D_min and [`NEAR_START_RADIUS_M`]: close starts are rare under uniform starts (3 %
     /// within 5 km of a 50 km area) but are where the approach scenario's tight turns
     /// into the heading window are learned. Evaluation and held-out episodes always
     /// start uniformly. 0 = uniform training starts (the paper).
     pub near_start_fraction: f64,
-    /// Outer radius of the near starts, m.
-    pub near_start_radius: f64,
     /// Share of training episodes that start in the band along the walls, within
-    /// `edge_start_width` of the area's edge: the episodes where the turn towards the
+    /// [`EDGE_START_WIDTH_M`] of the area's edge: the episodes where the turn towards the
     /// target leaves the area and the other turn wins are ~0.4 % of uniform starts, too
     /// rare for the critic to learn the walls from. 0 = uniform training starts.
     pub edge_start_fraction: f64,
-    /// Width of the wall band of the edge starts, m.
-    pub edge_start_width: f64,
 }
 
 /// How the flight model is advanced over one decision period.
@@ -262,9 +258,6 @@ pub struct RollConfig {
     /// The critic sees the bank and the roll rate (`false`: hidden; the raw fields
     /// still carry them).
     pub observed: bool,
-    /// Integration substep while the bank moves, s (error O(step⁵) per substep; the
-    /// settled part of a decision is an exact arc).
-    pub step_s: f64,
 }
 
 impl Default for RollConfig {
@@ -276,7 +269,6 @@ impl Default for RollConfig {
             max_rate_deg_s: [97.0, 97.0],
             delay_s: [0.27, 0.27],
             observed: true,
-            step_s: 0.25,
         }
     }
 }
@@ -598,9 +590,7 @@ impl Default for EnvConfig {
             v0: 200.0,
             g: 9.81,
             near_start_fraction: 0.0,
-            near_start_radius: 5000.0,
             edge_start_fraction: 0.0,
-            edge_start_width: 3000.0,
         }
     }
 }
@@ -736,14 +726,14 @@ impl Config {
         }
         rename_legacy_keys(&mut doc)?;
         migrate_wall_shield(&mut doc)?;
-        drop_potential_based(&mut doc)?;
+        drop_removed_keys(&mut doc)?;
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
         // Again for old names given as overrides (a file's were mapped before them,
         // so that an override of the new name wins over a file's old one).
         migrate_wall_shield(&mut doc)?;
-        drop_potential_based(&mut doc)?;
+        drop_removed_keys(&mut doc)?;
         let cfg: Config = serde_path_to_error::deserialize(doc).map_err(|e| {
             bad(format!(
                 "key '{}': {} (see configs/default.yaml for every key with its default)",
@@ -870,14 +860,13 @@ impl Config {
         positive("env.v0", e.v0)?;
         positive("env.g", e.g)?;
         unit_interval("env.near_start_fraction", e.near_start_fraction)?;
-        // The radius only matters when some starts are near (small test areas keep the
-        // default radius and no near starts).
+        // The radius only matters when some starts are near (small test areas have
+        // no near starts).
         if e.near_start_fraction > 0.0
-            && !(e.near_start_radius > e.d_min && e.near_start_radius <= e.area_size / 2.0)
+            && !(NEAR_START_RADIUS_M > e.d_min && NEAR_START_RADIUS_M <= e.area_size / 2.0)
         {
             return Err(bad(format!(
-                "env.near_start_radius = {} must be in (env.d_min, env.area_size / 2] = ({}, {}]",
-                e.near_start_radius,
+                "env.near_start_fraction > 0 starts within {NEAR_START_RADIUS_M} m of the target, which must lie in (env.d_min, env.area_size / 2] = ({}, {}]: set env.near_start_fraction = 0 or enlarge the area",
                 e.d_min,
                 e.area_size / 2.0
             )));
@@ -891,12 +880,9 @@ impl Config {
             )));
         }
         // Like the radius, the width only matters when some starts are on the edge.
-        if e.edge_start_fraction > 0.0
-            && !(e.edge_start_width > 0.0 && e.edge_start_width < e.area_size / 2.0 - e.d_min)
-        {
+        if e.edge_start_fraction > 0.0 && EDGE_START_WIDTH_M >= e.area_size / 2.0 - e.d_min {
             return Err(bad(format!(
-                "env.edge_start_width = {} must be in (0, env.area_size / 2 - env.d_min) = (0, {})",
-                e.edge_start_width,
+                "env.edge_start_fraction > 0 starts within {EDGE_START_WIDTH_M} m of the edge, which must be less than env.area_size / 2 - env.d_min = {}: set env.edge_start_fraction = 0 or enlarge the area",
                 e.area_size / 2.0 - e.d_min
             )));
         }
@@ -1040,12 +1026,6 @@ impl Config {
             &|v| (0.0..dt).contains(&v),
             &format!("in seconds, in [0, env.dt = {dt})"),
         )?;
-        if !(r.step_s > 0.0 && r.step_s <= dt) {
-            return Err(bad(format!(
-                "scenario.roll.step_s = {} must be in (0, env.dt = {dt}] s",
-                r.step_s
-            )));
-        }
         let coordinated = self
             .maneuvers
             .list
@@ -1166,22 +1146,71 @@ const RENAMED: &[(&str, &str, &str)] = &[
     ("training", "eval_seed", "heldout_seed"),
 ];
 
-/// `reward.potential_based` was removed: `false` (every config written before) is what
-/// the reward is; `true` is refused with the reason.
-fn drop_potential_based(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
-    let Some(v) = doc
-        .get_mut("reward")
-        .and_then(|s| s.as_mapping_mut())
-        .and_then(|m| m.remove("potential_based"))
-    else {
-        return Ok(());
-    };
-    if v.as_bool() == Some(false) {
-        return Ok(());
+/// Outer radius of the near starts (`env.near_start_fraction`), m: the approach
+/// scenario's tight turns into the heading window happen within 5 km.
+pub const NEAR_START_RADIUS_M: f64 = 5000.0;
+/// Width of the wall band of the edge starts (`env.edge_start_fraction`), m: a hard
+/// turn's diameter (2.9 km) fits in it, so the turn towards the target can leave.
+pub const EDGE_START_WIDTH_M: f64 = 3000.0;
+/// Longest integration substep while the bank moves, s (error O(h⁵) per substep; the
+/// settled part of a decision is an exact arc): the F-16's roll-in lasts ≈ 0.5 s.
+pub const ROLL_STEP_S: f64 = 0.25;
+
+/// Keys removed from the tree, `(section, key, the value every config wrote, why)`:
+/// a file (or a checkpoint's config) that gives that value still loads, another is
+/// refused with the reason.
+const REMOVED: &[(&str, &str, f64, &str)] = &[
+    (
+        "reward",
+        "potential_based",
+        0.0,
+        "with the terminal reward in place of the last step's shaping it was not potential-based, and a potential-based form keeps the base reward's optimum, which with success +1 and failure 0 is to crash into the nearest wall; it collapsed on 5 of 10 seeds (docs/stability.md)",
+    ),
+    (
+        "env",
+        "near_start_radius",
+        NEAR_START_RADIUS_M,
+        "no shipped run set another radius; the near starts lie within 5000 m",
+    ),
+    (
+        "env",
+        "edge_start_width",
+        EDGE_START_WIDTH_M,
+        "no shipped run set another width; the edge starts lie within 3000 m of the edge",
+    ),
+    (
+        "scenario.roll",
+        "step_s",
+        ROLL_STEP_S,
+        "no shipped run set another substep; the bank is integrated in steps of at most 0.25 s",
+    ),
+];
+
+/// Drops the [`REMOVED`] keys that hold the value every config wrote (`false` counts
+/// as 0); refuses any other value with the reason.
+fn drop_removed_keys(doc: &mut serde_yaml::Value) -> Result<(), ConfigError> {
+    for &(section, key, value, why) in REMOVED {
+        let mut node = Some(&mut *doc);
+        for part in section.split('.') {
+            node = node.and_then(|n| n.get_mut(part));
+        }
+        let Some(old) = node
+            .and_then(|s| s.as_mapping_mut())
+            .and_then(|m| m.remove(key))
+        else {
+            continue;
+        };
+        let same = match &old {
+            serde_yaml::Value::Bool(b) => f64::from(u8::from(*b)) == value,
+            v => v.as_f64() == Some(value),
+        };
+        if !same {
+            return Err(bad(format!(
+                "{section}.{key} was removed: {why}. Drop the key"
+            )));
+        }
     }
-    Err(bad(
-        "reward.potential_based was removed: with the terminal reward in place of the last step's shaping it was not potential-based, and a potential-based form keeps the base reward's optimum, which with success +1 and failure 0 is to crash into the nearest wall; it collapsed on 5 of 10 seeds (docs/stability.md). Drop the key",
-    ))
+    Ok(())
 }
 
 /// `agent.wall_shield: true` (checkpoints and sidecars before the safety filter) is
@@ -1357,20 +1386,17 @@ mod tests {
             assert!(e.contains(key), "{o}: {e}");
         }
         assert!(err("", &["scenario.wind.speed_max=3"]).contains("speed_max"));
-        let near = |r: &str| {
-            vec![
-                "env.near_start_fraction=0.3".to_string(),
-                format!("env.near_start_radius={r}"),
-            ]
-        };
-        assert!(Config::from_yaml("", &near("800"))
-            .unwrap_err()
-            .0
-            .contains("env.near_start_radius"));
-        assert!(Config::from_yaml("", &near("30000"))
-            .unwrap_err()
-            .0
-            .contains("env.near_start_radius"));
+        // The near starts' 5 km radius must fit in the area's half-side.
+        Config::from_yaml(
+            "",
+            &[
+                "env.near_start_fraction=0.3".into(),
+                "env.area_size=10000".into(),
+            ],
+        )
+        .unwrap();
+        let e = err("", &["env.near_start_fraction=0.3", "env.area_size=9000"]);
+        assert!(e.contains("env.near_start_fraction"), "{e}");
         assert!(err("", &["env.near_start_fraction=1.5"]).contains("env.near_start_fraction"));
         assert!(err("", &["env.edge_start_fraction=-0.1"]).contains("env.edge_start_fraction"));
         assert!(err(
@@ -1378,11 +1404,8 @@ mod tests {
             &["env.edge_start_fraction=0.6", "env.near_start_fraction=0.5"]
         )
         .contains("must be at most 1"));
-        for w in ["0", "24000", ".nan"] {
-            let width = format!("env.edge_start_width={w}");
-            let e = err("", &["env.edge_start_fraction=0.3", &width]);
-            assert!(e.contains("env.edge_start_width"), "{w}: {e}");
-        }
+        let edge = ["env.edge_start_fraction=0.3", "env.area_size=8000"];
+        assert!(err("", &edge).contains("env.edge_start_fraction"));
         let small = [
             "env.area_size=5000".to_string(),
             "env.d_min=400".to_string(),
@@ -1567,6 +1590,34 @@ mod tests {
             e.contains("was removed") && e.contains("Drop the key"),
             "{e}"
         );
+    }
+
+    /// Every removed key reads at the value every config wrote, in a file or a
+    /// `--set`, and another value is refused naming the key.
+    #[test]
+    fn removed_keys_read_at_their_one_value_and_refuse_another() {
+        for &(section, key, value, _) in REMOVED {
+            let parts: Vec<&str> = section.split('.').collect();
+            let mut yaml = String::new();
+            for (depth, part) in parts.iter().enumerate() {
+                yaml += &format!("{}{part}:\n", "  ".repeat(depth));
+            }
+            yaml += &format!("{}{key}: {value}\n", "  ".repeat(parts.len()));
+            assert_eq!(
+                Config::from_yaml(&yaml, &[]).unwrap(),
+                Config::default(),
+                "{yaml}"
+            );
+            let set = format!("{section}.{key}={value}");
+            assert_eq!(
+                Config::from_yaml("", &[set.clone()]).unwrap(),
+                Config::default(),
+                "{set}"
+            );
+            let other = format!("{section}.{key}={}", value + 1.0);
+            let e = err("", &[other.as_str()]);
+            assert!(e.contains(&format!("{section}.{key} was removed")), "{e}");
+        }
     }
 
     /// Checkpoints and sidecars written before the filter say `agent.wall_shield`.

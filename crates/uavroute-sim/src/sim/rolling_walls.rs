@@ -47,7 +47,7 @@ pub struct RollingWallLookahead {
     v0: f64,
     g: f64,
     dt: f64,
-    /// Integration substep while the bank moves (`scenario.roll.step_s`), s.
+    /// Integration substep while the bank moves ([`crate::config::ROLL_STEP_S`]), s.
     step: f64,
     /// Bank command of each maneuver, rad (> 0 right).
     banks: Vec<f64>,

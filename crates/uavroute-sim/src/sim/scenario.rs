@@ -162,7 +162,7 @@ impl Scenario {
                 max_rate: cfg.roll.max_rate_deg_s.map(f64::to_radians),
                 delay: cfg.roll.delay_s,
                 observed: cfg.roll.observed,
-                step: cfg.roll.step_s,
+                step: crate::config::ROLL_STEP_S,
             }),
             route: cfg
                 .route

@@ -150,8 +150,8 @@ impl Task {
             r_failure: cfg.reward.failure,
             step_scale: cfg.reward.v_max * e.dt,
             step_cost: cfg.reward.step_cost,
-            near_start: (e.near_start_fraction, e.near_start_radius),
-            edge_start: (e.edge_start_fraction, e.edge_start_width),
+            near_start: (e.near_start_fraction, crate::config::NEAR_START_RADIUS_M),
+            edge_start: (e.edge_start_fraction, crate::config::EDGE_START_WIDTH_M),
             potential: cfg.reward.potential,
             turn_radius: e.v0 / maneuvers.max_turn_rate(e.v0),
             observer: Observer::new(
