@@ -1610,7 +1610,7 @@ mod tests {
             );
             let set = format!("{section}.{key}={value}");
             assert_eq!(
-                Config::from_yaml("", &[set.clone()]).unwrap(),
+                Config::from_yaml("", std::slice::from_ref(&set)).unwrap(),
                 Config::default(),
                 "{set}"
             );
