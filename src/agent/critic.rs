@@ -16,7 +16,7 @@ use tch::{nn, Device, Kind, Tensor};
 
 /// One linear layer as views into the flat parameter.
 #[derive(Debug)]
-struct Layer {
+pub(crate) struct Layer {
     weight: Tensor,
     bias: Tensor,
 }
@@ -33,6 +33,32 @@ fn views(flat: &Tensor, shapes: &[(i64, i64)]) -> Vec<Layer> {
             bias: p[1].shallow_clone(),
         })
         .collect()
+}
+
+/// `(in, out)` of every layer: the hidden widths, then `out` outputs.
+pub(crate) fn layer_shapes(obs_dim: usize, hidden: &[usize], out: usize) -> Vec<(i64, i64)> {
+    let mut shapes = vec![];
+    let mut width = obs_dim as i64;
+    for &h in hidden.iter().chain([out].iter()) {
+        shapes.push((width, h as i64));
+        width = h as i64;
+    }
+    shapes
+}
+
+/// Weight `[N, in, out]` and bias `[N, 1, out]` views of every layer of `N` networks
+/// whose flat parameters are the rows of `flat: [N, P]`.
+pub(crate) fn stacked_views(flat: &Tensor, shapes: &[(i64, i64)]) -> Vec<Layer> {
+    let n = flat.size()[0];
+    let mut offset = 0;
+    let mut layers = vec![];
+    for &(i, o) in shapes {
+        let w = flat.narrow(1, offset, i * o).view([n, i, o]);
+        let b = flat.narrow(1, offset + i * o, o).view([n, 1, o]);
+        offset += i * o + o;
+        layers.push(Layer { weight: w, bias: b });
+    }
+    layers
 }
 
 /// `relu(x·W + b)` through the layers, without the activation after the last.
@@ -65,7 +91,7 @@ fn head(x: Tensor, dueling: bool) -> Tensor {
 
 /// `relu(x·W + b)` for a stack of networks at once: `x: [N, B, in]`, `W: [N, in, out]`,
 /// `b: [N, 1, out]`, one `baddbmm` per layer.
-fn mlp_stacked(x: &Tensor, layers: &[Layer], dueling: bool) -> Tensor {
+pub(crate) fn mlp_stacked(x: &Tensor, layers: &[Layer], dueling: bool) -> Tensor {
     let last = layers.len() - 1;
     let mut x = x.shallow_clone();
     for (i, l) in layers.iter().enumerate() {
@@ -116,23 +142,30 @@ impl Critic {
         dueling: bool,
         device: Device,
     ) -> Critic {
-        let vs = nn::VarStore::new(device);
-        let mut shapes = vec![];
-        let mut width = obs_dim as i64;
-        let out = n_actions + usize::from(dueling);
-        for &h in hidden.iter().chain([out].iter()) {
-            shapes.push((width, h as i64));
-            width = h as i64;
-        }
-        let total: i64 = shapes.iter().map(|(i, o)| i * o + o).sum();
-        let flat = vs.root().var("flat", &[total], nn::Init::Const(0.0));
+        let c = Critic::zeros(obs_dim, hidden, n_actions, dueling, device);
         tch::no_grad(|| {
-            for (l, &(i, _)) in views(&flat, &shapes).iter_mut().zip(&shapes) {
+            for (l, &(i, _)) in views(&c.flat, &c.shapes).iter_mut().zip(&c.shapes) {
                 let bound = 1.0 / (i as f64).sqrt();
                 let _ = l.weight.uniform_(-bound, bound);
                 let _ = l.bias.uniform_(-bound, bound);
             }
         });
+        c
+    }
+
+    /// A critic of the given shape with every parameter 0 (no draw from torch's
+    /// generator): the container that saved or stacked weights are copied into.
+    pub fn zeros(
+        obs_dim: usize,
+        hidden: &[usize],
+        n_actions: usize,
+        dueling: bool,
+        device: Device,
+    ) -> Critic {
+        let vs = nn::VarStore::new(device);
+        let shapes = layer_shapes(obs_dim, hidden, n_actions + usize::from(dueling));
+        let total: i64 = shapes.iter().map(|(i, o)| i * o + o).sum();
+        let flat = vs.root().var("flat", &[total], nn::Init::Const(0.0));
         let layers = tch::no_grad(|| views(&flat, &shapes));
         Critic {
             vs,
@@ -174,6 +207,13 @@ impl Critic {
     /// The flat parameter (what the optimiser updates).
     pub fn flat(&self) -> &Tensor {
         &self.flat
+    }
+
+    /// Overwrites the flat parameter with `values` (same length).
+    pub(crate) fn set_flat(&mut self, values: &Tensor) {
+        tch::no_grad(|| {
+            let _ = self.flat.copy_(values);
+        });
     }
 
     /// Detached CPU copies of [`Critic::named_params`] (what checkpoints store).
@@ -293,14 +333,7 @@ impl PairedCritics {
         tch::no_grad(|| {
             let total = critic.flat.size()[0];
             let flat = Tensor::zeros([2, total], (Kind::Float, critic.vs.device()));
-            let mut offset = 0;
-            let mut layers = vec![];
-            for &(i, o) in &critic.shapes {
-                let w = flat.narrow(1, offset, i * o).view([2, i, o]);
-                let b = flat.narrow(1, offset + i * o, o).view([2, 1, o]);
-                offset += i * o + o;
-                layers.push(Layer { weight: w, bias: b });
-            }
+            let layers = stacked_views(&flat, &critic.shapes);
             PairedCritics {
                 flat,
                 layers,

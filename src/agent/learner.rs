@@ -167,7 +167,7 @@ pub fn ddqn_loss(online: &Critic, target: &Critic, b: &Batch, loss: Loss) -> Ten
 }
 
 /// `(l, λ)` of the large-margin loss, when demonstrations are configured with λ > 0.
-fn margin_loss_of(cfg: &Config) -> Option<(f32, f32)> {
+pub(crate) fn margin_loss_of(cfg: &Config) -> Option<(f32, f32)> {
     let d = &cfg.replay.demonstrations;
     (d.policy.is_some() && d.margin_weight > 0.0)
         .then_some((d.margin as f32, d.margin_weight as f32))
@@ -205,6 +205,99 @@ pub fn margin_loss(online: &Critic, b: &Batch, margin: f32, weight: f32) -> Tens
     };
     let gap = lifted.amax([1].as_slice(), false) - q.gather(1, &action, false).squeeze_dim(1);
     (gap * Tensor::from_slice(&demo)).sum(Kind::Float) * f64::from(weight / k as f32)
+}
+
+/// The parts of one critic's gradient step that the host computes: its shape, the
+/// instant filter on the target's argmax, the large-margin loss and the TD loss.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TdRule {
+    pub n_actions: usize,
+    pub obs_dim: usize,
+    pub shield: Option<Shield>,
+    pub margin: Option<(f32, f32)>,
+    pub loss: Loss,
+}
+
+/// One critic's Q-values copied to the host, `[k, A]` each.
+pub(crate) struct QValues<'a> {
+    /// The online critic on `s'` (picks the target's action).
+    pub next_online: &'a [f32],
+    /// The target critic on `s'` (values it).
+    pub next_target: &'a [f32],
+    /// The online critic on `s`.
+    pub taken: &'a [f32],
+}
+
+/// Targets, TD errors `δ = y − Q(s, a)`, the IS-weighted loss `mean(w·ℓ(δ))`
+/// (eq. 21: the weight multiplies the per-sample loss, never w²) and its derivative
+/// with respect to every Q-value into `dq`; `|δ|` into `td_abs`. `step` is the number
+/// of gradient steps taken, for the error of a non-finite value.
+pub(crate) fn td_and_slopes(
+    rule: &TdRule,
+    b: &Batch,
+    qv: &QValues,
+    step: u64,
+    dq: &mut Vec<f32>,
+    td_abs: &mut Vec<f32>,
+) -> Result<LearnStats, Diverged> {
+    let k = b.index.len();
+    let (n_a, d, shield) = (rule.n_actions, rule.obs_dim, rule.shield);
+    let (online_next, target_next, q) = (qv.next_online, qv.next_target, qv.taken);
+    dq.clear();
+    dq.resize(k * n_a, 0.0);
+    td_abs.clear();
+    let (mut loss, mut sum_q, mut sum_td) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..k {
+        let row = i * n_a..(i + 1) * n_a;
+        let y = ddqn_target(
+            &online_next[row.clone()],
+            &target_next[row],
+            shield.map(|s| (s, &b.next_obs[i * d..(i + 1) * d])),
+            b.reward[i],
+            b.discount[i],
+        );
+        let at = i * n_a + b.action[i] as usize;
+        let td = y - q[at];
+        let (l, slope) = loss_and_slope(rule.loss, -td);
+        dq[at] = b.weight[i] * slope / k as f32;
+        loss += (b.weight[i] * l) as f64;
+        sum_q += q[at] as f64;
+        sum_td += td.abs() as f64;
+        td_abs.push(td.abs());
+        let a_e = b.action[i] as usize;
+        let obs = &b.obs[i * d..(i + 1) * d];
+        let shown = b.demonstration[i] && shield.is_none_or(|s| s.allowed(obs, a_e));
+        if let Some((margin, lambda)) = rule.margin.filter(|_| shown) {
+            let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { margin };
+            let best = (0..n_a)
+                .filter(|&a| shield.is_none_or(|s| s.allowed(obs, a)))
+                .reduce(|m, a| if lifted(a) > lifted(m) { a } else { m })
+                .expect("the demonstrated maneuver is allowed");
+            if best != a_e {
+                dq[i * n_a + best] += lambda / k as f32;
+                dq[at] -= lambda / k as f32;
+                loss += (lambda * (lifted(best) - q[at])) as f64;
+            }
+        }
+    }
+    let stats = LearnStats {
+        loss: (loss / k as f64) as f32,
+        mean_abs_td: (sum_td / k as f64) as f32,
+        mean_q: (sum_q / k as f64) as f32,
+    };
+    if !stats.mean_q.is_finite() || !stats.loss.is_finite() {
+        let (what, value) = if stats.mean_q.is_finite() {
+            ("loss", stats.loss)
+        } else {
+            ("Q-value", stats.mean_q)
+        };
+        return Err(Diverged {
+            what,
+            value,
+            step: step + 1,
+        });
+    }
+    Ok(stats)
 }
 
 impl Learner {
@@ -286,20 +379,12 @@ impl Learner {
     /// Learning rate of gradient step `step` (0-based): linear from `lr` to `lr_end`
     /// over `lr_decay_steps`, then held.
     pub fn learning_rate(&self, step: u64) -> f64 {
-        let a = &self.cfg;
-        if a.lr_decay_steps == 0 {
-            return a.lr;
-        }
-        linear(a.lr, a.lr_end, step, a.lr_decay_steps)
+        learning_rate(&self.cfg, step)
     }
 
     /// ε of the linear schedule after `env_steps` environment steps.
     pub fn epsilon(&self, env_steps: u64) -> f64 {
-        let a = &self.cfg;
-        if a.eps_decay_steps == 0 {
-            return a.eps_end;
-        }
-        linear(a.eps_start, a.eps_end, env_steps, a.eps_decay_steps)
+        epsilon(&self.cfg, env_steps)
     }
 
     /// ε-greedy actions for `n` encoded observations: one batched forward pass,
@@ -366,70 +451,30 @@ impl Learner {
         Ok(stats)
     }
 
-    /// Targets, TD errors `δ = y − Q(s, a)`, the IS-weighted loss `mean(w·ℓ(δ))`
-    /// (eq. 21: the weight multiplies the per-sample loss, never w²) and its
-    /// derivative with respect to every Q-value into `buf.dq`.
+    /// Targets, TD errors, the loss and its slopes ([`td_and_slopes`]) from the copied
+    /// Q-values into `buf.dq`.
     fn td_and_slopes(&mut self, b: &Batch, td_abs: &mut Vec<f32>) -> Result<LearnStats, Diverged> {
         let k = b.index.len();
-        let (n_a, d) = (self.online.n_actions(), self.online.obs_dim());
-        let shield = self.online.shield();
+        let rule = self.rule();
         let Buffers { q_next, q, dq, .. } = &mut self.buf;
-        let (online_next, target_next) = q_next.split_at(k * n_a);
-        dq.clear();
-        dq.resize(k * n_a, 0.0);
-        td_abs.clear();
-        let (mut loss, mut sum_q, mut sum_td) = (0.0f64, 0.0f64, 0.0f64);
-        for i in 0..k {
-            let row = i * n_a..(i + 1) * n_a;
-            let y = ddqn_target(
-                &online_next[row.clone()],
-                &target_next[row],
-                shield.map(|s| (s, &b.next_obs[i * d..(i + 1) * d])),
-                b.reward[i],
-                b.discount[i],
-            );
-            let at = i * n_a + b.action[i] as usize;
-            let td = y - q[at];
-            let (l, slope) = loss_and_slope(self.cfg.loss, -td);
-            dq[at] = b.weight[i] * slope / k as f32;
-            loss += (b.weight[i] * l) as f64;
-            sum_q += q[at] as f64;
-            sum_td += td.abs() as f64;
-            td_abs.push(td.abs());
-            let a_e = b.action[i] as usize;
-            let obs = &b.obs[i * d..(i + 1) * d];
-            let shown = b.demonstration[i] && shield.is_none_or(|s| s.allowed(obs, a_e));
-            if let Some((margin, lambda)) = self.margin.filter(|_| shown) {
-                let lifted = |a: usize| q[i * n_a + a] + if a == a_e { 0.0 } else { margin };
-                let best = (0..n_a)
-                    .filter(|&a| shield.is_none_or(|s| s.allowed(obs, a)))
-                    .reduce(|m, a| if lifted(a) > lifted(m) { a } else { m })
-                    .expect("the demonstrated maneuver is allowed");
-                if best != a_e {
-                    dq[i * n_a + best] += lambda / k as f32;
-                    dq[at] -= lambda / k as f32;
-                    loss += (lambda * (lifted(best) - q[at])) as f64;
-                }
-            }
-        }
-        let stats = LearnStats {
-            loss: (loss / k as f64) as f32,
-            mean_abs_td: (sum_td / k as f64) as f32,
-            mean_q: (sum_q / k as f64) as f32,
+        let (online_next, target_next) = q_next.split_at(k * rule.n_actions);
+        let q_values = QValues {
+            next_online: online_next,
+            next_target: target_next,
+            taken: q,
         };
-        if !stats.mean_q.is_finite() || !stats.loss.is_finite() {
-            let (what, value) = if stats.mean_q.is_finite() {
-                ("loss", stats.loss)
-            } else {
-                ("Q-value", stats.mean_q)
-            };
-            return Err(Diverged {
-                what,
-                value,
-                step: self.grad_steps + 1,
-            });
+        td_and_slopes(&rule, b, &q_values, self.grad_steps, dq, td_abs)
+    }
+
+    /// What the host-side step needs to know of the learner.
+    pub(crate) fn rule(&self) -> TdRule {
+        TdRule {
+            n_actions: self.online.n_actions(),
+            obs_dim: self.online.obs_dim(),
+            shield: self.online.shield(),
+            margin: self.margin,
+            loss: self.cfg.loss,
         }
-        Ok(stats)
     }
 
     /// Copies the batch's states into the staging buffer as `[s; s'; s']`.
@@ -469,6 +514,23 @@ impl Learner {
 }
 
 /// A linear schedule from `start` to `end` over `span` (> 0) steps, then held.
+/// Learning rate of gradient step `step` (0-based): linear from `lr` to `lr_end` over
+/// `lr_decay_steps`, then held.
+pub fn learning_rate(a: &AgentConfig, step: u64) -> f64 {
+    if a.lr_decay_steps == 0 {
+        return a.lr;
+    }
+    linear(a.lr, a.lr_end, step, a.lr_decay_steps)
+}
+
+/// ε of the linear schedule after `env_steps` environment steps.
+pub fn epsilon(a: &AgentConfig, env_steps: u64) -> f64 {
+    if a.eps_decay_steps == 0 {
+        return a.eps_end;
+    }
+    linear(a.eps_start, a.eps_end, env_steps, a.eps_decay_steps)
+}
+
 fn linear(start: f64, end: f64, t: u64, span: usize) -> f64 {
     let f = (t as f64 / span as f64).min(1.0);
     start + f * (end - start)
@@ -476,7 +538,7 @@ fn linear(start: f64, end: f64, t: u64, span: usize) -> f64 {
 
 /// Copies a float tensor's values into a reused host buffer (a read: no autograd node,
 /// even for a tensor that requires grad).
-fn copy_out(t: &Tensor, dst: &mut Vec<f32>) {
+pub(crate) fn copy_out(t: &Tensor, dst: &mut Vec<f32>) {
     let n = t.numel();
     dst.resize(n, 0.0);
     t.to_device(Device::Cpu).copy_data(dst, n);

@@ -8,4 +8,5 @@ pub mod learner;
 pub mod nstep;
 pub mod replay;
 pub mod shield;
+pub mod stacked;
 pub mod sumtree;

@@ -138,6 +138,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
     )?;
     let name = rep.policy.clone();
     reports.push(rep);
+    if learned && !rep_has_filter(&reports[0]) {
+        // Nothing on top: the network decides every action, and the column says so.
+        reports[0].policy = format!("{name} (network alone: no filter)");
+    }
     if learned && rep_has_filter(&reports[0]) {
         // What decided: the same network with the filter off, on the same episodes.
         let mut alone = args.clone();
