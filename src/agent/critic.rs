@@ -142,7 +142,7 @@ impl Critic {
         dueling: bool,
         device: Device,
     ) -> Critic {
-        let c = Critic::zeros(obs_dim, hidden, n_actions, dueling, device);
+        let mut c = Critic::zeros(obs_dim, hidden, n_actions, dueling, device);
         tch::no_grad(|| {
             for (l, &(i, _)) in views(&c.flat, &c.shapes).iter_mut().zip(&c.shapes) {
                 let bound = 1.0 / (i as f64).sqrt();
@@ -150,7 +150,14 @@ impl Critic {
                 let _ = l.bias.uniform_(-bound, bound);
             }
         });
+        c.refresh_views();
         c
+    }
+
+    /// New fixed views after an in-place write of the flat parameter: autograd refuses
+    /// views made without gradients before such a write.
+    fn refresh_views(&mut self) {
+        self.layers = tch::no_grad(|| views(&self.flat, &self.shapes));
     }
 
     /// A critic of the given shape with every parameter 0 (no draw from torch's
@@ -214,6 +221,7 @@ impl Critic {
         tch::no_grad(|| {
             let _ = self.flat.copy_(values);
         });
+        self.refresh_views();
     }
 
     /// Detached CPU copies of [`Critic::named_params`] (what checkpoints store).

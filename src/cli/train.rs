@@ -32,9 +32,22 @@ pub struct TrainArgs {
     /// checkpoint, and at the end (used by scripts/sweep.py).
     #[arg(long, value_name = "PATH")]
     pub progress_json: Option<PathBuf>,
+    /// Train these seeds as one batch (`1-10`, `1,3,5`): one process, the critics of
+    /// all seeds stacked; each seed's run in `<out>/seed<K>` (default out:
+    /// `<logging.runs_dir>/<config name>-seeds<list>`), the figures over the seeds in
+    /// `<out>/summary.json`. `--resume <out>` continues the batch.
+    #[arg(long, value_name = "LIST", conflicts_with = "progress_json")]
+    pub seeds: Option<String>,
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
+    let batch = a
+        .resume
+        .as_deref()
+        .and_then(crate::training::seeds::saved_seeds);
+    if a.seeds.is_some() || batch.is_some() {
+        return run_seeds(a, batch);
+    }
     let (cfg, out_dir) = match &a.resume {
         Some(dir) => {
             a.cfg.note_ignored(
@@ -143,4 +156,87 @@ fn default_out(cfg: &Config, config_path: &std::path::Path) -> PathBuf {
         .map(|k| PathBuf::from(format!("{}-{k}", base.display())))
         .find(|p| !occupied(p))
         .expect("a free folder name exists")
+}
+
+/// `train --seeds`: the batch, then its summary over the seeds.
+fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>) -> Result<()> {
+    use crate::training::seeds::{parse_seeds, train_seeds, SeedsOptions};
+    let asked = a.seeds.as_deref().map(parse_seeds).transpose()?;
+    let (cfg, out, seeds) = match (&a.resume, saved) {
+        (Some(dir), Some(saved)) => {
+            a.cfg.note_ignored(
+                "--resume continues the batch with its own config.yaml; change it with --set",
+            );
+            let cfg = Config::load(&dir.join("config.yaml"), &a.cfg.set)?;
+            (cfg, dir.clone(), asked.unwrap_or(saved))
+        }
+        (Some(dir), None) => {
+            return Err(crate::config::ConfigError(format!(
+                "cannot resume '{}' with --seeds: it holds no seeds.json (resume a single run without --seeds)",
+                dir.display()
+            ))
+            .into())
+        }
+        (None, _) => {
+            let cfg = a.cfg.load()?;
+            let seeds = asked.expect("--seeds was given");
+            let out = a.out.clone().unwrap_or_else(|| {
+                let stem = a
+                    .cfg
+                    .path()
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("run")
+                    .to_string();
+                let list = a.seeds.as_deref().unwrap_or_default().replace(',', "_");
+                PathBuf::from(&cfg.logging.runs_dir).join(format!("{stem}-seeds{list}"))
+            });
+            (cfg, out, seeds)
+        }
+    };
+    let opts = SeedsOptions {
+        out: out.clone(),
+        seeds,
+        resume: a.resume.is_some(),
+        force: a.force,
+        progress: !a.quiet && std::io::stderr().is_terminal(),
+    };
+    let s = train_seeds(&cfg, &opts)?;
+    let mut w = std::io::stdout();
+    let verb = if s.interrupted {
+        "interrupted; checkpoints written"
+    } else {
+        "done"
+    };
+    let _ = writeln!(
+        w,
+        "train --seeds {verb}: {} ({:.1} s)",
+        out.display(),
+        s.wall_s
+    );
+    for r in &s.seeds {
+        let fin = r
+            .final_heldout
+            .map_or("-".into(), |f| format!("{:.1}%", 100.0 * f));
+        let _ = writeln!(
+            w,
+            "  seed {}: final held-out {fin}, collapses {}, {}",
+            r.seed,
+            r.collapses,
+            r.dir.display()
+        );
+    }
+    if let Some(f) = &s.final_heldout {
+        let _ = writeln!(
+            w,
+            "  final held-out success: IQM {:.2}% (95% CI {:.2}–{:.2}%), min {:.2}%, over {} seeds; {} without a collapse",
+            100.0 * f.iqm,
+            100.0 * f.ci95.0,
+            100.0 * f.ci95.1,
+            100.0 * f.min,
+            f.n,
+            s.seeds_without_collapse
+        );
+    }
+    Ok(())
 }

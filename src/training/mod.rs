@@ -4,5 +4,6 @@
 pub mod demonstrations;
 pub mod logging;
 pub mod progress;
+pub mod seeds;
 pub mod tensorboard;
 pub mod train;

@@ -4,7 +4,8 @@
 //! one lockstep env step, every transition into the one memory, a gradient step
 //! every K env steps, per-episode logs, checkpoints, held-out evaluations.
 
-use crate::agent::learner::{LearnStats, Learner};
+use crate::agent::critic::Critic;
+use crate::agent::learner::{LearnStats, Learner, LearnerState};
 use crate::agent::nstep::NStep;
 use crate::agent::replay::{Batch, Replay};
 use crate::config::{BestBy, Config, ConfigError};
@@ -28,8 +29,9 @@ use std::time::Instant;
 /// Set by SIGINT/SIGTERM: the loop finishes its step, checkpoints and returns.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// Installs the SIGINT/SIGTERM handler once per process.
+/// Installs the SIGINT/SIGTERM handler once per process and clears an earlier stop.
 pub fn install_signal_handler() {
+    STOP.store(false, Ordering::SeqCst);
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
@@ -50,7 +52,7 @@ pub struct TrainOptions {
 }
 
 /// What a finished (or stopped) run reports, also written as `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TrainSummary {
     pub episodes: usize,
     pub env_steps: u64,
@@ -88,12 +90,12 @@ fn check_resumable(dir: &Path) -> Result<()> {
 }
 
 /// True when the run folder holds anything.
-fn occupied(dir: &Path) -> Result<bool> {
+pub(crate) fn occupied(dir: &Path) -> Result<bool> {
     Ok(dir.is_dir() && std::fs::read_dir(dir)?.next().is_some())
 }
 
 /// Refuses to mix two runs unless told to (before any work, so a refusal is quick).
-fn refuse_occupied(opts: &TrainOptions) -> Result<()> {
+pub(crate) fn refuse_occupied(opts: &TrainOptions) -> Result<()> {
     if occupied(&opts.out)? && !opts.resume && !opts.force {
         return Err(ConfigError(format!(
             "output folder '{}' already holds a run; continue it with --resume, overwrite it with --force, or choose another with --out",
@@ -165,111 +167,276 @@ pub fn check_resume_config(saved: &Config, wanted: &Config) -> Result<(), Config
     }
 }
 
-/// The mutable pieces of a run; each component owns its state.
-struct Run {
-    cfg: Config,
-    envs: EnvBatch,
+/// One run's everything but its learner: environments, n-step queues, replay memory,
+/// progress, logs, held-out episodes. The learner is a single [`Learner`] for `train`
+/// or a row of a [`crate::agent::stacked::StackedLearner`] for `train --seeds`; each
+/// component owns its state.
+pub(crate) struct Lane {
+    pub cfg: Config,
+    pub dir: PathBuf,
+    pub envs: EnvBatch,
     nstep: NStep,
-    replay: Replay,
-    learner: Learner,
-    progress: Progress,
+    pub replay: Replay,
+    pub progress: Progress,
+    rec: Recorder,
+    heldout_starts: Vec<Start>,
+    prev_obs: Vec<f32>,
+    out: StepOut,
+    pb: ProgressBar,
+    seconds_to_90: Option<f64>,
+    last_heldout: Option<usize>,
+    /// The last held-out success rate (the final network's, at the end).
+    pub last_heldout_success: Option<f64>,
+    start: Instant,
+    steps0: u64,
+    grads0: u64,
+    last_log: Instant,
+    last_log_steps: (u64, u64),
 }
 
-impl Run {
-    fn fresh(cfg: &Config) -> Result<Run> {
-        let task = Task::from_config(cfg);
-        let n_actions = task.maneuvers.len();
-        let a = &cfg.agent;
-        let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
-        let mut progress = Progress::default();
-        if let Some(d) = demonstrations::fill(&task, cfg, &mut replay)? {
-            progress.demonstration_episodes = d.episodes;
-            progress.demonstration_successes = d.successes;
+impl Lane {
+    /// Opens the run in `opts.out`: a fresh one or, with `opts.resume`, the one its
+    /// checkpoint holds; `learner` builds the learner from the saved state (`None`:
+    /// fresh). Everything is checked and built before anything in the folder changes.
+    pub fn open<L>(
+        cfg: &Config,
+        opts: &TrainOptions,
+        show_progress: bool,
+        learner: impl FnOnce(Option<LearnerState>) -> Result<L>,
+    ) -> Result<(Lane, L)> {
+        let dir = &opts.out;
+        if cfg.filter.walls == crate::config::WallTest::Rolling {
+            return Err(ConfigError(
+                "filter.walls: rolling is a decision-time filter (uavroute eval, export, uavroute.load_policy): train the network with filter.walls: none and put the filter on its export (scripts/ensemble.py --set filter.walls=rolling), as models/f16 is built".into(),
+            )
+            .into());
         }
-        Ok(Run {
-            nstep: NStep::new(cfg.env.num_envs, a.n_step, a.gamma, a.time_limit_bootstrap),
-            replay,
-            envs: EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed),
-            learner: Learner::new(cfg, n_actions)?,
-            progress,
-            cfg: cfg.clone(),
-        })
-    }
-
-    /// Builds a run from a full checkpoint; `cfg` may change only what the saved
-    /// state does not depend on (episodes, budgets, logging, lr, ε, β0, …).
-    fn from_checkpoint(cfg: &Config, path: &Path) -> Result<Run> {
-        let s = match checkpoint::load(path)? {
-            Checkpoint::Full(s) => s,
-            Checkpoint::Policy(_) => anyhow::bail!(
-                "'{}' is a policy checkpoint without training state; resume needs a run's checkpoint.pt",
-                path.display()
-            ),
-        };
-        check_resume_config(&s.config, cfg)?;
+        refuse_occupied(opts)?;
         let task = Task::from_config(cfg);
-        let n_actions = task.maneuvers.len();
-        let RunState {
-            progress,
-            learner,
-            replay,
+        let (envs, nstep, replay, progress, saved) = if opts.resume {
+            check_resumable(dir)?;
+            from_checkpoint(cfg, task, &dir.join("checkpoint.pt"))?
+        } else {
+            let a = &cfg.agent;
+            let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
+            let mut progress = Progress::default();
+            if let Some(d) = demonstrations::fill(&task, cfg, &mut replay)? {
+                progress.demonstration_episodes = d.episodes;
+                progress.demonstration_successes = d.successes;
+            }
+            let nstep = NStep::new(cfg.env.num_envs, a.n_step, a.gamma, a.time_limit_bootstrap);
+            let envs = EnvBatch::with_streams(task, cfg.env.num_envs, cfg.seed);
+            (envs, nstep, replay, progress, None)
+        };
+        let grads = saved.as_ref().map_or(0, |l| l.counters.grad_steps);
+        let learner = learner(saved)
+            .with_context(|| format!("checkpoint '{}'", dir.join("checkpoint.pt").display()))?;
+        prepare_dir(cfg, opts)?;
+        if opts.resume {
+            logging::truncate_csv(&dir.join("episodes.csv"), progress.episodes as u64)?;
+            logging::truncate_csv(&dir.join("learner.csv"), grads)?;
+            logging::truncate_csv(&dir.join("heldout.csv"), progress.episodes as u64)?;
+            let episodes = progress.episodes as u64;
+            tensorboard::truncate_events(dir, |tag, step| {
+                step <= if logging::counts_gradient_steps(tag) {
+                    grads
+                } else {
+                    episodes
+                }
+            })?;
+        }
+        let stream = match &opts.progress_json {
+            Some(p) => Some(ProgressStream::open(p, cfg.logging.progress_every)?),
+            None => None,
+        };
+        let rec = Recorder::open(dir, cfg, opts.resume, stream)?;
+        let t = &cfg.training;
+        let heldout_starts = episode_starts(
+            &envs.task,
+            t.heldout_seed,
+            Domain::HeldOut,
+            t.heldout_episodes,
+        );
+        let pb = progress_bar(t.episodes, show_progress);
+        pb.set_position(progress.episodes as u64);
+        let steps0 = progress.env_steps;
+        let lane = Lane {
+            prev_obs: vec![0f32; envs.obs.len()],
+            out: StepOut::default(),
+            cfg: cfg.clone(),
+            dir: dir.clone(),
             envs,
             nstep,
-            ..
-        } = *s;
-        if envs.x.len() != cfg.env.num_envs || nstep.num_envs() != cfg.env.num_envs {
-            anyhow::bail!(
-                "checkpoint '{}' holds a batch of another size than env.num_envs",
-                path.display()
-            );
-        }
-        Ok(Run {
-            learner: Learner::restore(cfg, n_actions, &learner)
-                .with_context(|| format!("checkpoint '{}'", path.display()))?,
-            replay: Replay::restore(&cfg.replay, replay)
-                .with_context(|| format!("checkpoint '{}'", path.display()))?,
-            envs: EnvBatch::from_state(task, envs),
-            nstep,
+            replay,
             progress,
-            cfg: cfg.clone(),
-        })
-    }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        let state = RunState {
-            config: self.cfg.clone(),
-            progress: self.progress.clone(),
-            learner: self.learner.state(),
-            replay: self.replay.state(),
-            envs: self.envs.state.clone(),
-            nstep: self.nstep.clone(),
+            rec,
+            heldout_starts,
+            pb,
+            seconds_to_90: None,
+            last_heldout: None,
+            last_heldout_success: None,
+            start: Instant::now(),
+            steps0,
+            grads0: grads,
+            last_log: Instant::now(),
+            last_log_steps: (steps0, grads),
         };
-        checkpoint::save_full(&dir.join("checkpoint.pt"), &state)
+        Ok((lane, learner))
     }
 
-    fn save_best(&self, dir: &Path) -> Result<()> {
-        checkpoint::save_policy(
-            &dir.join("best.pt"),
-            &self.cfg,
-            &self.progress,
-            self.learner.online(),
-        )
+    /// Whether the run has flown its episodes or its env-step budget.
+    pub fn finished(&self) -> bool {
+        let t = &self.cfg.training;
+        self.progress.episodes >= t.episodes
+            || t.max_env_steps
+                .is_some_and(|m| self.progress.env_steps >= m)
     }
 
-    fn rolling_success(&self) -> f64 {
-        let r = &self.progress.recent;
-        if r.is_empty() {
-            return 0.0;
+    /// Whether the run must stop now (a signal, or the progress reader gone).
+    pub fn stopped(&self) -> bool {
+        STOP.load(Ordering::SeqCst) || self.rec.progress_reader_gone()
+    }
+
+    /// Every env's step with `actions` (chosen on `envs.obs`), into the n-step queues
+    /// and the memory (training envs never idle: each draws its next start from its own
+    /// stream, so every row of the step is valid).
+    pub fn step(&mut self, actions: &[usize]) {
+        self.prev_obs.copy_from_slice(&self.envs.obs);
+        self.envs.step(actions, &mut self.out);
+        self.nstep
+            .store_step(&self.prev_obs, actions, &self.out, &mut self.replay);
+        self.progress.env_steps += self.envs.len() as u64;
+    }
+
+    /// Gradient steps due after this env step: one every K env steps once the warm-up
+    /// is over and the memory holds a batch.
+    pub fn grad_steps_due(&mut self) -> usize {
+        let a = &self.cfg.agent;
+        if self.progress.env_steps < a.warmup_steps as u64 || self.replay.len() < a.batch_size {
+            return 0;
         }
-        r.iter().map(|&s| s as f64).sum::<f64>() / r.len() as f64
+        self.progress.train_credit += self.envs.len();
+        let mut due = 0;
+        while self.progress.train_credit >= a.train_every {
+            self.progress.train_credit -= a.train_every;
+            due += 1;
+        }
+        due
     }
 
-    /// Greedy success rate and mean episode length on the held-out set.
-    fn heldout(&mut self, starts: &[Start]) -> Result<(f64, f64)> {
+    /// Samples the next batch.
+    pub fn sample(&mut self, batch: &mut Batch) {
+        self.replay.sample(self.cfg.agent.batch_size, batch);
+    }
+
+    /// After a gradient step: the priorities of `batch` from `td`, the learner's logs.
+    pub fn learned(
+        &mut self,
+        batch: &Batch,
+        td: &[f32],
+        stats: LearnStats,
+        grads: u64,
+        lr: f64,
+        eps: f64,
+    ) -> Result<()> {
+        self.replay.update_priorities(&batch.index, td)?;
+        let acc = &mut self.progress.learn_acc;
+        acc.add(stats);
+        if (acc.n as usize) < self.cfg.logging.learner_every {
+            return Ok(());
+        }
+        let dt = self.last_log.elapsed().as_secs_f64().max(1e-9);
+        let env_sps = (self.progress.env_steps - self.last_log_steps.0) as f64 / dt;
+        let grad_sps = (grads - self.last_log_steps.1) as f64 / dt;
+        let k = acc.n as f64;
+        self.rec.learner(
+            grads,
+            self.progress.env_steps,
+            acc.loss / k,
+            acc.td / k,
+            acc.q / k,
+            self.replay.beta(),
+            lr,
+            env_sps,
+            grad_sps,
+        )?;
+        self.rec.scalar("learner/epsilon", eps, grads);
+        *acc = LearnAcc::default();
+        self.last_log = Instant::now();
+        self.last_log_steps = (self.progress.env_steps, grads);
+        Ok(())
+    }
+
+    /// A gradient step that failed: the error, with where the last good checkpoint is.
+    pub fn failed(&mut self, e: anyhow::Error) -> anyhow::Error {
+        let _ = self.rec.flush();
+        let ck = self.dir.join("checkpoint.pt");
+        let kept = if ck.is_file() {
+            format!("the last good checkpoint is '{}'", ck.display())
+        } else {
+            format!(
+                "no checkpoint.pt was written yet in '{}'",
+                self.dir.display()
+            )
+        };
+        e.context(format!("training stopped; {kept}"))
+    }
+
+    /// Logs the episodes that ended in the last step; returns whether a checkpoint and
+    /// a held-out evaluation are due.
+    pub fn count_episodes(&mut self, eps: f64) -> Result<(bool, bool)> {
+        let t = &self.cfg.training;
+        let window = self.cfg.logging.rolling_window;
+        let (mut want_ckpt, mut want_eval) = (false, false);
+        for e in &self.out.finished {
+            if self.progress.episodes >= t.episodes {
+                break;
+            }
+            self.progress.episodes += 1;
+            let ep = self.progress.episodes;
+            let recent = &mut self.progress.recent;
+            recent.push_back(u8::from(e.outcome == Outcome::Success));
+            if recent.len() > window {
+                recent.pop_front();
+            }
+            let full_window = recent.len() == window;
+            let rolling = rolling_success(&self.progress);
+            if self.progress.reached_90.is_none() && full_window && rolling >= 0.9 {
+                self.progress.reached_90 = Some(ep);
+                self.seconds_to_90 = Some(self.start.elapsed().as_secs_f64());
+            }
+            self.rec.episode(
+                ep as u64,
+                self.progress.env_steps,
+                e.outcome.name(),
+                e.outcome.code(),
+                e.ret,
+                e.steps,
+                rolling,
+                eps,
+            )?;
+            want_ckpt |= ep.is_multiple_of(t.checkpoint_every);
+            want_eval |= t.heldout_every > 0 && ep.is_multiple_of(t.heldout_every);
+            self.pb.set_position(ep as u64);
+        }
+        if !self.out.finished.is_empty() {
+            let sps = (self.progress.env_steps - self.steps0) as f64
+                / self.start.elapsed().as_secs_f64().max(1e-9);
+            self.pb.set_message(format!(
+                "rolling success {:5.1}% | {:.0} env steps/s",
+                100.0 * rolling_success(&self.progress),
+                sps
+            ));
+        }
+        Ok((want_ckpt, want_eval))
+    }
+
+    /// Greedy evaluation of `critic` on the held-out set; keeps the best as `best.pt`.
+    pub fn heldout_eval(&mut self, critic: &mut Critic) -> Result<()> {
         let r = rollout::run(
             &self.envs.task,
-            self.learner.online_mut(),
-            starts.to_vec(),
+            critic,
+            self.heldout_starts.clone(),
             self.cfg.eval.num_envs,
             &[],
         )?;
@@ -279,16 +446,134 @@ impl Run {
             .filter(|e| e.outcome == Outcome::Success)
             .count();
         let steps = r.ends.iter().map(|e| e.steps as f64).sum::<f64>() / r.ends.len() as f64;
-        Ok((wins as f64 / r.ends.len() as f64, steps))
+        let success = wins as f64 / r.ends.len() as f64;
+        let ep = self.progress.episodes;
+        self.rec
+            .heldout(ep as u64, self.progress.env_steps, success, steps)?;
+        self.last_heldout = Some(ep);
+        self.last_heldout_success = Some(success);
+        if self.cfg.logging.heldout_snapshots {
+            let snaps = self.dir.join("snapshots");
+            std::fs::create_dir_all(&snaps)
+                .with_context(|| format!("cannot create '{}'", snaps.display()))?;
+            let p = snaps.join(format!("ep{ep:06}.pt"));
+            checkpoint::save_policy(&p, &self.cfg, &self.progress, critic)?;
+        }
+        if better_heldout(&self.progress, self.cfg.training.best_by, success, steps) {
+            self.progress.best_heldout = Some((success, ep));
+            self.progress.best_heldout_steps = Some(steps);
+            checkpoint::save_policy(&self.dir.join("best.pt"), &self.cfg, &self.progress, critic)?;
+        }
+        Ok(())
     }
 
-    /// Every env's step into the n-step queues, completed transitions into the memory
-    /// (training envs never idle: each draws its next start from its own stream, so
-    /// every row of `out` is valid).
-    fn store(&mut self, prev_obs: &[f32], actions: &[usize], out: &StepOut) {
-        self.nstep
-            .store_step(prev_obs, actions, out, &mut self.replay);
+    /// Writes `checkpoint.pt` with the learner's state (logs flushed first).
+    pub fn checkpoint(&mut self, learner: LearnerState) -> Result<()> {
+        self.rec.flush()?;
+        let state = RunState {
+            config: self.cfg.clone(),
+            progress: self.progress.clone(),
+            learner,
+            replay: self.replay.state(),
+            envs: self.envs.state.clone(),
+            nstep: self.nstep.clone(),
+        };
+        checkpoint::save_full(&self.dir.join("checkpoint.pt"), &state)?;
+        self.rec.checkpoint_written()
     }
+
+    /// Ends the run: the final network's held-out evaluation (whatever ended it),
+    /// `best.pt` without held-out evaluations, the checkpoint and `summary.json`.
+    pub fn finish(
+        &mut self,
+        interrupted: bool,
+        critic: &mut Critic,
+        learner: LearnerState,
+    ) -> Result<TrainSummary> {
+        let every = self.cfg.training.heldout_every;
+        if !interrupted && every > 0 && self.last_heldout != Some(self.progress.episodes) {
+            self.heldout_eval(critic)?;
+        }
+        if every == 0 {
+            checkpoint::save_policy(&self.dir.join("best.pt"), &self.cfg, &self.progress, critic)?;
+        }
+        let grads = learner.counters.grad_steps;
+        self.checkpoint(learner)?;
+        self.pb.finish_and_clear();
+        let wall = self.start.elapsed().as_secs_f64();
+        let p = &self.progress;
+        let summary = TrainSummary {
+            episodes: p.episodes,
+            env_steps: p.env_steps,
+            grad_steps: grads,
+            wall_s: wall,
+            env_steps_per_s: (p.env_steps - self.steps0) as f64 / wall.max(1e-9),
+            grad_steps_per_s: (grads - self.grads0) as f64 / wall.max(1e-9),
+            rolling_success: rolling_success(p),
+            episodes_to_90: p.reached_90,
+            seconds_to_90: self.seconds_to_90,
+            best_heldout: p.best_heldout,
+            demonstration_episodes: p.demonstration_episodes,
+            demonstration_successes: p.demonstration_successes,
+            demonstration_transitions: self.replay.kept(),
+            interrupted,
+        };
+        crate::atomic::write(
+            &self.dir.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        self.rec.done(grads, interrupted)?;
+        Ok(summary)
+    }
+}
+
+/// The saved pieces of a run from its full checkpoint; `cfg` may change only what the
+/// saved state does not depend on (episodes, budgets, logging, lr, ε, β0, …).
+#[allow(clippy::type_complexity)]
+fn from_checkpoint(
+    cfg: &Config,
+    task: Task,
+    path: &Path,
+) -> Result<(EnvBatch, NStep, Replay, Progress, Option<LearnerState>)> {
+    let s = match checkpoint::load(path)? {
+        Checkpoint::Full(s) => s,
+        Checkpoint::Policy(_) => anyhow::bail!(
+            "'{}' is a policy checkpoint without training state; resume needs a run's checkpoint.pt",
+            path.display()
+        ),
+    };
+    check_resume_config(&s.config, cfg)?;
+    let RunState {
+        progress,
+        learner,
+        replay,
+        envs,
+        nstep,
+        ..
+    } = *s;
+    if envs.x.len() != cfg.env.num_envs || nstep.num_envs() != cfg.env.num_envs {
+        anyhow::bail!(
+            "checkpoint '{}' holds a batch of another size than env.num_envs",
+            path.display()
+        );
+    }
+    let replay = Replay::restore(&cfg.replay, replay)
+        .with_context(|| format!("checkpoint '{}'", path.display()))?;
+    Ok((
+        EnvBatch::from_state(task, envs),
+        nstep,
+        replay,
+        progress,
+        Some(learner),
+    ))
+}
+
+fn rolling_success(p: &Progress) -> f64 {
+    let r = &p.recent;
+    if r.is_empty() {
+        return 0.0;
+    }
+    r.iter().map(|&s| s as f64).sum::<f64>() / r.len() as f64
 }
 
 impl LearnAcc {
@@ -318,211 +603,40 @@ fn progress_bar(total: usize, show: bool) -> ProgressBar {
 /// Trains per `cfg` into `opts.out` (or resumes it) and returns the summary.
 pub fn train(cfg: &Config, opts: &TrainOptions) -> Result<TrainSummary> {
     install_signal_handler();
-    STOP.store(false, Ordering::SeqCst);
-    let dir = &opts.out;
-    if cfg.filter.walls == crate::config::WallTest::Rolling {
-        return Err(ConfigError(
-            "filter.walls: rolling is a decision-time filter (uavroute eval, export, uavroute.load_policy): train the network with filter.walls: none and put the filter on its export (scripts/ensemble.py --set filter.walls=rolling), as models/f16 is built".into(),
-        )
-        .into());
-    }
-    // The run is built (a resume checked against its checkpoint, the demonstrations
-    // flown) before anything in the folder changes.
-    refuse_occupied(opts)?;
-    let mut run = if opts.resume {
-        check_resumable(dir)?;
-        Run::from_checkpoint(cfg, &dir.join("checkpoint.pt"))?
-    } else {
-        Run::fresh(cfg)?
-    };
-    prepare_dir(cfg, opts)?;
-    if opts.resume {
-        logging::truncate_csv(&dir.join("episodes.csv"), run.progress.episodes as u64)?;
-        logging::truncate_csv(&dir.join("learner.csv"), run.learner.grad_steps())?;
-        logging::truncate_csv(&dir.join("heldout.csv"), run.progress.episodes as u64)?;
-        let (episodes, grads) = (run.progress.episodes as u64, run.learner.grad_steps());
-        tensorboard::truncate_events(dir, |tag, step| {
-            step <= if logging::counts_gradient_steps(tag) {
-                grads
-            } else {
-                episodes
-            }
-        })?;
-    }
-    let stream = match &opts.progress_json {
-        Some(p) => Some(ProgressStream::open(p, cfg.logging.progress_every)?),
-        None => None,
-    };
-    let mut rec = Recorder::open(dir, cfg, opts.resume, stream)?;
-    let t = &cfg.training;
-    let heldout_starts = episode_starts(
-        &run.envs.task,
-        t.heldout_seed,
-        Domain::HeldOut,
-        t.heldout_episodes,
-    );
+    let n_actions = Task::from_config(cfg).maneuvers.len();
+    let (mut lane, mut learner) = Lane::open(cfg, opts, opts.progress, |saved| match saved {
+        Some(s) => Learner::restore(cfg, n_actions, &s),
+        None => Ok(Learner::new(cfg, n_actions)?),
+    })?;
     let n = cfg.env.num_envs;
-    let a = &cfg.agent;
-    let mut prev_obs = vec![0f32; run.envs.obs.len()];
     let mut actions = vec![0usize; n];
-    let mut out = StepOut::default();
     let mut batch = Batch::default();
-    let mut td = Vec::with_capacity(a.batch_size);
-    let mut seconds_to_90 = None;
-    let mut last_heldout = None;
-    let pb = progress_bar(t.episodes, opts.progress);
-    pb.set_position(run.progress.episodes as u64);
-    let start = Instant::now();
-    let (steps0, grads0) = (run.progress.env_steps, run.learner.grad_steps());
-    let mut last_log = Instant::now();
-    let mut last_log_steps = (run.progress.env_steps, run.learner.grad_steps());
-
-    while run.progress.episodes < t.episodes
-        && t.max_env_steps.is_none_or(|m| run.progress.env_steps < m)
-        && !STOP.load(Ordering::SeqCst)
-        && !rec.progress_reader_gone()
-    {
-        let eps = run.learner.epsilon(run.progress.env_steps);
-        prev_obs.copy_from_slice(&run.envs.obs);
-        run.learner.act(&run.envs.obs, n, eps, &mut actions);
-        run.envs.step(&actions, &mut out);
-        run.store(&prev_obs, &actions, &out);
-        run.progress.env_steps += n as u64;
-
-        if run.progress.env_steps >= a.warmup_steps as u64 && run.replay.len() >= a.batch_size {
-            run.progress.train_credit += n;
-            while run.progress.train_credit >= a.train_every {
-                run.progress.train_credit -= a.train_every;
-                run.replay.sample(a.batch_size, &mut batch);
-                let stats = match run.learner.learn(&batch, &mut td) {
-                    Ok(s) => s,
-                    Err(e) => {
-                        rec.flush()?;
-                        let ck = dir.join("checkpoint.pt");
-                        let kept = if ck.is_file() {
-                            format!("the last good checkpoint is '{}'", ck.display())
-                        } else {
-                            format!("no checkpoint.pt was written yet in '{}'", dir.display())
-                        };
-                        return Err(e.context(format!("training stopped; {kept}")));
-                    }
-                };
-                run.replay.update_priorities(&batch.index, &td)?;
-                let acc = &mut run.progress.learn_acc;
-                acc.add(stats);
-                if acc.n as usize >= cfg.logging.learner_every {
-                    let dt = last_log.elapsed().as_secs_f64().max(1e-9);
-                    let grads = run.learner.grad_steps();
-                    let env_sps = (run.progress.env_steps - last_log_steps.0) as f64 / dt;
-                    let grad_sps = (grads - last_log_steps.1) as f64 / dt;
-                    let k = acc.n as f64;
-                    rec.learner(
-                        grads,
-                        run.progress.env_steps,
-                        acc.loss / k,
-                        acc.td / k,
-                        acc.q / k,
-                        run.replay.beta(),
-                        run.learner.learning_rate(grads.saturating_sub(1)),
-                        env_sps,
-                        grad_sps,
-                    )?;
-                    rec.scalar("learner/epsilon", eps, grads);
-                    *acc = LearnAcc::default();
-                    last_log = Instant::now();
-                    last_log_steps = (run.progress.env_steps, grads);
-                }
-            }
+    let mut td = Vec::with_capacity(cfg.agent.batch_size);
+    while !lane.finished() && !lane.stopped() {
+        let eps = learner.epsilon(lane.progress.env_steps);
+        learner.act(&lane.envs.obs, n, eps, &mut actions);
+        lane.step(&actions);
+        for _ in 0..lane.grad_steps_due() {
+            lane.sample(&mut batch);
+            let stats = match learner.learn(&batch, &mut td) {
+                Ok(s) => s,
+                Err(e) => return Err(lane.failed(e)),
+            };
+            let grads = learner.grad_steps();
+            let lr = learner.learning_rate(grads.saturating_sub(1));
+            lane.learned(&batch, &td, stats, grads, lr, eps)?;
         }
-
-        let (mut want_ckpt, mut want_eval) = (false, false);
-        for e in &out.finished {
-            if run.progress.episodes >= t.episodes {
-                break;
-            }
-            run.progress.episodes += 1;
-            let ep = run.progress.episodes;
-            let recent = &mut run.progress.recent;
-            recent.push_back(u8::from(e.outcome == Outcome::Success));
-            if recent.len() > cfg.logging.rolling_window {
-                recent.pop_front();
-            }
-            let full_window = recent.len() == cfg.logging.rolling_window;
-            let rolling = run.rolling_success();
-            if run.progress.reached_90.is_none() && full_window && rolling >= 0.9 {
-                run.progress.reached_90 = Some(ep);
-                seconds_to_90 = Some(start.elapsed().as_secs_f64());
-            }
-            let code = e.outcome.code();
-            rec.episode(
-                ep as u64,
-                run.progress.env_steps,
-                e.outcome.name(),
-                code,
-                e.ret,
-                e.steps,
-                rolling,
-                eps,
-            )?;
-            want_ckpt |= ep.is_multiple_of(t.checkpoint_every);
-            want_eval |= t.heldout_every > 0 && ep.is_multiple_of(t.heldout_every);
-            pb.set_position(ep as u64);
-        }
-        if !out.finished.is_empty() {
-            let sps =
-                (run.progress.env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            pb.set_message(format!(
-                "rolling success {:5.1}% | {:.0} env steps/s",
-                100.0 * run.rolling_success(),
-                sps
-            ));
-        }
+        let (want_ckpt, want_eval) = lane.count_episodes(eps)?;
         if want_eval {
-            heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
-            last_heldout = Some(run.progress.episodes);
+            lane.heldout_eval(learner.online_mut())?;
         }
         if want_ckpt {
-            rec.flush()?;
-            run.save(dir)?;
-            rec.checkpoint_written()?;
+            lane.checkpoint(learner.state())?;
         }
     }
-    let interrupted = STOP.load(Ordering::SeqCst) || rec.progress_reader_gone();
-    // Whatever ended the run (episodes or env steps), its final network is evaluated.
-    if !interrupted && t.heldout_every > 0 && last_heldout != Some(run.progress.episodes) {
-        heldout_eval(&mut run, &mut rec, &heldout_starts, dir)?;
-    }
-    if t.heldout_every == 0 {
-        run.save_best(dir)?;
-    }
-    rec.flush()?;
-    run.save(dir)?;
-    rec.checkpoint_written()?;
-    pb.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
-    let grads = run.learner.grad_steps();
-    let summary = TrainSummary {
-        episodes: run.progress.episodes,
-        env_steps: run.progress.env_steps,
-        grad_steps: grads,
-        wall_s: wall,
-        env_steps_per_s: (run.progress.env_steps - steps0) as f64 / wall.max(1e-9),
-        grad_steps_per_s: (grads - grads0) as f64 / wall.max(1e-9),
-        rolling_success: run.rolling_success(),
-        episodes_to_90: run.progress.reached_90,
-        seconds_to_90,
-        best_heldout: run.progress.best_heldout,
-        demonstration_episodes: run.progress.demonstration_episodes,
-        demonstration_successes: run.progress.demonstration_successes,
-        demonstration_transitions: run.replay.kept(),
-        interrupted,
-    };
-    crate::atomic::write(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    rec.done(grads, interrupted)?;
-    Ok(summary)
+    let interrupted = lane.stopped();
+    let state = learner.state();
+    lane.finish(interrupted, learner.online_mut(), state)
 }
 
 /// Whether a held-out result (success rate, mean decisions per episode) beats the best
@@ -537,26 +651,6 @@ fn better_heldout(p: &Progress, by: BestBy, success: f64, steps: f64) -> bool {
                 && p.best_heldout_steps.is_some_and(|s| steps < s)
         }
     }
-}
-
-/// Greedy evaluation on the held-out set; keeps the best network as `best.pt`.
-fn heldout_eval(run: &mut Run, rec: &mut Recorder, starts: &[Start], dir: &Path) -> Result<()> {
-    let (success, steps) = run.heldout(starts)?;
-    let ep = run.progress.episodes;
-    rec.heldout(ep as u64, run.progress.env_steps, success, steps)?;
-    if run.cfg.logging.heldout_snapshots {
-        let snaps = dir.join("snapshots");
-        std::fs::create_dir_all(&snaps)
-            .with_context(|| format!("cannot create '{}'", snaps.display()))?;
-        let p = snaps.join(format!("ep{ep:06}.pt"));
-        checkpoint::save_policy(&p, &run.cfg, &run.progress, run.learner.online())?;
-    }
-    if better_heldout(&run.progress, run.cfg.training.best_by, success, steps) {
-        run.progress.best_heldout = Some((success, ep));
-        run.progress.best_heldout_steps = Some(steps);
-        run.save_best(dir)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
