@@ -219,7 +219,7 @@ impl Critic {
     /// Overwrites the flat parameter with `values` (same length).
     pub(crate) fn set_flat(&mut self, values: &Tensor) {
         tch::no_grad(|| {
-            let _ = self.flat.copy_(values);
+            self.flat.copy_(values);
         });
         self.refresh_views();
     }

@@ -364,14 +364,14 @@ impl StackedLearner {
         tch::no_grad(|| match self.cfg.tau {
             Some(tau) => {
                 let next = &self.online.detach() * tau + &self.target * (1.0 - tau);
-                let _ = self.target.copy_(&next);
+                self.target.copy_(&next);
             }
             None => {
                 if self
                     .grad_steps
                     .is_multiple_of(self.cfg.target_update_every as u64)
                 {
-                    let _ = self.target.copy_(&self.online.detach());
+                    self.target.copy_(&self.online.detach());
                 }
             }
         })
