@@ -377,3 +377,119 @@ impl StackedLearner {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::learner::Learner;
+
+    /// Seed `s`'s batch `t`: varied states, actions, rewards, terminations, weights
+    /// and demonstration rows, different for every seed and step.
+    fn batch(s: usize, t: usize, k: usize) -> Batch {
+        let f = |i: usize, w: f32| ((i as f32 + 1.0) * w + (s * 31 + t * 7) as f32).sin();
+        Batch {
+            index: (0..k).collect(),
+            obs: (0..k * 3).map(|i| f(i, 0.37)).collect(),
+            action: (0..k).map(|i| ((i + s + t) * 7 % 5) as i64).collect(),
+            reward: (0..k).map(|i| f(i, 1.3) * 2.0).collect(),
+            next_obs: (0..k * 3).map(|i| f(i, 0.91)).collect(),
+            discount: (0..k).map(|i| [0.0, 0.99, 0.970299][i % 3]).collect(),
+            weight: (0..k).map(|i| 0.2 + (i % 3) as f32 * 0.4).collect(),
+            demonstration: (0..k).map(|i| i % 4 == 1).collect(),
+        }
+    }
+
+    /// Under every option of the learner (soft and hard target updates, Huber and
+    /// squared loss, dueling head, clipping that bites, the margin loss), S stacked
+    /// learners take exactly the steps of S single ones, and a retired seed's
+    /// neighbours go on as before.
+    #[test]
+    fn stacked_steps_are_the_single_learners_steps() {
+        let variants: [&[&str]; 4] = [
+            &[],
+            &["agent.tau=0.05", "agent.loss=huber", "agent.grad_clip=0.05"],
+            &["agent.dueling=true", "agent.target_update_every=3"],
+            &[
+                "replay.demonstrations.policy=pursuit",
+                "replay.demonstrations.margin=0.3",
+                "agent.grad_clip=null",
+            ],
+        ];
+        for sets in variants {
+            let mut sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            sets.push("agent.hidden=[64, 64]".into());
+            let base = Config::from_yaml("", &sets).unwrap();
+            let cfgs: Vec<Config> = [3u64, 8, 11]
+                .iter()
+                .map(|&s| {
+                    let mut c = base.clone();
+                    c.seed = s;
+                    c
+                })
+                .collect();
+            let mut singles: Vec<Learner> =
+                cfgs.iter().map(|c| Learner::new(c, 5).unwrap()).collect();
+            let states: Vec<LearnerState> = singles.iter().map(Learner::state).collect();
+            let mut stacked = StackedLearner::from_states(&base, 5, &states).unwrap();
+            let mut alive: Vec<usize> = (0..3).collect();
+            for t in 0..12 {
+                if t == 6 {
+                    stacked.retire(1).unwrap();
+                    alive.remove(1);
+                }
+                let batches: Vec<Batch> = alive.iter().map(|&s| batch(s, t, 64)).collect();
+                let mut td = vec![vec![]; alive.len()];
+                let stats = stacked.learn(&batches, &mut td).unwrap();
+                for (row, &s) in alive.iter().enumerate() {
+                    let mut want = vec![];
+                    let one = singles[s].learn(&batches[row], &mut want).unwrap();
+                    assert_eq!(stats[row], one, "{sets:?} seed {s} step {t}");
+                    assert_eq!(td[row], want);
+                }
+            }
+            for (row, &s) in alive.iter().enumerate() {
+                let (a, b) = (stacked.state(row), singles[s].state());
+                for (x, y) in a
+                    .online
+                    .iter()
+                    .zip(&b.online)
+                    .chain(a.target.iter().zip(&b.target))
+                {
+                    assert!(x.1.equal(&y.1), "{sets:?} seed {s}: {}", x.0);
+                }
+                let (ma, mb) = (a.adam.unwrap(), b.adam.unwrap());
+                assert!(ma.exp_avg.equal(&mb.exp_avg) && ma.exp_avg_sq.equal(&mb.exp_avg_sq));
+                assert_eq!(a.counters, b.counters);
+            }
+        }
+    }
+
+    /// Acting: each seed's ε draws and greedy choices are its single learner's.
+    #[test]
+    fn stacked_actions_are_the_single_learners_actions() {
+        let base = Config::from_yaml("", &["agent.hidden=[16, 16]".into()]).unwrap();
+        let mut singles: Vec<Learner> = [5u64, 9]
+            .iter()
+            .map(|&s| {
+                let mut c = base.clone();
+                c.seed = s;
+                Learner::new(&c, 5).unwrap()
+            })
+            .collect();
+        let states: Vec<LearnerState> = singles.iter().map(Learner::state).collect();
+        let mut stacked = StackedLearner::from_states(&base, 5, &states).unwrap();
+        let n = 6;
+        for (t, eps) in [0.0, 0.3, 1.0, 0.5].into_iter().enumerate() {
+            let obs: Vec<f32> = (0..2 * n * 3)
+                .map(|i| (i as f32 * 0.3 + t as f32).sin())
+                .collect();
+            let mut got = vec![0; 2 * n];
+            stacked.act(&obs, n, eps, &mut got);
+            for (s, l) in singles.iter_mut().enumerate() {
+                let mut want = vec![0; n];
+                l.act(&obs[s * n * 3..(s + 1) * n * 3], n, eps, &mut want);
+                assert_eq!(got[s * n..(s + 1) * n], want[..], "seed row {s}, ε {eps}");
+            }
+        }
+    }
+}
