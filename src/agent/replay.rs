@@ -277,10 +277,11 @@ impl Replay {
                 let total = t.total();
                 let seg = total / k as f64;
                 let min_p = t.min();
-                for j in 0..k {
-                    let u = (j as f64 + self.meta.rng.gen::<f64>()) * seg;
-                    let i = t.find(u.min(total));
-                    batch.index.push(i);
+                let us: Vec<f64> = (0..k)
+                    .map(|j| ((j as f64 + self.meta.rng.gen::<f64>()) * seg).min(total))
+                    .collect();
+                t.find_many(&us, &mut batch.index);
+                for &i in &batch.index {
                     batch
                         .weight
                         .push((min_p / t.get(i)).powf(self.meta.beta) as f32);
@@ -326,6 +327,9 @@ impl Replay {
         let Some(t) = &mut self.tree else {
             return Ok(());
         };
+        // Checked before any is set: a refused batch changes nothing.
+        let mut leaves = Vec::with_capacity(index.len());
+        let mut max_p = self.meta.max_priority;
         for (&i, &d) in index.iter().zip(td_abs) {
             if !d.is_finite() {
                 return Err(ReplayError::NonFiniteTd { index: i, value: d });
@@ -337,9 +341,11 @@ impl Replay {
                 });
             }
             let p = d.abs() as f64 + self.cfg.priority_eps;
-            self.meta.max_priority = self.meta.max_priority.max(p);
-            t.set(i, p.powf(self.cfg.alpha));
+            max_p = max_p.max(p);
+            leaves.push((i, p.powf(self.cfg.alpha)));
         }
+        self.meta.max_priority = max_p;
+        t.set_many(&leaves);
         Ok(())
     }
 }

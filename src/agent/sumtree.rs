@@ -68,6 +68,57 @@ impl SumTree {
         }
         j - self.size
     }
+
+    /// [`SumTree::find`] of every `us[q]` into `out[q]`, all descents a level at a
+    /// time: the same comparisons, but the loads of different descents do not wait for
+    /// one another. With a batch of seeds the trees outgrow the cache and every level
+    /// of a descent is a miss; overlapped, a batch's misses cost about one descent's.
+    pub fn find_many(&self, us: &[f64], out: &mut Vec<usize>) {
+        let mut u = us.to_vec();
+        out.clear();
+        out.resize(us.len(), 1);
+        let mut width = 1;
+        while width < self.size {
+            for (j, u) in out.iter_mut().zip(u.iter_mut()) {
+                let left = self.sum[2 * *j];
+                let right = self.sum[2 * *j + 1];
+                if (*u < left && left > 0.0) || right <= 0.0 {
+                    *j *= 2;
+                } else {
+                    *u -= left;
+                    *j = 2 * *j + 1;
+                }
+            }
+            width *= 2;
+        }
+        for j in out.iter_mut() {
+            *j -= self.size;
+        }
+    }
+
+    /// [`SumTree::set`] of every `(leaf, p)` in order, the ancestors recomputed a
+    /// level at a time afterwards. Every ancestor ends as the sum (and min) of its
+    /// children's final values, as after the sets one by one, so the tree is the same
+    /// bit for bit; the loads of one level overlap (see [`SumTree::find_many`]).
+    pub fn set_many(&mut self, leaves: &[(usize, f64)]) {
+        let mut nodes: Vec<usize> = Vec::with_capacity(leaves.len());
+        for &(i, p) in leaves {
+            debug_assert!(p.is_finite() && p >= 0.0);
+            let j = self.size + i;
+            self.sum[j] = p;
+            self.min[j] = if p > 0.0 { p } else { f64::INFINITY };
+            nodes.push(j);
+        }
+        let mut width = 1;
+        while width < self.size {
+            for j in nodes.iter_mut() {
+                *j /= 2;
+                self.sum[*j] = self.sum[2 * *j] + self.sum[2 * *j + 1];
+                self.min[*j] = self.min[2 * *j].min(self.min[2 * *j + 1]);
+            }
+            width *= 2;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -134,5 +185,37 @@ mod tests {
         // Edges: 0 and the total itself land on non-zero leaves.
         assert_eq!(t.find(0.0), 0);
         assert_eq!(t.find(t.total()), 11);
+    }
+
+    /// The batched descents and updates are the one-by-one ones, bit for bit,
+    /// repeated leaves and zero priorities included.
+    #[test]
+    fn batched_find_and_set_equal_one_by_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for cap in [1, 2, 5, 1000, 10_000] {
+            let (mut a, mut b) = (SumTree::new(cap), SumTree::new(cap));
+            for _ in 0..200 {
+                let items: Vec<(usize, f64)> = (0..64)
+                    .map(|_| {
+                        let p = if rng.gen_bool(0.1) {
+                            0.0
+                        } else {
+                            rng.gen_range(1e-6..1e3)
+                        };
+                        (rng.gen_range(0..cap), p)
+                    })
+                    .collect();
+                for &(i, p) in &items {
+                    a.set(i, p);
+                }
+                b.set_many(&items);
+                assert_eq!(a, b, "capacity {cap}");
+                let us: Vec<f64> = (0..64).map(|_| rng.gen::<f64>() * a.total()).collect();
+                let mut got = vec![];
+                b.find_many(&us, &mut got);
+                let want: Vec<usize> = us.iter().map(|&u| a.find(u)).collect();
+                assert_eq!(got, want);
+            }
+        }
     }
 }
