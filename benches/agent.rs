@@ -7,6 +7,7 @@ use std::time::Duration;
 use uavroute::agent::critic::Critic;
 use uavroute::agent::learner::Learner;
 use uavroute::agent::replay::{Batch, Replay};
+use uavroute::agent::stacked::StackedLearner;
 use uavroute::config::Config;
 
 #[global_allocator]
@@ -101,5 +102,39 @@ fn learner(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, inference, replay, learner);
+/// The floor of `train --seeds`: S stacked learners' gradient step on S batches, with
+/// each seed's replay sample and priority update (no environment, no logging), per
+/// call; divided by S it is the least a seed-step can cost here.
+fn stacked(c: &mut Criterion) {
+    let mut g = quick(c, "stacked_step");
+    let cfg = Config::default();
+    for s in [1usize, 4, 16, 64] {
+        let states: Vec<_> = (0..s)
+            .map(|k| {
+                let mut c = cfg.clone();
+                c.seed = k as u64 + 1;
+                Learner::new(&c, 5).unwrap().state()
+            })
+            .collect();
+        let mut l = StackedLearner::from_states(&cfg, 5, &states).unwrap();
+        let mut replays: Vec<_> = (0..s).map(|_| full_replay(10_000)).collect();
+        let mut batches = vec![Batch::default(); s];
+        let mut td = vec![vec![]; s];
+        g.throughput(Throughput::Elements(s as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(s), &s, |b, _| {
+            b.iter(|| {
+                for (r, batch) in replays.iter_mut().zip(&mut batches) {
+                    r.sample(64, batch);
+                }
+                l.learn(&batches, &mut td).unwrap();
+                for ((r, batch), td) in replays.iter_mut().zip(&batches).zip(&td) {
+                    r.update_priorities(&batch.index, td).unwrap();
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, inference, replay, learner, stacked);
 criterion_main!(benches);

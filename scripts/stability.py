@@ -9,8 +9,10 @@ IQM with a stratified-bootstrap 95 % CI across seeds (docs/stability.md).
 A collapse is a held-out evaluation below 90 % after the run first reached 95 % (both
 thresholds are options: where some held-out episodes cannot be won, as with no-fly
 zones, scale them by the winnable share).
-Runs that already finished (summary.json and eval_final.json present) are reused, so an
-interrupted study continues where it stopped. Writes OUT/stability.json, OUT/stability.md
+All seeds train as one batch, in one process (`uavroute train --seeds`, the critics
+stacked: docs/performance.md), into OUT/seed<K>; an interrupted batch is resumed
+(`train --resume OUT`), finished runs and their final evaluations are reused, so a
+study continues where it stopped. Writes OUT/stability.json, OUT/stability.md
 and OUT/heldout.png (per-seed curves and the IQM band).
 """
 import argparse
@@ -37,15 +39,25 @@ def seeds_arg(text):
     return out
 
 
-def run_seed(config, seed, sets, out, eval_every, eval_episodes, reach, collapse):
-    """Trains one seed (unless done) and evaluates its final network."""
-    run = out / f"seed{seed}"
-    if not (run / "summary.json").is_file():
-        cmd = [str(BIN), "train", "--quiet", "--config", str(config), "--out", str(run), "--force",
-               "--set", f"seed={seed}", "--set", f"training.heldout_every={eval_every}"]
+def train_batch(config, seeds, sets, out, eval_every):
+    """Trains every seed not yet finished as one batch (or resumes the batch)."""
+    if all((out / f"seed{s}" / "summary.json").is_file() for s in seeds):
+        return
+    saved = out / "seeds.json"
+    if saved.is_file() and json.loads(saved.read_text()).get("seeds") == seeds:
+        cmd = [str(BIN), "train", "--quiet", "--resume", str(out)]
+    else:
+        spec = ",".join(str(s) for s in seeds)
+        cmd = [str(BIN), "train", "--quiet", "--config", str(config), "--seeds", spec, "--out", str(out),
+               "--force", "--set", f"training.heldout_every={eval_every}"]
         for s in sets:
             cmd += ["--set", s]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+def eval_seed(seed, out, eval_episodes, reach, collapse):
+    """Evaluates one seed's final network (unless done) and reads its metrics."""
+    run = out / f"seed{seed}"
     report = run / "eval_final.json"
     if not report.is_file():
         cmd = [str(BIN), "eval", "--policy", str(run / "checkpoint.pt"), "--out", str(report)]
@@ -133,7 +145,7 @@ def main():
     ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("1-10"), help="e.g. 1-10 or 1,3,5")
     ap.add_argument("--set", action="append", default=[], help="override passed to every train")
     ap.add_argument("--out", type=pathlib.Path, required=True)
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="trainers at once (each is single-threaded)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="final evaluations at once (each single-threaded)")
     ap.add_argument("--eval-every", type=int, default=100, help="held-out evaluation period, episodes")
     ap.add_argument("--eval-episodes", type=int, default=0, help="final evaluation episodes (default: eval.episodes)")
     ap.add_argument("--reach", type=float, default=0.95, help="held-out success a run must first reach")
@@ -144,9 +156,9 @@ def main():
     if not BIN.is_file():
         sys.exit(f"stability: {BIN} not found; build it with `cargo build --release`")
     a.out.mkdir(parents=True, exist_ok=True)
+    train_batch(a.config, a.seeds, a.set, a.out, a.eval_every)
     with cf.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        futures = [pool.submit(run_seed, a.config, s, a.set, a.out, a.eval_every, a.eval_episodes,
-                               a.reach, a.collapse) for s in a.seeds]
+        futures = [pool.submit(eval_seed, s, a.out, a.eval_episodes, a.reach, a.collapse) for s in a.seeds]
         results = sorted((f.result() for f in futures), key=lambda r: r["seed"])
     finals = [r["final_success_among_winnable"] for r in results]
     agg = {

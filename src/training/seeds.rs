@@ -361,16 +361,18 @@ fn run_batch(
         for _ in 0..due[0] {
             learn_once(lanes, rows, stacked, results, eps)?;
         }
-        let mut want_ckpt = false;
+        let intervals_before = checkpoint_intervals(cfg, lanes, &rows.lane);
         for (i, &l) in rows.lane.iter().enumerate() {
-            let (ck, ev) = lanes[l].count_episodes(eps)?;
+            let (_, ev) = lanes[l].count_episodes(eps)?;
             if ev {
                 lanes[l].heldout_eval(&mut stacked.online(i))?;
             }
-            want_ckpt |= ck;
         }
-        // All at once: the checkpoints of a batch are of one env step, so it resumes.
-        if want_ckpt {
+        // All at once, when the leading seed completes an interval: the checkpoints of
+        // a batch are of one env step, so it resumes, and no seed loses more than an
+        // interval (the others lag the leader). Each seed's own crossings would
+        // checkpoint the batch S times an interval.
+        if checkpoint_intervals(cfg, lanes, &rows.lane) > intervals_before {
             for (i, &l) in rows.lane.iter().enumerate() {
                 lanes[l].checkpoint(stacked.state(i))?;
             }
@@ -386,6 +388,16 @@ fn run_batch(
         }
     }
     Ok(())
+}
+
+/// Checkpoint intervals completed by the active seed furthest ahead.
+fn checkpoint_intervals(cfg: &Config, lanes: &[Lane], active: &[usize]) -> usize {
+    let every = cfg.training.checkpoint_every;
+    active
+        .iter()
+        .map(|&l| lanes[l].progress.episodes / every)
+        .max()
+        .unwrap_or(0)
 }
 
 /// One gradient step of every active seed; a seed that diverges is stopped with its
