@@ -6,6 +6,12 @@ they read any exported policy.
 
     .venv/bin/python scripts/ensemble.py runs/f16-s1/policy.pt runs/f16-s2/policy.pt \\
         --out runs/f16-ens/policy.pt
+    .venv/bin/python scripts/ensemble.py --batch runs/f16-seeds1-10 [--members 1,3,5] \\
+        --out runs/f16-ens/policy.pt
+
+`--batch` takes the folder of a `uavroute train --seeds` run: each chosen seed's final
+network (`seed<K>/checkpoint.pt`, or `best.pt` with `--checkpoint best`) is exported to
+`members/seed<K>.pt` beside the ensemble, and those are its members.
 
 Why: networks trained on different seeds err on different starts (the wall starts a
 rolling aircraft loses, docs/jsbsim.md); averaging their Q-values keeps what they agree
@@ -265,10 +271,50 @@ def write_pair(pt, save_module, side):
         raise
 
 
+def batch_members(batch, chosen, which, out):
+    """Exports the chosen seeds of a `train --seeds` folder to `members/seed<K>.pt` beside
+    the ensemble `out`; returns their paths."""
+    listing = batch / "seeds.json"
+    try:
+        seeds = json.loads(listing.read_text())["seeds"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        fail(f"--batch '{batch}' is not a `uavroute train --seeds` folder ('{listing}': {e})")
+    if chosen is not None:
+        unknown = [k for k in chosen if k not in seeds]
+        if unknown:
+            fail(f"--members {unknown} are not seeds of '{batch}' (it holds {seeds})")
+        seeds = chosen
+    folder = out.parent / "members"
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k in seeds:
+        checkpoint = batch / f"seed{k}" / f"{which}.pt"
+        if not checkpoint.is_file():
+            fail(f"'{checkpoint}' does not exist (has seed {k} of the batch trained?)")
+        member = folder / f"seed{k}.pt"
+        r = subprocess.run([str(ROOT / "target" / "release" / "uavroute"), "export", "--checkpoint",
+                            str(checkpoint), "--out", str(member)], capture_output=True, text=True)
+        if r.returncode != 0:
+            fail(f"exporting '{checkpoint}': {r.stderr.strip()}")
+        paths.append(member)
+    return paths
+
+
+def seed_list(text):
+    try:
+        return [int(k) for k in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a list of seeds like 1,3,5")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("members", nargs="+", type=pathlib.Path,
+    ap.add_argument("members", nargs="*", type=pathlib.Path,
                     help="exported policy.pt files (one, with --set)")
+    ap.add_argument("--batch", type=pathlib.Path, help="a `uavroute train --seeds` folder: its seeds are the members")
+    ap.add_argument("--members", dest="chosen", type=seed_list, help="with --batch: these seeds only, e.g. 1,3,5")
+    ap.add_argument("--checkpoint", choices=("checkpoint", "best"), default="checkpoint",
+                    help="with --batch: each seed's final network (checkpoint) or its best.pt")
     ap.add_argument("--out", type=pathlib.Path, required=True, help="ensemble policy.pt")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="set a key of the ensemble's config, e.g. filter.walls=rolling (repeatable)")
@@ -279,14 +325,20 @@ def main():
         if not eq or not k.strip():
             fail(f"--set '{kv}' is not KEY=VALUE (e.g. --set filter.walls=rolling)")
         sets.append((k.strip(), v))
+    if a.out.suffix != ".pt":
+        fail(f"--out '{a.out}' must end in .pt (the sidecar is written beside it as .json)")
+    if a.batch is not None:
+        if a.members:
+            fail("give the members either as files or as --batch, not both")
+        a.members = batch_members(a.batch, a.chosen, a.checkpoint, a.out)
+    elif a.chosen is not None:
+        fail("--members picks seeds of a --batch folder")
     if len(a.members) < 2 and not sets:
         fail("an ensemble needs at least two members (one is enough with --set: that network "
              "with another filter)")
     for p in a.members:
         if not p.is_file():
             fail(f"'{p}' does not exist")
-    if a.out.suffix != ".pt":
-        fail(f"--out '{a.out}' must end in .pt (the sidecar is written beside it as .json)")
     out = a.out.resolve()
     for p in a.members:
         if out in (p.resolve(), p.resolve().with_suffix(".pt")):
@@ -307,6 +359,7 @@ def main():
     side["probe"] = {"raw": probe["raw"], "q": q.tolist()}
     a.out.parent.mkdir(parents=True, exist_ok=True)
     side["ensemble_form"] = form
+    side["ensemble_rule"] = "mean_q"  # the action is the argmax of the members' mean Q-values
     side["ensemble"] = [
         {"policy": os.path.relpath(p.resolve(), out.parent), "config_hash": s["config_hash"]}
         for p, s in zip(a.members, sidecars)]

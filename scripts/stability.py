@@ -55,6 +55,14 @@ def train_batch(config, seeds, sets, out, eval_every):
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
 
+def batch_wall_s(out):
+    """The batch's training wall time (`train --seeds` writes OUT/summary.json)."""
+    try:
+        return json.loads((out / "summary.json").read_text())["wall_s"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def eval_seed(seed, out, eval_episodes, reach, collapse):
     """Evaluates one seed's final network (unless done) and reads its metrics."""
     run = out / f"seed{seed}"
@@ -124,7 +132,7 @@ def plot(results, path, title, every, collapse):
 
 
 def table(results, agg, reach, collapse):
-    lines = [f"| seed | first ≥ {100 * reach:g} % (episode) | evaluations < {100 * collapse:g} % after | min after | final: success | final: of winnable | final: time / min | wall s |",
+    lines = [f"| seed | first ≥ {100 * reach:g} % (episode) | evaluations < {100 * collapse:g} % after | min after | final: success | final: of winnable | final: time / min | done at s |",
              "|---|---|---|---|---|---|---|---|"]
     for r in results:
         mn = "–" if r["min_after_reach"] is None else f"{100 * r['min_after_reach']:.1f} %"
@@ -136,6 +144,9 @@ def table(results, agg, reach, collapse):
               f"- seeds whose final network wins ≥ 99.5 % of the winnable episodes: {agg['seeds_final_ge_99_5']} of {agg['seeds']}",
               f"- final success among winnable: IQM {100 * f['iqm']:.2f} % (95 % CI {100 * f['ci95'][0]:.2f}–{100 * f['ci95'][1]:.2f}), "
               f"min {100 * f['min']:.2f} %, max {100 * f['max']:.2f} %"]
+    if agg.get("train_wall_s") is not None:
+        lines.append(f"- training: {agg['train_wall_s']:.1f} s for all {agg['seeds']} seeds in one process "
+                     "(`done at s`: when each seed finished, on the batch's clock)")
     return "\n".join(lines) + "\n"
 
 
@@ -168,7 +179,9 @@ def main():
         "seeds_final_ge_99_5": sum(f >= 0.995 for f in finals),
         "final_success_among_winnable": rlstats.summary(finals),
         "final_time_ratio": rlstats.summary([r["final_time_ratio"] for r in results]),
-        "wall_s_mean": sum(r["wall_s"] for r in results) / len(results),
+        # One process trained every seed: its wall time is the study's training cost
+        # (each seed's summary counts from the batch's start to that seed's end).
+        "train_wall_s": batch_wall_s(a.out),
     }
     (a.out / "stability.json").write_text(json.dumps({"aggregate": agg, "seeds": results}, indent=1))
     md = table(results, agg, a.reach, a.collapse)

@@ -158,3 +158,22 @@ def test_out_may_not_overwrite_a_member(members, tmp_path):
     assert members[0].read_bytes() == before
     r = ensemble(members[0], members[1], "--out", tmp_path / "e.json")
     assert r.returncode == 2 and "must end in .pt" in r.stderr
+
+
+def test_an_ensemble_of_a_batched_run_equals_one_of_its_seeds_trained_alone(members, ens, tmp_path):
+    """`--batch` exports the seeds of a `train --seeds` folder and stacks them: a seed in
+    a batch is its run alone, so the ensemble equals the one of the separate runs."""
+    batch = tmp_path / "batch"
+    uavroute("train", "--quiet", "--seeds", "1,2", "--out", batch,
+             "--set", "training.episodes=10", "--set", "training.heldout_every=0",
+             "--set", "agent.warmup_steps=300", "--set", "env.max_steps=200")
+    path = tmp_path / "ens" / "policy.pt"
+    r = ensemble("--batch", batch, "--members", "1,2", "--out", path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (path.parent / "members").glob("*.pt")) == ["seed1.pt", "seed2.pt"]
+    side = json.loads(path.with_suffix(".json").read_text())
+    assert (side["ensemble_form"], side["ensemble_rule"]) == ("stacked", "mean_q")
+    raw = torch.tensor(side["probe"]["raw"], dtype=torch.float32)
+    torch.testing.assert_close(torch.jit.load(str(path))(raw), torch.jit.load(str(ens))(raw), rtol=0, atol=0)
+    r = ensemble("--batch", batch, "--members", "1,3", "--out", tmp_path / "bad" / "policy.pt")
+    assert r.returncode == 2 and "[3] are not seeds of" in r.stderr, r.stderr
