@@ -19,6 +19,7 @@ fn batch(cfg: &Config, out: &Path, seeds: &[u64], resume: bool) {
         resume,
         force: false,
         progress: false,
+        progress_json: None,
     };
     train_seeds(cfg, &opts).unwrap();
 }
@@ -194,7 +195,64 @@ fn a_batch_refuses_another_seed_list_on_resume() {
         resume: true,
         force: false,
         progress: false,
+        progress_json: None,
     };
     let e = format!("{:#}", train_seeds(&cfg, &opts).unwrap_err());
     assert!(e.contains("cannot resume with seeds"), "{e}");
+}
+
+/// The batch's progress stream (what scripts/sweep.py reads): its `heldout_success` is
+/// the IQM over the seeds of their k-th held-out evaluation, `episode` the fewest any
+/// seed has flown, a `checkpoint` line follows each batch checkpoint, `done` ends it.
+#[test]
+fn the_batch_progress_stream_reports_the_seeds_as_replicates() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny_config();
+    let stream = d.path().join("progress.jsonl");
+    let opts = SeedsOptions {
+        out: d.path().join("b"),
+        seeds: vec![1, 2, 3],
+        resume: false,
+        force: false,
+        progress: false,
+        progress_json: Some(stream.clone()),
+    };
+    train_seeds(&cfg, &opts).unwrap();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&stream)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let heldout = |k: u64| -> Vec<f64> {
+        std::fs::read_to_string(d.path().join(format!("b/seed{k}/heldout.csv")))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect()
+    };
+    let per_seed: Vec<Vec<f64>> = [1, 2, 3].iter().map(|&k| heldout(k)).collect();
+    let rounds = per_seed.iter().map(Vec::len).min().unwrap();
+    let reported: Vec<f64> = lines
+        .iter()
+        .filter(|l| l["event"] == "heldout")
+        .map(|l| l["heldout_success"].as_f64().unwrap())
+        .collect();
+    let want: Vec<f64> = (0..rounds)
+        .map(|k| uavroute::training::seeds::iqm(&per_seed.iter().map(|h| h[k]).collect::<Vec<_>>()))
+        .collect();
+    assert_eq!(reported.len(), want.len(), "{lines:?}");
+    for (a, b) in reported.iter().zip(&want) {
+        assert!((a - b).abs() < 1e-9, "{reported:?} vs {want:?}");
+    }
+    assert!(lines.iter().any(|l| l["event"] == "checkpoint"));
+    let last = lines.last().unwrap();
+    assert_eq!(last["event"], "done");
+    assert_eq!(last["interrupted"], false);
+    assert_eq!(last["episode"], 30);
+    let episodes: Vec<u64> = lines
+        .iter()
+        .map(|l| l["episode"].as_u64().unwrap())
+        .collect();
+    assert!(episodes.windows(2).all(|w| w[0] <= w[1]), "{episodes:?}");
 }

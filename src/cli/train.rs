@@ -36,7 +36,7 @@ pub struct TrainArgs {
     /// all seeds stacked; each seed's run in `<out>/seed<K>` (default out:
     /// `<logging.runs_dir>/<config name>-seeds<list>`), the figures over the seeds in
     /// `<out>/summary.json`. `--resume <out>` continues the batch.
-    #[arg(long, value_name = "LIST", conflicts_with = "progress_json")]
+    #[arg(long, value_name = "LIST")]
     pub seeds: Option<String>,
 }
 
@@ -200,9 +200,14 @@ fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>) -> Result<()> {
         resume: a.resume.is_some(),
         force: a.force,
         progress: !a.quiet && std::io::stderr().is_terminal(),
+        progress_json: a.progress_json.clone(),
     };
     let s = train_seeds(&cfg, &opts)?;
-    let mut w = std::io::stdout();
+    // With `--progress-json -` stdout carries only JSON lines, as for a single run.
+    let mut w: Box<dyn Write> = match &a.progress_json {
+        Some(p) if p.as_os_str() == "-" => Box::new(std::io::stderr()),
+        _ => Box::new(std::io::stdout()),
+    };
     let verb = if s.interrupted {
         "interrupted; checkpoints written"
     } else {

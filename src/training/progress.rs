@@ -96,6 +96,25 @@ impl ProgressStream {
         Ok(())
     }
 
+    /// Sets the training figures without a line (a batch of seeds emits its own).
+    pub fn set_training(
+        &mut self,
+        episode: u64,
+        env_steps: u64,
+        grad_steps: u64,
+        rolling: f64,
+        eps: f64,
+    ) {
+        let l = &mut self.latest;
+        (l.episode, l.env_steps, l.grad_steps) = (episode, env_steps, grad_steps);
+        (l.rolling_success, l.epsilon) = (rolling, eps);
+    }
+
+    /// An `episodes` line now.
+    pub fn episodes(&mut self) -> Result<()> {
+        self.emit("episodes")
+    }
+
     /// A learner log point (mean loss over the logging period).
     pub fn learner(&mut self, grad_steps: u64, loss: f64) {
         (self.latest.grad_steps, self.latest.loss) = (grad_steps, Some(loss));

@@ -18,6 +18,7 @@ use crate::agent::replay::Batch;
 use crate::agent::stacked::StackedLearner;
 use crate::config::{Config, ConfigError};
 use crate::sim::task::Task;
+use crate::training::progress::ProgressStream;
 use crate::training::train::{install_signal_handler, Lane, TrainOptions, TrainSummary};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
@@ -42,6 +43,8 @@ pub struct SeedsOptions {
     pub resume: bool,
     pub force: bool,
     pub progress: bool,
+    /// The batch's progress stream (`-`: stdout), as `train --progress-json`.
+    pub progress_json: Option<PathBuf>,
 }
 
 /// The list of seeds of a batch folder (`seeds.json`), so that `--resume` needs the
@@ -218,6 +221,104 @@ pub fn saved_seeds(dir: &Path) -> Option<Vec<u64>> {
         .map(|s| s.seeds)
 }
 
+/// The batch's progress stream (`train --seeds --progress-json`): a single run's lines,
+/// over the seeds, so that a driver (scripts/sweep.py) sees a batch as one trial whose
+/// seeds are replicates. `episode` is the fewest episodes any seed has flown (every
+/// seed is at least that far), `rolling_success` the mean over the seeds;
+/// `heldout_success` is the IQM over the seeds of their k-th held-out evaluation, emitted
+/// once every seed has made its k-th (so a line compares the seeds at one point of their
+/// runs; after a resume, k counts from the resume), `heldout_mean_steps` their mean;
+/// `loss` is not given.
+struct BatchProgress {
+    stream: ProgressStream,
+    every: usize,
+    /// `episode / every` of the last `episodes` line.
+    bucket: usize,
+    /// Per seed: its held-out evaluations (success, mean steps) and the episode of the
+    /// last one seen.
+    heldout: Vec<Vec<(f64, f64)>>,
+    seen: Vec<Option<usize>>,
+    rounds: usize,
+    /// Seeds that stopped on an error: left out of every figure from then on.
+    failed: Vec<bool>,
+}
+
+impl BatchProgress {
+    fn open(path: &Path, cfg: &Config, lanes: &[Lane]) -> Result<BatchProgress> {
+        Ok(BatchProgress {
+            stream: ProgressStream::open(path, cfg.logging.progress_every)?,
+            every: cfg.logging.progress_every,
+            bucket: lanes.iter().map(|l| l.progress.episodes).min().unwrap_or(0)
+                / cfg.logging.progress_every,
+            heldout: lanes.iter().map(|_| vec![]).collect(),
+            seen: lanes.iter().map(|l| l.last_heldout).collect(),
+            rounds: 0,
+            failed: lanes.iter().map(|_| false).collect(),
+        })
+    }
+
+    /// The lines due after a lockstep (or after seeds finished).
+    fn update(
+        &mut self,
+        lanes: &[Lane],
+        results: &[Option<Result<TrainSummary, String>>],
+        grad_steps: u64,
+        eps: f64,
+    ) -> Result<()> {
+        for (f, r) in self.failed.iter_mut().zip(results) {
+            *f |= matches!(r, Some(Err(_)));
+        }
+        let counted: Vec<&Lane> = lanes
+            .iter()
+            .zip(&self.failed)
+            .filter(|(_, &f)| !f)
+            .map(|(l, _)| l)
+            .collect();
+        if counted.is_empty() {
+            return Ok(());
+        }
+        let episode = counted
+            .iter()
+            .map(|l| l.progress.episodes)
+            .min()
+            .unwrap_or(0);
+        let env_steps = counted
+            .iter()
+            .map(|l| l.progress.env_steps)
+            .max()
+            .unwrap_or(0);
+        let rolling = counted
+            .iter()
+            .map(|l| crate::training::train::rolling_success(&l.progress))
+            .sum::<f64>()
+            / counted.len() as f64;
+        self.stream
+            .set_training(episode as u64, env_steps, grad_steps, rolling, eps);
+        for (i, l) in lanes.iter().enumerate() {
+            if l.last_heldout != self.seen[i] {
+                self.seen[i] = l.last_heldout;
+                let (s, m) = (l.last_heldout_success, l.last_heldout_steps);
+                self.heldout[i].push((s.unwrap_or(f64::NAN), m.unwrap_or(f64::NAN)));
+            }
+        }
+        let live = || self.heldout.iter().zip(&self.failed).filter(|(_, &f)| !f);
+        let complete = live().map(|(h, _)| h.len()).min().unwrap_or(0);
+        while self.rounds < complete {
+            let k = self.rounds;
+            let round: Vec<(f64, f64)> = live().map(|(h, _)| h[k]).collect();
+            self.rounds += 1;
+            let success: Vec<f64> = round.iter().map(|r| r.0).collect();
+            let steps = round.iter().map(|r| r.1).sum::<f64>() / round.len() as f64;
+            self.stream.heldout(iqm(&success), steps)?;
+        }
+        if episode / self.every > self.bucket {
+            self.bucket = episode / self.every;
+            self.stream.episodes()?;
+        }
+        Ok(())
+    }
+}
+
 /// The active seeds: lane index, batch and TD buffers of each row of the stack.
 struct Rows {
     lane: Vec<usize>,
@@ -289,6 +390,10 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
     let mut results: Vec<Option<Result<TrainSummary, String>>> =
         lanes.iter().map(|_| None).collect();
     let start = std::time::Instant::now();
+    let mut progress = match &opts.progress_json {
+        Some(p) => Some(BatchProgress::open(p, cfg, &lanes)?),
+        None => None,
+    };
     if !active.is_empty() {
         let mut stacked = StackedLearner::from_states(cfg, n_actions, &active_states)?;
         let mut rows = Rows {
@@ -296,7 +401,14 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
             td: active.iter().map(|_| vec![]).collect(),
             lane: active,
         };
-        run_batch(cfg, &mut lanes, &mut rows, &mut stacked, &mut results)?;
+        run_batch(
+            cfg,
+            &mut lanes,
+            &mut rows,
+            &mut stacked,
+            &mut results,
+            progress.as_mut(),
+        )?;
     }
     let summary = summarise(opts, &lanes, results, start.elapsed().as_secs_f64())?;
     crate::atomic::write(
@@ -304,6 +416,15 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     write_events(&opts.out, &summary);
+    if let Some(p) = &mut progress {
+        let grads = summary
+            .seeds
+            .iter()
+            .filter_map(|s| s.summary.as_ref().map(|t| t.grad_steps))
+            .max()
+            .unwrap_or(0);
+        p.stream.done(grads, summary.interrupted)?;
+    }
     let failed: Vec<String> = summary
         .seeds
         .iter()
@@ -326,12 +447,14 @@ fn run_batch(
     rows: &mut Rows,
     stacked: &mut StackedLearner,
     results: &mut [Option<Result<TrainSummary, String>>],
+    mut progress: Option<&mut BatchProgress>,
 ) -> Result<()> {
     let n = cfg.env.num_envs;
     let mut obs = vec![];
     let mut actions = vec![];
     while !rows.lane.is_empty() {
-        if lanes[rows.lane[0]].stopped() {
+        let reader_gone = progress.as_ref().is_some_and(|p| p.stream.reader_gone());
+        if lanes[rows.lane[0]].stopped() || reader_gone {
             for i in (0..rows.lane.len()).rev() {
                 let l = rows.lane[i];
                 let s = lanes[l].finish(true, &mut stacked.online(i), stacked.state(i))?;
@@ -372,7 +495,8 @@ fn run_batch(
         // a batch are of one env step, so it resumes, and no seed loses more than an
         // interval (the others lag the leader). Each seed's own crossings would
         // checkpoint the batch S times an interval.
-        if checkpoint_intervals(cfg, lanes, &rows.lane) > intervals_before {
+        let checkpointed = checkpoint_intervals(cfg, lanes, &rows.lane) > intervals_before;
+        if checkpointed {
             for (i, &l) in rows.lane.iter().enumerate() {
                 lanes[l].checkpoint(stacked.state(i))?;
             }
@@ -384,6 +508,12 @@ fn run_batch(
                 results[l] = Some(Ok(s));
                 stacked.retire(i)?;
                 rows.remove(i);
+            }
+        }
+        if let Some(p) = progress.as_deref_mut() {
+            p.update(lanes, results, stacked.grad_steps(), eps)?;
+            if checkpointed {
+                p.stream.checkpoint()?;
             }
         }
     }

@@ -184,9 +184,12 @@ pub(crate) struct Lane {
     out: StepOut,
     pb: ProgressBar,
     seconds_to_90: Option<f64>,
-    last_heldout: Option<usize>,
-    /// The last held-out success rate (the final network's, at the end).
+    /// Episode of the last held-out evaluation.
+    pub(crate) last_heldout: Option<usize>,
+    /// The last held-out success rate (the final network's, at the end), and its mean
+    /// episode length.
     pub last_heldout_success: Option<f64>,
+    pub(crate) last_heldout_steps: Option<f64>,
     start: Instant,
     steps0: u64,
     grads0: u64,
@@ -275,6 +278,7 @@ impl Lane {
             seconds_to_90: None,
             last_heldout: None,
             last_heldout_success: None,
+            last_heldout_steps: None,
             start: Instant::now(),
             steps0,
             grads0: grads,
@@ -452,6 +456,7 @@ impl Lane {
             .heldout(ep as u64, self.progress.env_steps, success, steps)?;
         self.last_heldout = Some(ep);
         self.last_heldout_success = Some(success);
+        self.last_heldout_steps = Some(steps);
         if self.cfg.logging.heldout_snapshots {
             let snaps = self.dir.join("snapshots");
             std::fs::create_dir_all(&snaps)
@@ -568,7 +573,7 @@ fn from_checkpoint(
     ))
 }
 
-fn rolling_success(p: &Progress) -> f64 {
+pub(crate) fn rolling_success(p: &Progress) -> f64 {
     let r = &p.recent;
     if r.is_empty() {
         return 0.0;
