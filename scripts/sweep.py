@@ -13,7 +13,11 @@ session and leaves it running.
 Each trial runs `target/release/uavroute train --progress-json - --out <trial>/run` as a
 subprocess and turns its progress lines into `tune.report` calls (the run folder's
 checkpoint.pt as the trial's checkpoint), so schedulers such as ASHA stop poor trials
-early (the trainer gets SIGTERM and leaves a consistent, resumable run folder). A
+early (the trainer gets SIGTERM and leaves a consistent, resumable run folder). With
+`seeds` of two or more, a trial is one configuration: `train --seeds` trains its seeds
+as one batch in one process into `<trial>/run/seed<K>/`, and its metrics are over its
+seeds (held-out success: the IQM of the seeds' evaluations; eval_*: the IQM of the
+seeds' evaluations), so ASHA and the IQM table see seeds as replicates. A
 trainer interrupted by anything but the driver (a signal from elsewhere, a lost
 worker) is retried by Tune (`max_failures`) and continues from its run folder
 (`uavroute train --resume`), as does every unfinished, interrupted or failed trial
@@ -116,13 +120,17 @@ def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | Non
     if spec.get("seeds") is not None:
         if "seed" in space:
             raise SweepError(f"{path}: give the seeds either as 'seeds' or as space.seed, not both")
-        if not isinstance(spec["seeds"], list) or not spec["seeds"]:
+        if (not isinstance(spec["seeds"], list) or not spec["seeds"]
+                or not all(isinstance(k, int) and not isinstance(k, bool) for k in spec["seeds"])):
             raise SweepError(f"{path}: seeds must be a non-empty list of integers")
-        space["seed"] = {"grid": spec["seeds"]}
+        if len(set(spec["seeds"])) != len(spec["seeds"]):
+            raise SweepError(f"{path}: seeds {spec['seeds']} name a seed twice")
+        if len(spec["seeds"]) == 1:
+            space["seed"] = {"grid": spec["seeds"]}
     variants = spec.get("variants")
     if variants is not None and (not isinstance(variants, dict) or not variants):
         raise SweepError(f"{path}: variants must map names to override dicts")
-    if not space and not variants:
+    if not space and not variants and batch_seeds(spec) is None:
         raise SweepError(f"{path}: the search space is empty; give 'space', 'variants' or 'seeds'")
     for key, dist in space.items():
         check_dist(path, key, dist)
@@ -150,7 +158,7 @@ def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | Non
     if search not in (None, "optuna"):
         raise SweepError(f"{path}: search must be optuna or absent, not {search!r}")
     if search == "optuna" and (any("grid" in d for d in space.values()) or variants):
-        raise SweepError(f"{path}: optuna samples; it cannot take grid values, variants or seeds lists")
+        raise SweepError(f"{path}: optuna samples; it cannot take grid values or variants")
     ev = spec.get("evaluate")
     if ev is not None:
         if not isinstance(ev, dict) or set(ev) - {"policy", "episodes", "reference"}:
@@ -166,6 +174,31 @@ def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | Non
         raise SweepError(f"{path}: max_failures must be an integer >= 0")
     spec["resources"] = {"cpu": 1, **(spec.get("resources") or {})}
     return spec
+
+
+def batch_seeds(spec: dict) -> list[int] | None:
+    """The seeds every trial trains as one batch (`uavroute train --seeds`, docs/seeds.md),
+    so that a trial is one configuration and its seeds are replicates for ASHA and the
+    IQM table: the sweep's `seeds` when it names two or more. One seed runs as a single
+    run, a trial per value of `space.seed` (the batched path costs 1.3× a single run
+    at S = 1)."""
+    seeds = spec.get("seeds")
+    return list(seeds) if seeds is not None and len(seeds) >= 2 else None
+
+
+def checkpoints(run_dir: pathlib.Path, seeds: list[int] | None) -> list[pathlib.Path]:
+    """The checkpoint files a trial's run folder holds once it can be resumed."""
+    if seeds is None:
+        return [run_dir / "checkpoint.pt"]
+    return [run_dir / "seeds.json"] + [run_dir / f"seed{k}" / "checkpoint.pt" for k in seeds]
+
+
+def run_episodes(summary: dict) -> int:
+    """Episodes a finished or interrupted run flew: a single run's, or the fewest of a
+    batch's seeds."""
+    if "episodes" in summary:
+        return summary["episodes"]
+    return min((s["summary"] or {}).get("episodes", 0) for s in summary["seeds"])
 
 
 def check_dist(path, key: str, dist: Any) -> None:
@@ -360,11 +393,14 @@ def trainer_trial_class():
             pid_file = self.trial_dir / "trainer.pid"
             wait_for_previous_trainer(pid_file, self.node_id, self.run_dir)
             (self.trial_dir / STOPPED_BY_DRIVER).unlink(missing_ok=True)
-            if (self.run_dir / "checkpoint.pt").is_file():
+            seeds = batch_seeds(spec)
+            if all(p.is_file() for p in checkpoints(self.run_dir, seeds)):
                 cmd = [str(BIN), "train", "--quiet", "--resume", str(self.run_dir)]
             else:
                 cmd = [str(BIN), "train", "--quiet", "--force", "--config", spec["base_config"],
                        "--out", str(self.run_dir)]
+                if seeds is not None:
+                    cmd += ["--seeds", ",".join(map(str, seeds))]
                 for s in trial_overrides(self.params, spec):
                     cmd += ["--set", s]
             cmd += ["--progress-json", "-"]
@@ -392,22 +428,26 @@ def trainer_trial_class():
             check_exit(rc, self.last, self.stderr_path)
             final = metrics_of(self.last, should_checkpoint=True)
             if self.spec.get("evaluate"):
-                final.update(evaluate(self.run_dir, self.spec["evaluate"]))
+                final.update(evaluate_trial(self.run_dir, self.spec))
             final.setdefault(metric, float("nan"))
             return {**final, "node": self.node, "finished": True, "done": True}
 
         def save_checkpoint(self, checkpoint_dir: str) -> None:
-            for name in ("checkpoint.pt", "config.yaml"):
-                src = self.run_dir / name
+            files = checkpoints(self.run_dir, batch_seeds(self.spec))
+            files += [p.parent / "config.yaml" for p in files if p.name == "checkpoint.pt"]
+            files.append(self.run_dir / "config.yaml")
+            for src in dict.fromkeys(files):
                 if src.is_file():
+                    dst = pathlib.Path(checkpoint_dir) / src.relative_to(self.run_dir)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
                     # checkpoint.pt is replaced atomically, so an open file is always whole.
-                    with open(src, "rb") as f, open(pathlib.Path(checkpoint_dir) / name, "wb") as g:
+                    with open(src, "rb") as f, open(dst, "wb") as g:
                         shutil.copyfileobj(f, g)
 
         def load_checkpoint(self, checkpoint_dir: str) -> None:
-            # The run folder normally survives, and its checkpoint.pt (written when the
-            # trainer was stopped) is newer than Tune's copy; this rebuilds it where not.
-            if not (self.run_dir / "checkpoint.pt").is_file():
+            # The run folder normally survives, and its checkpoints (written when the
+            # trainer was stopped) are newer than Tune's copy; this rebuilds it where not.
+            if not all(p.is_file() for p in checkpoints(self.run_dir, batch_seeds(self.spec))):
                 shutil.copytree(checkpoint_dir, self.run_dir, dirs_exist_ok=True)
 
         def cleanup(self) -> None:
@@ -429,20 +469,44 @@ def metrics_of(line: dict, should_checkpoint: bool) -> dict:
     return m
 
 
-def evaluate(run_dir: pathlib.Path, ev: dict) -> dict:
-    """`uavroute eval` of the trial's policy on the evaluation episodes (eval.json in
-    the run folder) as eval_* metrics. The reference cache sits in the sweeps root
+def evaluate_trial(run_dir: pathlib.Path, spec: dict) -> dict:
+    """The trial's eval_* metrics: its run's, or for a batch the IQM over its seeds of
+    each seed's (each seed's eval.json in its own folder)."""
+    sweeps_root = run_dir.parent.parent.parent
+    seeds = batch_seeds(spec)
+    if seeds is None:
+        return evaluate(run_dir, spec["evaluate"], sweeps_root)
+    per_seed = [evaluate(run_dir / f"seed{k}", spec["evaluate"], sweeps_root) for k in seeds]
+    # Imported here: this runs in a Ray worker, which has the checkout (as it has the
+    # trainer's binary) but not scripts/ on its path.
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import rlstats as stats
+    out = {}
+    for key in per_seed[0]:
+        xs = [m[key] for m in per_seed if m[key] is not None]
+        out[key] = stats.iqm(xs) if xs else None
+    return out
+
+
+def evaluate(run_dir: pathlib.Path, ev: dict, sweeps_root: pathlib.Path) -> dict:
+    """`uavroute eval` of a run's policy on the evaluation episodes (eval.json in the
+    run folder) as eval_* metrics. The reference cache sits in the sweeps root
     (`<root>/.reference-cache`), shared by every sweep there."""
     out = run_dir / "eval.json"
     cmd = [str(BIN), "eval", "--policy", str(run_dir / ev["policy"]), "--episodes", str(ev["episodes"]),
-           "--out", str(out), "--set", f"logging.runs_dir={run_dir.parent.parent.parent}"]
+           "--out", str(out), "--set", f"logging.runs_dir={sweeps_root}"]
     if not ev["reference"]:
         cmd.append("--no-reference")
     r = subprocess.run(cmd, capture_output=True, text=True)
     (run_dir / "eval.log").write_text(r.stdout + r.stderr)
     if r.returncode != 0:
         raise RuntimeError(f"uavroute eval exited with {r.returncode}: {r.stderr.strip()[-500:]}")
-    rep = json.loads(out.read_text())["reports"][0]
+    return eval_metrics(out)
+
+
+def eval_metrics(report: pathlib.Path) -> dict:
+    """The eval_* metrics of an eval.json."""
+    rep = json.loads(report.read_text())["reports"][0]
     ref = rep.get("reference") or {}
     return {
         "eval_success": rep["success_rate"],
@@ -524,6 +588,8 @@ def trial_rows(results, spec: dict) -> list[dict]:
             best_heldout = df["heldout_success"].max()
         row = {"trial": m.get("trial_id") or trial_dir.name.removeprefix("trial_"),
                **{k: (r.config or {}).get(k) for k in keys}, "status": status}
+        if batch_seeds(spec) is not None:
+            row["seeds"] = ",".join(map(str, batch_seeds(spec)))
         for k in ("episode", "env_steps", "heldout_success", "rolling_success", "wall_s") + EVAL_METRICS:
             if k.startswith("eval_") and not spec.get("evaluate"):
                 continue
@@ -559,10 +625,11 @@ def run_status(trial_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
         planned = yaml.safe_load((run_dir / "config.yaml").read_text())["training"]["episodes"]
     except (OSError, KeyError, TypeError):
         planned = None
-    if summary.get("interrupted") and (planned is None or summary["episodes"] < planned):
+    episodes = run_episodes(summary)
+    if summary.get("interrupted") and (planned is None or episodes < planned):
         if (trial_dir / STOPPED_BY_DRIVER).is_file():
-            return "stopped early", f"stopped by the scheduler at episode {summary['episodes']}"
-        return "interrupted", (f"interrupted at episode {summary['episodes']} by a signal the "
+            return "stopped early", f"stopped by the scheduler at episode {episodes}"
+        return "interrupted", (f"interrupted at episode {episodes} by a signal the "
                                "sweep did not send: uavroute train --resume continues it")
     return "finished", ""
 
@@ -575,11 +642,39 @@ def fmt(v: Any) -> str:
     return str(v)
 
 
+def seed_final(run: pathlib.Path, metric: str) -> float | None:
+    """One seed's final `metric`, read from its run folder: the last held-out
+    evaluation, its eval.json, or its summary.json."""
+    try:
+        if metric == "heldout_success":
+            with open(run / "heldout.csv") as f:
+                rows = list(csv.DictReader(f))
+            return float(rows[-1]["success_rate"]) if rows else None
+        if metric in EVAL_METRICS:
+            return eval_metrics(run / "eval.json")[metric]
+        summary = json.loads((run / "summary.json").read_text())
+        return summary.get({"episode": "episodes"}.get(metric, metric))
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def seed_groups(rows: list[dict], spec: dict) -> list[tuple[str, list[float]]]:
-    """Final metric per group of trials that differ only in their seed."""
+    """Final metric per group of trials that differ only in their seed, or per trial of
+    a batch of seeds (each seed's final from its own folder)."""
+    keys = (["variant"] if spec["variants"] else []) + [k for k in spec["space"] if k != "seed"]
+    seeds = batch_seeds(spec)
+    if seeds is not None:
+        groups = []
+        for r in rows:
+            if r["status"] == "failed":
+                continue
+            xs = [seed_final(pathlib.Path(r["run"]) / f"seed{k}", spec["metric"]) for k in seeds]
+            xs = [float(x) for x in xs if x is not None and not (isinstance(x, float) and math.isnan(x))]
+            if xs:
+                groups.append((", ".join(f"{k}={fmt(r.get(k))}" for k in keys) or "all", xs))
+        return groups
     if "grid" not in spec["space"].get("seed", {}):
         return []
-    keys = (["variant"] if spec["variants"] else []) + [k for k in spec["space"] if k != "seed"]
     groups: dict[str, list[float]] = {}
     for r in rows:
         v = r.get(spec["metric"])
@@ -619,7 +714,11 @@ def write_outputs(rows: list[dict], spec: dict, exp_dir: pathlib.Path, best) -> 
         for r in rows:
             if r["status"] != "failed":
                 label = r.get("variant") or ",".join(f"{k}={fmt(r.get(k))}" for k in keys) or r["trial"]
-                f.write(f"{spec['name']}\t{label}\t{r.get('seed', '')}\t{r['run']}\n")
+                if batch_seeds(spec) is None:
+                    f.write(f"{spec['name']}\t{label}\t{r.get('seed', '')}\t{r['run']}\n")
+                    continue
+                for k in batch_seeds(spec):
+                    f.write(f"{spec['name']}\t{label}\t{k}\t{pathlib.Path(r['run']) / f'seed{k}'}\n")
     if best is not None:
         shutil.copyfile(pathlib.Path(best.path) / "run" / "config.yaml", exp_dir / "best_config.yaml")
 

@@ -140,29 +140,51 @@ def assert_resumed_to_the_end(trial_dir, episodes, attempts=2):
     assert logged == [str(i) for i in range(1, episodes + 1)], "each episode once across the interruption"
 
 
-def test_tiny_grid_runs_every_trial_as_a_real_run(ray_session, tmp_path):
+def test_tiny_grid_runs_every_trial_as_a_batch_of_real_runs(ray_session, tmp_path):
+    """A trial per configuration, its two seeds trained as one batch (`train --seeds`):
+    each seed's folder a real run, the trial's held-out success the IQM of its seeds'."""
     path = write_sweep(tmp_path, "grid", seeds=[1, 2], space={"replay.alpha": {"grid": [0.4, 0.8]}})
     sweep(path, tmp_path, check=0)
     rows = table(tmp_path, "grid")
-    assert sorted((float(r["replay.alpha"]), int(r["seed"])) for r in rows) == [(0.4, 1), (0.4, 2), (0.8, 1), (0.8, 2)]
+    assert sorted((float(r["replay.alpha"]), r["seeds"]) for r in rows) == [(0.4, "1,2"), (0.8, "1,2")]
     for r in rows:
         assert r["status"] == "finished", r
-        run = pathlib.Path(r["run"])
-        cfg = yaml.safe_load((run / "config.yaml").read_text())
-        assert cfg["replay"]["alpha"] == float(r["replay.alpha"]) and cfg["seed"] == int(r["seed"])
-        assert cfg["training"]["episodes"] == 60
-        assert (run / "checkpoint.pt").stat().st_size > 0 and (run / "best.pt").is_file()
-        assert list(run.glob("events.out.tfevents.*")), "TensorBoard events"
-        assert json.loads((run / "summary.json").read_text())["episodes"] == 60
-        assert float(r["heldout_success"]) == float(r["heldout_success"]), "a number"
+        batch = pathlib.Path(r["run"])
+        assert json.loads((batch / "seeds.json").read_text())["seeds"] == [1, 2]
+        finals = []
+        for seed in (1, 2):
+            run = batch / f"seed{seed}"
+            cfg = yaml.safe_load((run / "config.yaml").read_text())
+            assert cfg["replay"]["alpha"] == float(r["replay.alpha"]) and cfg["seed"] == seed
+            assert cfg["training"]["episodes"] == 60
+            assert (run / "checkpoint.pt").stat().st_size > 0 and (run / "best.pt").is_file()
+            assert list(run.glob("events.out.tfevents.*")), "TensorBoard events"
+            assert json.loads((run / "summary.json").read_text())["episodes"] == 60
+            finals.append(float((run / "heldout.csv").read_text().splitlines()[-1].split(",")[2]))
+        assert float(r["heldout_success"]) == pytest.approx(sum(finals) / 2), "the IQM of two is their mean"
     md = (tmp_path / "grid" / "table.md").read_text()
-    assert "IQM" in md and "replay.alpha=0.4" in md and "replay.alpha=0.8" in md
+    assert "IQM" in md and "replay.alpha=0.4 | 2 |" in md and "replay.alpha=0.8 | 2 |" in md
     best = tmp_path / "grid" / "best_config.yaml"
     import uavroute
 
     uavroute.make_env(best)  # the trainer's validation accepts it
     manifest = (tmp_path / "grid" / "manifest.tsv").read_text().splitlines()
     assert len(manifest) == 4 and all(line.startswith("grid\treplay.alpha=") for line in manifest)
+    assert sorted(line.split("\t")[2] for line in manifest) == ["1", "1", "2", "2"]
+    assert all(pathlib.Path(line.split("\t")[3]).name.startswith("seed") for line in manifest)
+
+
+def test_a_batch_trial_evaluates_each_seed_and_reports_their_iqm(ray_session, tmp_path):
+    path = write_sweep(tmp_path, "batch_eval", seeds=[1, 2], variants={"plain": {}},
+                       metric="eval_success", evaluate={"policy": "checkpoint.pt", "episodes": 20, "reference": False})
+    sweep(path, tmp_path, check=0)
+    [row] = table(tmp_path, "batch_eval")
+    runs = [pathlib.Path(line.split("\t")[3])
+            for line in (tmp_path / "batch_eval" / "manifest.tsv").read_text().splitlines()]
+    assert [r.name for r in runs] == ["seed1", "seed2"]
+    success = [json.loads((r / "eval.json").read_text())["reports"][0]["success_rate"] for r in runs]
+    assert float(row["eval_success"]) == pytest.approx(sum(success) / 2)
+    assert "| variant=plain | 2 |" in (tmp_path / "batch_eval" / "table.md").read_text()
 
 
 def test_asha_stops_the_clearly_worse_arm(ray_session, tmp_path):
@@ -174,15 +196,17 @@ def test_asha_stops_the_clearly_worse_arm(ray_session, tmp_path):
     sweep(path, tmp_path, check=0)
     rows = table(tmp_path, "asha")
     bad = [r for r in rows if float(r["agent.lr"]) == 1e-12]
-    assert len(bad) == 2 and all(r["status"] == "stopped early" for r in bad), rows
+    assert len(bad) == 1 and all(r["status"] == "stopped early" for r in bad), rows
     assert any(r["status"] == "finished" for r in rows if float(r["agent.lr"]) == 1e-3), rows
     stopped = [r for r in rows if r["status"] == "stopped early"]
     for r in stopped:  # a consistent, resumable run folder
         assert "stopped by the scheduler" in r["note"], r
-        run = pathlib.Path(r["run"])
-        summary = json.loads((run / "summary.json").read_text())
-        assert summary["interrupted"] and summary["episodes"] < 60
-        assert (run / "checkpoint.pt").is_file() and not list(run.glob(".*.tmp"))
+        batch = pathlib.Path(r["run"])
+        summary = json.loads((batch / "summary.json").read_text())
+        assert summary["interrupted"] and driver.run_episodes(summary) < 60
+        for seed in (1, 2):
+            run = batch / f"seed{seed}"
+            assert (run / "checkpoint.pt").is_file() and not list(run.glob(".*.tmp"))
 
 
 def test_a_failing_trial_is_reported_and_the_others_finish(ray_session, tmp_path):
@@ -376,7 +400,7 @@ def test_the_tiny_sweep_runs_on_a_two_node_cluster(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     rows = table(tmp_path, "cluster")
-    assert len(rows) == 4 and all(x["status"] == "finished" for x in rows), rows
+    assert len(rows) == 2 and all(x["status"] == "finished" for x in rows), rows
     assert len({x["node"] for x in rows}) == 2, "trials ran on both nodes"
     assert "cluster: 2 nodes" in r.stdout
     # With token authentication on (Ray 2.61's default): the cluster refused a client
