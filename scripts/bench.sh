@@ -30,3 +30,5 @@ for m in default walls wind approach approach_wind route route_zones zones f16; 
 done
 echo "== seeds as a batch (docs/seeds.md): S seeds in one process against single runs, interleaved"
 SEEDS="${SEEDS:-1 4 16 64}" scripts/bench_seeds.sh
+echo "== JSBSim: a 120 Hz frame, fdm.run() alone against the autopilot (docs/jsbsim.md)"
+.venv/bin/python scripts/bench_jsbsim.py
