@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""The floor of a JSBSim evaluation: one 120 Hz frame of the F-16, `fdm.run()` alone
-(JSBSim's C++ FDM, its fly-by-wire included) against the autopilot's `update` alone and
-a whole `Autopilot.step` (update, then run), interleaved in rounds on one trimmed FDM in
-a 30° turn (this VM's speed drifts). Prints µs per frame, median over the rounds.
+"""The floor of a JSBSim evaluation: one 120 Hz frame of the F-16, split into
+`fdm.run()` (JSBSim's C++ FDM, its fly-by-wire included) and the autopilot's `update`,
+each timed apart within the same frames of a 30° turn flown by the autopilot, a fresh
+trimmed FDM per round. Prints µs per frame, median over the rounds.
 
     .venv/bin/python scripts/bench_jsbsim.py [--frames 6000] [--rounds 5]
 
@@ -18,11 +18,22 @@ from uavroute.jsbsim.aircraft import trimmed_fdm
 from uavroute.jsbsim.autopilot import Autopilot
 
 
-def per_frame(fn, frames):
-    t = time.perf_counter()
+def one_round(frames):
+    """µs per frame in `Autopilot.update` and in `fdm.run()`, timed apart on a fresh
+    trimmed FDM flying a 30° turn under the autopilot (a representative flight state)."""
+    fdm = trimmed_fdm()
+    pilot = Autopilot(fdm)
+    pilot.command_maneuver(math.radians(30.0))
+    clock = time.perf_counter
+    t_update = t_run = 0.0
     for _ in range(frames):
-        fn()
-    return (time.perf_counter() - t) / frames * 1e6
+        t0 = clock()
+        pilot.update(fdm)
+        t1 = clock()
+        fdm.run()
+        t_run += clock() - t1
+        t_update += t1 - t0
+    return t_update / frames * 1e6, t_run / frames * 1e6
 
 
 def main():
@@ -30,18 +41,16 @@ def main():
     ap.add_argument("--frames", type=int, default=6000)
     ap.add_argument("--rounds", type=int, default=5)
     a = ap.parse_args()
-    fdm = trimmed_fdm()
-    pilot = Autopilot(fdm)
-    pilot.command_maneuver(math.radians(30.0))
-    rows = {"fdm.run() alone": [], "Autopilot.update alone": [], "Autopilot.step (a frame)": []}
+    rows = {"fdm.run()": [], "Autopilot.update": [], "a frame (both)": []}
     for _ in range(a.rounds):
-        rows["fdm.run() alone"].append(per_frame(fdm.run, a.frames))
-        rows["Autopilot.update alone"].append(per_frame(pilot.update, a.frames))
-        rows["Autopilot.step (a frame)"].append(per_frame(pilot.step, a.frames))
+        update, run = one_round(a.frames)
+        rows["fdm.run()"].append(run)
+        rows["Autopilot.update"].append(update)
+        rows["a frame (both)"].append(update + run)
     med = {k: statistics.median(v) for k, v in rows.items()}
     for k, v in med.items():
         print(f"{k:26s} {v:6.1f} µs per frame (rounds: {', '.join(f'{x:.1f}' for x in rows[k])})")
-    frame, run = med["Autopilot.step (a frame)"], med["fdm.run() alone"]
+    frame, run = med["a frame (both)"], med["fdm.run()"]
     print(f"fdm.run() is {100 * run / frame:.0f} % of a frame: an autopilot that cost nothing "
           f"would make a frame {frame / run:.2f}x faster at 120 Hz")
 

@@ -283,21 +283,53 @@ def batch_members(batch, chosen, which, out):
         unknown = [k for k in chosen if k not in seeds]
         if unknown:
             fail(f"--members {unknown} are not seeds of '{batch}' (it holds {seeds})")
+        if len(set(chosen)) != len(chosen):
+            fail(f"--members {chosen} names a seed twice")
         seeds = chosen
+    for k in seeds:
+        check_trained(batch, k)
     folder = out.parent / "members"
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for k in seeds:
         checkpoint = batch / f"seed{k}" / f"{which}.pt"
-        if not checkpoint.is_file():
-            fail(f"'{checkpoint}' does not exist (has seed {k} of the batch trained?)")
         member = folder / f"seed{k}.pt"
-        r = subprocess.run([str(ROOT / "target" / "release" / "uavroute"), "export", "--checkpoint",
-                            str(checkpoint), "--out", str(member)], capture_output=True, text=True)
-        if r.returncode != 0:
-            fail(f"exporting '{checkpoint}': {r.stderr.strip()}")
+        with tempfile.TemporaryDirectory(dir=folder) as d:
+            fresh = pathlib.Path(d) / member.name
+            r = subprocess.run([str(ROOT / "target" / "release" / "uavroute"), "export", "--checkpoint",
+                                str(checkpoint), "--out", str(fresh)], capture_output=True, text=True)
+            if r.returncode != 0:
+                fail(f"exporting '{checkpoint}': {r.stderr.strip()}")
+            # Another ensemble in this folder may list a member of that name: refuse to
+            # replace it with another network (the probe's Q-values tell them apart).
+            if member.with_suffix(".json").is_file():
+                old = json.loads(member.with_suffix(".json").read_text()).get("probe")
+                if old != json.loads(fresh.with_suffix(".json").read_text())["probe"]:
+                    fail(f"'{member}' holds another network (another ensemble's member?): "
+                         "write this ensemble into another folder")
+            for f in (fresh, fresh.with_suffix(".json")):
+                os.replace(f, folder / f.name)
         paths.append(member)
     return paths
+
+
+def check_trained(batch, k):
+    """Refuses a seed of the batch that stopped on an error or did not finish."""
+    try:
+        errors = {r["seed"]: r.get("error") for r in json.loads((batch / "summary.json").read_text())["seeds"]}
+    except (OSError, ValueError, KeyError):
+        errors = {}
+    if errors.get(k):
+        fail(f"seed {k} of '{batch}' stopped on an error ({errors[k]}): leave it out with --members")
+    run = batch / f"seed{k}"
+    try:
+        done = json.loads((run / "summary.json").read_text())
+    except (OSError, ValueError):
+        fail(f"seed {k} of '{batch}' has no summary.json: it has not finished training "
+             "(resume the batch, or leave it out with --members)")
+    if done.get("interrupted"):
+        fail(f"seed {k} of '{batch}' was interrupted before its last episode: resume the batch "
+             "(uavroute train --resume), or leave it out with --members")
 
 
 def seed_list(text):

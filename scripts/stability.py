@@ -39,20 +39,59 @@ def seeds_arg(text):
     return out
 
 
+def finished(run):
+    """Whether a seed's run ran to its end (an interrupted one has summary.json too)."""
+    try:
+        return not json.loads((run / "summary.json").read_text())["interrupted"]
+    except (OSError, ValueError, KeyError):
+        return False
+
+
 def train_batch(config, seeds, sets, out, eval_every):
-    """Trains every seed not yet finished as one batch (or resumes the batch)."""
-    if all((out / f"seed{s}" / "summary.json").is_file() for s in seeds):
-        return
+    """Trains the seeds as one batch, or resumes the batch an earlier call left (every
+    seed's checkpoint there); returns the seeds that stopped on an error (the others
+    train on, `train --seeds`)."""
+    if all(finished(out / f"seed{s}") for s in seeds):
+        return failed_seeds(out)
     saved = out / "seeds.json"
-    if saved.is_file() and json.loads(saved.read_text()).get("seeds") == seeds:
+    resumable = all((out / f"seed{s}" / "checkpoint.pt").is_file() for s in seeds)
+    if saved.is_file() and json.loads(saved.read_text()).get("seeds") == seeds and resumable:
+        print(f"stability: resuming the batch in '{out}' (its own config: --set and --eval-every "
+              "apply to a new study)", file=sys.stderr)
         cmd = [str(BIN), "train", "--quiet", "--resume", str(out)]
+        for s in seeds:  # evaluations of networks that now train on
+            (out / f"seed{s}" / "eval_final.json").unlink(missing_ok=True)
     else:
         spec = ",".join(str(s) for s in seeds)
         cmd = [str(BIN), "train", "--quiet", "--config", str(config), "--seeds", spec, "--out", str(out),
                "--force", "--set", f"training.heldout_every={eval_every}"]
         for s in sets:
             cmd += ["--set", s]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    # The trainer shares the terminal: a Ctrl-C reaches it too, and it checkpoints every
+    # seed before it exits, so wait for it rather than kill it (subprocess.run would).
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    try:
+        rc = proc.wait()
+    except KeyboardInterrupt:
+        proc.wait()
+        raise
+    failed = failed_seeds(out)
+    if rc != 0 and not failed:
+        sys.exit(f"stability: uavroute train exited with {rc}")
+    if not all(finished(out / f"seed{s}") for s in seeds if s not in failed):
+        print(f"stability: the batch was interrupted (checkpoints written); run the same command "
+              f"again to resume it", file=sys.stderr)
+        sys.exit(130)
+    return failed
+
+
+def failed_seeds(out):
+    """{seed: error} of the batch's seeds that stopped on an error (OUT/summary.json)."""
+    try:
+        runs = json.loads((out / "summary.json").read_text())["seeds"]
+    except (OSError, ValueError, KeyError):
+        return {}
+    return {r["seed"]: r["error"] for r in runs if r.get("error")}
 
 
 def batch_wall_s(out):
@@ -144,6 +183,8 @@ def table(results, agg, reach, collapse):
               f"- seeds whose final network wins ≥ 99.5 % of the winnable episodes: {agg['seeds_final_ge_99_5']} of {agg['seeds']}",
               f"- final success among winnable: IQM {100 * f['iqm']:.2f} % (95 % CI {100 * f['ci95'][0]:.2f}–{100 * f['ci95'][1]:.2f}), "
               f"min {100 * f['min']:.2f} %, max {100 * f['max']:.2f} %"]
+    for seed, error in agg.get("failed_seeds", {}).items():
+        lines.append(f"- seed {seed} stopped on an error and is left out: {error}")
     if agg.get("train_wall_s") is not None:
         lines.append(f"- training: {agg['train_wall_s']:.1f} s for all {agg['seeds']} seeds in one process "
                      "(`done at s`: when each seed finished, on the batch's clock)")
@@ -167,13 +208,17 @@ def main():
     if not BIN.is_file():
         sys.exit(f"stability: {BIN} not found; build it with `cargo build --release`")
     a.out.mkdir(parents=True, exist_ok=True)
-    train_batch(a.config, a.seeds, a.set, a.out, a.eval_every)
+    failed = train_batch(a.config, a.seeds, a.set, a.out, a.eval_every)
+    for seed, error in failed.items():
+        print(f"stability: seed {seed} stopped on an error, left out: {error}", file=sys.stderr)
+    trained = [s for s in a.seeds if s not in failed]
     with cf.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        futures = [pool.submit(eval_seed, s, a.out, a.eval_episodes, a.reach, a.collapse) for s in a.seeds]
+        futures = [pool.submit(eval_seed, s, a.out, a.eval_episodes, a.reach, a.collapse) for s in trained]
         results = sorted((f.result() for f in futures), key=lambda r: r["seed"])
     finals = [r["final_success_among_winnable"] for r in results]
     agg = {
         "config": str(a.config), "overrides": a.set, "seeds": len(results),
+        "failed_seeds": {str(k): v for k, v in failed.items()},
         "reach": a.reach, "collapse": a.collapse,
         "seeds_without_collapse": sum(r["collapses"] == 0 and r["first_reach_episode"] is not None for r in results),
         "seeds_final_ge_99_5": sum(f >= 0.995 for f in finals),

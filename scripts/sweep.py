@@ -158,7 +158,8 @@ def load_sweep(path: pathlib.Path, extra_sets: list[str], seeds: list[int] | Non
     if search not in (None, "optuna"):
         raise SweepError(f"{path}: search must be optuna or absent, not {search!r}")
     if search == "optuna" and (any("grid" in d for d in space.values()) or variants):
-        raise SweepError(f"{path}: optuna samples; it cannot take grid values or variants")
+        raise SweepError(f"{path}: optuna samples; it cannot take grid values or variants "
+                         "(a seeds list of one seed is a grid over space.seed: give it as set.seed)")
     ev = spec.get("evaluate")
     if ev is not None:
         if not isinstance(ev, dict) or set(ev) - {"policy", "episodes", "reference"}:
@@ -195,10 +196,20 @@ def checkpoints(run_dir: pathlib.Path, seeds: list[int] | None) -> list[pathlib.
 
 def run_episodes(summary: dict) -> int:
     """Episodes a finished or interrupted run flew: a single run's, or the fewest of a
-    batch's seeds."""
+    batch's seeds (those that did not stop on an error)."""
     if "episodes" in summary:
         return summary["episodes"]
-    return min((s["summary"] or {}).get("episodes", 0) for s in summary["seeds"])
+    return min((s["summary"]["episodes"] for s in summary["seeds"] if s.get("summary")), default=0)
+
+
+def failed_seeds(run_dir: pathlib.Path) -> dict[int, str]:
+    """{seed: error} of a batch trial's seeds that stopped on an error (empty for a
+    single run)."""
+    try:
+        seeds = json.loads((run_dir / "summary.json").read_text()).get("seeds", [])
+    except (OSError, ValueError):
+        return {}
+    return {r["seed"]: r["error"] for r in seeds if r.get("error")}
 
 
 def check_dist(path, key: str, dist: Any) -> None:
@@ -425,7 +436,12 @@ def trainer_trial_class():
                     return {**metrics_of(self.last, event == "checkpoint"), "node": self.node}
             rc = self.proc.wait()
             self.err.close()
-            check_exit(rc, self.last, self.stderr_path)
+            # A batch whose other seeds finished when one stopped on an error (a
+            # deterministic divergence: a retry would diverge again) is a result, the
+            # failed seeds left out of its figures and named in the table.
+            if not (rc == 1 and failed_seeds(self.run_dir) and self.last.get("event") == "done"
+                    and not self.last.get("interrupted")):
+                check_exit(rc, self.last, self.stderr_path)
             final = metrics_of(self.last, should_checkpoint=True)
             if self.spec.get("evaluate"):
                 final.update(evaluate_trial(self.run_dir, self.spec))
@@ -476,7 +492,8 @@ def evaluate_trial(run_dir: pathlib.Path, spec: dict) -> dict:
     seeds = batch_seeds(spec)
     if seeds is None:
         return evaluate(run_dir, spec["evaluate"], sweeps_root)
-    per_seed = [evaluate(run_dir / f"seed{k}", spec["evaluate"], sweeps_root) for k in seeds]
+    failed = failed_seeds(run_dir)
+    per_seed = [evaluate(run_dir / f"seed{k}", spec["evaluate"], sweeps_root) for k in seeds if k not in failed]
     # Imported here: this runs in a Ray worker, which has the checkout (as it has the
     # trainer's binary) but not scripts/ on its path.
     sys.path.insert(0, str(ROOT / "scripts"))
@@ -631,6 +648,11 @@ def run_status(trial_dir: pathlib.Path, error, state: str) -> tuple[str, str]:
             return "stopped early", f"stopped by the scheduler at episode {episodes}"
         return "interrupted", (f"interrupted at episode {episodes} by a signal the "
                                "sweep did not send: uavroute train --resume continues it")
+    failed = failed_seeds(run_dir)
+    if failed:
+        k, e = next(iter(failed.items()))
+        return "finished", (f"seed(s) {', '.join(map(str, failed))} stopped on an error, left out "
+                            f"of the figures (seed {k}: {e[:200]})")
     return "finished", ""
 
 
@@ -668,7 +690,8 @@ def seed_groups(rows: list[dict], spec: dict) -> list[tuple[str, list[float]]]:
         for r in rows:
             if r["status"] == "failed":
                 continue
-            xs = [seed_final(pathlib.Path(r["run"]) / f"seed{k}", spec["metric"]) for k in seeds]
+            failed = failed_seeds(pathlib.Path(r["run"]))
+            xs = [seed_final(pathlib.Path(r["run"]) / f"seed{k}", spec["metric"]) for k in seeds if k not in failed]
             xs = [float(x) for x in xs if x is not None and not (isinstance(x, float) and math.isnan(x))]
             if xs:
                 groups.append((", ".join(f"{k}={fmt(r.get(k))}" for k in keys) or "all", xs))
@@ -717,7 +740,8 @@ def write_outputs(rows: list[dict], spec: dict, exp_dir: pathlib.Path, best) -> 
                 if batch_seeds(spec) is None:
                     f.write(f"{spec['name']}\t{label}\t{r.get('seed', '')}\t{r['run']}\n")
                     continue
-                for k in batch_seeds(spec):
+                failed = failed_seeds(pathlib.Path(r["run"]))
+                for k in (k for k in batch_seeds(spec) if k not in failed):
                     f.write(f"{spec['name']}\t{label}\t{k}\t{pathlib.Path(r['run']) / f'seed{k}'}\n")
     if best is not None:
         shutil.copyfile(pathlib.Path(best.path) / "run" / "config.yaml", exp_dir / "best_config.yaml")

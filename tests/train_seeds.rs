@@ -160,6 +160,40 @@ fn a_batch_resumes_bit_identically() {
     }
 }
 
+/// A kill while the batch writes its checkpoints: before the commit mark, a seed's half
+/// written next generation is dropped (every seed resumes from the previous one); after
+/// it, the renames are finished. Either way the batch resumes at one env step, bit for
+/// bit the run straight through.
+#[test]
+fn a_batch_killed_while_checkpointing_resumes_at_one_step() {
+    let d = tempfile::tempdir().unwrap();
+    let mut long = tiny_config();
+    long.training.episodes = 1000;
+    long.training.heldout_every = 0;
+    long.training.max_env_steps = Some(6000);
+    let mut short = long.clone();
+    short.training.max_env_steps = Some(3000);
+    batch(&long, &d.path().join("straight"), &[4, 7], false);
+    for committed in [false, true] {
+        let split = d.path().join(format!("split-{committed}"));
+        batch(&short, &split, &[4, 7], false);
+        let next = split.join("seed4/checkpoint.pt.next");
+        if committed {
+            // Seed 7 renamed already; seed 4's whole next generation is still beside it.
+            std::fs::rename(split.join("seed4/checkpoint.pt"), &next).unwrap();
+            std::fs::write(split.join("checkpoint.commit"), "x").unwrap();
+        } else {
+            std::fs::write(&next, b"torn").unwrap();
+        }
+        batch(&long, &split, &[4, 7], true);
+        assert!(!next.exists() && !split.join("checkpoint.commit").exists());
+        for seed in [4, 7] {
+            let p = format!("seed{seed}");
+            assert_same_run(&d.path().join("straight").join(&p), &split.join(&p));
+        }
+    }
+}
+
 /// A seed's folder is a single run's: `train --resume` continues it alone.
 #[test]
 fn a_seed_folder_resumes_on_its_own() {
@@ -207,7 +241,8 @@ fn a_batch_refuses_another_seed_list_on_resume() {
 #[test]
 fn the_batch_progress_stream_reports_the_seeds_as_replicates() {
     let d = tempfile::tempdir().unwrap();
-    let cfg = tiny_config();
+    let mut cfg = tiny_config();
+    cfg.logging.progress_every = 10;
     let stream = d.path().join("progress.jsonl");
     let opts = SeedsOptions {
         out: d.path().join("b"),
@@ -255,4 +290,76 @@ fn the_batch_progress_stream_reports_the_seeds_as_replicates() {
         .map(|l| l["episode"].as_u64().unwrap())
         .collect();
     assert!(episodes.windows(2).all(|w| w[0] <= w[1]), "{episodes:?}");
+    let every_ten: Vec<u64> = lines
+        .iter()
+        .filter(|l| l["event"] == "episodes")
+        .map(|l| l["episode"].as_u64().unwrap())
+        .collect();
+    assert_eq!(every_ten, [10, 20, 30]);
+    // The last held-out figure is the IQM of the final networks' evaluations.
+    let finals: Vec<f64> = per_seed.iter().map(|h| h[h.len() - 1]).collect();
+    let last = lines
+        .iter()
+        .rev()
+        .find(|l| l["event"] == "heldout")
+        .unwrap();
+    let want = uavroute::training::seeds::iqm(&finals);
+    assert!((last["heldout_success"].as_f64().unwrap() - want).abs() < 1e-9);
+}
+
+/// A resumed batch's stream goes on from the rounds before the resume (read from the
+/// seeds' heldout.csv), and ends with the IQM of the final networks' evaluations.
+#[test]
+fn a_resumed_batch_stream_ends_with_the_final_networks_iqm() {
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config();
+    cfg.training.episodes = 60;
+    let mut short = cfg.clone();
+    short.training.max_env_steps = Some(4000);
+    let out = d.path().join("b");
+    batch(&short, &out, &[1, 2, 3], false);
+    let stream = d.path().join("resumed.jsonl");
+    let opts = SeedsOptions {
+        out: out.clone(),
+        seeds: vec![1, 2, 3],
+        resume: true,
+        force: false,
+        progress: false,
+        progress_json: Some(stream.clone()),
+    };
+    train_seeds(&cfg, &opts).unwrap();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&stream)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let finals: Vec<f64> = [1, 2, 3]
+        .iter()
+        .map(|k| {
+            let text = std::fs::read_to_string(out.join(format!("seed{k}/heldout.csv"))).unwrap();
+            text.lines()
+                .last()
+                .unwrap()
+                .split(',')
+                .nth(2)
+                .unwrap()
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    let last = lines
+        .iter()
+        .rev()
+        .find(|l| l["event"] == "heldout")
+        .unwrap();
+    let want = uavroute::training::seeds::iqm(&finals);
+    assert!(
+        (last["heldout_success"].as_f64().unwrap() - want).abs() < 1e-9,
+        "{lines:?}"
+    );
+    let done = lines.last().unwrap();
+    assert_eq!(
+        (done["event"].as_str(), done["episode"].as_u64()),
+        (Some("done"), Some(60))
+    );
 }

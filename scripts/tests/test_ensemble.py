@@ -177,3 +177,12 @@ def test_an_ensemble_of_a_batched_run_equals_one_of_its_seeds_trained_alone(memb
     torch.testing.assert_close(torch.jit.load(str(path))(raw), torch.jit.load(str(ens))(raw), rtol=0, atol=0)
     r = ensemble("--batch", batch, "--members", "1,3", "--out", tmp_path / "bad" / "policy.pt")
     assert r.returncode == 2 and "[3] are not seeds of" in r.stderr, r.stderr
+    r = ensemble("--batch", batch, "--members", "1,1", "--out", tmp_path / "bad" / "policy.pt")
+    assert r.returncode == 2 and "names a seed twice" in r.stderr, r.stderr
+    # Another batch's seed 1 is another network: its export may not replace the member.
+    other = tmp_path / "other"
+    uavroute("train", "--quiet", "--seeds", "1,2", "--out", other, "--set", "agent.lr=0.003",
+             "--set", "training.episodes=10", "--set", "training.heldout_every=0",
+             "--set", "agent.warmup_steps=300", "--set", "env.max_steps=200")
+    r = ensemble("--batch", other, "--out", tmp_path / "ens" / "other.pt")
+    assert r.returncode == 2 and "holds another network" in r.stderr, r.stderr

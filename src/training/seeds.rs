@@ -19,7 +19,9 @@ use crate::agent::stacked::StackedLearner;
 use crate::config::{Config, ConfigError};
 use crate::sim::task::Task;
 use crate::training::progress::ProgressStream;
-use crate::training::train::{install_signal_handler, Lane, TrainOptions, TrainSummary};
+use crate::training::train::{
+    install_signal_handler, Lane, TrainOptions, TrainSummary, CHECKPOINT,
+};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -157,14 +159,22 @@ pub fn spread(xs: &[f64]) -> Option<Spread> {
 
 /// The held-out curve of a run folder (`heldout.csv`: episode, success rate).
 fn heldout_curve(dir: &Path) -> Result<Vec<(usize, f64)>> {
+    Ok(heldout_rows(dir)?
+        .into_iter()
+        .map(|(e, s, _)| (e, s))
+        .collect())
+}
+
+/// Every held-out evaluation of a run folder: episode, success, mean steps.
+fn heldout_rows(dir: &Path) -> Result<Vec<(usize, f64, f64)>> {
     let path = dir.join("heldout.csv");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read '{}'", path.display()))?;
     let mut rows = vec![];
     for line in text.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        if let (Some(e), Some(s)) = (f.first(), f.get(2)) {
-            rows.push((e.parse()?, s.parse()?));
+        if let (Some(e), Some(s), Some(m)) = (f.first(), f.get(2), f.get(3)) {
+            rows.push((e.parse()?, s.parse()?, m.parse()?));
         }
     }
     Ok(rows)
@@ -227,8 +237,10 @@ pub fn saved_seeds(dir: &Path) -> Option<Vec<u64>> {
 /// seed is at least that far), `rolling_success` the mean over the seeds;
 /// `heldout_success` is the IQM over the seeds of their k-th held-out evaluation, emitted
 /// once every seed has made its k-th (so a line compares the seeds at one point of their
-/// runs; after a resume, k counts from the resume), `heldout_mean_steps` their mean;
-/// `loss` is not given.
+/// runs; a resumed batch reads the evaluations before the resume from the seeds'
+/// `heldout.csv`), `heldout_mean_steps` their mean; a last `heldout` line at the end
+/// holds the IQM of every seed's last evaluation (its final network's) where the
+/// seeds made different numbers of them; `loss` is not given.
 struct BatchProgress {
     stream: ProgressStream,
     every: usize,
@@ -244,39 +256,41 @@ struct BatchProgress {
 }
 
 impl BatchProgress {
-    fn open(path: &Path, cfg: &Config, lanes: &[Lane]) -> Result<BatchProgress> {
-        Ok(BatchProgress {
+    fn open(path: &Path, cfg: &Config, lanes: &[Lane], grads: u64) -> Result<BatchProgress> {
+        let mut heldout = vec![];
+        for l in lanes {
+            let rows = heldout_rows(&l.dir)?;
+            heldout.push(rows.into_iter().map(|(_, s, m)| (s, m)).collect::<Vec<_>>());
+        }
+        let mut p = BatchProgress {
             stream: ProgressStream::open(path, cfg.logging.progress_every)?,
             every: cfg.logging.progress_every,
             bucket: lanes.iter().map(|l| l.progress.episodes).min().unwrap_or(0)
                 / cfg.logging.progress_every,
-            heldout: lanes.iter().map(|_| vec![]).collect(),
+            // The rounds before a resume were reported by the process that flew them.
+            rounds: heldout.iter().map(Vec::len).min().unwrap_or(0),
+            heldout,
             seen: lanes.iter().map(|l| l.last_heldout).collect(),
-            rounds: 0,
             failed: lanes.iter().map(|_| false).collect(),
-        })
+        };
+        let env_steps = lanes
+            .iter()
+            .map(|l| l.progress.env_steps)
+            .max()
+            .unwrap_or(0);
+        p.training(lanes, grads, epsilon(&cfg.agent, env_steps));
+        Ok(p)
     }
 
-    /// The lines due after a lockstep (or after seeds finished).
-    fn update(
-        &mut self,
-        lanes: &[Lane],
-        results: &[Option<Result<TrainSummary, String>>],
-        grad_steps: u64,
-        eps: f64,
-    ) -> Result<()> {
-        for (f, r) in self.failed.iter_mut().zip(results) {
-            *f |= matches!(r, Some(Err(_)));
-        }
+    /// Sets the training figures (no line) from the seeds still counted; returns the
+    /// fewest episodes among them.
+    fn training(&mut self, lanes: &[Lane], grad_steps: u64, eps: f64) -> usize {
         let counted: Vec<&Lane> = lanes
             .iter()
             .zip(&self.failed)
             .filter(|(_, &f)| !f)
             .map(|(l, _)| l)
             .collect();
-        if counted.is_empty() {
-            return Ok(());
-        }
         let episode = counted
             .iter()
             .map(|l| l.progress.episodes)
@@ -291,9 +305,42 @@ impl BatchProgress {
             .iter()
             .map(|l| crate::training::train::rolling_success(&l.progress))
             .sum::<f64>()
-            / counted.len() as f64;
+            / counted.len().max(1) as f64;
         self.stream
             .set_training(episode as u64, env_steps, grad_steps, rolling, eps);
+        episode
+    }
+
+    /// The last `heldout` line: the IQM of every counted seed's last evaluation, where
+    /// some seed's last one was not reported in a round.
+    fn finish(&mut self) -> Result<()> {
+        let live: Vec<&Vec<(f64, f64)>> = self
+            .heldout
+            .iter()
+            .zip(&self.failed)
+            .filter(|(h, &f)| !f && !h.is_empty())
+            .map(|(h, _)| h)
+            .collect();
+        if live.is_empty() || live.iter().all(|h| h.len() == self.rounds) {
+            return Ok(());
+        }
+        let success: Vec<f64> = live.iter().map(|h| h[h.len() - 1].0).collect();
+        let steps = live.iter().map(|h| h[h.len() - 1].1).sum::<f64>() / live.len() as f64;
+        self.stream.heldout(iqm(&success), steps)
+    }
+
+    /// The lines due after a lockstep (or after seeds finished).
+    fn update(
+        &mut self,
+        lanes: &[Lane],
+        results: &[Option<Result<TrainSummary, String>>],
+        grad_steps: u64,
+        eps: f64,
+    ) -> Result<()> {
+        for (f, r) in self.failed.iter_mut().zip(results) {
+            *f |= matches!(r, Some(Err(_)));
+        }
+        let episode = self.training(lanes, grad_steps, eps);
         for (i, l) in lanes.iter().enumerate() {
             if l.last_heldout != self.seen[i] {
                 self.seen[i] = l.last_heldout;
@@ -351,6 +398,9 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
         std::fs::remove_dir_all(&opts.out)
             .with_context(|| format!("cannot clear '{}'", opts.out.display()))?;
     }
+    if opts.resume {
+        recover_checkpoints(&opts.out, &opts.seeds)?;
+    }
     let n_actions = Task::from_config(cfg).maneuvers.len();
     let mut lanes = vec![];
     let mut states = vec![];
@@ -381,6 +431,11 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
     )?;
     // Seeds that finished before an interruption keep their folders as they are.
     let active: Vec<usize> = (0..lanes.len()).filter(|&i| !lanes[i].finished()).collect();
+    let grads0 = states
+        .iter()
+        .map(|s| s.counters.grad_steps)
+        .max()
+        .unwrap_or(0);
     let active_states: Vec<LearnerState> = states
         .into_iter()
         .enumerate()
@@ -391,7 +446,7 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
         lanes.iter().map(|_| None).collect();
     let start = std::time::Instant::now();
     let mut progress = match &opts.progress_json {
-        Some(p) => Some(BatchProgress::open(p, cfg, &lanes)?),
+        Some(p) => Some(BatchProgress::open(p, cfg, &lanes, grads0)?),
         None => None,
     };
     if !active.is_empty() {
@@ -403,6 +458,7 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
         };
         run_batch(
             cfg,
+            &opts.out,
             &mut lanes,
             &mut rows,
             &mut stacked,
@@ -423,6 +479,7 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
             .filter_map(|s| s.summary.as_ref().map(|t| t.grad_steps))
             .max()
             .unwrap_or(0);
+        p.finish()?;
         p.stream.done(grads, summary.interrupted)?;
     }
     let failed: Vec<String> = summary
@@ -443,6 +500,7 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
 /// The training loop of every active seed, in lockstep.
 fn run_batch(
     cfg: &Config,
+    out: &Path,
     lanes: &mut [Lane],
     rows: &mut Rows,
     stacked: &mut StackedLearner,
@@ -452,15 +510,16 @@ fn run_batch(
     let n = cfg.env.num_envs;
     let mut obs = vec![];
     let mut actions = vec![];
+    let mut since: Vec<usize> = lanes.iter().map(|l| l.progress.episodes).collect();
     while !rows.lane.is_empty() {
         let reader_gone = progress.as_ref().is_some_and(|p| p.stream.reader_gone());
         if lanes[rows.lane[0]].stopped() || reader_gone {
-            for i in (0..rows.lane.len()).rev() {
-                let l = rows.lane[i];
-                let s = lanes[l].finish(true, &mut stacked.online(i), stacked.state(i))?;
-                results[l] = Some(Ok(s));
-            }
-            return Ok(());
+            let active = rows.lane.clone();
+            return checkpoint_batch(out, lanes, &active, |lane, i| {
+                let s = lane.finish(true, &mut stacked.online(i), stacked.state(i))?;
+                results[active[i]] = Some(Ok(s));
+                Ok(())
+            });
         }
         let env_steps = lanes[rows.lane[0]].progress.env_steps;
         let eps = epsilon(&cfg.agent, env_steps);
@@ -484,21 +543,22 @@ fn run_batch(
         for _ in 0..due[0] {
             learn_once(lanes, rows, stacked, results, eps)?;
         }
-        let intervals_before = checkpoint_intervals(cfg, lanes, &rows.lane);
         for (i, &l) in rows.lane.iter().enumerate() {
             let (_, ev) = lanes[l].count_episodes(eps)?;
             if ev {
                 lanes[l].heldout_eval(&mut stacked.online(i))?;
             }
         }
-        // All at once, when the leading seed completes an interval: the checkpoints of
-        // a batch are of one env step, so it resumes, and no seed loses more than an
-        // interval (the others lag the leader). Each seed's own crossings would
-        // checkpoint the batch S times an interval.
-        let checkpointed = checkpoint_intervals(cfg, lanes, &rows.lane) > intervals_before;
+        // All at once: the checkpoints of a batch are of one env step, so it resumes.
+        // (Each seed's own multiples of the interval would checkpoint it S times an
+        // interval.)
+        let checkpointed = checkpoint_due(cfg, lanes, &rows.lane, &since);
         if checkpointed {
-            for (i, &l) in rows.lane.iter().enumerate() {
-                lanes[l].checkpoint(stacked.state(i))?;
+            checkpoint_batch(out, lanes, &rows.lane, |lane, i| {
+                lane.checkpoint(stacked.state(i))
+            })?;
+            for &l in &rows.lane {
+                since[l] = lanes[l].progress.episodes;
             }
         }
         for i in (0..rows.lane.len()).rev() {
@@ -520,14 +580,70 @@ fn run_batch(
     Ok(())
 }
 
-/// Checkpoint intervals completed by the active seed furthest ahead.
-fn checkpoint_intervals(cfg: &Config, lanes: &[Lane], active: &[usize]) -> usize {
+/// The next generation of a seed's checkpoint, before the batch commits it.
+const NEXT: &str = "checkpoint.pt.next";
+/// In the batch folder while a generation is being renamed into place: every seed's
+/// [`NEXT`] is whole, so a resume finishes the renames.
+const COMMIT: &str = "checkpoint.commit";
+
+/// Writes the checkpoints of every active seed as one generation: each seed's to
+/// [`NEXT`], then the commit mark, then the renames over `checkpoint.pt`. A kill at
+/// any point leaves one generation for all seeds (see [`recover_checkpoints`]), so the
+/// batch always resumes at one env step.
+fn checkpoint_batch(
+    out: &Path,
+    lanes: &mut [Lane],
+    active: &[usize],
+    mut write: impl FnMut(&mut Lane, usize) -> Result<()>,
+) -> Result<()> {
+    for (i, &l) in active.iter().enumerate() {
+        lanes[l].checkpoint_file = NEXT;
+        let r = write(&mut lanes[l], i);
+        lanes[l].checkpoint_file = CHECKPOINT;
+        r?;
+    }
+    crate::atomic::write(&out.join(COMMIT), b"renaming seed<K>/checkpoint.pt.next\n")?;
+    for &l in active {
+        let dir = &lanes[l].dir;
+        std::fs::rename(dir.join(NEXT), dir.join(CHECKPOINT))
+            .with_context(|| format!("cannot commit '{}'", dir.join(NEXT).display()))?;
+    }
+    std::fs::remove_file(out.join(COMMIT))
+        .with_context(|| format!("cannot remove '{}'", out.join(COMMIT).display()))
+}
+
+/// After a kill: finishes a committed generation's renames, or drops an uncommitted
+/// one (every seed keeps the previous generation).
+fn recover_checkpoints(out: &Path, seeds: &[u64]) -> Result<()> {
+    let committed = out.join(COMMIT).is_file();
+    for &seed in seeds {
+        let dir = out.join(format!("seed{seed}"));
+        let next = dir.join(NEXT);
+        if !next.is_file() {
+            continue;
+        }
+        let done = if committed {
+            std::fs::rename(&next, dir.join(CHECKPOINT))
+        } else {
+            std::fs::remove_file(&next)
+        };
+        done.with_context(|| format!("cannot recover '{}'", next.display()))?;
+    }
+    if committed {
+        std::fs::remove_file(out.join(COMMIT))?;
+    }
+    Ok(())
+}
+
+/// Whether some active seed has flown `training.checkpoint_every` episodes since the
+/// batch's last checkpoint (`since`: each seed's episodes then): so a kill loses less
+/// than an interval of any seed. Resuming restores `since` (the episodes a checkpoint
+/// holds), so the rule gives a resumed batch the checkpoints of the straight one.
+fn checkpoint_due(cfg: &Config, lanes: &[Lane], active: &[usize], since: &[usize]) -> bool {
     let every = cfg.training.checkpoint_every;
     active
         .iter()
-        .map(|&l| lanes[l].progress.episodes / every)
-        .max()
-        .unwrap_or(0)
+        .any(|&l| lanes[l].progress.episodes - since[l] >= every)
 }
 
 /// One gradient step of every active seed; a seed that diverges is stopped with its

@@ -190,12 +190,19 @@ pub(crate) struct Lane {
     /// episode length.
     pub last_heldout_success: Option<f64>,
     pub(crate) last_heldout_steps: Option<f64>,
+    /// The file [`Lane::checkpoint`] writes in the run folder: `checkpoint.pt`, or the
+    /// next generation of a batch's checkpoints (`train --seeds`), renamed into place
+    /// once every seed has written its own.
+    pub(crate) checkpoint_file: &'static str,
     start: Instant,
     steps0: u64,
     grads0: u64,
     last_log: Instant,
     last_log_steps: (u64, u64),
 }
+
+/// A run's resumable checkpoint, in its folder.
+pub const CHECKPOINT: &str = "checkpoint.pt";
 
 impl Lane {
     /// Opens the run in `opts.out`: a fresh one or, with `opts.resume`, the one its
@@ -279,6 +286,7 @@ impl Lane {
             last_heldout: None,
             last_heldout_success: None,
             last_heldout_steps: None,
+            checkpoint_file: CHECKPOINT,
             start: Instant::now(),
             steps0,
             grads0: grads,
@@ -483,7 +491,7 @@ impl Lane {
             envs: self.envs.state.clone(),
             nstep: self.nstep.clone(),
         };
-        checkpoint::save_full(&self.dir.join("checkpoint.pt"), &state)?;
+        checkpoint::save_full(&self.dir.join(self.checkpoint_file), &state)?;
         self.rec.checkpoint_written()
     }
 
