@@ -1,5 +1,5 @@
 //! `train --seeds`: S independent runs of one config in one process, seeds as a batch
-//! dimension of the learner (SPEC §15).
+//! dimension of the learner (docs/seeds.md).
 //!
 //! Each seed is a whole run of its own — env streams, replay memory, n-step queues,
 //! ε and learning-rate schedules, target syncs, held-out evaluations, `best.pt`,
