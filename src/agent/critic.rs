@@ -381,10 +381,51 @@ impl Critic {
 }
 
 /// A critic acts greedily: no hidden exploration in evaluation.
+/// Rows of aligned blocks of [`ROW_BLOCK`] envs that hold a live env, and the last
+/// `n % ROW_BLOCK` rows: what an evaluation's forward needs once most of its
+/// episodes have ended (a default held-out evaluation of 500 episodes runs to 1000
+/// decisions for its slowest few; 0.125 s a round, 0.03 s so). Whole blocks, not
+/// single rows, because MKL's GEMM rounds a row by where it falls: a row of an
+/// aligned block of 8 gets the same bits wherever the block is, a row of the ragged
+/// end others (`a_rows_q_values_depend_only_on_its_aligned_block`), so the decisions
+/// are the bits of the full batch.
+fn live_rows(active: &[bool]) -> Vec<usize> {
+    let n = active.len();
+    let ragged = n - n % ROW_BLOCK;
+    let mut rows = Vec::with_capacity(n);
+    for block in (0..ragged).step_by(ROW_BLOCK) {
+        if active[block..block + ROW_BLOCK].iter().any(|&a| a) {
+            rows.extend(block..block + ROW_BLOCK);
+        }
+    }
+    rows.extend(ragged..n);
+    rows
+}
+
+/// GEMM's row blocking on this project's CPUs (see [`live_rows`]).
+const ROW_BLOCK: usize = 8;
+
 impl Policy for Critic {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         self.check_width(obs)?;
-        self.greedy(obs.encoded, obs.n, actions);
+        let rows = live_rows(obs.active);
+        if rows.len() == obs.n {
+            self.greedy(obs.encoded, obs.n, actions);
+            return Ok(());
+        }
+        let d = obs.dim;
+        let mut x = Vec::with_capacity(rows.len() * d);
+        for &i in &rows {
+            x.extend_from_slice(&obs.encoded[i * d..(i + 1) * d]);
+        }
+        let mut chosen = vec![0; rows.len()];
+        if !rows.is_empty() {
+            self.greedy(&x, rows.len(), &mut chosen);
+        }
+        actions.fill(0);
+        for (&i, a) in rows.iter().zip(chosen) {
+            actions[i] = a;
+        }
         Ok(())
     }
 
@@ -468,6 +509,50 @@ mod tests {
         let mut one = [9usize];
         c.greedy(&obs[..3], 1, &mut one);
         assert_eq!(one[0], a[0]);
+    }
+
+    #[test]
+    fn a_rows_q_values_depend_only_on_its_aligned_block() {
+        // What lets `act` forward only the blocks of live envs, and a seed batch act
+        // as its runs alone: dropping aligned blocks of 8 rows (the ragged end kept)
+        // leaves every other row's bits (a lone row, or one shifted by less than a
+        // block, got other bits here).
+        for hidden in [vec![64, 64], vec![256, 256]] {
+            tch::manual_seed(3);
+            let c = Critic::new(3, &hidden, 5, false, Device::Cpu);
+            for n in [16usize, 500, 1000, 1003] {
+                let obs: Vec<f32> = (0..3 * n).map(|i| (i as f32 * 0.37).sin()).collect();
+                let all = c.q_values(&obs);
+                let mut active = vec![false; n];
+                for i in [0, 9, n / 2, n - 1] {
+                    active[i] = true;
+                }
+                let rows = live_rows(&active);
+                let x: Vec<f32> = rows
+                    .iter()
+                    .flat_map(|&i| obs[3 * i..3 * i + 3].to_vec())
+                    .collect();
+                let some = c.q_values(&x);
+                for (k, &i) in rows.iter().enumerate() {
+                    assert_eq!(
+                        some[5 * k..5 * k + 5],
+                        all[5 * i..5 * i + 5],
+                        "{hidden:?}, n {n}, row {i}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn live_rows_are_the_live_blocks_and_the_ragged_end() {
+        let mut active = vec![false; 21];
+        active[9] = true;
+        assert_eq!(
+            live_rows(&active),
+            [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+        );
+        assert_eq!(live_rows(&[false; 16]), Vec::<usize>::new());
     }
 
     #[test]
