@@ -40,6 +40,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policies::baselines, m)?)?;
     m.add_function(wrap_pyfunction!(policies::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(policies::reference_times, m)?)?;
+    m.add_function(wrap_pyfunction!(policies::lost_on_the_way, m)?)?;
     m.add_function(wrap_pyfunction!(policies::rolling_verdicts, m)?)?;
     m.add_function(wrap_pyfunction!(policies::rolling_witness, m)?)?;
     m.add("OUTCOMES", batch::outcome_names())?;

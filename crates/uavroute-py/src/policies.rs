@@ -15,7 +15,7 @@ use pyo3::types::PyDict;
 use std::path::PathBuf;
 use uavroute_sim::config::{Config, RollConfig};
 use uavroute_sim::evaluate::roll_reference::{self, Verdict};
-use uavroute_sim::evaluate::{reference, report, rollout};
+use uavroute_sim::evaluate::{mission_reference, reference, report, rollout};
 use uavroute_sim::policy::{applicable_baselines, baseline, Policy, BASELINES};
 use uavroute_sim::seeding::Domain;
 use uavroute_sim::sim::observation::Observations;
@@ -125,6 +125,50 @@ pub fn reference_times<'py>(
     };
     let times = py.detach(|| reference_of(&cfg, &task, &list, cache_dir.as_ref()));
     Ok(PyArray1::from_vec(py, nan_for_none(&times)))
+}
+
+/// Whether each evaluation episode (`episodes` under `seed`, the defaults
+/// `eval.episodes`, `eval.seed`) is lost on the way: `"lost"` when every sequence of the
+/// task's maneuvers enters a zone or leaves the area within `horizon` decisions
+/// (`mission_reference::lost_on_the_way`), `"not_proven"` when one survives them,
+/// `"undecided"` past `budget` decisions searched. Calm air, level library, instant bank.
+#[pyfunction]
+#[pyo3(signature = (config_path=None, config_text=None, overrides=vec![], episodes=None, seed=None, horizon=25, budget=10_000_000))]
+#[allow(clippy::too_many_arguments)]
+pub fn lost_on_the_way(
+    py: Python<'_>,
+    config_path: Option<&str>,
+    config_text: Option<&str>,
+    overrides: Vec<String>,
+    episodes: Option<usize>,
+    seed: Option<u64>,
+    horizon: u32,
+    budget: usize,
+) -> PyResult<Vec<&'static str>> {
+    let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
+    let task = Task::from_config(&cfg);
+    let level = task.maneuvers.maneuvers.iter().all(|m| m.level);
+    if !level || task.scenario.wind.is_some() || task.scenario.roll.is_some() {
+        return Err(PyValueError::new_err(
+            "lost_on_the_way searches level maneuvers in calm air with instant bank: use a level library, scenario.wind.enabled=false and scenario.roll.enabled=false",
+        ));
+    }
+    let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);
+    let verdicts = py.detach(|| {
+        reference::chunked(
+            &starts,
+            |s| mission_reference::lost_on_the_way(&task, s, horizon, budget),
+            &mut |_| {},
+        )
+    });
+    Ok(verdicts
+        .into_iter()
+        .map(|v| match v {
+            Some(true) => "lost",
+            Some(false) => "not_proven",
+            None => "undecided",
+        })
+        .collect())
 }
 
 /// The lag-aware reference (`uavroute eval`'s with roll dynamics): for each

@@ -22,8 +22,8 @@ from typing import Any
 import gymnasium
 from gymnasium.vector import AutoresetMode
 
-from .baselines import (BASELINES, BaselinePolicy, baselines, evaluate, mcnemar_exact, reference_times,
-                        rolling_verdicts, rolling_witness)
+from .baselines import (BASELINES, BaselinePolicy, baselines, evaluate, lost_on_the_way, mcnemar_exact,
+                        reference_times, rolling_verdicts, rolling_witness)
 from .envs import OUTCOMES, UavRouteEnv, UavRouteVectorEnv
 from .policy import Policy, load_policy
 
@@ -38,6 +38,7 @@ __all__ = [
     "baselines",
     "evaluate",
     "load_policy",
+    "lost_on_the_way",
     "make_env",
     "make_vec_env",
     "mcnemar_exact",

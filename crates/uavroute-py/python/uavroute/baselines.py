@@ -92,6 +92,29 @@ def evaluate(
     return out
 
 
+def lost_on_the_way(
+    config: Any = None,
+    *,
+    episodes: int | None = None,
+    seed: int | None = None,
+    horizon: int = 25,
+    budget: int = 10_000_000,
+    **overrides: Any,
+) -> list[str]:
+    """For each evaluation episode (the first ``episodes`` under ``seed``), ``"lost"``
+    when every sequence of the task's maneuvers from its start enters a no-fly zone or
+    leaves the area within ``horizon`` decisions before completing it (no policy of this
+    task completes it), ``"not_proven"`` when some sequence survives them, ``"undecided"``
+    when the search flew more than ``budget`` decisions. Level maneuvers, calm air and
+    instant bank only (``ValueError`` otherwise)."""
+    path, text = config_source(config)
+    if horizon < 1 or budget < 1:
+        raise ValueError(f"horizon and budget must be >= 1, got {horizon} and {budget}")
+    return _native.lost_on_the_way(
+        path, text, override_strings(overrides), _count("episodes", episodes), _count("seed", seed), horizon, budget,
+    )
+
+
 def reference_times(
     config: Any = None,
     *,

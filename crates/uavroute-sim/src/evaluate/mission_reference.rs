@@ -11,7 +11,9 @@
 //!   disk over v0, a lower bound on the time of any aircraft; an episode is winnable
 //!   when some baseline wins it (pursuit, `zone_pursuit`, `tangent_graph`).
 //!
-//! Routes with zones, and routes with an approach heading, have no reference.
+//! Routes with zones, and routes with an approach heading, have no reference; on any
+//! mission in calm air [`lost_on_the_way`] proves a start lost to the zones and walls
+//! (the headroom of `scripts/headroom.py`).
 
 use crate::evaluate::rollout;
 use crate::policy::{baseline, CrossingGrid};
@@ -108,6 +110,73 @@ pub fn lost_to_a_wall(task: &Task, start: &Start) -> bool {
                 (start.x + dx) * nx + (start.z + dz) * nz > task.half
             })
     })
+}
+
+/// Whether a mission start is lost: every sequence of the task's maneuvers, flown at
+/// its decision period from `start`, enters a no-fly zone or leaves the area within
+/// `horizon` decisions without completing the route — so no policy of this task
+/// completes it. `Some(false)` when some sequence survives the horizon (not proven lost;
+/// it may still be lost later), `None` when the search needed more than `budget`
+/// decisions flown. A depth-first search over the exact level arcs the simulation flies
+/// (checked against the simulation itself on every sequence of short horizons); calm
+/// air, a level library and instant bank only (`None` otherwise).
+pub fn lost_on_the_way(task: &Task, start: &Start, horizon: u32, budget: usize) -> Option<bool> {
+    let level = task.maneuvers.maneuvers.iter().all(|m| m.level);
+    if !level || task.scenario.wind.is_some() || task.scenario.roll.is_some() {
+        return None;
+    }
+    let mut left = budget;
+    let pose = (start.x, start.z, start.psi);
+    survives(task, start, pose, 0, horizon, &mut left).map(|s| !s)
+}
+
+/// True when some continuation of `pose` on waypoint `leg` lives `depth` more decisions
+/// (or completes the route); `None` when the budget ran out.
+fn survives(
+    task: &Task,
+    start: &Start,
+    pose: (f64, f64, f64),
+    leg: usize,
+    depth: u32,
+    left: &mut usize,
+) -> Option<bool> {
+    if depth == 0 {
+        return Some(true);
+    }
+    for m in &task.maneuvers.maneuvers {
+        if *left == 0 {
+            return None;
+        }
+        *left -= 1;
+        let omega = m.turn_accel / task.v0;
+        let zones = start.cond.mission.zones();
+        if zones
+            .iter()
+            .any(|z| z.arc_enters(pose, task.v0, omega, task.dt))
+        {
+            continue;
+        }
+        let psi = pose.2 + omega * task.dt;
+        let (dx, dz) = arc_displacement(task.v0, omega, task.dt, pose.2.sin_cos(), psi.sin_cos());
+        let (x, z) = (pose.0 + dx, pose.1 + dz);
+        let (gx, gz) = task.goal(&start.cond, leg);
+        let dist = (x - gx).hypot(z - gz);
+        if leg == task.last_leg() && task.succeeded(x.hypot(z), psi, &start.cond) {
+            return Some(true);
+        }
+        if x.abs() > task.half || z.abs() > task.half {
+            continue;
+        }
+        let next = if task.captures(leg, dist) {
+            leg + 1
+        } else {
+            leg
+        };
+        if survives(task, start, (x, z, psi), next, depth - 1, left)? {
+            return Some(true);
+        }
+    }
+    Some(false)
 }
 
 /// Lower bound on the time of one zones episode, s: the shortest path around the
@@ -249,6 +318,78 @@ mod tests {
         assert!(lost_to_a_wall(&t, &s) && route_time(&t, &s).is_none());
         s.psi = std::f64::consts::PI;
         assert!(!lost_to_a_wall(&t, &s) && route_time(&t, &s).is_some());
+    }
+
+    /// Every maneuver sequence of a short horizon flown by the simulation itself (one
+    /// env per sequence): a start is lost exactly when every sequence fails (a zone or
+    /// the walls) within the horizon; on random route-with-zone starts, the search
+    /// agrees, and both answers occur.
+    #[test]
+    fn a_start_is_lost_when_every_maneuver_sequence_fails() {
+        use crate::sim::batch::{EnvBatch, StepOut};
+        let t = task(|c| {
+            c.scenario.route.enabled = true;
+            c.scenario.zones.enabled = true;
+            c.scenario.zones.count = 8;
+        });
+        let horizon = 4u32;
+        let k = t.maneuvers.len();
+        let n = k.pow(horizon);
+        let starts = episode_starts(&t, 8, Domain::Eval, 4000);
+        let (mut lost, mut kept) = (0, 0);
+        for start in starts {
+            // Near a zone, so that both answers occur: the others survive trivially.
+            let near = start
+                .cond
+                .mission
+                .zones()
+                .iter()
+                .any(|z| z.edge_distance(start.x, start.z) < 1500.0);
+            if !near {
+                continue;
+            }
+            let mut b = EnvBatch::with_starts(t.clone(), n, vec![start; n]);
+            let mut out = StepOut::default();
+            let mut failed = vec![false; n];
+            for step in 0..horizon {
+                let actions: Vec<usize> = (0..n).map(|i| i / k.pow(step) % k).collect();
+                b.step(&actions, &mut out);
+                for e in &out.finished {
+                    failed[e.env] |= e.outcome != Outcome::Success && e.steps <= horizon;
+                }
+            }
+            let every = failed.iter().all(|&f| f);
+            assert_eq!(
+                lost_on_the_way(&t, &start, horizon, usize::MAX),
+                Some(every),
+                "{start:?}"
+            );
+            if every {
+                lost += 1;
+            } else {
+                kept += 1;
+            }
+        }
+        assert!(lost >= 3 && kept >= 20, "{lost} lost, {kept} kept");
+    }
+
+    /// A budget too small for the search is no answer; the walls' proof implies this one.
+    #[test]
+    fn the_search_answers_only_within_its_budget_and_agrees_with_the_wall_proof() {
+        let t = task(|c| {
+            c.scenario.route.enabled = true;
+            c.observation.encoding = crate::config::Encoding::Area;
+        });
+        let mut wall_lost = 0;
+        for s in episode_starts(&t, 9, Domain::Eval, 3000) {
+            if lost_to_a_wall(&t, &s) {
+                wall_lost += 1;
+                assert_eq!(lost_on_the_way(&t, &s, 40, usize::MAX), Some(true), "{s:?}");
+            }
+        }
+        assert!(wall_lost > 0);
+        let s = episode_starts(&t, 9, Domain::Eval, 1).remove(0);
+        assert_eq!(lost_on_the_way(&t, &s, 40, 10), None);
     }
 
     /// The zone bound is never beaten by any baseline's win.

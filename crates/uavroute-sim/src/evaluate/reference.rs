@@ -366,7 +366,7 @@ pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> 
 
 /// `solve` on every start: blocks of 100 per core on scoped threads (episodes are
 /// independent), `progress(done)` after each round.
-pub(crate) fn chunked<T: Sync, R: Send>(
+pub fn chunked<T: Sync, R: Send>(
     starts: &[T],
     solve: impl Fn(&T) -> R + Sync,
     progress: &mut impl FnMut(usize),

@@ -17,7 +17,7 @@ pub use random::RandomPolicy;
 pub use route_search::RouteSearchPolicy;
 pub use shielded_pursuit::shielded_pursuit;
 pub use wind_pursuit::WindPursuitPolicy;
-pub use zone_avoidance::{TangentGraphPolicy, ZonePursuitPolicy};
+pub use zone_avoidance::{TangentGraphPolicy, ZoneGapPursuitPolicy, ZonePursuitPolicy};
 
 use crate::config::{ConfigError, Encoding};
 use crate::sim::observation::Observations;
@@ -45,9 +45,10 @@ pub trait Policy {
 /// (`shielded_pursuit` with roll dynamics, `dubins_route_search` on a route without
 /// zones, `tangent_graph` with zones, `dubins` with an approach heading, `wind_pursuit`
 /// in wind; docs/results.md).
-pub const BASELINES: [&str; 11] = [
+pub const BASELINES: [&str; 12] = [
     "shielded_pursuit",
     "dubins_route_search",
+    "zone_gap_pursuit",
     "tangent_graph",
     "zone_pursuit",
     "dubins",
@@ -80,7 +81,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
             "wind_pursuit" => sc.wind.is_some() && !route,
             "shielded_pursuit" => shielded_pursuit(task).is_ok(),
             "dubins" => sc.approach.is_some() && !route,
-            "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
+            "zone_gap_pursuit" | "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             _ => true,
         })
         .collect()
@@ -109,6 +110,7 @@ pub fn baseline(
         "dubins_route" => Box::new(DubinsRoutePolicy::new(task, false)?),
         "dubins_route_disk" => Box::new(DubinsRoutePolicy::new(task, true)?),
         "dubins_route_search" => Box::new(RouteSearchPolicy::new(task)?),
+        "zone_gap_pursuit" => Box::new(ZoneGapPursuitPolicy::new(task)?),
         "zone_pursuit" => Box::new(ZonePursuitPolicy::new(task)?),
         "tangent_graph" => Box::new(TangentGraphPolicy::new(task)?),
         _ => return Ok(None),

@@ -1,5 +1,5 @@
-//! The no-fly-zone baselines (SPEC §13.2): `zone_pursuit` and `tangent_graph`. Both
-//! read the zones from the observation (the nearest `scenario.zones.observed`) and
+//! The no-fly-zone baselines (SPEC §13.2): `zone_gap_pursuit`, `zone_pursuit` and
+//! `tangent_graph`. All three read the zones from the observation (the nearest `scenario.zones.observed`) and
 //! fly to the current goal (the target, or the current waypoint of a route).
 //!
 //! Frames: everything is relative to the UAV at the origin, (North, East) m.
@@ -10,7 +10,7 @@ use crate::sim::mission::segment_distance;
 use crate::sim::observation::{bearing, Observations};
 use crate::sim::task::Task;
 use crate::sim::zone_paths::{shortest_path, Circle};
-use std::f64::consts::FRAC_PI_2;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// (North, East) of a point `d` away on azimuth ψ_T from the UAV.
 fn ahead(d: f64, psi_t: f64) -> (f64, f64) {
@@ -123,6 +123,118 @@ impl Policy for ZonePursuitPolicy {
     }
 }
 
+/// `zone_gap_pursuit`: pursuit of the goal through the gaps between the zones. Every
+/// zone nearer than the goal, inflated by [`GAP_MARGIN_M`], blocks the azimuths of its
+/// tangent cone; where the goal's azimuth is blocked it flies the nearer edge (from the
+/// current heading) of the union of blocked azimuths that holds it. Unlike
+/// `zone_pursuit` it sees every observed zone at once (two overlapping cones are one
+/// obstacle) and keeps to the side it is already turned to, so it neither dithers
+/// between sides nor steers into a second zone behind the first.
+pub struct ZoneGapPursuitPolicy {
+    view: ZoneView,
+}
+
+/// Inflation of each zone, m: chosen on selection seeds (docs/missions.md, "Routes
+/// through zones: the bar").
+pub const GAP_MARGIN_M: f64 = 1000.0;
+
+impl ZoneGapPursuitPolicy {
+    pub fn new(task: &Task) -> Result<ZoneGapPursuitPolicy, ConfigError> {
+        Ok(ZoneGapPursuitPolicy {
+            view: ZoneView::new(task, "zone_gap_pursuit")?,
+        })
+    }
+
+    /// Azimuth to fly from raw row `o`.
+    fn aim(&self, o: &[f32]) -> f64 {
+        let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
+        let cones: Vec<(f64, f64)> = zones_in(o, self.view.at, self.view.n)
+            .into_iter()
+            .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, d))
+            .map(|(centre, half)| (wrap(centre - psi_t), half))
+            .collect();
+        match blocked_span(&cones) {
+            None => psi_t,
+            Some((lo, hi)) if hi - lo >= TAU => psi_t,
+            Some((lo, hi)) => {
+                let (left, right) = (psi_t + hi, psi_t + lo);
+                if bearing(left, psi).abs() <= bearing(right, psi).abs() {
+                    left
+                } else {
+                    right
+                }
+            }
+        }
+    }
+}
+
+/// The cone of azimuths (centre, half-width) that zone `c` inflated by `margin` blocks,
+/// or `None` when all of it lies beyond the goal `goal_dist` away. Inside the inflated
+/// zone, the half-plane towards its centre.
+fn blocked_cone(c: Circle, margin: f64, goal_dist: f64) -> Option<(f64, f64)> {
+    let r = c.r + margin;
+    let dist = c.x.hypot(c.z);
+    if dist - r >= goal_dist {
+        return None;
+    }
+    let half = if dist <= r {
+        FRAC_PI_2
+    } else {
+        (r / dist).asin()
+    };
+    Some((azimuth((c.x, c.z)), half))
+}
+
+/// Angle wrapped to (-π, π].
+fn wrap(a: f64) -> f64 {
+    let w = a.rem_euclid(TAU);
+    if w > PI {
+        w - TAU
+    } else {
+        w
+    }
+}
+
+/// The union of the cones (centres relative to the goal's azimuth, half-widths) that
+/// holds azimuth 0, as (lo, hi) relative to it; `None` when no cone holds it. A span of
+/// 2π or more means every azimuth is blocked.
+fn blocked_span(cones: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = cones
+        .iter()
+        .filter(|(c, h)| c.abs() < *h)
+        .map(|(c, h)| (c - h, c + h))
+        .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))?;
+    loop {
+        let mut grew = false;
+        for &(c, h) in cones {
+            for shift in [-TAU, 0.0, TAU] {
+                let (a, b) = (c + shift - h, c + shift + h);
+                if a <= hi && b >= lo && (a < lo || b > hi) {
+                    (lo, hi) = (lo.min(a), hi.max(b));
+                    grew = true;
+                }
+            }
+        }
+        if !grew || hi - lo >= TAU {
+            return Some((lo, hi));
+        }
+    }
+}
+
+impl Policy for ZoneGapPursuitPolicy {
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        for (i, a) in actions.iter_mut().enumerate() {
+            let o = obs.raw_row(i);
+            *a = self.view.turn_to(self.aim(o), o[2] as f64);
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "zone_gap_pursuit".into()
+    }
+}
+
 /// `tangent_graph`: each decision, the shortest path to the goal around the zones
 /// inflated by the hard-turn radius ([`shortest_path`]; an inflation shrinks where
 /// the UAV or the goal would be inside it), tracked by pursuit of the point one
@@ -172,5 +284,136 @@ impl Policy for TangentGraphPolicy {
 
     fn name(&self) -> String {
         "tangent_graph".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use rand::{Rng, SeedableRng};
+
+    fn zones_task() -> Task {
+        let mut c = Config::default();
+        c.scenario.zones.enabled = true;
+        c.validate().unwrap();
+        Task::from_config(&c)
+    }
+
+    /// A raw row: the goal `d` away on azimuth ψ_T, heading ψ, and the zones (edge
+    /// distance, azimuth, radius).
+    fn row(task: &Task, (d, psi_t, psi): (f64, f64, f64), zones: &[(f64, f64, f64)]) -> Vec<f32> {
+        let mut o = vec![0f32; task.raw_dim()];
+        (o[0], o[1], o[2]) = (d as f32, psi_t as f32, psi as f32);
+        let at = task.observer.zones_at();
+        for (k, &(edge, az, r)) in zones.iter().enumerate() {
+            o[at + 3 * k..at + 3 * k + 3].copy_from_slice(&[edge as f32, az as f32, r as f32]);
+        }
+        o
+    }
+
+    fn random_state(task: &Task, rng: &mut impl Rng) -> Vec<f32> {
+        let mut a = || rng.gen_range(-PI..PI);
+        let goal = (20_000.0, a(), a());
+        let zones: Vec<(f64, f64, f64)> = (0..3)
+            .map(|_| {
+                (
+                    rng.gen_range(-500.0..8_000.0),
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(2_000.0..5_000.0),
+                )
+            })
+            .collect();
+        row(task, goal, &zones)
+    }
+
+    /// Brute force over 0.01° of azimuth: the span holds 0 exactly when a cone does,
+    /// every azimuth inside it is in some cone, and just outside it none is.
+    #[test]
+    fn the_blocked_span_is_the_union_of_cones_that_holds_the_goal() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let inside =
+            |cones: &[(f64, f64)], a: f64| cones.iter().any(|&(c, h)| wrap(a - c).abs() < h);
+        for _ in 0..2000 {
+            let cones: Vec<(f64, f64)> = (0..rng.gen_range(0..5))
+                .map(|_| (rng.gen_range(-PI..PI), rng.gen_range(0.05..FRAC_PI_2)))
+                .collect();
+            let span = blocked_span(&cones);
+            assert_eq!(span.is_some(), inside(&cones, 0.0), "{cones:?}");
+            let Some((lo, hi)) = span else { continue };
+            if hi - lo >= TAU {
+                continue;
+            }
+            let n = ((hi - lo) / 1.745e-4) as usize;
+            for k in 1..n {
+                let a = lo + (hi - lo) * k as f64 / n as f64;
+                assert!(inside(&cones, a), "{cones:?}: {a} in ({lo}, {hi})");
+            }
+            assert!(
+                !inside(&cones, lo - 1e-9) && !inside(&cones, hi + 1e-9),
+                "{cones:?}"
+            );
+        }
+    }
+
+    /// Where some azimuth is free, the aim lies in no inflated cone, and a zone that
+    /// blocks nothing changes nothing: the aim is the goal's azimuth.
+    #[test]
+    fn it_never_aims_into_a_zone_it_sees() {
+        let task = zones_task();
+        let p = ZoneGapPursuitPolicy::new(&task).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut detours = 0;
+        for _ in 0..5000 {
+            let o = random_state(&task, &mut rng);
+            let aim = p.aim(&o);
+            let cones: Vec<(f64, f64)> = zones_in(&o, p.view.at, p.view.n)
+                .into_iter()
+                .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, o[0] as f64))
+                .collect();
+            let blocked = |a: f64| cones.iter().any(|&(c, h)| wrap(a - c).abs() < h - 1e-9);
+            if blocked(o[1] as f64) {
+                detours += 1;
+                assert!(!blocked(aim), "{o:?}: aims at {aim}");
+            } else {
+                assert_eq!(aim, o[1] as f64);
+            }
+        }
+        assert!(detours > 500, "{detours}");
+    }
+
+    /// The task is mirror-symmetric (East ↔ West): so is the rule. The mirrored state
+    /// (every azimuth negated) gets the mirrored aim and the mirrored maneuver.
+    #[test]
+    fn it_turns_away_from_a_zone_on_either_side() {
+        let task = zones_task();
+        let p = ZoneGapPursuitPolicy::new(&task).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mirror = |o: &[f32]| {
+            let mut m = o.to_vec();
+            (m[1], m[2]) = (-m[1], -m[2]);
+            let at = task.observer.zones_at();
+            for k in 0..3 {
+                m[at + 3 * k + 1] = -m[at + 3 * k + 1];
+            }
+            m
+        };
+        for _ in 0..5000 {
+            let o = random_state(&task, &mut rng);
+            let (a, b) = (p.aim(&o), p.aim(&mirror(&o)));
+            assert!(wrap(a + b).abs() < 1e-5, "{o:?}: {a} and mirrored {b}");
+        }
+        // A zone ahead, its centre 20° left of the line to the goal: it turns right
+        // (East, a negative azimuth); mirrored, left.
+        let o = row(&task, (20_000.0, 0.0, 0.0), &[(3_000.0, 0.35, 3_000.0)]);
+        let m = mirror(&o);
+        assert!(p.aim(&o) < 0.0 && p.aim(&m) > 0.0);
+        let (right, left) = (
+            p.view.turn_to(p.aim(&o), 0.0),
+            p.view.turn_to(p.aim(&m), 0.0),
+        );
+        assert_ne!(right, left);
+        assert_eq!(p.view.pursuit.action_for(-1.0), right);
+        assert_eq!(p.view.pursuit.action_for(1.0), left);
     }
 }
