@@ -103,7 +103,8 @@ def test_reference_times_are_the_evaluation_references(case):
     "name, config",
     [("pursuit", None), ("random", None), ("wind_pursuit", "configs/wind.yaml"), ("dubins", "configs/approach.yaml"),
      ("dubins_route_disk", "configs/route.yaml"), ("tangent_graph", "configs/zones.yaml"),
-     ("zone_gap_pursuit", "configs/route_zones.yaml"), ("shielded_pursuit", "configs/f16.yaml")],
+     ("zone_gap_pursuit", "configs/route_zones.yaml"), ("zone_gap_route", "configs/route_zones.yaml"),
+     ("shielded_pursuit", "configs/f16.yaml")],
 )
 def test_the_policy_step_by_step_flies_the_evaluated_episodes(name, config):
     """A BaselinePolicy on a vector env's raw observations, one env per evaluation
@@ -212,14 +213,14 @@ def test_bad_names_and_inputs_say_what_to_give():
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
     # The registry's order: of those that apply, the strongest first.
-    assert uavroute.BASELINES == ("shielded_pursuit", "dubins_route_search", "zone_gap_pursuit", "tangent_graph",
-                                  "zone_pursuit", "dubins",
+    assert uavroute.BASELINES == ("shielded_pursuit", "dubins_route_search", "zone_gap_route", "zone_gap_pursuit",
+                                  "tangent_graph", "zone_pursuit", "dubins",
                                   "wind_pursuit", "dubins_route_disk", "dubins_route", "pursuit", "waypoint_pursuit",
                                   "random")
     assert uavroute.baselines(scenario__approach__enabled=True, scenario__wind__enabled=True) == [
         "dubins", "wind_pursuit", "pursuit", "random"]
     assert uavroute.baselines(scenario__route__enabled=True, scenario__zones__enabled=True) == [
-        "zone_gap_pursuit", "tangent_graph", "zone_pursuit", "dubins_route_disk", "dubins_route", "waypoint_pursuit",
-        "random"]
+        "zone_gap_route", "zone_gap_pursuit", "tangent_graph", "zone_pursuit", "dubins_route_disk", "dubins_route",
+        "waypoint_pursuit", "random"]
     # 5 km South of the target heading North: straight to the 1 km disk at 200 m/s.
     assert uavroute.reference_times(starts=[[-5000.0, 0.0, 0.0]])[0] == pytest.approx(20.0, abs=1e-9)

@@ -17,7 +17,9 @@ pub use random::RandomPolicy;
 pub use route_search::RouteSearchPolicy;
 pub use shielded_pursuit::shielded_pursuit;
 pub use wind_pursuit::WindPursuitPolicy;
-pub use zone_avoidance::{TangentGraphPolicy, ZoneGapPursuitPolicy, ZonePursuitPolicy};
+pub use zone_avoidance::{
+    TangentGraphPolicy, ZoneGapPursuitPolicy, ZoneGapRoutePolicy, ZonePursuitPolicy,
+};
 
 use crate::config::{ConfigError, Encoding};
 use crate::sim::observation::Observations;
@@ -43,11 +45,12 @@ pub trait Policy {
 /// Names of the built-in baselines, in report order: of those that apply to a task the
 /// strongest comes first, the one a learned policy's headline is compared with
 /// (`shielded_pursuit` with roll dynamics, `dubins_route_search` on a route without
-/// zones, `tangent_graph` with zones, `dubins` with an approach heading, `wind_pursuit`
-/// in wind; docs/results.md).
-pub const BASELINES: [&str; 12] = [
+/// zones, `zone_gap_route` on a route with zones, `zone_gap_pursuit` with zones on one
+/// target, `dubins` with an approach heading, `wind_pursuit` in wind; docs/results.md).
+pub const BASELINES: [&str; 13] = [
     "shielded_pursuit",
     "dubins_route_search",
+    "zone_gap_route",
     "zone_gap_pursuit",
     "tangent_graph",
     "zone_pursuit",
@@ -66,7 +69,7 @@ pub const BASELINES: [&str; 12] = [
 /// in calm air without an approach heading,
 /// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
-/// without zones), the zone baselines with zones.
+/// without zones), the zone baselines with zones (`zone_gap_route` on a route).
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
     let route = sc.route.is_some();
@@ -82,6 +85,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
             "shielded_pursuit" => shielded_pursuit(task).is_ok(),
             "dubins" => sc.approach.is_some() && !route,
             "zone_gap_pursuit" | "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
+            "zone_gap_route" => sc.zones.is_some() && route,
             _ => true,
         })
         .collect()
@@ -111,6 +115,7 @@ pub fn baseline(
         "dubins_route_disk" => Box::new(DubinsRoutePolicy::new(task, true)?),
         "dubins_route_search" => Box::new(RouteSearchPolicy::new(task)?),
         "zone_gap_pursuit" => Box::new(ZoneGapPursuitPolicy::new(task)?),
+        "zone_gap_route" => Box::new(ZoneGapRoutePolicy::new(task)?),
         "zone_pursuit" => Box::new(ZonePursuitPolicy::new(task)?),
         "tangent_graph" => Box::new(TangentGraphPolicy::new(task)?),
         _ => return Ok(None),

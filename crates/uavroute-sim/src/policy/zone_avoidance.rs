@@ -1,11 +1,12 @@
-//! The no-fly-zone baselines (SPEC §13.2): `zone_gap_pursuit`, `zone_pursuit` and
-//! `tangent_graph`. All three read the zones from the observation (the nearest `scenario.zones.observed`) and
-//! fly to the current goal (the target, or the current waypoint of a route).
+//! The no-fly-zone baselines (SPEC §13.2): `zone_gap_pursuit`, `zone_pursuit`,
+//! `tangent_graph`, and on routes `zone_gap_route`. All read the zones from the
+//! observation (the nearest `scenario.zones.observed`) and fly to the current goal (the target, or the current waypoint of a route; the route
+//! planner of `zone_gap_route` to its chosen crossing of the waypoint's disk).
 //!
 //! Frames: everything is relative to the UAV at the origin, (North, East) m.
 
 use crate::config::ConfigError;
-use crate::policy::{Policy, PursuitPolicy};
+use crate::policy::{DubinsRoutePolicy, Policy, PursuitPolicy};
 use crate::sim::mission::segment_distance;
 use crate::sim::observation::{bearing, Observations};
 use crate::sim::task::Task;
@@ -147,24 +148,25 @@ impl ZoneGapPursuitPolicy {
 
     /// Azimuth to fly from raw row `o`.
     fn aim(&self, o: &[f32]) -> f64 {
+        self.detour(o).unwrap_or(o[1] as f64)
+    }
+
+    /// The edge to fly while the goal's azimuth is blocked; `None` while it is clear
+    /// (or every azimuth is blocked: then nothing is gained by turning).
+    fn detour(&self, o: &[f32]) -> Option<f64> {
         let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
         let cones: Vec<(f64, f64)> = zones_in(o, self.view.at, self.view.n)
             .into_iter()
             .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, d))
             .map(|(centre, half)| (wrap(centre - psi_t), half))
             .collect();
-        match blocked_span(&cones) {
-            None => psi_t,
-            Some((lo, hi)) if hi - lo >= TAU => psi_t,
-            Some((lo, hi)) => {
-                let (left, right) = (psi_t + hi, psi_t + lo);
-                if bearing(left, psi).abs() <= bearing(right, psi).abs() {
-                    left
-                } else {
-                    right
-                }
-            }
-        }
+        let (lo, hi) = blocked_span(&cones).filter(|(lo, hi)| hi - lo < TAU)?;
+        let (left, right) = (psi_t + hi, psi_t + lo);
+        Some(if bearing(left, psi).abs() <= bearing(right, psi).abs() {
+            left
+        } else {
+            right
+        })
     }
 }
 
@@ -232,6 +234,50 @@ impl Policy for ZoneGapPursuitPolicy {
 
     fn name(&self) -> String {
         "zone_gap_pursuit".into()
+    }
+}
+
+/// `zone_gap_route`, on routes with zones: the disk planner (`dubins_route_disk`: the
+/// crossing of each disk chosen for the next waypoint) while the line to the current
+/// waypoint is clear of the inflated zones, `zone_gap_pursuit`'s detour while one
+/// blocks it. The planner replans when it is handed back a UAV off its path. It reads
+/// what the observation holds: the current and the next waypoint and the observed zones.
+pub struct ZoneGapRoutePolicy {
+    gap: ZoneGapPursuitPolicy,
+    disk: DubinsRoutePolicy,
+    disk_actions: Vec<usize>,
+}
+
+impl ZoneGapRoutePolicy {
+    pub fn new(task: &Task) -> Result<ZoneGapRoutePolicy, ConfigError> {
+        Ok(ZoneGapRoutePolicy {
+            gap: ZoneGapPursuitPolicy::new(task)?,
+            disk: DubinsRoutePolicy::new(task, true)?,
+            disk_actions: vec![],
+        })
+    }
+}
+
+impl Policy for ZoneGapRoutePolicy {
+    fn begin_episode(&mut self, env: usize) {
+        self.disk.begin_episode(env);
+    }
+
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        self.disk_actions.resize(actions.len(), 0);
+        self.disk.act(obs, &mut self.disk_actions)?;
+        for (i, a) in actions.iter_mut().enumerate() {
+            let o = obs.raw_row(i);
+            *a = match self.gap.detour(o) {
+                Some(aim) => self.gap.view.turn_to(aim, o[2] as f64),
+                None => self.disk_actions[i],
+            };
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "zone_gap_route".into()
     }
 }
 
@@ -415,5 +461,57 @@ mod tests {
         assert_ne!(right, left);
         assert_eq!(p.view.pursuit.action_for(-1.0), right);
         assert_eq!(p.view.pursuit.action_for(1.0), left);
+    }
+
+    /// On routes with zones: each decision is the disk planner's where the line to the
+    /// waypoint is clear, the gap detour where a zone blocks it, and both occur.
+    #[test]
+    fn zone_gap_route_is_the_disk_planner_until_a_zone_blocks_the_line() {
+        use crate::seeding::Domain;
+        use crate::sim::batch::{EnvBatch, StepOut};
+        use crate::sim::task::episode_starts;
+        let mut c = Config::default();
+        c.scenario.route.enabled = true;
+        c.scenario.zones.enabled = true;
+        c.validate().unwrap();
+        let task = Task::from_config(&c);
+        let starts = episode_starts(&task, 711, Domain::Eval, 64);
+        let mut b = EnvBatch::with_starts(task.clone(), 64, starts);
+        let mut hybrid = ZoneGapRoutePolicy::new(&task).unwrap();
+        let mut disk = DubinsRoutePolicy::new(&task, true).unwrap();
+        let gap = ZoneGapPursuitPolicy::new(&task).unwrap();
+        for i in 0..64 {
+            hybrid.begin_episode(i);
+            disk.begin_episode(i);
+        }
+        let (mut a, mut d, mut out) = (vec![0; 64], vec![0; 64], StepOut::default());
+        let (mut planned, mut detoured) = (0, 0);
+        while b.any_active() {
+            let obs = b.observations();
+            hybrid.act(&obs, &mut a).unwrap();
+            disk.act(&obs, &mut d).unwrap();
+            for i in (0..64).filter(|&i| obs.active[i]) {
+                let o = obs.raw_row(i);
+                match gap.detour(o) {
+                    Some(aim) => {
+                        assert_eq!(a[i], gap.view.turn_to(aim, o[2] as f64));
+                        detoured += 1;
+                    }
+                    None => {
+                        assert_eq!(a[i], d[i]);
+                        planned += 1;
+                    }
+                }
+            }
+            b.step(&a, &mut out);
+            for e in &out.finished {
+                hybrid.begin_episode(e.env);
+                disk.begin_episode(e.env);
+            }
+        }
+        assert!(
+            planned > 1000 && detoured > 100,
+            "{planned} planned, {detoured} detours"
+        );
     }
 }
