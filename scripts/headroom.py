@@ -31,8 +31,8 @@ def seed_list(text):
         seeds = [int(s) for s in text.split(",") if s.strip()]
     except ValueError:
         sys.exit(f"headroom.py: --seeds takes comma-separated integers, got '{text}'")
-    if not seeds:
-        sys.exit("headroom.py: --seeds names no seed")
+    if not seeds or min(seeds) < 0:
+        sys.exit(f"headroom.py: --seeds needs one or more seeds >= 0, got '{text}'")
     return seeds
 
 
@@ -82,20 +82,24 @@ def main():
     ap.add_argument("--budget", type=int, default=10_000_000)
     ap.add_argument("--out", type=pathlib.Path, default=ROOT / "runs" / "headroom")
     args = ap.parse_args()
-    if args.episodes < 1:
-        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.episodes < 1 or not 1 <= args.horizon <= 10_000 or args.budget < 1:
+        ap.error(f"--episodes and --budget must be >= 1 and --horizon in 1..10000, got {args.episodes}, "
+                 f"{args.budget}, {args.horizon}")
     seeds = seed_list(args.seeds)
     try:
         per_seed = [one_seed(args.config, s, args) for s in seeds]
-    except ValueError as e:
+    except (ValueError, FileNotFoundError, OverflowError) as e:
         ap.error(str(e))
     md, doc = table(per_seed, args.episodes)
     doc.update(config=str(args.config), seeds=seeds, horizon=args.horizon, budget=args.budget)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, text in (("headroom.md", md), ("headroom.json", json.dumps(doc, indent=2))):
-        tmp = args.out / (name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(args.out / name)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        for name, text in (("headroom.md", md), ("headroom.json", json.dumps(doc, indent=2))):
+            tmp = args.out / (name + ".tmp")
+            tmp.write_text(text)
+            tmp.replace(args.out / name)
+    except OSError as e:
+        sys.exit(f"headroom.py: cannot write into '{args.out}': {e}")
     print(md, end="")
 
 

@@ -23,12 +23,20 @@ import yaml
 
 import uavroute
 
-ANGLE = re.compile(r"(^|_)psi(_t)?_rad$")
+# The raw fields of the paper task, routes and zones, and how the mirror changes them.
+NEGATED = re.compile(r"psi_t_rad|psi_rad|dz_east_m|wp\d+_psi_t_rad|zone\d+_psi_t_rad")
+KEPT = re.compile(r"d_t_m|dx_north_m|wp\d+_d_m|waypoints_left|zone\d+_(edge|radius)_m")
 
 
 def mirror_map(fields, actions):
-    """Sign per raw field, and each maneuver's mirror image by name (left <-> right)."""
-    sign = np.array([-1.0 if ANGLE.search(f) or f == "dz_east_m" else 1.0 for f in fields])
+    """Sign per raw field, and each maneuver's mirror image by name (left <-> right).
+    Fields whose mirror image this script does not know (wind, an approach heading,
+    the bank, wall margins per maneuver) stop it rather than give a wrong share."""
+    unknown = [f for f in fields if not (NEGATED.fullmatch(f) or KEPT.fullmatch(f))]
+    if unknown:
+        sys.exit(f"symmetry.py: no mirror image known for the raw fields {unknown}: it measures the "
+                 "paper task, routes and no-fly zones")
+    sign = np.array([-1.0 if NEGATED.fullmatch(f) else 1.0 for f in fields])
     swap = {"left": "right", "right": "left"}
     names = [re.sub(r"left|right", lambda m: swap[m.group(0)], a) for a in actions]
     missing = [n for n in names if n not in actions]
@@ -89,7 +97,7 @@ def main():
             # A planner's choice depends on its plan: ask a fresh one on each state and
             # on its mirror image alike (steps 0: a new plan).
             rule = baseline_rule(args.policy, config, len(rows))
-    except ValueError as e:
+    except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))
     sign, mirrored = mirror_map(venv.raw_fields, venv.action_names)
     fresh = np.zeros(len(rows), np.int64)
@@ -106,9 +114,12 @@ def main():
            "agreement_near_zones": float(agree[near].mean()) if near.any() else None}
     print(json.dumps(doc, indent=2))
     if args.out:
-        tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(doc, indent=2))
-        tmp.replace(args.out)
+        try:
+            tmp = args.out.with_suffix(".tmp")
+            tmp.write_text(json.dumps(doc, indent=2))
+            tmp.replace(args.out)
+        except OSError as e:
+            sys.exit(f"symmetry.py: cannot write '{args.out}': {e}")
 
 
 if __name__ == "__main__":

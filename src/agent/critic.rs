@@ -380,15 +380,15 @@ impl Critic {
     }
 }
 
-/// A critic acts greedily: no hidden exploration in evaluation.
 /// Rows of aligned blocks of [`ROW_BLOCK`] envs that hold a live env, and the last
 /// `n % ROW_BLOCK` rows: what an evaluation's forward needs once most of its
 /// episodes have ended (a default held-out evaluation of 500 episodes runs to 1000
-/// decisions for its slowest few; 0.125 s a round, 0.03 s so). Whole blocks, not
+/// decisions for its slowest few; 0.125 s a round, 0.038 s so). Whole blocks, not
 /// single rows, because MKL's GEMM rounds a row by where it falls: a row of an
 /// aligned block of 8 gets the same bits wherever the block is, a row of the ragged
-/// end others (`a_rows_q_values_depend_only_on_its_aligned_block`), so the decisions
-/// are the bits of the full batch.
+/// end others (`a_rows_q_values_depend_only_on_its_aligned_block`, one thread), so the
+/// decisions are the bits of the full batch. On CUDA the full batch is kept: cuBLAS
+/// may choose its kernels by the row count.
 fn live_rows(active: &[bool]) -> Vec<usize> {
     let n = active.len();
     let ragged = n - n % ROW_BLOCK;
@@ -405,11 +405,12 @@ fn live_rows(active: &[bool]) -> Vec<usize> {
 /// GEMM's row blocking on this project's CPUs (see [`live_rows`]).
 const ROW_BLOCK: usize = 8;
 
+/// A critic acts greedily: no hidden exploration in evaluation.
 impl Policy for Critic {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         self.check_width(obs)?;
         let rows = live_rows(obs.active);
-        if rows.len() == obs.n {
+        if rows.len() == obs.n || self.vs.device() != Device::Cpu {
             self.greedy(obs.encoded, obs.n, actions);
             return Ok(());
         }

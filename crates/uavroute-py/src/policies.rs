@@ -131,7 +131,7 @@ pub fn reference_times<'py>(
 /// `eval.episodes`, `eval.seed`) is lost on the way: `"lost"` when every sequence of the
 /// task's maneuvers enters a zone or leaves the area within `horizon` decisions
 /// (`mission_reference::lost_on_the_way`), `"not_proven"` when one survives them,
-/// `"undecided"` past `budget` decisions searched. Calm air, level library, instant bank.
+/// `"undecided"` past `budget` decisions searched (`mission_reference::searchable` tasks).
 #[pyfunction]
 #[pyo3(signature = (config_path=None, config_text=None, overrides=vec![], episodes=None, seed=None, horizon=25, budget=10_000_000))]
 #[allow(clippy::too_many_arguments)]
@@ -147,10 +147,9 @@ pub fn lost_on_the_way(
 ) -> PyResult<Vec<&'static str>> {
     let cfg = eval_config(config_path, config_text, &overrides, episodes, seed)?;
     let task = Task::from_config(&cfg);
-    let level = task.maneuvers.maneuvers.iter().all(|m| m.level);
-    if !level || task.scenario.wind.is_some() || task.scenario.roll.is_some() {
+    if !mission_reference::searchable(&task) {
         return Err(PyValueError::new_err(
-            "lost_on_the_way searches level maneuvers in calm air with instant bank: use a level library, scenario.wind.enabled=false and scenario.roll.enabled=false",
+            "lost_on_the_way searches the exact level arcs: use a level library, env.integrator=auto, scenario.wind.enabled=false and scenario.roll.enabled=false",
         ));
     }
     let starts = episode_starts(&task, cfg.eval.seed, Domain::Eval, cfg.eval.episodes);

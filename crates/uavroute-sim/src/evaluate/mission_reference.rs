@@ -15,8 +15,10 @@
 //! mission in calm air [`lost_on_the_way`] proves a start lost to the zones and walls
 //! (the headroom of `scripts/headroom.py`).
 
+use crate::config::Integrator;
 use crate::evaluate::rollout;
 use crate::policy::{baseline, CrossingGrid};
+use crate::sim::angles::wrap_2pi;
 use crate::sim::dubins::{reach_disk, shortest, Pose};
 use crate::sim::flight::arc_displacement;
 use crate::sim::mission::Zone;
@@ -118,16 +120,24 @@ pub fn lost_to_a_wall(task: &Task, start: &Start) -> bool {
 /// completes it. `Some(false)` when some sequence survives the horizon (not proven lost;
 /// it may still be lost later), `None` when the search needed more than `budget`
 /// decisions flown. A depth-first search over the exact level arcs the simulation flies
-/// (checked against the simulation itself on every sequence of short horizons); calm
-/// air, a level library and instant bank only (`None` otherwise).
+/// (checked against the simulation itself on every sequence of short horizons); only
+/// where [`searchable`] (`None` otherwise).
 pub fn lost_on_the_way(task: &Task, start: &Start, horizon: u32, budget: usize) -> Option<bool> {
-    let level = task.maneuvers.maneuvers.iter().all(|m| m.level);
-    if !level || task.scenario.wind.is_some() || task.scenario.roll.is_some() {
+    if !searchable(task) {
         return None;
     }
     let mut left = budget;
-    let pose = (start.x, start.z, start.psi);
+    let pose = (start.x, start.z, wrap_2pi(start.psi));
     survives(task, start, pose, 0, horizon, &mut left).map(|s| !s)
+}
+
+/// Whether [`lost_on_the_way`] can search `task`: the simulation flies its maneuvers as
+/// exact level arcs (a level library, `env.integrator: auto`, calm air, instant bank).
+pub fn searchable(task: &Task) -> bool {
+    task.maneuvers.maneuvers.iter().all(|m| m.level)
+        && task.integrator == Integrator::Auto
+        && task.scenario.wind.is_none()
+        && task.scenario.roll.is_none()
 }
 
 /// True when some continuation of `pose` on waypoint `leg` lives `depth` more decisions
@@ -156,8 +166,9 @@ fn survives(
         {
             continue;
         }
-        let psi = pose.2 + omega * task.dt;
-        let (dx, dz) = arc_displacement(task.v0, omega, task.dt, pose.2.sin_cos(), psi.sin_cos());
+        let psi1 = pose.2 + omega * task.dt;
+        let (dx, dz) = arc_displacement(task.v0, omega, task.dt, pose.2.sin_cos(), psi1.sin_cos());
+        let psi = wrap_2pi(psi1);
         let (x, z) = (pose.0 + dx, pose.1 + dz);
         let (gx, gz) = task.goal(&start.cond, leg);
         let dist = (x - gx).hypot(z - gz);

@@ -129,14 +129,14 @@ impl Policy for ZonePursuitPolicy {
 /// tangent cone; where the goal's azimuth is blocked it flies the nearer edge (from the
 /// current heading) of the union of blocked azimuths that holds it. Unlike
 /// `zone_pursuit` it sees every observed zone at once (two overlapping cones are one
-/// obstacle) and keeps to the side it is already turned to, so it neither dithers
-/// between sides nor steers into a second zone behind the first.
+/// obstacle, so it does not steer into a second zone beside the first) and picks the
+/// edge nearer its own heading, which keeps it on the side it has turned to.
 pub struct ZoneGapPursuitPolicy {
     view: ZoneView,
 }
 
-/// Inflation of each zone, m: chosen on selection seeds (docs/missions.md, "Routes
-/// through zones: the bar").
+/// Inflation of each zone, m: chosen on selection seeds by a rule written first
+/// (docs/notes/route_zones_selection.md).
 pub const GAP_MARGIN_M: f64 = 1000.0;
 
 impl ZoneGapPursuitPolicy {
@@ -157,7 +157,7 @@ impl ZoneGapPursuitPolicy {
         let (d, psi_t, psi) = (o[0] as f64, o[1] as f64, o[2] as f64);
         let cones: Vec<(f64, f64)> = zones_in(o, self.view.at, self.view.n)
             .into_iter()
-            .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, d))
+            .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, ahead(d, psi_t)))
             .map(|(centre, half)| (wrap(centre - psi_t), half))
             .collect();
         let (lo, hi) = blocked_span(&cones).filter(|(lo, hi)| hi - lo < TAU)?;
@@ -171,10 +171,14 @@ impl ZoneGapPursuitPolicy {
 }
 
 /// The cone of azimuths (centre, half-width) that zone `c` inflated by `margin` blocks,
-/// or `None` when all of it lies beyond the goal `goal_dist` away. Inside the inflated
-/// zone, the half-plane towards its centre.
-fn blocked_cone(c: Circle, margin: f64, goal_dist: f64) -> Option<(f64, f64)> {
-    let r = c.r + margin;
+/// or `None` when all of it lies beyond the goal (`goal`'s distance). The inflation
+/// shrinks where the goal would fall inside it (1 m of clearance kept), so the goal's
+/// own azimuth is never blocked by a zone it lies beside. Inside the inflated zone, the
+/// half-plane towards its centre.
+fn blocked_cone(c: Circle, margin: f64, goal: (f64, f64)) -> Option<(f64, f64)> {
+    let goal_dist = goal.0.hypot(goal.1);
+    let goal_edge = (goal.0 - c.x).hypot(goal.1 - c.z) - c.r;
+    let r = c.r + margin.min(goal_edge - 1.0).max(0.0);
     let dist = c.x.hypot(c.z);
     if dist - r >= goal_dist {
         return None;
@@ -415,7 +419,7 @@ mod tests {
             let aim = p.aim(&o);
             let cones: Vec<(f64, f64)> = zones_in(&o, p.view.at, p.view.n)
                 .into_iter()
-                .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, o[0] as f64))
+                .filter_map(|c| blocked_cone(c, GAP_MARGIN_M, ahead(o[0] as f64, o[1] as f64)))
                 .collect();
             let blocked = |a: f64| cones.iter().any(|&(c, h)| wrap(a - c).abs() < h - 1e-9);
             if blocked(o[1] as f64) {
