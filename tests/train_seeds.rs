@@ -13,15 +13,34 @@ use uavroute::training::train::{train, TrainOptions};
 use uavroute::Config;
 
 fn batch(cfg: &Config, out: &Path, seeds: &[u64], resume: bool) {
-    let opts = SeedsOptions {
+    train_seeds(cfg, &options(out, seeds, resume, None)).unwrap();
+}
+
+fn options(out: &Path, seeds: &[u64], resume: bool, stream: Option<&Path>) -> SeedsOptions {
+    SeedsOptions {
         out: out.to_path_buf(),
         seeds: seeds.to_vec(),
         resume,
         force: false,
         progress: false,
-        progress_json: None,
-    };
-    train_seeds(cfg, &opts).unwrap();
+        progress_json: stream.map(Path::to_path_buf),
+    }
+}
+
+/// A batch with `--progress-json` to `stream`; the stream's lines.
+fn streamed_batch(
+    cfg: &Config,
+    out: &Path,
+    seeds: &[u64],
+    resume: bool,
+    stream: &Path,
+) -> Vec<serde_json::Value> {
+    train_seeds(cfg, &options(out, seeds, resume, Some(stream))).unwrap();
+    std::fs::read_to_string(stream)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }
 
 fn single(cfg: &Config, out: &Path, seed: u64) {
@@ -223,14 +242,7 @@ fn a_batch_refuses_another_seed_list_on_resume() {
     let mut cfg = tiny_config();
     cfg.training.max_env_steps = Some(1000);
     batch(&cfg, &d.path().join("b"), &[1, 2], false);
-    let opts = SeedsOptions {
-        out: d.path().join("b"),
-        seeds: vec![1, 3],
-        resume: true,
-        force: false,
-        progress: false,
-        progress_json: None,
-    };
+    let opts = options(&d.path().join("b"), &[1, 3], true, None);
     let e = format!("{:#}", train_seeds(&cfg, &opts).unwrap_err());
     assert!(e.contains("cannot resume with seeds"), "{e}");
 }
@@ -244,20 +256,7 @@ fn the_batch_progress_stream_reports_the_seeds_as_replicates() {
     let mut cfg = tiny_config();
     cfg.logging.progress_every = 10;
     let stream = d.path().join("progress.jsonl");
-    let opts = SeedsOptions {
-        out: d.path().join("b"),
-        seeds: vec![1, 2, 3],
-        resume: false,
-        force: false,
-        progress: false,
-        progress_json: Some(stream.clone()),
-    };
-    train_seeds(&cfg, &opts).unwrap();
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&stream)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = streamed_batch(&cfg, &d.path().join("b"), &[1, 2, 3], false, &stream);
     let heldout = |k: u64| -> Vec<f64> {
         std::fs::read_to_string(d.path().join(format!("b/seed{k}/heldout.csv")))
             .unwrap()
@@ -319,20 +318,7 @@ fn a_resumed_batch_stream_ends_with_the_final_networks_iqm() {
     let out = d.path().join("b");
     batch(&short, &out, &[1, 2, 3], false);
     let stream = d.path().join("resumed.jsonl");
-    let opts = SeedsOptions {
-        out: out.clone(),
-        seeds: vec![1, 2, 3],
-        resume: true,
-        force: false,
-        progress: false,
-        progress_json: Some(stream.clone()),
-    };
-    train_seeds(&cfg, &opts).unwrap();
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&stream)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = streamed_batch(&cfg, &out, &[1, 2, 3], true, &stream);
     let finals: Vec<f64> = [1, 2, 3]
         .iter()
         .map(|k| {

@@ -409,11 +409,11 @@ const ROW_BLOCK: usize = 8;
 impl Policy for Critic {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         self.check_width(obs)?;
-        let rows = live_rows(obs.active);
-        if rows.len() == obs.n || self.vs.device() != Device::Cpu {
+        if obs.active.iter().all(|&a| a) || self.vs.device() != Device::Cpu {
             self.greedy(obs.encoded, obs.n, actions);
             return Ok(());
         }
+        let rows = live_rows(obs.active);
         let d = obs.dim;
         let mut x = Vec::with_capacity(rows.len() * d);
         for &i in &rows {

@@ -63,6 +63,14 @@ impl ZoneView {
     fn turn_to(&self, azimuth: f64, psi: f64) -> usize {
         self.pursuit.action_for(bearing(azimuth, psi))
     }
+
+    /// Each env's maneuver towards the azimuth `aim` gives for its raw row.
+    fn steer(&self, obs: &Observations, actions: &mut [usize], aim: impl Fn(&[f32]) -> f64) {
+        for (i, a) in actions.iter_mut().enumerate() {
+            let o = obs.raw_row(i);
+            *a = self.turn_to(aim(o), o[2] as f64);
+        }
+    }
 }
 
 /// `zone_pursuit`: pursuit of the goal, except while the line to it passes within a
@@ -112,10 +120,7 @@ impl ZonePursuitPolicy {
 
 impl Policy for ZonePursuitPolicy {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
-        for (i, a) in actions.iter_mut().enumerate() {
-            let o = obs.raw_row(i);
-            *a = self.view.turn_to(self.aim(o), o[2] as f64);
-        }
+        self.view.steer(obs, actions, |o| self.aim(o));
         Ok(())
     }
 
@@ -229,10 +234,7 @@ fn blocked_span(cones: &[(f64, f64)]) -> Option<(f64, f64)> {
 
 impl Policy for ZoneGapPursuitPolicy {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
-        for (i, a) in actions.iter_mut().enumerate() {
-            let o = obs.raw_row(i);
-            *a = self.view.turn_to(self.aim(o), o[2] as f64);
-        }
+        self.view.steer(obs, actions, |o| self.aim(o));
         Ok(())
     }
 
@@ -325,10 +327,7 @@ impl TangentGraphPolicy {
 
 impl Policy for TangentGraphPolicy {
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
-        for (i, a) in actions.iter_mut().enumerate() {
-            let o = obs.raw_row(i);
-            *a = self.view.turn_to(self.aim(o), o[2] as f64);
-        }
+        self.view.steer(obs, actions, |o| self.aim(o));
         Ok(())
     }
 
