@@ -2,6 +2,7 @@
 # (a test checks it). Every key is listed with its value; a key left out takes the
 # built-in default (crates/uavroute-sim/src/config.rs documents each). Why each learner setting: docs/stability.md.
 seed: 1
+seeds: null            # train these seeds as one batch (1-10, 1,3,5), as train --seeds does; null: seed alone
 
 env:
   num_envs: 16          # environments stepped in lockstep (1 = the paper's loop)
@@ -121,6 +122,7 @@ replay:
     rescues: 0          # and of this many more starts, those pursuit loses and it wins
     margin_weight: 1.0  # λ of DQfD's large-margin loss on their rows (0: TD only)
     margin: 0.8         # its margin l, in return units
+  mirror: false         # store each transition's East <-> West mirror image too (docs/missions.md)
 
 training:
   episodes: 3000

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """A Q-ensemble of exported policies: one TorchScript module whose Q-values are the
-mean of its members' (each member encodes the raw observation itself), with a sidecar
+mean of its members' (`--rule vote`: whose scores elect the action most members
+choose, a tie broken by the mean Q; each member encodes the raw observation itself), with a sidecar
 that `uavroute eval`, `uavroute simulate`, the Python env and the JSBSim check read as
 they read any exported policy.
 
@@ -133,7 +134,28 @@ def layers_of(torch, module):
     return layers or None
 
 
-def build_stacked(torch, encoder, members):
+def reducer(torch, vote):
+    """The ensemble's scores from the members' Q-values `[S, B, A]`: their mean (rule
+    `mean_q`), or (rule `vote`) each action's count of members whose argmax it is plus
+    `sigmoid(mean Q − max mean Q)` ∈ (0, ½], which breaks a tie of votes by the mean
+    Q-value and never outweighs one vote."""
+
+    class Reduce(torch.nn.Module):
+        def __init__(self, vote: bool):
+            super().__init__()
+            self.vote = vote
+
+        def forward(self, q: torch.Tensor) -> torch.Tensor:
+            mean = q.mean(0)
+            if not self.vote:
+                return mean
+            votes = torch.nn.functional.one_hot(q.argmax(2), q.shape[2]).sum(0).to(mean.dtype)
+            return votes + torch.sigmoid(mean - mean.max(1, keepdim=True)[0])
+
+    return Reduce(vote)
+
+
+def build_stacked(torch, encoder, members, vote):
     """One network for the ensemble: the shared encoder, then every layer of all S
     members as one batched matmul `[S, B, in] × [S, in, out]`, the mean over S: about
     the ops of one member (`scripts/bench.sh`). None when a member is not a plain chain."""
@@ -148,11 +170,12 @@ def build_stacked(torch, encoder, members):
     class Stacked(torch.nn.Module):
         """Mean Q-values of S stacked members, `[B, R]` raw observations to `[B, A]`."""
 
-        def __init__(self, encoder, weights, biases):
+        def __init__(self, encoder, weights, biases, vote: bool):
             super().__init__()
             self.encoder = encoder
             self.weights = weights
             self.biases = biases
+            self.reduce = reducer(torch, vote)
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             x = self.encoder(raw)
@@ -162,25 +185,26 @@ def build_stacked(torch, encoder, members):
                 h = torch.baddbmm(b, h, w)
                 if k < last:
                     h = torch.relu(h)
-            return h.mean(0)
+            return self.reduce(h)
 
-    return torch.jit.script(Stacked(encoder, weights, biases).eval())
+    return torch.jit.script(Stacked(encoder, weights, biases, vote).eval())
 
 
-def build_loop(torch, members):
+def build_loop(torch, members, vote):
     class Ensemble(torch.nn.Module):
-        """Mean Q-values of the members, `[B, R]` raw observations to `[B, A]`."""
+        """The members' scores by the rule, `[B, R]` raw observations to `[B, A]`."""
 
-        def __init__(self, members):
+        def __init__(self, members, vote: bool):
             super().__init__()
             self.members = torch.nn.ModuleList(members)
+            self.reduce = reducer(torch, vote)
 
         def forward(self, raw: torch.Tensor) -> torch.Tensor:
             qs = [m(raw) for m in self.members]
-            return torch.stack(qs).mean(0)
+            return self.reduce(torch.stack(qs))
 
     try:
-        return torch.jit.script(Ensemble(members).eval())
+        return torch.jit.script(Ensemble(members, vote).eval())
     except RuntimeError as e:
         fail(f"the members do not script into one module: {str(e).strip().splitlines()[0]}")
 
@@ -197,15 +221,15 @@ def encoder_of(torch, member):
         return torch.jit.load(str(out))
 
 
-def build(torch, paths, members, sidecars):
+def build(torch, paths, members, sidecars, vote):
     """The stacked ensemble where the members are plain chains and it reproduces every
     member's probe Q-values (to 1e-4 relative) and the loop ensemble's; else the loop
     over the members."""
-    loop = build_loop(torch, members)
+    loop = build_loop(torch, members, vote)
     if len(members) < 2:
         return loop, "single"
     encoder = encoder_of(torch, paths[0])
-    stacked = None if encoder is None else build_stacked(torch, encoder, members)
+    stacked = None if encoder is None else build_stacked(torch, encoder, members, vote)
     if stacked is None:
         return loop, "loop"
     with torch.no_grad():
@@ -348,6 +372,9 @@ def main():
     ap.add_argument("--checkpoint", choices=("checkpoint", "best"), default="checkpoint",
                     help="with --batch: each seed's final network (checkpoint) or its best.pt")
     ap.add_argument("--out", type=pathlib.Path, required=True, help="ensemble policy.pt")
+    ap.add_argument("--rule", choices=("mean", "vote"), default="mean",
+                    help="mean: argmax of the mean Q-values; vote: the action most members choose, "
+                         "ties broken by the mean Q")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="set a key of the ensemble's config, e.g. filter.walls=rolling (repeatable)")
     a = ap.parse_args()
@@ -380,9 +407,13 @@ def main():
 
     import torch
 
+    vote = a.rule == "vote"
     module, form = build(torch, a.members, [load_member(torch, p, s) for p, s in zip(a.members, sidecars)],
-                         sidecars)
+                         sidecars, vote)
     side = with_settings(sidecars[0], sets)
+    if vote and side["filter"].get("pursuit_prior", 0.0) != 0.0:
+        fail("--rule vote with filter.pursuit_prior: the prior is in Q-value units and the vote's "
+             "scores are counts of members; use --rule mean, or set filter.pursuit_prior=0")
     probe = sidecars[0]["probe"]
     with torch.no_grad():
         q = module(torch.tensor(probe["raw"], dtype=torch.float32))
@@ -391,7 +422,14 @@ def main():
     side["probe"] = {"raw": probe["raw"], "q": q.tolist()}
     a.out.parent.mkdir(parents=True, exist_ok=True)
     side["ensemble_form"] = form
-    side["ensemble_rule"] = "mean_q"  # the action is the argmax of the members' mean Q-values
+    # mean_q: the argmax of the members' mean Q-values; vote: the action most members
+    # choose, a tie broken by the mean Q-value (the output is then scores, not Q-values).
+    side["ensemble_rule"] = "vote" if vote else "mean_q"
+    if vote:
+        filtered = "" if side["filter"]["walls"] == "none" else (
+            "; the policy acts behind the safety filter named in `filter`")
+        side["output"] = ("float32 [B, A] scores: members choosing each action plus sigmoid(mean Q - "
+                          f"max mean Q) in (0, 0.5], which breaks ties; the argmax is the decision{filtered}")
     side["ensemble"] = [
         {"policy": os.path.relpath(p.resolve(), out.parent), "config_hash": s["config_hash"]}
         for p, s in zip(a.members, sidecars)]

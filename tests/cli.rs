@@ -279,6 +279,42 @@ fn rerunning_the_default_train_command_starts_a_new_folder() {
     );
 }
 
+/// The config's `seeds` list trains a batch as `--seeds` does, and each seed's folder
+/// holds a single run's config (its seed, no list), so it resumes alone.
+#[test]
+fn a_config_seed_list_trains_a_batch_of_single_runs() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("b");
+    let args = [
+        "train",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "seeds=3,5",
+        "--set",
+        "training.episodes=2",
+        "--set",
+        "training.heldout_every=0",
+        "--set",
+        "env.max_steps=50",
+    ];
+    let o = uavroute(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let listed = std::fs::read_to_string(out.join("seeds.json")).unwrap();
+    assert!(
+        listed.replace(char::is_whitespace, "").contains("[3,5]"),
+        "{listed}"
+    );
+    for k in [3, 5] {
+        let c = uavroute::Config::load(&out.join(format!("seed{k}/config.yaml")), &[]).unwrap();
+        assert_eq!((c.seed, c.seeds), (k, None));
+    }
+    let o = uavroute(&["train", "--quiet", "--set", "seeds=2-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("seeds: '2-1'"), "{}", stderr(&o));
+}
+
 /// `train --progress-json`: one JSON object per line, `episodes` on every multiple of
 /// `logging.progress_every`, `heldout` after each evaluation (with its success), a
 /// `checkpoint` line per checkpoint and `done` last, after summary.json exists.

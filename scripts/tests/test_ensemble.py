@@ -53,6 +53,34 @@ def test_q_is_the_mean_of_the_members(members, ens):
     torch.testing.assert_close(q, (qs[0] + qs[1]) / 2, rtol=1e-6, atol=1e-6)
 
 
+def test_the_vote_elects_the_majoritys_action_and_breaks_ties_by_the_mean(members, tmp_path):
+    """Members m0, m1, m0: the vote is m0's argmax on every row, where the mean Q-value
+    of the three is not; of m0 and m1 alone, where they differ (one vote each), the
+    vote is whichever of their two choices has the higher mean Q."""
+    side = json.loads(members[0].with_suffix(".json").read_text())
+    raw = torch.rand(512, len(side["raw_fields"])) * 40000.0 - 20000.0
+    q0, q1 = (torch.jit.load(str(m))(raw) for m in members)
+    three, two = tmp_path / "three" / "policy.pt", tmp_path / "two" / "policy.pt"
+    for path, chosen in ((three, (members[0], members[1], members[0])), (two, members)):
+        r = ensemble(*chosen, "--rule", "vote", "--out", path)
+        assert r.returncode == 0, r.stderr
+        doc = json.loads(path.with_suffix(".json").read_text())
+        assert (doc["ensemble_rule"], doc["ensemble_form"]) == ("vote", "stacked")
+    votes = torch.jit.load(str(three))(raw)
+    assert torch.equal(votes.argmax(1), q0.argmax(1))
+    assert (votes.argmax(1) != ((2 * q0 + q1) / 3).argmax(1)).any(), "the rules differ somewhere"
+    assert torch.equal(votes.floor().sum(1), torch.full((512,), 3.0)), "three votes a row"
+    a0, a1, mean = q0.argmax(1), q1.argmax(1), (q0 + q1) / 2
+    assert (a0 != a1).any()
+    # A tie between the two chosen actions: the one of higher mean Q, never a third.
+    rows = torch.arange(len(raw))
+    expected = torch.where(mean[rows, a0] >= mean[rows, a1], a0, a1)
+    assert torch.equal(torch.jit.load(str(two))(raw).argmax(1), expected)
+    r = ensemble(*members, "--rule", "vote", "--set", "filter.walls=instant", "--set",
+                 "filter.pursuit_prior=1", "--out", tmp_path / "prior" / "policy.pt")
+    assert r.returncode != 0 and "pursuit_prior" in r.stderr
+
+
 def test_plain_members_are_stacked_into_one_network_and_dueling_ones_are_looped(members, ens, tmp_path):
     """One batched matmul per layer over the members (the ensemble decides in about one
     member's time); a member that is no chain of affine layers and ReLUs (a dueling

@@ -35,7 +35,8 @@ pub struct TrainArgs {
     /// Train these seeds as one batch (`1-10`, `1,3,5`): one process, the critics of
     /// all seeds stacked; each seed's run in `<out>/seed<K>` (default out:
     /// `<logging.runs_dir>/<config name>-seeds<list>`), the figures over the seeds in
-    /// `<out>/summary.json`. `--resume <out>` continues the batch.
+    /// `<out>/summary.json`. `--resume <out>` continues the batch. Takes the place of
+    /// the config's `seeds` list.
     #[arg(long, value_name = "LIST")]
     pub seeds: Option<String>,
 }
@@ -45,8 +46,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         .resume
         .as_deref()
         .and_then(crate::training::seeds::saved_seeds);
-    if a.seeds.is_some() || batch.is_some() {
-        return run_seeds(a, batch);
+    // The config's own list (`seeds`) makes a batch as `--seeds` does.
+    let listed = match (&a.seeds, &a.resume) {
+        (None, None) => a.cfg.load()?.seeds,
+        _ => None,
+    };
+    if a.seeds.is_some() || batch.is_some() || listed.is_some() {
+        return run_seeds(a, batch, listed);
     }
     let (cfg, out_dir) = match &a.resume {
         Some(dir) => {
@@ -159,9 +165,10 @@ fn default_out(cfg: &Config, config_path: &std::path::Path) -> PathBuf {
 }
 
 /// `train --seeds`: the batch, then its summary over the seeds.
-fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>) -> Result<()> {
+fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>, listed: Option<String>) -> Result<()> {
     use crate::training::seeds::{parse_seeds, train_seeds, SeedsOptions};
-    let asked = a.seeds.as_deref().map(parse_seeds).transpose()?;
+    let list = a.seeds.clone().or(listed);
+    let asked = list.as_deref().map(parse_seeds).transpose()?;
     let (cfg, out, seeds) = match (&a.resume, saved) {
         (Some(dir), Some(saved)) => {
             a.cfg.note_ignored(
@@ -179,7 +186,7 @@ fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>) -> Result<()> {
         }
         (None, _) => {
             let cfg = a.cfg.load()?;
-            let seeds = asked.expect("--seeds was given");
+            let seeds = asked.expect("--seeds or the config's seeds was given");
             let out = a.out.clone().unwrap_or_else(|| {
                 let stem = a
                     .cfg
@@ -188,7 +195,7 @@ fn run_seeds(a: TrainArgs, saved: Option<Vec<u64>>) -> Result<()> {
                     .and_then(|s| s.to_str())
                     .unwrap_or("run")
                     .to_string();
-                let list = a.seeds.as_deref().unwrap_or_default().replace(',', "_");
+                let list = list.as_deref().unwrap_or_default().replace(',', "_");
                 PathBuf::from(&cfg.logging.runs_dir).join(format!("{stem}-seeds{list}"))
             });
             (cfg, out, seeds)

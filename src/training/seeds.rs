@@ -94,32 +94,9 @@ pub struct SeedsSummary {
     pub interrupted: bool,
 }
 
-/// `lo-hi` ranges and single seeds separated by commas (`1-4`, `1,3,7-9`).
+/// The seeds of `--seeds` (`1-4`, `1,3,7-9`).
 pub fn parse_seeds(text: &str) -> Result<Vec<u64>, ConfigError> {
-    let bad = || {
-        ConfigError(format!(
-            "--seeds '{text}' must be seeds or ranges separated by commas, e.g. 1-10 or 1,3,5"
-        ))
-    };
-    let mut out = vec![];
-    for part in text.split(',') {
-        let (a, b) = part.split_once('-').unwrap_or((part, part));
-        let (a, b): (u64, u64) = (
-            a.trim().parse().map_err(|_| bad())?,
-            b.trim().parse().map_err(|_| bad())?,
-        );
-        if a > b {
-            return Err(bad());
-        }
-        out.extend(a..=b);
-    }
-    let mut sorted = out.clone();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if sorted.len() != out.len() {
-        return Err(ConfigError(format!("--seeds '{text}' names a seed twice")));
-    }
-    Ok(out)
+    crate::config::parse_seed_list(text).map_err(|e| ConfigError(format!("--seeds {e}")))
 }
 
 /// The interquartile mean (scipy's `trim_mean(x, 0.25)`: `⌊n/4⌋` cut from each end).
@@ -191,10 +168,11 @@ fn collapses(curve: &[(usize, f64)]) -> (Option<usize>, usize) {
     }
 }
 
-/// Seed `k`'s config: the batch's with `seed = k`.
+/// Seed `k`'s config: the batch's with `seed = k` and no list, a single run's.
 fn seed_config(cfg: &Config, seed: u64) -> Config {
     let mut c = cfg.clone();
     c.seed = seed;
+    c.seeds = None;
     c
 }
 

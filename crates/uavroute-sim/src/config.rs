@@ -23,6 +23,46 @@ fn bad(msg: impl Into<String>) -> ConfigError {
     ConfigError(msg.into())
 }
 
+/// `seeds`: a list in text (`1-10`), or one seed written as a number.
+fn seed_list<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum List {
+        One(u64),
+        Text(String),
+    }
+    Ok(Option::<List>::deserialize(d)?.map(|l| match l {
+        List::One(k) => k.to_string(),
+        List::Text(t) => t,
+    }))
+}
+
+/// The seeds of a list: `lo-hi` ranges and single seeds separated by commas
+/// (`1-4`, `1,3,7-9`), each seed once; the error says what is wrong with `text`.
+pub fn parse_seed_list(text: &str) -> Result<Vec<u64>, String> {
+    let bad =
+        || format!("'{text}' must be seeds or ranges separated by commas, e.g. 1-10 or 1,3,5");
+    let mut out = vec![];
+    for part in text.split(',') {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (u64, u64) = (
+            a.trim().parse().map_err(|_| bad())?,
+            b.trim().parse().map_err(|_| bad())?,
+        );
+        if a > b {
+            return Err(bad());
+        }
+        out.extend(a..=b);
+    }
+    let mut sorted = out.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != out.len() {
+        return Err(format!("'{text}' names a seed twice"));
+    }
+    Ok(out)
+}
+
 /// Whole run configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -30,6 +70,12 @@ pub struct Config {
     /// Run seed: every environment stream, the replay sampler, ε-greedy and the
     /// network initialisation derive from it.
     pub seed: u64,
+    /// Train these seeds as one batch (`uavroute train --seeds`, which takes the place
+    /// of this key): `1-10`, `1,3,7-9` or one seed; `null`, the default, trains `seed`
+    /// alone. Each seed's own run folder gets this config with `seed` set to it and
+    /// `seeds` null.
+    #[serde(deserialize_with = "seed_list")]
+    pub seeds: Option<String>,
     pub env: EnvConfig,
     pub maneuvers: ManeuverConfig,
     pub reward: RewardConfig,
@@ -437,6 +483,13 @@ pub struct ReplayConfig {
     pub priority_eps: f64,
     /// Episodes of a baseline stored before training and never overwritten.
     pub demonstrations: DemonstrationsConfig,
+    /// Store every transition's mirror image (East ↔ West) too: the task is
+    /// mirror-symmetric, so the image is a transition of the same MDP with the
+    /// mirrored maneuver and the same reward, and the memory teaches both sides of
+    /// every turn (a detour round a zone's left and its right). Needs an encoding the
+    /// mirror only flips signs of (`area` or `relative`, no maneuver margins) and a
+    /// library whose every maneuver has its opposite turn.
+    pub mirror: bool,
 }
 
 /// The demonstrator that is not a baseline: of its starts, those pursuit loses and the
@@ -562,6 +615,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             seed: 1,
+            seeds: None,
             env: EnvConfig::default(),
             maneuvers: ManeuverConfig::default(),
             reward: RewardConfig::default(),
@@ -664,6 +718,7 @@ impl Default for ReplayConfig {
             beta_inc: 1e-4,
             priority_eps: 1e-3,
             demonstrations: DemonstrationsConfig::default(),
+            mirror: false,
         }
     }
 }
@@ -804,6 +859,26 @@ impl Config {
     }
 
     /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
+    /// `replay.mirror` needs an encoding the mirror flips signs of and a library with
+    /// every maneuver's opposite turn.
+    fn validate_mirror(&self) -> Result<(), ConfigError> {
+        if !self.replay.mirror {
+            return Ok(());
+        }
+        if self.observation.encoding == Encoding::Paper {
+            return Err(bad("replay.mirror = true needs observation.encoding = area or relative (the paper encoding's angles in [0, 1) have no sign to flip)"));
+        }
+        if self.observation.maneuver_margins_m.is_some() {
+            return Err(bad("replay.mirror = true with observation.maneuver_margins_m: the mirror permutes the margins; set one of them off"));
+        }
+        let library =
+            crate::sim::maneuvers::ManeuverLibrary::from_config(&self.maneuvers, self.env.g);
+        if library.mirror().is_none() {
+            return Err(bad("replay.mirror = true needs every maneuver's opposite turn (same nx, ny, opposite gamma_deg) in maneuvers.list"));
+        }
+        Ok(())
+    }
+
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
         match self.observation.wall_clearance_m {
             Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
@@ -946,6 +1021,11 @@ impl Config {
             )));
         }
         self.validate_demonstrations()?;
+        self.validate_mirror()?;
+        if let Some(list) = &self.seeds {
+            parse_seed_list(list)
+                .map_err(|e| bad(format!("seeds: {e} (or null to train `seed` alone)")))?;
+        }
         let t = &self.training;
         positive("training.episodes", t.episodes as f64)?;
         positive("training.checkpoint_every", t.checkpoint_every as f64)?;
@@ -1669,6 +1749,37 @@ mod tests {
         assert_eq!(c.agent.hidden, vec![8, 8]);
         assert!(err("", &["replay.alpha=2"]).contains("replay.alpha"));
         assert!(err("", &["replay.alhpa=0.2"]).contains("alhpa"));
+    }
+
+    #[test]
+    fn a_seed_list_is_text_or_one_number_and_bad_lists_are_named() {
+        assert_eq!(accepted(&["seeds=1-4"]).seeds.as_deref(), Some("1-4"));
+        let one = Config::from_yaml("seeds: 7\n", &[]).unwrap();
+        assert_eq!(one.seeds.as_deref(), Some("7"));
+        assert_eq!(parse_seed_list("1,3,7-9").unwrap(), [1, 3, 7, 8, 9]);
+        for bad in ["4-1", "1,,2", "x", "1-2,2"] {
+            let e = err(&format!("seeds: '{bad}'\n"), &[]);
+            assert!(e.starts_with("seeds: "), "{bad}: {e}");
+        }
+        assert!(
+            Config::from_yaml("seeds: [1, 2]\n", &[]).is_err(),
+            "a YAML list is refused"
+        );
+    }
+
+    #[test]
+    fn the_mirror_is_refused_where_it_is_no_sign_flip() {
+        let e = err("", &["replay.mirror=true", "observation.encoding=paper"]);
+        assert!(e.contains("replay.mirror") && e.contains("encoding"), "{e}");
+        let e = err(
+            "",
+            &["replay.mirror=true", "observation.maneuver_margins_m=1000"],
+        );
+        assert!(e.contains("maneuver_margins_m"), "{e}");
+        let one_sided = "maneuvers:\n  list:\n    - {name: level, nx: 0, ny: 1, gamma_deg: 0}\n    - {name: right, nx: 0, ny: 2, gamma_deg: 60}\n";
+        let e = err(one_sided, &["replay.mirror=true"]);
+        assert!(e.contains("opposite turn"), "{e}");
+        assert!(accepted(&["replay.mirror=true"]).replay.mirror);
     }
 
     #[test]
