@@ -1577,7 +1577,6 @@ mod tests {
                 vec![zones, "scenario.zones.radius_m=[2000, 9000]"],
                 "scenario.zones.radius_m",
             ),
-            (vec![zones, "scenario.roll.enabled=true"], "scenario.roll"),
             (
                 vec![zones, "scenario.zones.clearance_m=0"],
                 "scenario.zones.clearance_m",

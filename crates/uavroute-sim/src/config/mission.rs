@@ -202,11 +202,6 @@ impl Config {
                     "scenario.zones.potential = around measures the distance around the zones: set reward.potential = distance (or scenario.zones.potential = straight)",
                 ));
             }
-            if self.scenario.roll.enabled {
-                return Err(bad(
-                    "scenario.zones with scenario.roll is not supported yet (the zone test follows exact level arcs): turn one of them off",
-                ));
-            }
             if self.maneuvers.list.as_ref().is_some_and(|l| {
                 l.iter().any(|m| {
                     m.nx != 0.0 || (m.ny * m.gamma_deg.to_radians().cos() - 1.0).abs() > 1e-9

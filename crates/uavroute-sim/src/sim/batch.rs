@@ -12,7 +12,8 @@ use crate::seeding::{stream_rng, Domain};
 use crate::sim::angles::wrap_2pi;
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
 use crate::sim::observation::Observations;
-use crate::sim::roll::BankedPose;
+use crate::sim::mission::Zone;
+use crate::sim::roll::{BankedPose, Piece};
 use crate::sim::scenario::Conditions;
 use crate::sim::task::{Outcome, Start, Task};
 use rand_chacha::ChaCha8Rng;
@@ -126,6 +127,35 @@ pub struct EnvBatch {
     pub obs_raw: Vec<f32>,
     /// Encoded observations `[n, obs_dim]`, the critic's input.
     pub obs: Vec<f32>,
+}
+
+/// What one decision's flight did: stayed in the flight envelope, entered a zone.
+struct Flown {
+    in_envelope: bool,
+    entered_zone: bool,
+}
+
+/// True when `piece` of a rolling track, begun `since` s into the decision and
+/// drifting with the ground wind `wind` (North, East, m/s), comes inside `zone`: the
+/// chord of a substep, moved by the wind at its ends, or the settled arc, exact in calm
+/// air and in 25 m chords in wind ([`Zone::drifting_arc_enters`]).
+fn piece_enters(zone: &Zone, piece: Piece, v: f64, since: f64, wind: Option<(f64, f64)>) -> bool {
+    let (wx, wz) = wind.unwrap_or((0.0, 0.0));
+    let drift = |t: f64| (wx * (since + t), wz * (since + t));
+    match piece {
+        Piece::Chord { from, to, t0, h } => {
+            let (a, b) = (drift(t0), drift(t0 + h));
+            zone.segment_enters((from.0 + a.0, from.1 + a.1), (to.0 + b.0, to.1 + b.1))
+        }
+        Piece::Arc { start, omega, t0, t } => {
+            let d = drift(t0);
+            let start = (start.0 + d.0, start.1 + d.1, start.2);
+            match wind {
+                None => zone.arc_enters(start, v, omega, t),
+                Some(w) => zone.drifting_arc_enters(start, v, omega, t, w, 25.0),
+            }
+        }
+    }
 }
 
 impl EnvBatch {
@@ -357,24 +387,30 @@ impl EnvBatch {
     /// left the model's domain. With wind the air-relative motion is flown as without
     /// and the ground position drifts by `W·Ts` (SPEC §10.2): exact for a constant
     /// wind, whatever the maneuver.
-    fn fly(&mut self, i: usize, a: usize) -> bool {
-        let ok = self.fly_air(i, a);
+    fn fly(&mut self, i: usize, a: usize) -> Flown {
+        let before = (self.state.x[i], self.state.z[i], self.state.psi[i]);
+        let flown = if self.task.scenario.roll.is_some() {
+            Flown {
+                in_envelope: true,
+                entered_zone: self.fly_rolling(i, a),
+            }
+        } else {
+            Flown {
+                in_envelope: self.fly_air(i, a),
+                entered_zone: self.entered_zone(i, a, before),
+            }
+        };
         if self.task.scenario.wind.is_some() {
             let (wx, wz) = self.state.cond[i].wind_velocity();
             self.state.x[i] += wx * self.task.dt;
             self.state.z[i] += wz * self.task.dt;
         }
-        ok
+        flown
     }
 
-    /// The air-relative part of [`Self::fly`]: with roll dynamics the bank follows the
-    /// maneuver's bank ([`crate::sim::roll`]); else an exact arc for level maneuvers,
-    /// RK4 otherwise.
+    /// The air-relative part of [`Self::fly`] without roll dynamics: an exact arc for
+    /// level maneuvers, RK4 otherwise.
     fn fly_air(&mut self, i: usize, a: usize) -> bool {
-        if self.task.scenario.roll.is_some() {
-            self.fly_rolling(i, a);
-            return true;
-        }
         let t = &self.task;
         let m = &t.maneuvers.maneuvers[a];
         let s = &mut self.state;
@@ -399,9 +435,12 @@ impl EnvBatch {
         }
     }
 
-    /// One decision under roll dynamics: the previous command for the delay, then
-    /// maneuver `a`'s bank (a level coordinated turn: validated with the config).
-    fn fly_rolling(&mut self, i: usize, a: usize) {
+    /// The air-relative part of one decision under roll dynamics: the previous command
+    /// for the delay, then maneuver `a`'s bank (a level coordinated turn: validated with
+    /// the config). True when the ground track, wind drift included, came inside a
+    /// no-fly zone (SPEC §13.2): exact on the settled arcs, chords of each substep while
+    /// the bank moves (missing at most the bow of [`Piece::Chord`], under a metre).
+    fn fly_rolling(&mut self, i: usize, a: usize) -> bool {
         let t = &self.task;
         let s = &mut self.state;
         let m = s.cond[i].roll_model();
@@ -414,12 +453,21 @@ impl EnvBatch {
         };
         let h = t.scenario.roll.map_or(t.dt, |r| r.step);
         let delay = m.delay.min(t.dt);
+        let wind = t.scenario.wind.map(|_| s.cond[i].wind_velocity());
+        let zones = s.cond[i].mission.zones();
+        let (v, mut entered) = (s.v[i], false);
+        let mut leg = |pose: &mut BankedPose, cmd: f64, duration: f64, since: f64| {
+            m.fly_traced(pose, cmd, v, t.g, duration, h, &mut |piece| {
+                entered |= zones.iter().any(|z| piece_enters(z, piece, v, since, wind));
+            });
+        };
         if delay > 0.0 {
-            m.fly(&mut pose, s.bank_cmd[i], s.v[i], t.g, delay, h);
+            leg(&mut pose, s.bank_cmd[i], delay, 0.0);
         }
-        m.fly(&mut pose, cmd, s.v[i], t.g, t.dt - delay, h);
+        leg(&mut pose, cmd, t.dt - delay, delay);
         (s.x[i], s.z[i], s.psi[i]) = (pose.x, pose.z, wrap_2pi(pose.psi));
         (s.bank[i], s.bank_cmd[i]) = (pose.bank, cmd);
+        entered
     }
 
     /// One lockstep step: env i flies `actions[i]`; finished envs reset themselves.
@@ -476,9 +524,10 @@ impl EnvBatch {
     }
 
     fn step_one(&mut self, i: usize, a: usize, out: &mut StepOut) {
-        let before = (self.state.x[i], self.state.z[i], self.state.psi[i]);
-        let in_envelope = self.fly(i, a);
-        let entered_zone = self.entered_zone(i, a, before);
+        let Flown {
+            in_envelope,
+            entered_zone,
+        } = self.fly(i, a);
         let t = &self.task;
         let s = &mut self.state;
         let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
@@ -1335,6 +1384,125 @@ mod mission_tests {
             ends.extend(out.finished.iter().map(|e| e.outcome));
         }
         assert_eq!(ends, [Outcome::Success]);
+    }
+
+    /// The zone test on the rolling track (0.25 s substeps) against the same flight in
+    /// 1 ms pieces, wind drift included: zones whose edge lies within a metre of the
+    /// dense track are skipped (the chords' bow is under 0.9 m).
+    #[test]
+    fn the_rolling_zone_test_agrees_with_a_dense_track() {
+        use crate::seeding::{stream_rng, Domain};
+        use crate::sim::roll::RollModel;
+        use rand::Rng;
+        let m = RollModel {
+            tau: 0.12,
+            max_rate: 97f64.to_radians(),
+            delay: 0.0,
+        };
+        let hard = (1.0f64 / 3.0).acos();
+        let (v, g, dt): (f64, f64, f64) = (200.0, 9.81, 1e-3);
+        let mut rng = stream_rng(7, Domain::Eval, 0);
+        let (mut hits, mut checked) = (0, 0);
+        for _ in 0..400 {
+            let bank = rng.gen_range(-hard..hard);
+            let cmd = [-hard, 0.0, hard, 0.5 * hard][rng.gen_range(0..4)];
+            let wind = [None, Some((rng.gen_range(-30.0..30.0), rng.gen_range(-30.0..30.0)))]
+                [rng.gen_range(0..2)];
+            let start = BankedPose {
+                x: 0.0,
+                z: 0.0,
+                psi: rng.gen_range(0.0..std::f64::consts::TAU),
+                bank,
+            };
+            let (w, t) = (wind.unwrap_or((0.0, 0.0)), rng.gen_range(0.3..3.0));
+            let mut dense = vec![(0.0, 0.0)];
+            let mut p = start;
+            for k in 1..=(t / dt).round() as u32 {
+                m.fly(&mut p, cmd, v, g, dt, dt);
+                let s = f64::from(k) * dt;
+                dense.push((p.x + w.0 * s, p.z + w.1 * s));
+            }
+            let mut pieces = vec![];
+            m.fly_traced(&mut start.clone(), cmd, v, g, t, 0.25, &mut |q| pieces.push(q));
+            for _ in 0..10 {
+                let on = dense[rng.gen_range(0..dense.len())];
+                let zone = Zone {
+                    north: on.0 + rng.gen_range(-300.0..300.0),
+                    east: on.1 + rng.gen_range(-300.0..300.0),
+                    radius: rng.gen_range(20.0..300.0),
+                };
+                let nearest = dense
+                    .iter()
+                    .map(|&(x, z)| zone.edge_distance(x, z))
+                    .fold(f64::INFINITY, f64::min);
+                if nearest.abs() < 1.0 {
+                    continue;
+                }
+                checked += 1;
+                let traced = pieces.iter().any(|&q| piece_enters(&zone, q, v, 0.0, wind));
+                assert_eq!(traced, nearest < 0.0, "{zone:?} from {start:?} to {cmd} for {t} s");
+                hits += usize::from(traced);
+            }
+        }
+        assert!(hits > 500 && checked - hits > 500, "{hits} of {checked}");
+    }
+
+    /// With roll dynamics the zone test follows the rolling track: the first decision
+    /// keeps a hard right bank through the delay and then rolls out, so the track bows
+    /// off the straight line between the decision's ends (1.6 m). A 1 m zone on the track half
+    /// a second in is entered; the same zone mirrored across that line is not.
+    #[test]
+    fn a_rolling_track_through_a_zone_ends_as_entered_zone() {
+        let t = mission_task(|c| {
+            c.scenario.zones.enabled = true;
+            c.scenario.roll.enabled = true;
+        });
+        let hard = (1.0f64 / 3.0).acos();
+        let first_decision = |(north, east): (f64, f64)| {
+            let mut m = Mission {
+                n_zones: 1,
+                ..Mission::default()
+            };
+            m.zones[0] = Zone {
+                north,
+                east,
+                radius: 1.0,
+            };
+            let mut start = start_with(m);
+            (start.cond.roll_tau, start.cond.roll_rate) = (0.12, 97f64.to_radians());
+            start.cond.roll_delay = 0.27;
+            let mut b = EnvBatch::with_starts(t.clone(), 1, vec![start]);
+            (b.state.bank[0], b.state.bank_cmd[0]) = (hard, hard);
+            let mut out = StepOut::default();
+            b.step(&[0], &mut out);
+            let end = (b.state.x[0], b.state.z[0]);
+            (out.finished.first().map(|e| e.outcome), end)
+        };
+        let start = (-10_000.0, 0.0);
+        let (none, end) = first_decision((0.0, 1e6));
+        assert_eq!(none, None);
+        let mut on = BankedPose {
+            x: start.0,
+            z: start.1,
+            psi: 0.0,
+            bank: hard,
+        };
+        let model = crate::sim::roll::RollModel {
+            tau: 0.12,
+            max_rate: 97f64.to_radians(),
+            delay: 0.27,
+        };
+        model.fly(&mut on, hard, 200.0, t.g, 0.27, 0.25);
+        model.fly(&mut on, 0.0, 200.0, t.g, 0.23, 0.25);
+        let off = crate::sim::mission::segment_distance((on.x, on.z), start, end);
+        assert!(off > 1.5, "the track bows {off} m from the line");
+        assert_eq!(first_decision((on.x, on.z)).0, Some(Outcome::EnteredZone));
+        // Mirrored across the line start -> end.
+        let (ux, uz) = ((end.0 - start.0), (end.1 - start.1));
+        let along = ((on.x - start.0) * ux + (on.z - start.1) * uz) / (ux * ux + uz * uz);
+        let foot = (start.0 + along * ux, start.1 + along * uz);
+        let mirrored = (2.0 * foot.0 - on.x, 2.0 * foot.1 - on.z);
+        assert_eq!(first_decision(mirrored).0, None);
     }
 
     /// Length of the shortest path around one circle of radius r between two points

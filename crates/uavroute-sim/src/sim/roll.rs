@@ -10,10 +10,10 @@
 //! docs/jsbsim.md.
 //!
 //! φ(t) has a closed form (a rate-limited ramp, then the exponential approach), so the
-//! bank is exact; the ground track integrates the turn rate at each substep's midpoint
-//! bank along exact arcs (error O(h³) per substep), and once the bank has settled on
-//! its command the rest of the decision is one exact arc: the instant-bank limit
-//! (τ → 0, p_max → ∞, δ = 0) is SPEC §1's closed form.
+//! bank is exact; the ground track integrates the turn rate at the exact banks of each
+//! substep's ends and middle (Simpson, error O(h⁵) per substep), and once the bank has
+//! settled on its command the rest of the decision is one exact arc: the instant-bank
+//! limit (τ → 0, p_max → ∞, δ = 0) is SPEC §1's closed form.
 
 use crate::sim::flight::arc_displacement;
 
@@ -95,22 +95,32 @@ impl RollModel {
     /// heading is the integral of their quadratic, and the position Simpson's rule on
     /// `v·(cos ψ, −sin ψ)` (both O(h⁵) per substep).
     pub fn fly(&self, pose: &mut BankedPose, cmd: f64, v: f64, g: f64, duration: f64, h_max: f64) {
+        self.fly_traced(pose, cmd, v, g, duration, h_max, &mut |_| {});
+    }
+
+    /// [`Self::fly`], handing each [`Piece`] of the track to `visit` in flight order:
+    /// the zone test of SPEC §13.2 on the rolling track reads them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fly_traced(
+        &self,
+        pose: &mut BankedPose,
+        cmd: f64,
+        v: f64,
+        g: f64,
+        duration: f64,
+        h_max: f64,
+        visit: &mut impl FnMut(Piece),
+    ) {
         let moving = self.settle_time(pose.bank, cmd).min(duration);
         if moving > 0.0 {
             let (phi0, p, tau) = (pose.bank, self.max_rate, self.tau);
             let sign = (cmd - phi0).signum();
             // The bank has a kink where the ramp ends: substeps never straddle it.
             let ramp = self.ramp_time(phi0, cmd).min(moving);
+            let mut clock = Clock { t: 0.0, v, g, visit };
             if ramp > 0.0 {
                 let (k, h) = substeps(ramp, h_max);
-                simpson_steps(
-                    pose,
-                    |i| phi0 + sign * p * 0.5 * h * f64::from(i),
-                    k,
-                    h,
-                    v,
-                    g,
-                );
+                clock.simpson_steps(pose, |i| phi0 + sign * p * 0.5 * h * f64::from(i), k, h);
             }
             if moving > ramp {
                 // φ = cmd − sign·left·e^(−(t − ramp)/τ): smooth, so twice the substep;
@@ -118,7 +128,7 @@ impl RollModel {
                 let left = (cmd - phi0).abs().min(p * tau);
                 let (k, h) = substeps(moving - ramp, 2.0 * h_max);
                 let q = (-0.5 * h / tau).exp();
-                simpson_steps(pose, |i| cmd - sign * left * q.powi(i as i32), k, h, v, g);
+                clock.simpson_steps(pose, |i| cmd - sign * left * q.powi(i as i32), k, h);
             }
             pose.bank = self.bank_after(phi0, cmd, moving);
         }
@@ -126,6 +136,12 @@ impl RollModel {
         if rest > 0.0 {
             pose.bank = cmd;
             let omega = -g * cmd.tan() / v;
+            visit(Piece::Arc {
+                start: (pose.x, pose.z, pose.psi),
+                omega,
+                t0: moving,
+                t: rest,
+            });
             let h0 = pose.psi.sin_cos();
             let psi1 = pose.psi + omega * rest;
             let (dx, dz) = arc_displacement(v, omega, rest, h0, psi1.sin_cos());
@@ -136,29 +152,71 @@ impl RollModel {
     }
 }
 
+/// A piece of a flown track, air-relative, `t0` s after the flight began.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Piece {
+    /// A substep of `h` s while the bank moves, as the chord between its ends
+    /// (North, East). The track bows from its chord by at most `a·h²/8`, `a` the
+    /// largest lateral acceleration `g·tan φ` on it (0.9 m for a 0.5 s substep at 3 g).
+    Chord {
+        from: (f64, f64),
+        to: (f64, f64),
+        t0: f64,
+        h: f64,
+    },
+    /// The settled rest: the exact level arc from `start` (North, East, ψ) at turn rate
+    /// `omega` for `t` s.
+    Arc {
+        start: (f64, f64, f64),
+        omega: f64,
+        t0: f64,
+        t: f64,
+    },
+}
+
+/// The time since a traced flight began, and where its pieces go.
+struct Clock<'a, F: FnMut(Piece)> {
+    t: f64,
+    v: f64,
+    g: f64,
+    visit: &'a mut F,
+}
+
+impl<F: FnMut(Piece)> Clock<'_, F> {
+    /// Flies `pose` for `k` substeps of `h` s, the bank at half-step `i` being
+    /// `bank(i)`: the heading integrates the quadratic through the turn rates
+    /// `−g·tan φ/v` at each substep's ends and middle, the position is Simpson's rule
+    /// on `v·(cos ψ, −sin ψ)`. Each substep is one [`Piece::Chord`].
+    fn simpson_steps(&mut self, pose: &mut BankedPose, bank: impl Fn(u32) -> f64, k: u32, h: f64) {
+        let (v, g) = (self.v, self.g);
+        let rate = |i: u32| -g * bank(i).tan() / v;
+        let mut w0 = rate(0);
+        let (mut s0, mut c0) = pose.psi.sin_cos();
+        for j in 0..k {
+            let (wm, w1) = (rate(2 * j + 1), rate(2 * j + 2));
+            let psi_m = pose.psi + h * (5.0 * w0 + 8.0 * wm - w1) / 24.0;
+            let psi_1 = pose.psi + h * (w0 + 4.0 * wm + w1) / 6.0;
+            let ((sm, cm), (s1, c1)) = (psi_m.sin_cos(), psi_1.sin_cos());
+            let from = (pose.x, pose.z);
+            pose.x += v * h * (c0 + 4.0 * cm + c1) / 6.0;
+            pose.z -= v * h * (s0 + 4.0 * sm + s1) / 6.0;
+            pose.psi = psi_1;
+            (self.visit)(Piece::Chord {
+                from,
+                to: (pose.x, pose.z),
+                t0: self.t,
+                h,
+            });
+            self.t += h;
+            (w0, s0, c0) = (w1, s1, c1);
+        }
+    }
+}
+
 /// `k` equal substeps of at most `h_max` covering `span`, and their length.
 fn substeps(span: f64, h_max: f64) -> (u32, f64) {
     let k = (span / h_max).ceil().max(1.0);
     (k as u32, span / k)
-}
-
-/// Flies `pose` for `k` substeps of `h` s, the bank at half-step `i` being `bank(i)`:
-/// the heading integrates the quadratic through the turn rates `−g·tan φ/v` at each
-/// substep's ends and middle, the position is Simpson's rule on `v·(cos ψ, −sin ψ)`.
-fn simpson_steps(pose: &mut BankedPose, bank: impl Fn(u32) -> f64, k: u32, h: f64, v: f64, g: f64) {
-    let rate = |i: u32| -g * bank(i).tan() / v;
-    let mut w0 = rate(0);
-    let (mut s0, mut c0) = pose.psi.sin_cos();
-    for j in 0..k {
-        let (wm, w1) = (rate(2 * j + 1), rate(2 * j + 2));
-        let psi_m = pose.psi + h * (5.0 * w0 + 8.0 * wm - w1) / 24.0;
-        let psi_1 = pose.psi + h * (w0 + 4.0 * wm + w1) / 6.0;
-        let ((sm, cm), (s1, c1)) = (psi_m.sin_cos(), psi_1.sin_cos());
-        pose.x += v * h * (c0 + 4.0 * cm + c1) / 6.0;
-        pose.z -= v * h * (s0 + 4.0 * sm + s1) / 6.0;
-        pose.psi = psi_1;
-        (w0, s0, c0) = (w1, s1, c1);
-    }
 }
 
 #[cfg(test)]
