@@ -122,7 +122,6 @@ replay:
     rescues: 0          # and of this many more starts, those pursuit loses and it wins
     margin_weight: 1.0  # λ of DQfD's large-margin loss on their rows (0: TD only)
     margin: 0.8         # its margin l, in return units
-  mirror: false         # store each transition's East <-> West mirror image too (docs/missions.md)
 
 training:
   episodes: 3000

@@ -136,7 +136,7 @@ def layers_of(torch, module):
 
 def reducer(torch, vote):
     """The ensemble's scores from the members' Q-values `[S, B, A]`: their mean (rule
-    `mean_q`), or (rule `vote`) each action's count of members whose argmax it is plus
+    `mean_q`), or (rule `vote`) each action's count of members whose largest it is plus
     `sigmoid(mean Q − max mean Q)` ∈ (0, ½], which breaks a tie of votes by the mean
     Q-value and never outweighs one vote."""
 
@@ -149,8 +149,10 @@ def reducer(torch, vote):
             mean = q.mean(0)
             if not self.vote:
                 return mean
-            votes = torch.nn.functional.one_hot(q.argmax(2), q.shape[2]).sum(0).to(mean.dtype)
-            return votes + torch.sigmoid(mean - mean.max(1, keepdim=True)[0])
+            # A member votes for its largest Q-value (an exact tie, two votes); no
+            # one_hot, whose range check costs a reduction and a sync per call.
+            votes = (q == q.amax(2, keepdim=True)).sum(0)
+            return votes + torch.sigmoid(mean - mean.amax(1, keepdim=True))
 
     return Reduce(vote)
 

@@ -9,7 +9,6 @@
 use crate::agent::sumtree::SumTree;
 use crate::config::{ReplayConfig, ReplayKind};
 use crate::seeding::{stream_rng, Domain};
-use crate::sim::task::Mirror;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -113,10 +112,6 @@ pub struct Replay {
     meta: ReplayMeta,
     /// Leaves hold `p_i^α`, `p_i = |δ_i| + ε` (eq. 12–13); `None` for uniform replay.
     tree: Option<SumTree>,
-    /// Stores each transition's mirror image after it (`replay.mirror`).
-    mirror: Option<Mirror>,
-    /// The image's two observations, reused.
-    image: Vec<f32>,
 }
 
 impl Replay {
@@ -138,17 +133,7 @@ impl Replay {
             data: Transitions::zeros(cfg.capacity, obs_dim),
             meta,
             tree,
-            mirror: None,
-            image: vec![],
         }
-    }
-
-    /// The memory that stores every transition's mirror image too (`replay.mirror`;
-    /// `None`: only the transition). Not part of the saved state: it comes from the config.
-    pub fn with_mirror(mut self, mirror: Option<Mirror>) -> Replay {
-        self.image = vec![0.0; 2 * self.obs_dim * usize::from(mirror.is_some())];
-        self.mirror = mirror;
-        self
     }
 
     /// A copy of the memory's state (the stored rows only).
@@ -254,7 +239,7 @@ impl Replay {
     }
 
     /// Stores one transition over the oldest slot that is not kept, at the maximum
-    /// priority so far; with a mirror, its image in the next slot.
+    /// priority so far.
     pub fn push(
         &mut self,
         obs: &[f32],
@@ -263,20 +248,6 @@ impl Replay {
         next_obs: &[f32],
         discount: f32,
     ) {
-        self.store(obs, action, reward, next_obs, discount);
-        let Some(m) = &self.mirror else {
-            return;
-        };
-        let mut image = std::mem::take(&mut self.image);
-        let (o, n) = image.split_at_mut(self.obs_dim);
-        m.obs(obs, o);
-        m.obs(next_obs, n);
-        let a = m.action(action);
-        self.store(o, a, reward, n, discount);
-        self.image = image;
-    }
-
-    fn store(&mut self, obs: &[f32], action: usize, reward: f32, next_obs: &[f32], discount: f32) {
         let (i, w) = (self.meta.pos, self.obs_dim);
         let d = &mut self.data;
         d.obs[i * w..(i + 1) * w].copy_from_slice(obs);
@@ -396,37 +367,6 @@ mod tests {
             let o = [i as f32, 0.0, 0.0];
             r.push(&o, i % 5, i as f32, &o, (i % 7) as f32 * 0.1);
         }
-    }
-
-    #[test]
-    fn a_mirrored_memory_stores_each_image_after_its_transition() {
-        let mut c = crate::config::Config::default();
-        c.replay.mirror = true;
-        let task = crate::sim::task::Task::from_config(&c);
-        let d = task.obs_dim();
-        let mut r = Replay::new(&cfg(ReplayKind::Prioritized, 8), d, 1).with_mirror(task.mirror());
-        let (o, n): (Vec<f32>, Vec<f32>) = ((0..d).map(|k| 0.1 + k as f32).collect(), vec![0.5; d]);
-        r.push(&o, 1, 0.25, &n, 0.9);
-        r.keep_stored().unwrap();
-        assert_eq!((r.len(), r.kept()), (2, 2), "the image is a kept row too");
-        let s = r.state();
-        assert_eq!(&s.data.obs[..d], &o[..]);
-        assert_eq!(
-            s.data.action[..2],
-            [1, 2],
-            "hard right's image is hard left"
-        );
-        assert_eq!(s.data.reward[..2], [0.25, 0.25]);
-        assert_eq!(s.data.discount[..2], [0.9, 0.9]);
-        let signs = task.observer.mirror_signs().unwrap();
-        for k in 0..d {
-            assert_eq!(s.data.obs[d + k], o[k] * signs[k]);
-            assert_eq!(s.data.next_obs[d + k], n[k] * signs[k]);
-        }
-        assert!(
-            signs.contains(&-1.0),
-            "the image differs from the transition"
-        );
     }
 
     #[test]

@@ -14,7 +14,7 @@ use crate::seeding::Domain;
 use crate::sim::batch::{EnvBatch, StepOut};
 
 use crate::io::checkpoint::{self, Checkpoint, LearnAcc, Progress, RunState};
-use crate::sim::task::{episode_starts, Mirror, Outcome, Start, Task};
+use crate::sim::task::{episode_starts, Outcome, Start, Task};
 use crate::training::demonstrations;
 use crate::training::logging::{self, Recorder};
 use crate::training::progress::ProgressStream;
@@ -228,8 +228,7 @@ impl Lane {
             from_checkpoint(cfg, task, &dir.join("checkpoint.pt"))?
         } else {
             let a = &cfg.agent;
-            let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed)
-                .with_mirror(mirror_of(cfg, &task));
+            let mut replay = Replay::new(&cfg.replay, task.obs_dim(), cfg.seed);
             let mut progress = Progress::default();
             if let Some(d) = demonstrations::fill(&task, cfg, &mut replay)? {
                 progress.demonstration_episodes = d.episodes;
@@ -541,14 +540,6 @@ impl Lane {
     }
 }
 
-/// The memory's mirror (`replay.mirror`; validation refuses it where the task has none).
-fn mirror_of(cfg: &Config, task: &Task) -> Option<Mirror> {
-    cfg.replay.mirror.then(|| {
-        task.mirror()
-            .expect("validated: replay.mirror needs a mirror image")
-    })
-}
-
 /// The saved pieces of a run from its full checkpoint; `cfg` may change only what the
 /// saved state does not depend on (episodes, budgets, logging, lr, ε, β0, …).
 #[allow(clippy::type_complexity)]
@@ -580,8 +571,7 @@ fn from_checkpoint(
         );
     }
     let replay = Replay::restore(&cfg.replay, replay)
-        .with_context(|| format!("checkpoint '{}'", path.display()))?
-        .with_mirror(mirror_of(cfg, &task));
+        .with_context(|| format!("checkpoint '{}'", path.display()))?;
     Ok((
         EnvBatch::from_state(task, envs),
         nstep,

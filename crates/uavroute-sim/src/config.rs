@@ -483,13 +483,6 @@ pub struct ReplayConfig {
     pub priority_eps: f64,
     /// Episodes of a baseline stored before training and never overwritten.
     pub demonstrations: DemonstrationsConfig,
-    /// Store every transition's mirror image (East ↔ West) too: the task is
-    /// mirror-symmetric, so the image is a transition of the same MDP with the
-    /// mirrored maneuver and the same reward, and the memory teaches both sides of
-    /// every turn (a detour round a zone's left and its right). Needs an encoding the
-    /// mirror only flips signs of (`area` or `relative`, no maneuver margins) and a
-    /// library whose every maneuver has its opposite turn.
-    pub mirror: bool,
 }
 
 /// The demonstrator that is not a baseline: of its starts, those pursuit loses and the
@@ -718,7 +711,6 @@ impl Default for ReplayConfig {
             beta_inc: 1e-4,
             priority_eps: 1e-3,
             demonstrations: DemonstrationsConfig::default(),
-            mirror: false,
         }
     }
 }
@@ -859,26 +851,6 @@ impl Config {
     }
 
     /// `observation.wall_clearance_m`: a positive scale, with the `area` encoding.
-    /// `replay.mirror` needs an encoding the mirror flips signs of and a library with
-    /// every maneuver's opposite turn.
-    fn validate_mirror(&self) -> Result<(), ConfigError> {
-        if !self.replay.mirror {
-            return Ok(());
-        }
-        if self.observation.encoding == Encoding::Paper {
-            return Err(bad("replay.mirror = true needs observation.encoding = area or relative (the paper encoding's angles in [0, 1) have no sign to flip)"));
-        }
-        if self.observation.maneuver_margins_m.is_some() {
-            return Err(bad("replay.mirror = true with observation.maneuver_margins_m: the mirror permutes the margins; set one of them off"));
-        }
-        let library =
-            crate::sim::maneuvers::ManeuverLibrary::from_config(&self.maneuvers, self.env.g);
-        if library.mirror().is_none() {
-            return Err(bad("replay.mirror = true needs every maneuver's opposite turn (same nx, ny, opposite gamma_deg) in maneuvers.list"));
-        }
-        Ok(())
-    }
-
     fn validate_wall_clearance(&self) -> Result<(), ConfigError> {
         match self.observation.wall_clearance_m {
             Some(c) if !(c.is_finite() && c > 0.0) => Err(bad(format!(
@@ -1021,7 +993,6 @@ impl Config {
             )));
         }
         self.validate_demonstrations()?;
-        self.validate_mirror()?;
         if let Some(list) = &self.seeds {
             parse_seed_list(list)
                 .map_err(|e| bad(format!("seeds: {e} (or null to train `seed` alone)")))?;
@@ -1764,21 +1735,6 @@ mod tests {
             Config::from_yaml("seeds: [1, 2]\n", &[]).is_err(),
             "a YAML list is refused"
         );
-    }
-
-    #[test]
-    fn the_mirror_is_refused_where_it_is_no_sign_flip() {
-        let e = err("", &["replay.mirror=true", "observation.encoding=paper"]);
-        assert!(e.contains("replay.mirror") && e.contains("encoding"), "{e}");
-        let e = err(
-            "",
-            &["replay.mirror=true", "observation.maneuver_margins_m=1000"],
-        );
-        assert!(e.contains("maneuver_margins_m"), "{e}");
-        let one_sided = "maneuvers:\n  list:\n    - {name: level, nx: 0, ny: 1, gamma_deg: 0}\n    - {name: right, nx: 0, ny: 2, gamma_deg: 60}\n";
-        let e = err(one_sided, &["replay.mirror=true"]);
-        assert!(e.contains("opposite turn"), "{e}");
-        assert!(accepted(&["replay.mirror=true"]).replay.mirror);
     }
 
     #[test]

@@ -11,8 +11,8 @@ use crate::config::{Integrator, Potential, RoutePotential};
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::angles::wrap_2pi;
 use crate::sim::flight::{self, arc_displacement, Controls, FlightState};
-use crate::sim::observation::Observations;
 use crate::sim::mission::Zone;
+use crate::sim::observation::Observations;
 use crate::sim::roll::{BankedPose, Piece};
 use crate::sim::scenario::Conditions;
 use crate::sim::task::{Outcome, Start, Task};
@@ -147,7 +147,12 @@ fn piece_enters(zone: &Zone, piece: Piece, v: f64, since: f64, wind: Option<(f64
             let (a, b) = (drift(t0), drift(t0 + h));
             zone.segment_enters((from.0 + a.0, from.1 + a.1), (to.0 + b.0, to.1 + b.1))
         }
-        Piece::Arc { start, omega, t0, t } => {
+        Piece::Arc {
+            start,
+            omega,
+            t0,
+            t,
+        } => {
             let d = drift(t0);
             let start = (start.0 + d.0, start.1 + d.1, start.2);
             match wind {
@@ -1406,8 +1411,10 @@ mod mission_tests {
         for _ in 0..400 {
             let bank = rng.gen_range(-hard..hard);
             let cmd = [-hard, 0.0, hard, 0.5 * hard][rng.gen_range(0..4)];
-            let wind = [None, Some((rng.gen_range(-30.0..30.0), rng.gen_range(-30.0..30.0)))]
-                [rng.gen_range(0..2)];
+            let wind = [
+                None,
+                Some((rng.gen_range(-30.0..30.0), rng.gen_range(-30.0..30.0))),
+            ][rng.gen_range(0..2)];
             let start = BankedPose {
                 x: 0.0,
                 z: 0.0,
@@ -1423,7 +1430,9 @@ mod mission_tests {
                 dense.push((p.x + w.0 * s, p.z + w.1 * s));
             }
             let mut pieces = vec![];
-            m.fly_traced(&mut start.clone(), cmd, v, g, t, 0.25, &mut |q| pieces.push(q));
+            m.fly_traced(&mut start.clone(), cmd, v, g, t, 0.25, &mut |q| {
+                pieces.push(q)
+            });
             for _ in 0..10 {
                 let on = dense[rng.gen_range(0..dense.len())];
                 let zone = Zone {
@@ -1440,7 +1449,11 @@ mod mission_tests {
                 }
                 checked += 1;
                 let traced = pieces.iter().any(|&q| piece_enters(&zone, q, v, 0.0, wind));
-                assert_eq!(traced, nearest < 0.0, "{zone:?} from {start:?} to {cmd} for {t} s");
+                assert_eq!(
+                    traced,
+                    nearest < 0.0,
+                    "{zone:?} from {start:?} to {cmd} for {t} s"
+                );
                 hits += usize::from(traced);
             }
         }

@@ -86,20 +86,6 @@ impl ManeuverLibrary {
     pub fn names(&self) -> Vec<String> {
         self.maneuvers.iter().map(|m| m.name.clone()).collect()
     }
-
-    /// Each maneuver's mirror image (East ↔ West): the maneuver with the same `nx`,
-    /// `Ny` and the opposite bank `γ`, so the same speed and climb and the opposite turn
-    /// (eq. 3 is odd in γ). `None` when some maneuver has none (the first one found is
-    /// taken when two are alike).
-    pub fn mirror(&self) -> Option<Vec<usize>> {
-        let image = |c: &Controls| {
-            self.maneuvers.iter().position(|m| {
-                let d = &m.controls;
-                d.nx == c.nx && d.ny == c.ny && (d.gamma + c.gamma).abs() < 1e-12
-            })
-        };
-        self.maneuvers.iter().map(|m| image(&m.controls)).collect()
-    }
 }
 
 /// SPEC §2 table: level, hard right/left at Ny_max, slight right/left at half the rate.
@@ -130,25 +116,6 @@ mod tests {
 
     fn lib() -> ManeuverLibrary {
         ManeuverLibrary::from_config(&ManeuverConfig::default(), 9.81)
-    }
-
-    #[test]
-    fn the_mirror_image_of_a_turn_is_the_opposite_turn() {
-        let l = lib();
-        let m = l.mirror().expect("the default table is symmetric");
-        assert_eq!(m, [0, 2, 1, 4, 3]);
-        for (a, &b) in m.iter().enumerate() {
-            let (x, y) = (&l.maneuvers[a], &l.maneuvers[b]);
-            assert_eq!(x.turn_accel, -y.turn_accel, "{} / {}", x.name, y.name);
-        }
-        let mut one_sided = ManeuverConfig::default();
-        let mut specs = default_table(3.0);
-        specs.truncate(2);
-        one_sided.list = Some(specs);
-        assert_eq!(
-            ManeuverLibrary::from_config(&one_sided, 9.81).mirror(),
-            None
-        );
     }
 
     #[test]

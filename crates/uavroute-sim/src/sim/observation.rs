@@ -469,50 +469,6 @@ impl Observer {
         }
     }
 
-    /// The sign each encoded feature takes under the task's mirror image (East ↔ West:
-    /// every azimuth and the East offset negated, so every relative angle too): +1 for
-    /// the features the mirror keeps (distances, cosines, the North offset, radii,
-    /// clearances), −1 for those it negates (sines, the East offset and its wall
-    /// nearness, the bank and roll rate). `None` where the mirror is not a sign
-    /// flip of the encoding: the `paper` encoding's angles in [0, 1) and the per-maneuver
-    /// wall margins (the mirror permutes them). Kept next to [`Observer::encode`], whose
-    /// layout it follows feature for feature (tested against it).
-    pub fn mirror_signs(&self) -> Option<Vec<f32>> {
-        if self.encoding == Encoding::Paper || self.margins_dim() > 0 {
-            return None;
-        }
-        let mut s = vec![1.0, -1.0, 1.0];
-        if self.encoding == Encoding::Area {
-            s.extend([1.0, -1.0]);
-        }
-        if self.wall_clearance.is_some() {
-            s.extend([1.0, -1.0]);
-        }
-        if self.approach {
-            s.extend([-1.0, 1.0, -1.0, 1.0]);
-        }
-        if self.wind_observed {
-            s.extend([1.0, -1.0]);
-        }
-        if self.roll_observed {
-            s.extend([-1.0, -1.0]);
-        }
-        if self.waypoints > 0 {
-            for _ in 0..self.lookahead {
-                s.extend([1.0, -1.0, 1.0]);
-            }
-            s.push(1.0);
-        }
-        for _ in 0..self.zones {
-            s.extend([1.0, -1.0, 1.0, 1.0]);
-            if self.zone_clearance.is_some() {
-                s.extend([1.0, 1.0]);
-            }
-        }
-        debug_assert_eq!(s.len(), self.dim());
-        Some(s)
-    }
-
     /// Raw fields and encoding of one UAV, into the rows of a batch's two arrays.
     pub fn observe(
         &self,
@@ -888,64 +844,5 @@ mod tests {
         let hidden = both(Encoding::Area, false);
         assert_eq!((hidden.raw_dim(), hidden.dim()), (8, 9));
         assert!(hidden.raw_ranges()[7].contains("not read"));
-    }
-
-    /// The raw fields the mirror image (East ↔ West) negates: every azimuth, the East
-    /// offset, the bank and the roll rate; it keeps the rest.
-    fn raw_mirror_sign(field: &str) -> f64 {
-        let odd = field.contains("psi") || field.contains("east") || field.contains("dir");
-        if odd || field.starts_with("bank") || field.starts_with("roll") {
-            -1.0
-        } else {
-            1.0
-        }
-    }
-
-    #[test]
-    fn the_mirror_signs_are_the_encoding_of_the_mirrored_state() {
-        use rand::{Rng, SeedableRng};
-        let o = Observer {
-            encoding: Encoding::Area,
-            d_max: AREA * std::f64::consts::SQRT_2,
-            half: AREA / 2.0,
-            v0: 200.0,
-            approach: true,
-            wind: true,
-            wind_observed: true,
-            roll: true,
-            roll_observed: true,
-            lookahead: 2,
-            waypoints: 3,
-            zones: 3,
-            zone_clearance: Some(1000.0),
-            wall_clearance: Some(1000.0),
-            maneuver_margins: None,
-        };
-        let signs = o.mirror_signs().expect("a sign flip of this encoding");
-        assert_eq!(signs.len(), o.dim());
-        let flip: Vec<f64> = o.raw_fields().iter().map(|f| raw_mirror_sign(f)).collect();
-        assert!(flip.iter().any(|&f| f < 0.0) && flip.iter().any(|&f| f > 0.0));
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let (mut e, mut m) = (vec![0f32; o.dim()], vec![0f32; o.dim()]);
-        for _ in 0..200 {
-            let raw: Vec<f64> = (0..o.raw_dim())
-                .map(|_| rng.gen_range(-20_000.0..20_000.0))
-                .collect();
-            let image: Vec<f64> = raw.iter().zip(&flip).map(|(r, f)| r * f).collect();
-            o.encode(&raw, &mut e);
-            o.encode(&image, &mut m);
-            for (k, ((a, b), s)) in e.iter().zip(&m).zip(&signs).enumerate() {
-                assert!((a * s - b).abs() < 1e-5, "feature {k}: {a} · {s} vs {b}");
-            }
-        }
-        assert_eq!(
-            plain(Encoding::Paper).mirror_signs(),
-            None,
-            "angles in [0, 1)"
-        );
-        assert_eq!(
-            plain(Encoding::Relative).mirror_signs(),
-            Some(vec![1.0, -1.0, 1.0])
-        );
     }
 }

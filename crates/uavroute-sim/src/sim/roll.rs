@@ -117,7 +117,12 @@ impl RollModel {
             let sign = (cmd - phi0).signum();
             // The bank has a kink where the ramp ends: substeps never straddle it.
             let ramp = self.ramp_time(phi0, cmd).min(moving);
-            let mut clock = Clock { t: 0.0, v, g, visit };
+            let mut clock = Clock {
+                t: 0.0,
+                v,
+                g,
+                visit,
+            };
             if ramp > 0.0 {
                 let (k, h) = substeps(ramp, h_max);
                 clock.simpson_steps(pose, |i| phi0 + sign * p * 0.5 * h * f64::from(i), k, h);

@@ -372,38 +372,6 @@ impl Task {
     pub fn obs_dim(&self) -> usize {
         self.observer.dim()
     }
-
-    /// The task's mirror image (East ↔ West), where its encoding and library have one.
-    pub fn mirror(&self) -> Option<Mirror> {
-        Some(Mirror {
-            signs: self.observer.mirror_signs()?,
-            actions: self.maneuvers.mirror()?,
-        })
-    }
-}
-
-/// The mirror image East ↔ West of encoded transitions (`replay.mirror`). The flight
-/// model, the walls, the zones' draw and the reward are all symmetric under it, so the
-/// image of a transition is a transition of the same task: the encoded states with
-/// [`Observer::mirror_signs`] applied, the opposite maneuver, the same reward.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Mirror {
-    signs: Vec<f32>,
-    actions: Vec<usize>,
-}
-
-impl Mirror {
-    /// The image of encoded observation `obs`, into `out`.
-    pub fn obs(&self, obs: &[f32], out: &mut [f32]) {
-        for ((o, &x), &s) in out.iter_mut().zip(obs).zip(&self.signs) {
-            *o = x * s;
-        }
-    }
-
-    /// The image of maneuver `a`.
-    pub fn action(&self, a: usize) -> usize {
-        self.actions[a]
-    }
 }
 
 /// Episode `j`'s start comes from stream `j` of `(seed, domain)`, so the list is the
