@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """A Q-ensemble of exported policies: one TorchScript module whose Q-values are the
-mean of its members' (`--rule vote`: whose scores elect the action most members
-choose, a tie broken by the mean Q; each member encodes the raw observation itself), with a sidecar
+mean of its members' (each member encodes the raw observation itself; `--rule vote`:
+whose scores elect the action most members choose, a tie broken by the mean Q), with
+a sidecar
 that `uavroute eval`, `uavroute simulate`, the Python env and the JSBSim check read as
 they read any exported policy.
 
@@ -80,8 +81,11 @@ def sidecar_of(policy):
 
 
 def config_without_seed(sidecar):
+    """The member's config less `seed` and `seeds` (exports before the `seeds` key lack
+    it; every member's is null)."""
     cfg = yaml.safe_load(sidecar["config"])
     cfg.pop("seed", None)
+    cfg.pop("seeds", None)
     return cfg
 
 
@@ -137,8 +141,9 @@ def layers_of(torch, module):
 def reducer(torch, vote):
     """The ensemble's scores from the members' Q-values `[S, B, A]`: their mean (rule
     `mean_q`), or (rule `vote`) each action's count of members whose largest it is plus
-    `sigmoid(mean Q − max mean Q)` ∈ (0, ½], which breaks a tie of votes by the mean
-    Q-value and never outweighs one vote."""
+    its rank by the mean Q-value over A (0, 1/A, …, (A−1)/A): a tie of votes goes to the
+    higher mean Q, and the rank never outweighs one vote. A rank, not a squashed mean
+    Q-value: exact in float32 however far apart the Q-values are."""
 
     class Reduce(torch.nn.Module):
         def __init__(self, vote: bool):
@@ -152,7 +157,7 @@ def reducer(torch, vote):
             # A member votes for its largest Q-value (an exact tie, two votes); no
             # one_hot, whose range check costs a reduction and a sync per call.
             votes = (q == q.amax(2, keepdim=True)).sum(0)
-            return votes + torch.sigmoid(mean - mean.amax(1, keepdim=True))
+            return votes + mean.argsort(1).argsort(1) / q.shape[2]
 
     return Reduce(vote)
 
@@ -231,15 +236,19 @@ def build(torch, paths, members, sidecars, vote):
     if len(members) < 2:
         return loop, "single"
     encoder = encoder_of(torch, paths[0])
-    stacked = None if encoder is None else build_stacked(torch, encoder, members, vote)
+    # Compared by their mean Q-values: a vote's scores jump by whole votes on a near tie.
+    stacked = None if encoder is None else build_stacked(torch, encoder, members, False)
     if stacked is None:
         return loop, "loop"
+    mean_loop = build_loop(torch, members, False) if vote else loop
     with torch.no_grad():
         for side in sidecars:
             raw = torch.tensor(side["probe"]["raw"], dtype=torch.float32)
-            a, b = stacked(raw), loop(raw)
+            a, b = stacked(raw), mean_loop(raw)
             if a.shape != b.shape or not torch.allclose(a, b, rtol=1e-4, atol=1e-4):
                 return loop, "loop"
+    if vote:
+        stacked = build_stacked(torch, encoder, members, True)
     return stacked, "stacked"
 
 

@@ -412,6 +412,8 @@ def trainer_trial_class():
                        "--out", str(self.run_dir)]
                 if seeds is not None:
                     cmd += ["--seeds", ",".join(map(str, seeds))]
+                else:
+                    cmd += ["--set", "seeds=null"]  # one seed: never the base config's list
                 for s in trial_overrides(self.params, spec):
                     cmd += ["--set", s]
             cmd += ["--progress-json", "-"]

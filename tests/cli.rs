@@ -310,6 +310,9 @@ fn a_config_seed_list_trains_a_batch_of_single_runs() {
         let c = uavroute::Config::load(&out.join(format!("seed{k}/config.yaml")), &[]).unwrap();
         assert_eq!((c.seed, c.seeds), (k, None));
     }
+    // The batch's shared config names the list trained, so it trains the batch again.
+    let shared = uavroute::Config::load(&out.join("config.yaml"), &[]).unwrap();
+    assert_eq!(shared.seeds.as_deref(), Some("3,5"));
     let o = uavroute(&["train", "--quiet", "--set", "seeds=2-1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("seeds: '2-1'"), "{}", stderr(&o));

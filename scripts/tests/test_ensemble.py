@@ -58,7 +58,8 @@ def test_the_vote_elects_the_majoritys_action_and_breaks_ties_by_the_mean(member
     of the three is not; of m0 and m1 alone, where they differ (one vote each), the
     vote is whichever of their two choices has the higher mean Q."""
     side = json.loads(members[0].with_suffix(".json").read_text())
-    raw = torch.rand(512, len(side["raw_fields"])) * 40000.0 - 20000.0
+    gen = torch.Generator().manual_seed(0)
+    raw = torch.rand(512, len(side["raw_fields"]), generator=gen) * 40000.0 - 20000.0
     q0, q1 = (torch.jit.load(str(m))(raw) for m in members)
     three, two = tmp_path / "three" / "policy.pt", tmp_path / "two" / "policy.pt"
     for path, chosen in ((three, (members[0], members[1], members[0])), (two, members)):

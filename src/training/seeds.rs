@@ -399,7 +399,12 @@ pub fn train_seeds(cfg: &Config, opts: &SeedsOptions) -> Result<SeedsSummary> {
         lanes.push(lane);
         states.push(state);
     }
-    crate::atomic::write(&opts.out.join("config.yaml"), cfg.to_yaml().as_bytes())?;
+    // The shared config names the list trained, whichever gave it, so that
+    // `train --config DIR/config.yaml` trains this batch again.
+    let mut shared = cfg.clone();
+    let text: Vec<String> = opts.seeds.iter().map(u64::to_string).collect();
+    shared.seeds = Some(text.join(","));
+    crate::atomic::write(&opts.out.join("config.yaml"), shared.to_yaml().as_bytes())?;
     let list = SeedList {
         seeds: opts.seeds.clone(),
     };

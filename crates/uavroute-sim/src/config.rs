@@ -37,6 +37,10 @@ fn seed_list<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<String>, D
     }))
 }
 
+/// The most seeds one list may name: a batch of more would not fit in memory anyway
+/// (each seed holds its own replay memory), and a typo must not allocate billions.
+pub const MAX_SEEDS: usize = 4096;
+
 /// The seeds of a list: `lo-hi` ranges and single seeds separated by commas
 /// (`1-4`, `1,3,7-9`), each seed once; the error says what is wrong with `text`.
 pub fn parse_seed_list(text: &str) -> Result<Vec<u64>, String> {
@@ -51,6 +55,9 @@ pub fn parse_seed_list(text: &str) -> Result<Vec<u64>, String> {
         );
         if a > b {
             return Err(bad());
+        }
+        if b - a >= MAX_SEEDS as u64 || out.len() + ((b - a) as usize) >= MAX_SEEDS {
+            return Err(format!("'{text}' names more than {MAX_SEEDS} seeds"));
         }
         out.extend(a..=b);
     }
@@ -1727,7 +1734,14 @@ mod tests {
         let one = Config::from_yaml("seeds: 7\n", &[]).unwrap();
         assert_eq!(one.seeds.as_deref(), Some("7"));
         assert_eq!(parse_seed_list("1,3,7-9").unwrap(), [1, 3, 7, 8, 9]);
-        for bad in ["4-1", "1,,2", "x", "1-2,2"] {
+        for bad in [
+            "4-1",
+            "1,,2",
+            "x",
+            "1-2,2",
+            "1-10000000000",
+            "1-4000,5000-5100",
+        ] {
             let e = err(&format!("seeds: '{bad}'\n"), &[]);
             assert!(e.starts_with("seeds: "), "{bad}: {e}");
         }

@@ -18,8 +18,9 @@
 //! that exceeds its node budget is **undecided**, and the report counts it as
 //! winnable, so the lag-aware share is never flattering.
 //!
-//! Single-target tasks only ([`applies`]): a route's reference is a feasible path, not
-//! a bound, so "the reference cannot win it" proves nothing there.
+//! Single-target tasks without zones only ([`applies`]): a route's reference is a
+//! feasible path, not a bound, so "the reference cannot win it" proves nothing there,
+//! and the search's pursuit continuations are blind to zones.
 
 use crate::config::Config;
 use crate::evaluate::reference::{self, cache_file, cached, chunked};
@@ -123,7 +124,7 @@ pub fn search(task: &Task, start: Start, budget: usize) -> (Verdict, Option<Vec<
 }
 
 /// True when the lag-aware reference applies to `task`: roll dynamics on a single
-/// target (no route; zones refuse roll dynamics).
+/// target without zones (module doc).
 pub fn applies(task: &Task) -> bool {
     task.scenario.roll.is_some() && task.scenario.route.is_none() && task.scenario.zones.is_none()
 }

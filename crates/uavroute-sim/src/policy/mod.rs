@@ -66,7 +66,7 @@ pub const BASELINES: [&str; 13] = [
 /// The baselines that apply to `task` (SPEC §9, §10, §12, §13): pursuit (named
 /// `waypoint_pursuit` on a route) and random always, wind-corrected pursuit with
 /// wind, pursuit behind the rolling wall shield with roll dynamics on a single target
-/// in calm air without an approach heading,
+/// in calm air without an approach heading or zones (it is blind to them),
 /// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
 /// without zones), the zone baselines with zones (`zone_gap_route` on a route).
@@ -82,7 +82,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
                 route && sc.zones.is_none() && task.observer.encoding == Encoding::Area
             }
             "wind_pursuit" => sc.wind.is_some() && !route,
-            "shielded_pursuit" => shielded_pursuit(task).is_ok(),
+            "shielded_pursuit" => sc.zones.is_none() && shielded_pursuit(task).is_ok(),
             "dubins" => sc.approach.is_some() && !route,
             "zone_gap_pursuit" | "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             "zone_gap_route" => sc.zones.is_some() && route,

@@ -93,6 +93,14 @@ mod tests {
             let e = shielded_pursuit(&Task::from_config(&d)).err().unwrap();
             assert!(e.0.contains("calm air"), "{e}");
         }
+        // Blind to zones: flown only when asked for, never listed as the bar there.
+        let mut z = c.clone();
+        z.scenario.zones.enabled = true;
+        let zones = Task::from_config(&z);
+        assert!(shielded_pursuit(&zones).is_ok());
+        let listed = crate::policy::applicable_baselines(&zones);
+        assert!(!listed.contains(&"shielded_pursuit"), "{listed:?}");
+        assert_eq!(listed[0], "zone_gap_pursuit");
     }
 
     /// Four wall starts of evaluation seed 1 that pursuit loses to the roll-in

@@ -388,8 +388,8 @@ impl EnvBatch {
         );
     }
 
-    /// Advances env i's flight by one decision under maneuver `a`; false if the state
-    /// left the model's domain. With wind the air-relative motion is flown as without
+    /// Advances env i's flight by one decision under maneuver `a`: whether the state
+    /// stayed in the model's domain and whether the track entered a zone. With wind the air-relative motion is flown as without
     /// and the ground position drifts by `W·Ts` (SPEC §10.2): exact for a constant
     /// wind, whatever the maneuver.
     fn fly(&mut self, i: usize, a: usize) -> Flown {
@@ -444,7 +444,8 @@ impl EnvBatch {
     /// for the delay, then maneuver `a`'s bank (a level coordinated turn: validated with
     /// the config). True when the ground track, wind drift included, came inside a
     /// no-fly zone (SPEC §13.2): exact on the settled arcs, chords of each substep while
-    /// the bank moves (missing at most the bow of [`Piece::Chord`], under a metre).
+    /// the bank moves (wrong, either way, by at most the bow of [`Piece::Chord`]: under
+    /// a metre).
     fn fly_rolling(&mut self, i: usize, a: usize) -> bool {
         let t = &self.task;
         let s = &mut self.state;
@@ -511,8 +512,9 @@ impl EnvBatch {
 
     /// True when env i's decision under maneuver `a` from `pose` (before it) came
     /// inside a no-fly zone anywhere along the flown arc (SPEC §13.2): exact for a
-    /// level arc, chords of 25 m when the arc drifts in wind. Zones need a library of
-    /// level maneuvers and no roll dynamics (validated with the config).
+    /// level arc, chords of 25 m when the arc drifts in wind. The instant-bank path
+    /// (zones need a library of level maneuvers, validated with the config); under roll
+    /// dynamics [`Self::fly_rolling`] tests the zones on the rolling track.
     fn entered_zone(&self, i: usize, a: usize, pose: (f64, f64, f64)) -> bool {
         let s = &self.state;
         let zones = s.cond[i].mission.zones();
@@ -1392,8 +1394,8 @@ mod mission_tests {
     }
 
     /// The zone test on the rolling track (0.25 s substeps) against the same flight in
-    /// 1 ms pieces, wind drift included: zones whose edge lies within a metre of the
-    /// dense track are skipped (the chords' bow is under 0.9 m).
+    /// 1 ms pieces, a command delay and wind drift included: zones whose edge lies
+    /// within a metre of the dense track are skipped (the chords' bow is under 0.9 m).
     #[test]
     fn the_rolling_zone_test_agrees_with_a_dense_track() {
         use crate::seeding::{stream_rng, Domain};
@@ -1422,16 +1424,29 @@ mod mission_tests {
                 bank,
             };
             let (w, t) = (wind.unwrap_or((0.0, 0.0)), rng.gen_range(0.3..3.0));
+            // A delay flown under the previous command, then the command: the second
+            // portion's pieces drift from `delay` s on.
+            let (prev, delay) = [(bank, 0.0), (-hard, 0.27)][rng.gen_range(0..2)];
             let mut dense = vec![(0.0, 0.0)];
             let mut p = start;
-            for k in 1..=(t / dt).round() as u32 {
-                m.fly(&mut p, cmd, v, g, dt, dt);
+            for k in 1..=((delay + t) / dt).round() as u32 {
                 let s = f64::from(k) * dt;
+                m.fly(
+                    &mut p,
+                    if s <= delay + 1e-9 { prev } else { cmd },
+                    v,
+                    g,
+                    dt,
+                    dt,
+                );
                 dense.push((p.x + w.0 * s, p.z + w.1 * s));
             }
-            let mut pieces = vec![];
-            m.fly_traced(&mut start.clone(), cmd, v, g, t, 0.25, &mut |q| {
-                pieces.push(q)
+            let (mut pieces, mut traced_pose) = (vec![], start);
+            m.fly_traced(&mut traced_pose, prev, v, g, delay, 0.25, &mut |q| {
+                pieces.push((q, 0.0))
+            });
+            m.fly_traced(&mut traced_pose, cmd, v, g, t, 0.25, &mut |q| {
+                pieces.push((q, delay))
             });
             for _ in 0..10 {
                 let on = dense[rng.gen_range(0..dense.len())];
@@ -1448,7 +1463,9 @@ mod mission_tests {
                     continue;
                 }
                 checked += 1;
-                let traced = pieces.iter().any(|&q| piece_enters(&zone, q, v, 0.0, wind));
+                let traced = pieces
+                    .iter()
+                    .any(|&(q, since)| piece_enters(&zone, q, v, since, wind));
                 assert_eq!(
                     traced,
                     nearest < 0.0,
