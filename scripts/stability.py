@@ -123,6 +123,7 @@ def seed_metrics(seed, run, reach, collapse):
     collapses = sum(1 for s in after if s < collapse)
     summary = json.loads((run / "summary.json").read_text())
     final = json.loads((run / "eval_final.json").read_text())["reports"][0]
+    ref = final.get("reference")  # None where the task has no reference (routes with zones)
     return {
         "seed": seed,
         "heldout": rows,
@@ -130,8 +131,8 @@ def seed_metrics(seed, run, reach, collapse):
         "collapses": collapses,
         "min_after_reach": min(after) if after else None,
         "final_success": final["success_rate"],
-        "final_success_among_winnable": final["reference"]["success_among_winnable"],
-        "final_time_ratio": final["reference"]["time_ratio"]["mean"],
+        "final_success_among_winnable": ref["success_among_winnable"] if ref else None,
+        "final_time_ratio": ref["time_ratio"]["mean"] if ref else None,
         "wall_s": summary["wall_s"],
     }
 
@@ -173,16 +174,22 @@ def plot(results, path, title, every, collapse):
 def table(results, agg, reach, collapse):
     lines = [f"| seed | first ≥ {100 * reach:g} % (episode) | evaluations < {100 * collapse:g} % after | min after | final: success | final: of winnable | final: time / min | done at s |",
              "|---|---|---|---|---|---|---|---|"]
+    pct = lambda v: "–" if v is None else f"{100 * v:.2f} %"  # noqa: E731
     for r in results:
         mn = "–" if r["min_after_reach"] is None else f"{100 * r['min_after_reach']:.1f} %"
+        ratio = "–" if r["final_time_ratio"] is None else f"{r['final_time_ratio']:.4f}"
         lines.append(f"| {r['seed']} | {r['first_reach_episode'] or 'never'} | {r['collapses']} | {mn} | "
-                     f"{100 * r['final_success']:.2f} % | {100 * r['final_success_among_winnable']:.2f} % | "
-                     f"{r['final_time_ratio']:.4f} | {r['wall_s']:.1f} |")
-    f = agg["final_success_among_winnable"]
-    lines += ["", f"- seeds without a collapse: {agg['seeds_without_collapse']} of {agg['seeds']}",
-              f"- seeds whose final network wins ≥ 99.5 % of the winnable episodes: {agg['seeds_final_ge_99_5']} of {agg['seeds']}",
-              f"- final success among winnable: IQM {100 * f['iqm']:.2f} % (95 % CI {100 * f['ci95'][0]:.2f}–{100 * f['ci95'][1]:.2f}), "
-              f"min {100 * f['min']:.2f} %, max {100 * f['max']:.2f} %"]
+                     f"{pct(r['final_success'])} | {pct(r['final_success_among_winnable'])} | "
+                     f"{ratio} | {r['wall_s']:.1f} |")
+    measure = agg["final_measure"]
+    f = agg[measure]
+    lines += ["", f"- seeds without a collapse: {agg['seeds_without_collapse']} of {agg['seeds']}"]
+    if measure == "final_success_among_winnable":
+        lines.append(f"- seeds whose final network wins ≥ 99.5 % of the winnable episodes: {agg['seeds_final_ge_99_5']} of {agg['seeds']}")
+    label = "final success among winnable" if measure == "final_success_among_winnable" else \
+        "final success (the task has no reference, so no winnable share)"
+    lines.append(f"- {label}: IQM {100 * f['iqm']:.2f} % (95 % CI {100 * f['ci95'][0]:.2f}–{100 * f['ci95'][1]:.2f}), "
+                 f"min {100 * f['min']:.2f} %, max {100 * f['max']:.2f} %")
     for seed, error in agg.get("failed_seeds", {}).items():
         lines.append(f"- seed {seed} stopped on an error and is left out: {error}")
     if agg.get("train_wall_s") is not None:
@@ -215,15 +222,20 @@ def main():
     with cf.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
         futures = [pool.submit(eval_seed, s, a.out, a.eval_episodes, a.reach, a.collapse) for s in trained]
         results = sorted((f.result() for f in futures), key=lambda r: r["seed"])
-    finals = [r["final_success_among_winnable"] for r in results]
+    # The winnable share where the task has a reference; plain success where it has none.
+    measure = ("final_success_among_winnable"
+               if all(r["final_success_among_winnable"] is not None for r in results) else "final_success")
+    finals = [r[measure] for r in results]
+    ratios = [r["final_time_ratio"] for r in results]
     agg = {
         "config": str(a.config), "overrides": a.set, "seeds": len(results),
         "failed_seeds": {str(k): v for k, v in failed.items()},
         "reach": a.reach, "collapse": a.collapse,
         "seeds_without_collapse": sum(r["collapses"] == 0 and r["first_reach_episode"] is not None for r in results),
         "seeds_final_ge_99_5": sum(f >= 0.995 for f in finals),
-        "final_success_among_winnable": rlstats.summary(finals),
-        "final_time_ratio": rlstats.summary([r["final_time_ratio"] for r in results]),
+        "final_measure": measure,
+        measure: rlstats.summary(finals),
+        "final_time_ratio": rlstats.summary(ratios) if None not in ratios else None,
         # One process trained every seed: its wall time is the study's training cost
         # (each seed's summary counts from the batch's start to that seed's end).
         "train_wall_s": batch_wall_s(a.out),
