@@ -241,22 +241,21 @@ fn a_version_2_margin_export_is_refused_with_the_fix() {
     );
 }
 
+/// A training run of two short episodes without held-out evaluation.
+const TINY_RUN: [&str; 6] = [
+    "--set",
+    "training.episodes=2",
+    "--set",
+    "training.heldout_every=0",
+    "--set",
+    "env.max_steps=50",
+];
+
 #[test]
 fn rerunning_the_default_train_command_starts_a_new_folder() {
     let d = tempfile::tempdir().unwrap();
     let runs = format!("logging.runs_dir={}", d.path().display());
-    let args = [
-        "train",
-        "--quiet",
-        "--set",
-        &runs,
-        "--set",
-        "training.episodes=2",
-        "--set",
-        "training.heldout_every=0",
-        "--set",
-        "env.max_steps=50",
-    ];
+    let args = [&["train", "--quiet", "--set", &runs][..], &TINY_RUN].concat();
     for _ in 0..2 {
         let o = uavroute(&args);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -285,20 +284,8 @@ fn rerunning_the_default_train_command_starts_a_new_folder() {
 fn a_config_seed_list_trains_a_batch_of_single_runs() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("b");
-    let args = [
-        "train",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "seeds=3,5",
-        "--set",
-        "training.episodes=2",
-        "--set",
-        "training.heldout_every=0",
-        "--set",
-        "env.max_steps=50",
-    ];
+    let head = ["train", "--quiet", "--out", out.to_str().unwrap()];
+    let args = [&head[..], &["--set", "seeds=3,5"], &TINY_RUN].concat();
     let o = uavroute(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let listed = std::fs::read_to_string(out.join("seeds.json")).unwrap();
