@@ -9,6 +9,7 @@ mod route_search;
 mod shielded_pursuit;
 mod wind_pursuit;
 mod zone_avoidance;
+mod zone_route_search;
 
 pub use dubins::DubinsPolicy;
 pub use dubins_route::{CrossingGrid, DubinsRoutePolicy};
@@ -20,6 +21,7 @@ pub use wind_pursuit::WindPursuitPolicy;
 pub use zone_avoidance::{
     TangentGraphPolicy, ZoneGapPursuitPolicy, ZoneGapRoutePolicy, ZonePursuitPolicy,
 };
+pub use zone_route_search::ZoneRouteSearchPolicy;
 
 use crate::config::{ConfigError, Encoding};
 use crate::sim::observation::Observations;
@@ -47,9 +49,10 @@ pub trait Policy {
 /// (`shielded_pursuit` with roll dynamics, `dubins_route_search` on a route without
 /// zones, `zone_gap_route` on a route with zones, `zone_gap_pursuit` with zones on one
 /// target, `dubins` with an approach heading, `wind_pursuit` in wind; docs/results.md).
-pub const BASELINES: [&str; 13] = [
+pub const BASELINES: [&str; 14] = [
     "shielded_pursuit",
     "dubins_route_search",
+    "zone_route_search",
     "zone_gap_route",
     "zone_gap_pursuit",
     "tangent_graph",
@@ -86,6 +89,9 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
             "dubins" => sc.approach.is_some() && !route,
             "zone_gap_pursuit" | "zone_pursuit" | "tangent_graph" => sc.zones.is_some(),
             "zone_gap_route" => sc.zones.is_some() && route,
+            "zone_route_search" => {
+                sc.zones.is_some() && route && task.observer.encoding == Encoding::Area
+            }
             _ => true,
         })
         .collect()
@@ -116,6 +122,7 @@ pub fn baseline(
         "dubins_route_search" => Box::new(RouteSearchPolicy::new(task)?),
         "zone_gap_pursuit" => Box::new(ZoneGapPursuitPolicy::new(task)?),
         "zone_gap_route" => Box::new(ZoneGapRoutePolicy::new(task)?),
+        "zone_route_search" => Box::new(ZoneRouteSearchPolicy::new(task)?),
         "zone_pursuit" => Box::new(ZonePursuitPolicy::new(task)?),
         "tangent_graph" => Box::new(TangentGraphPolicy::new(task)?),
         _ => return Ok(None),

@@ -35,11 +35,11 @@ use crate::sim::walls::{WallLookahead, MAX_MANEUVERS};
 
 /// `dubins_route_search` (see the module's doc).
 pub struct RouteSearchPolicy {
-    grid: CrossingGrid,
-    capture: f64,
-    radius: f64,
+    pub(super) grid: CrossingGrid,
+    pub(super) capture: f64,
+    pub(super) radius: f64,
     /// One decision of each maneuver (the library is level: exact arcs) and the walls.
-    walls: WallLookahead,
+    pub(super) walls: WallLookahead,
     lookahead_at: Option<usize>,
     left_at: usize,
     /// Per env: the shortlist, the decision it was made at, and `waypoints_left` then.
@@ -159,16 +159,22 @@ impl RouteSearchPolicy {
         keyed.into_iter().map(|(_, c)| c).collect()
     }
 
-    fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
-        // Frame: the current waypoint at the origin (as the disk planner's).
+    /// From a raw row, in the frame of the current waypoint (the disk planner's): the
+    /// UAV's pose, the next waypoint (none on the last leg), where the current
+    /// waypoint lies in the area (the `area` encoding's position), and
+    /// `waypoints_left`.
+    pub(super) fn frame(&self, o: &[f32]) -> (Pose, Option<(f64, f64)>, (f64, f64), f32) {
         let uav = uav_pose(o);
         let left = o[self.left_at];
         let next = self
             .lookahead_at
             .filter(|_| left > 1.0)
             .map(|at| next_waypoint(uav, o, at));
-        // The `area` encoding's position: where the current waypoint lies in the area.
-        let offset = (o[3] as f64 - uav.x, o[4] as f64 - uav.z);
+        (uav, next, (o[3] as f64 - uav.x, o[4] as f64 - uav.z), left)
+    }
+
+    fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
+        let (uav, next, offset, left) = self.frame(o);
         let stale = self.shortlists[i]
             .as_ref()
             .is_none_or(|s| s.2 != left || k.saturating_sub(s.1) >= Self::REFRESH);

@@ -24,7 +24,7 @@ fn azimuth(p: (f64, f64)) -> f64 {
 }
 
 /// The zones in one raw row, relative to the UAV (zero-radius padding left out).
-fn zones_in(o: &[f32], at: usize, n: usize) -> Vec<Circle> {
+pub(super) fn zones_in(o: &[f32], at: usize, n: usize) -> Vec<Circle> {
     (0..n)
         .map(|k| {
             let f = &o[at + 3 * k..at + 3 * k + 3];

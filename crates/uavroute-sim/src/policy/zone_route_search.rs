@@ -1,0 +1,495 @@
+//! `zone_route_search`: the route search around the no-fly zones (SPEC §13.1–13.2),
+//! the planner that sees the route, the zones and the walls together.
+//!
+//! It is `dubins_route_search` — every maneuver flown one decision ahead, exactly, and
+//! the one that leaves the least way to go taken: a rollout on the disk planner's cost
+//! to go — with that cost made zone-aware and the walls' circle rule extended to the
+//! zones:
+//! - **Safety.** A maneuver counts only if its arc enters no observed zone and from its
+//!   end pose one hard-turn circle lies inside the walls *and* clear of every observed
+//!   zone: there the UAV could circle for ever. In calm air with an instant bank the
+//!   circle being flown stays such a circle (for the zones it sees), so once one
+//!   maneuver counts one always will; when none does it takes the largest margin.
+//! - **Cost to go.** Where the line to the goal passes clear of the zones inflated by
+//!   [`ZoneRouteSearchPolicy::MARGIN_M`], the disk planner's: the Dubins path to a
+//!   crossing of the current waypoint's disk, then the way into the next one. Where an
+//!   inflated zone blocks it, the shortest path around the inflated zones
+//!   ([`shortest_path`], the tangent graph), its first segment replaced by the
+//!   turn-then-straight path from the UAV's pose to that segment's end (so the heading
+//!   counts), less the capture radius. The leg after each crossing is costed the same
+//!   way, so the crossing is chosen for a next leg that goes around the zones.
+//!
+//! Information: what the observation holds (the current and the next waypoint, the
+//! observed zones, and with the `area` encoding, which it needs, the UAV's position);
+//! it plans in calm air with an instant bank. Frames: the current waypoint at the
+//! origin, (North, East) m, as the route planners'.
+
+use crate::config::ConfigError;
+use crate::policy::route_search::RouteSearchPolicy;
+use crate::policy::zone_avoidance::zones_in;
+use crate::policy::Policy;
+use crate::sim::dubins::{reach_disk, shortest_length, Pose};
+use crate::sim::mission::Zone;
+use crate::sim::observation::Observations;
+use crate::sim::task::Task;
+use crate::sim::walls::circle_clearance;
+use crate::sim::zone_paths::{shortest_path, Circle, Piece};
+
+/// `zone_route_search` (see the module's doc).
+pub struct ZoneRouteSearchPolicy {
+    search: RouteSearchPolicy,
+    zones_at: usize,
+    n_zones: usize,
+    margin: f64,
+    /// Per env: the shortlisted crossings with the zone-aware cost of the leg after
+    /// each, the decision they were chosen at, and `waypoints_left` then.
+    shortlists: Vec<Option<Shortlist>>,
+}
+
+#[derive(Debug, Clone)]
+struct Shortlist {
+    crossings: Vec<(Pose, f64)>,
+    made_at: u32,
+    left: f32,
+}
+
+/// The zones one decision sees, in the waypoint's frame, and how the paths around
+/// them are costed.
+struct Surroundings {
+    zones: Vec<Circle>,
+    margin: f64,
+    /// The hard-turn radius, m.
+    r: f64,
+}
+
+/// The shortest way around the inflated zones from a point to a target: the end of
+/// its first (straight) segment and the length of the rest, m.
+#[derive(Debug, Clone, Copy)]
+struct Around {
+    first_end: (f64, f64),
+    rest: f64,
+    /// Where the last (straight) segment starts.
+    last_from: (f64, f64),
+}
+
+/// Added to the way to go where no path around the inflated zones exists, m: such a
+/// goal is walled off (or lies in a zone), and the plain distance still orders the
+/// maneuvers.
+const WALLED_OFF_M: f64 = 1e7;
+
+impl Surroundings {
+    /// The zones inflated by the margin, each inflation shrunk so that `a` and `b` stay
+    /// 1 m outside it (as `tangent_graph` does).
+    fn inflated(&self, a: (f64, f64), b: (f64, f64)) -> Vec<Circle> {
+        self.zones
+            .iter()
+            .map(|c| {
+                let d = |p: (f64, f64)| (p.0 - c.x).hypot(p.1 - c.z);
+                let room = d(a).min(d(b)) - 1.0;
+                Circle {
+                    r: (c.r + self.margin).min(room).max(c.r.min(room)),
+                    ..*c
+                }
+            })
+            .collect()
+    }
+
+    /// The way around the inflated zones from `a` to `b`: `None` while the line is
+    /// clear, `Some(None)` when no path exists.
+    fn around(&self, a: (f64, f64), b: (f64, f64)) -> Option<Option<Around>> {
+        let circles = self.inflated(a, b);
+        if !circles.iter().any(|c| c.blocks(a, b)) {
+            return None;
+        }
+        Some(shortest_path(a, b, &circles).map(|p| {
+            let line = |k: usize| match p.pieces.get(k) {
+                Some(&Piece::Line { from, to }) => Some((from, to)),
+                _ => None,
+            };
+            let first_end = line(0).map_or(b, |l| l.1);
+            Around {
+                first_end,
+                rest: p.length() - (first_end.0 - a.0).hypot(first_end.1 - a.1),
+                last_from: line(p.pieces.len() - 1).map_or(a, |l| l.0),
+            }
+        }))
+    }
+
+    /// The way from pose `from` into the disk of radius `rho` around `target`, m,
+    /// given [`Self::around`] for the two points.
+    fn leg(&self, from: Pose, target: (f64, f64), rho: f64, way: Option<Option<Around>>) -> f64 {
+        match way {
+            None => reach_disk(from, target, rho, self.r),
+            Some(Some(w)) => reach_disk(from, w.first_end, 0.0, self.r) + w.rest - rho,
+            Some(None) => reach_disk(from, target, rho, self.r) + WALLED_OFF_M,
+        }
+    }
+
+    /// How far the hard-turn circle of `side` and radius `rk` flown from `p` stays
+    /// from every zone's edge, m (≥ 0: it enters none).
+    fn circle_clearance(&self, p: Pose, side: f64, rk: f64) -> f64 {
+        let (s, c) = p.psi.sin_cos();
+        let (cx, cz) = (p.x - side * rk * s, p.z - side * rk * c);
+        self.zones
+            .iter()
+            .map(|z| (cx - z.x).hypot(cz - z.z) - rk - z.r)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+impl ZoneRouteSearchPolicy {
+    /// Inflation of the zones in the cost to go, m: chosen on selection seed 711 by a
+    /// rule written first (docs/notes/route_zones_selection.md).
+    pub const MARGIN_M: f64 = 500.0;
+
+    /// Fails where `dubins_route_search` does, and without zones.
+    pub fn new(task: &Task) -> Result<ZoneRouteSearchPolicy, ConfigError> {
+        let Some(z) = task.scenario.zones else {
+            return Err(ConfigError(
+                "zone_route_search needs no-fly zones: set scenario.zones.enabled=true (e.g. --config configs/route_zones.yaml)".into(),
+            ));
+        };
+        Ok(ZoneRouteSearchPolicy {
+            search: RouteSearchPolicy::new(task)?,
+            zones_at: task.observer.zones_at(),
+            n_zones: z.observed,
+            margin: Self::MARGIN_M,
+            shortlists: vec![],
+        })
+    }
+
+    fn surroundings(&self, uav: Pose, o: &[f32]) -> Surroundings {
+        let zones = zones_in(o, self.zones_at, self.n_zones)
+            .into_iter()
+            .map(|c| Circle {
+                x: c.x + uav.x,
+                z: c.z + uav.z,
+                r: c.r,
+            })
+            .collect();
+        Surroundings {
+            zones,
+            margin: self.margin,
+            r: self.search.radius,
+        }
+    }
+
+    /// The crossings of the grid with the least way to go from `uav` through them and
+    /// on into the next waypoint's disk around the zones, each with that last leg's cost.
+    fn shortlist(&self, uav: Pose, next: (f64, f64), s: &Surroundings) -> Vec<(Pose, f64)> {
+        let (cap, r) = (self.search.capture, self.search.radius);
+        let grid = self.search.grid.crossings((0.0, 0.0));
+        let mut keyed: Vec<(f64, Pose, f64)> = Vec::with_capacity(grid.len());
+        let mut way = None;
+        let mut at = None;
+        for c in grid {
+            // The grid lists each point's headings together: one path per point.
+            if at != Some((c.x, c.z)) {
+                at = Some((c.x, c.z));
+                way = s.around((c.x, c.z), next);
+            }
+            let after = s.leg(c, next, cap, way);
+            keyed.push((shortest_length(uav, c, r) + after, c, after));
+        }
+        let k = RouteSearchPolicy::SHORTLIST.min(keyed.len());
+        keyed.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        keyed.truncate(k);
+        keyed.into_iter().map(|(_, c, after)| (c, after)).collect()
+    }
+
+    /// The way to go from `p` (the current waypoint at the origin), m.
+    fn to_go(
+        &self,
+        p: Pose,
+        next: Option<(f64, f64)>,
+        crossings: &[(Pose, f64)],
+        s: &Surroundings,
+    ) -> f64 {
+        let (cap, r) = (self.search.capture, self.search.radius);
+        let here = (p.x, p.z);
+        let Some(n) = next else {
+            return s.leg(p, (0.0, 0.0), cap, s.around(here, (0.0, 0.0)));
+        };
+        if p.x.hypot(p.z) <= cap {
+            return s.leg(p, n, cap, s.around(here, n));
+        }
+        match s.around(here, (0.0, 0.0)) {
+            None => crossings
+                .iter()
+                .map(|&(c, after)| shortest_length(p, c, r) + after)
+                .fold(f64::INFINITY, f64::min),
+            way => {
+                let now = s.leg(p, (0.0, 0.0), cap, way);
+                // Entering the disk on the path's last line, towards the centre.
+                let entry = match way {
+                    Some(Some(w)) => w.last_from,
+                    _ => here,
+                };
+                let (dx, dz) = (-entry.0, -entry.1);
+                let d = dx.hypot(dz).max(1e-9);
+                let e = Pose {
+                    x: cap * entry.0 / d,
+                    z: cap * entry.1 / d,
+                    psi: (-dz).atan2(dx),
+                };
+                now + s.leg(e, n, cap, s.around((e.x, e.z), n))
+            }
+        }
+    }
+
+    /// The maneuver for a UAV at `uav`: the least way to go among the maneuvers that
+    /// keep a safe circle (inside the walls, clear of the zones), else the largest
+    /// margin (the first of equals).
+    fn choose(
+        &self,
+        uav: Pose,
+        next: Option<(f64, f64)>,
+        offset: (f64, f64),
+        crossings: &[(Pose, f64)],
+        s: &Surroundings,
+    ) -> usize {
+        let walls = &self.search.walls;
+        let (v0, dt) = walls.v0_dt();
+        let zones: Vec<Zone> = s
+            .zones
+            .iter()
+            .map(|c| Zone {
+                north: c.x,
+                east: c.z,
+                radius: c.r,
+            })
+            .collect();
+        let scored: Vec<(f64, f64)> = walls
+            .omegas()
+            .iter()
+            .map(|&w| {
+                let p = walls.fly(uav, w);
+                let enters = zones
+                    .iter()
+                    .any(|z| z.arc_enters((uav.x, uav.z, uav.psi), v0, w, dt));
+                let abs = Pose {
+                    x: p.x + offset.0,
+                    z: p.z + offset.1,
+                    psi: p.psi,
+                };
+                let margin = walls
+                    .circles()
+                    .iter()
+                    .map(|&(k, rk)| {
+                        circle_clearance(walls.half(), abs, k, rk).min(s.circle_clearance(p, k, rk))
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let margin = if enters { f64::NEG_INFINITY } else { margin };
+                (margin, self.to_go(p, next, crossings, s))
+            })
+            .collect();
+        let safe = scored.iter().any(|s| s.0 >= 0.0);
+        let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
+        (0..scored.len())
+            .filter(|&a| !safe || scored[a].0 >= 0.0)
+            .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
+            .expect("a library has a maneuver")
+    }
+
+    fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
+        let (uav, next, offset, left) = self.search.frame(o);
+        let s = self.surroundings(uav, o);
+        let stale = self.shortlists[i].as_ref().is_none_or(|l| {
+            l.left != left || k.saturating_sub(l.made_at) >= RouteSearchPolicy::REFRESH
+        });
+        if stale {
+            let crossings = next.map_or(vec![], |n| self.shortlist(uav, n, &s));
+            self.shortlists[i] = Some(Shortlist {
+                crossings,
+                made_at: k,
+                left,
+            });
+        }
+        let crossings = &self.shortlists[i].as_ref().expect("made above").crossings;
+        self.choose(uav, next, offset, crossings, &s)
+    }
+}
+
+impl Policy for ZoneRouteSearchPolicy {
+    fn begin_episode(&mut self, env: usize) {
+        if let Some(s) = self.shortlists.get_mut(env) {
+            *s = None;
+        }
+    }
+
+    fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
+        self.shortlists.resize(obs.n, None);
+        for (i, a) in actions.iter_mut().enumerate() {
+            *a = self.act_one(i, obs.steps[i], obs.raw_row(i));
+        }
+        Ok(())
+    }
+
+    fn name(&self) -> String {
+        "zone_route_search".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Encoding};
+    use crate::evaluate::mission_reference::lost_on_the_way;
+    use crate::evaluate::rollout;
+    use crate::policy::ZoneGapRoutePolicy;
+    use crate::seeding::Domain;
+    use crate::sim::task::{episode_starts, Outcome};
+    use rand::{Rng, SeedableRng};
+    use std::f64::consts::TAU;
+
+    fn route_zones_task() -> Task {
+        let mut c = Config::default();
+        c.scenario.route.enabled = true;
+        c.scenario.zones.enabled = true;
+        c.observation.encoding = Encoding::Area;
+        c.validate().unwrap();
+        Task::from_config(&c)
+    }
+
+    /// True when the circle of `side` flown from `p` (the area's frame) stays inside
+    /// the walls and out of every zone, checked on 720 points of it (1 m slack).
+    fn circle_is_safe(t: &Task, p: Pose, side: f64, zones: &[Circle]) -> bool {
+        let (s, c) = p.psi.sin_cos();
+        let r = t.turn_radius;
+        let (cx, cz) = (p.x - side * r * s, p.z - side * r * c);
+        (0..720).all(|k| {
+            let a = TAU * k as f64 / 720.0;
+            let (x, z) = (cx + r * a.cos(), cz + r * a.sin());
+            x.abs().max(z.abs()) <= t.half + 1.0
+                && zones.iter().all(|q| (x - q.x).hypot(z - q.z) >= q.r - 1.0)
+        })
+    }
+
+    /// From any pose with a circle inside the walls and clear of the zones, the chosen
+    /// maneuver flies through no zone (its arc checked every 2 m) and ends where such
+    /// a circle still exists: the search never enters a zone or a wall it could avoid.
+    #[test]
+    fn a_pose_with_a_safe_circle_keeps_one() {
+        let t = route_zones_task();
+        let p = ZoneRouteSearchPolicy::new(&t).unwrap();
+        let walls = &p.search.walls;
+        let fine =
+            crate::sim::walls::WallLookahead::new(t.half, t.v0, t.dt / 100.0, walls.omegas());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let (mut checked, mut detours) = (0, 0);
+        while checked < 1000 {
+            let at = |rng: &mut rand_chacha::ChaCha8Rng| rng.gen_range(-t.half..t.half);
+            let abs = Pose {
+                x: at(&mut rng),
+                z: at(&mut rng),
+                psi: rng.gen_range(0.0..TAU),
+            };
+            // Zones near the UAV, so that they matter.
+            let zones: Vec<Circle> = (0..3)
+                .map(|_| {
+                    let (d, a) = (rng.gen_range(2_000.0..9_000.0), rng.gen_range(0.0..TAU));
+                    Circle {
+                        x: abs.x + d * a.cos(),
+                        z: abs.z + d * a.sin(),
+                        r: rng.gen_range(1_000.0..4_000.0),
+                    }
+                })
+                .collect();
+            if ![1.0, -1.0]
+                .iter()
+                .any(|&k| circle_is_safe(&t, abs, k, &zones))
+            {
+                continue;
+            }
+            let w = (at(&mut rng), at(&mut rng));
+            if zones
+                .iter()
+                .any(|c| (w.0 - c.x).hypot(w.1 - c.z) < c.r + 1_000.0)
+            {
+                continue;
+            }
+            let shift = |c: &Circle| Circle {
+                x: c.x - w.0,
+                z: c.z - w.1,
+                r: c.r,
+            };
+            let s = Surroundings {
+                zones: zones.iter().map(shift).collect(),
+                margin: p.margin,
+                r: t.turn_radius,
+            };
+            let uav = Pose {
+                x: abs.x - w.0,
+                z: abs.z - w.1,
+                psi: abs.psi,
+            };
+            let next = rng
+                .gen_bool(0.7)
+                .then(|| (at(&mut rng) - w.0, at(&mut rng) - w.1));
+            let crossings = next.map_or(vec![], |n| p.shortlist(uav, n, &s));
+            let a = p.choose(uav, next, w, &crossings, &s);
+            let omega = walls.omegas()[a];
+            let mut q = abs;
+            for _ in 0..100 {
+                q = fine.fly(q, omega);
+                assert!(
+                    zones.iter().all(|c| (q.x - c.x).hypot(q.z - c.z) >= c.r),
+                    "{abs:?} -> {a} enters a zone"
+                );
+            }
+            assert!(
+                [1.0, -1.0]
+                    .iter()
+                    .any(|&k| circle_is_safe(&t, q, k, &zones)),
+                "{abs:?} -> {a}: no safe circle after it"
+            );
+            detours += s.around((uav.x, uav.z), (0.0, 0.0)).is_some() as usize;
+            checked += 1;
+        }
+        assert!(detours > 100, "{detours} states with a zone on the line");
+    }
+
+    /// On 300 routes with zones it completes every route that is not proven lost
+    /// (every maneuver sequence enters a zone or leaves the area within 25 decisions),
+    /// and every route `zone_gap_route` completes.
+    #[test]
+    fn it_completes_every_route_not_proven_lost() {
+        let t = route_zones_task();
+        let starts = episode_starts(&t, 11, Domain::Eval, 300);
+        let fly = |p: &mut dyn Policy| {
+            let r = rollout::run(&t, p, starts.clone(), 32, &[]).unwrap();
+            let mut won = vec![false; starts.len()];
+            for e in r.ends.iter().filter(|e| e.outcome == Outcome::Success) {
+                won[e.episode] = true;
+            }
+            won
+        };
+        let search = fly(&mut ZoneRouteSearchPolicy::new(&t).unwrap());
+        let gap = fly(&mut ZoneGapRoutePolicy::new(&t).unwrap());
+        let mut lost = 0;
+        for (i, s) in starts.iter().enumerate() {
+            if !search[i] {
+                assert_eq!(
+                    lost_on_the_way(&t, s, 25, 10_000_000),
+                    Some(true),
+                    "route {i}"
+                );
+                lost += 1;
+            }
+            assert!(search[i] || !gap[i], "route {i}");
+        }
+        assert!(lost < 10, "{lost} lost");
+    }
+
+    /// It needs zones (and what `dubins_route_search` needs), and says which key to set.
+    #[test]
+    fn it_refuses_a_route_without_zones() {
+        let mut c = Config::default();
+        c.scenario.route.enabled = true;
+        c.observation.encoding = Encoding::Area;
+        let e = ZoneRouteSearchPolicy::new(&Task::from_config(&c))
+            .err()
+            .unwrap();
+        assert!(e.0.contains("scenario.zones.enabled"), "{}", e.0);
+    }
+}
