@@ -33,6 +33,16 @@ use crate::sim::observation::Observations;
 use crate::sim::task::Task;
 use crate::sim::walls::{WallLookahead, MAX_MANEUVERS};
 
+/// A raw row in the frame of the current waypoint: the UAV's pose, the next waypoint
+/// (none on the last leg), where the current waypoint lies in the area (the `area`
+/// encoding's position) and `waypoints_left`.
+pub(super) struct RouteFrame {
+    pub uav: Pose,
+    pub next: Option<(f64, f64)>,
+    pub offset: (f64, f64),
+    pub left: f32,
+}
+
 /// `dubins_route_search` (see the module's doc).
 pub struct RouteSearchPolicy {
     pub(super) grid: CrossingGrid,
@@ -159,22 +169,29 @@ impl RouteSearchPolicy {
         keyed.into_iter().map(|(_, c)| c).collect()
     }
 
-    /// From a raw row, in the frame of the current waypoint (the disk planner's): the
-    /// UAV's pose, the next waypoint (none on the last leg), where the current
-    /// waypoint lies in the area (the `area` encoding's position), and
-    /// `waypoints_left`.
-    pub(super) fn frame(&self, o: &[f32]) -> (Pose, Option<(f64, f64)>, (f64, f64), f32) {
+    /// What a raw row says in the frame of the current waypoint (the disk planner's).
+    pub(super) fn frame(&self, o: &[f32]) -> RouteFrame {
         let uav = uav_pose(o);
         let left = o[self.left_at];
         let next = self
             .lookahead_at
             .filter(|_| left > 1.0)
             .map(|at| next_waypoint(uav, o, at));
-        (uav, next, (o[3] as f64 - uav.x, o[4] as f64 - uav.z), left)
+        RouteFrame {
+            uav,
+            next,
+            offset: (o[3] as f64 - uav.x, o[4] as f64 - uav.z),
+            left,
+        }
     }
 
     fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
-        let (uav, next, offset, left) = self.frame(o);
+        let RouteFrame {
+            uav,
+            next,
+            offset,
+            left,
+        } = self.frame(o);
         let stale = self.shortlists[i]
             .as_ref()
             .is_none_or(|s| s.2 != left || k.saturating_sub(s.1) >= Self::REFRESH);

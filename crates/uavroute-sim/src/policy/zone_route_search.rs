@@ -25,7 +25,7 @@
 //! origin, (North, East) m, as the route planners'.
 
 use crate::config::ConfigError;
-use crate::policy::route_search::RouteSearchPolicy;
+use crate::policy::route_search::{RouteFrame, RouteSearchPolicy};
 use crate::policy::zone_avoidance::zones_in;
 use crate::policy::Policy;
 use crate::sim::dubins::{reach_disk, shortest_length, Pose};
@@ -292,7 +292,12 @@ impl ZoneRouteSearchPolicy {
     }
 
     fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
-        let (uav, next, offset, left) = self.search.frame(o);
+        let RouteFrame {
+            uav,
+            next,
+            offset,
+            left,
+        } = self.search.frame(o);
         let s = self.surroundings(uav, o);
         let stale = self.shortlists[i].as_ref().is_none_or(|l| {
             l.left != left || k.saturating_sub(l.made_at) >= RouteSearchPolicy::REFRESH
