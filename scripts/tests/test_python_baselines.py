@@ -104,6 +104,7 @@ def test_reference_times_are_the_evaluation_references(case):
     [("pursuit", None), ("random", None), ("wind_pursuit", "configs/wind.yaml"), ("dubins", "configs/approach.yaml"),
      ("dubins_route_disk", "configs/route.yaml"), ("tangent_graph", "configs/zones.yaml"),
      ("zone_gap_pursuit", "configs/route_zones.yaml"), ("zone_gap_route", "configs/route_zones.yaml"),
+     ("zone_route_search", "configs/route_zones.yaml"),
      ("shielded_pursuit", "configs/f16.yaml")],
 )
 def test_the_policy_step_by_step_flies_the_evaluated_episodes(name, config):
@@ -213,7 +214,7 @@ def test_bad_names_and_inputs_say_what_to_give():
     with pytest.raises(TypeError, match="steps"):
         p.act(np.zeros((2, 3), np.float32), np.array([-1, 0]))
     # The registry's order: of those that apply, the strongest first.
-    assert uavroute.BASELINES == ("shielded_pursuit", "dubins_route_search", "zone_gap_route", "zone_gap_pursuit",
+    assert uavroute.BASELINES == ("shielded_pursuit", "dubins_route_search", "zone_route_search", "zone_gap_route", "zone_gap_pursuit",
                                   "tangent_graph", "zone_pursuit", "dubins",
                                   "wind_pursuit", "dubins_route_disk", "dubins_route", "pursuit", "waypoint_pursuit",
                                   "random")

@@ -26,7 +26,8 @@ pub struct EvalArgs {
     /// `dubins` (tasks with an approach heading), `shielded_pursuit` (roll
     /// dynamics: pursuit behind the rolling wall shield); on a route `waypoint_pursuit`,
     /// `dubins_route`, `dubins_route_disk`, `dubins_route_search` (with the `area`
-    /// encoding); with no-fly zones `zone_gap_pursuit`, `tangent_graph`, `zone_pursuit` (and on a route `zone_gap_route`).
+    /// encoding); with no-fly zones `zone_gap_pursuit`, `tangent_graph`, `zone_pursuit` (and on a
+    /// route `zone_gap_route`, and with the `area` encoding `zone_route_search`).
     #[arg(long)]
     pub policy: String,
     /// Episodes (default: eval.episodes).

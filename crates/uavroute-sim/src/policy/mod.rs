@@ -47,7 +47,8 @@ pub trait Policy {
 /// Names of the built-in baselines, in report order: of those that apply to a task the
 /// strongest comes first, the one a learned policy's headline is compared with
 /// (`shielded_pursuit` with roll dynamics, `dubins_route_search` on a route without
-/// zones, `zone_gap_route` on a route with zones, `zone_gap_pursuit` with zones on one
+/// zones, `zone_route_search` on a route with zones (`zone_gap_route` without the `area`
+/// encoding), `zone_gap_pursuit` with zones on one
 /// target, `dubins` with an approach heading, `wind_pursuit` in wind; docs/results.md).
 pub const BASELINES: [&str; 14] = [
     "shielded_pursuit",
@@ -72,7 +73,8 @@ pub const BASELINES: [&str; 14] = [
 /// in calm air without an approach heading or zones (it is blind to them),
 /// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
-/// without zones), the zone baselines with zones (`zone_gap_route` on a route).
+/// without zones), the zone baselines with zones (`zone_gap_route` on a route, and
+/// `zone_route_search` there with the `area` encoding).
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
     let route = sc.route.is_some();
