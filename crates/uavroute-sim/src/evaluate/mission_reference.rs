@@ -11,15 +11,28 @@
 //!   disk over v0, a lower bound on the time of any aircraft; an episode is winnable
 //!   when some baseline wins it (pursuit, `zone_pursuit`, `tangent_graph`).
 //!
-//! Routes with zones, and routes with an approach heading, have no reference; on any
-//! mission in calm air [`lost_on_the_way`] proves a start lost to the zones and walls
-//! (the headroom of `scripts/headroom.py`).
+//! - **Routes with zones**: the fastest of three feasible paths — `zone_route_search`
+//!   deciding every [`FINE_DT_S`] s and every decision period, both flown in the
+//!   simulation itself (so they enter no zone and leave no wall), and the route
+//!   reference's path where it passes clear of the zones and walls. All three, because
+//!   none is always the fastest: around a zone the planner's cost to go is a
+//!   heuristic, not a value function, and a greedy step on it depends on the step
+//!   (300 routes of seed 11: the 1 s flight ahead of the 0.1 s one by 1.2 s or more on
+//!   a quarter of them, behind on another quarter), and far from the zones both fly
+//!   the coarser crossing grid of the search (0.8 % over the route reference's path,
+//!   median of 100 routes). A feasible path, not a bound; an episode is winnable when
+//!   one of them completes it. Only where `zone_route_search` applies (the `area`
+//!   encoding, a level library).
+//!
+//! Routes with an approach heading have no reference; on any mission in calm air
+//! [`lost_on_the_way`] proves a start lost to the zones and walls (the headroom of
+//! `scripts/headroom.py`).
 
 use crate::config::Integrator;
 use crate::evaluate::rollout;
-use crate::policy::{baseline, CrossingGrid};
+use crate::policy::{baseline, CrossingGrid, ZoneRouteSearchPolicy};
 use crate::sim::angles::wrap_2pi;
-use crate::sim::dubins::{reach_disk, shortest, Pose};
+use crate::sim::dubins::{fly_segment, reach_disk_path, shortest, Pose, Seg};
 use crate::sim::flight::arc_displacement;
 use crate::sim::mission::Zone;
 use crate::sim::task::{Outcome, Start, Task};
@@ -27,7 +40,7 @@ use crate::sim::zone_paths::{shortest_path, Circle};
 use std::f64::consts::FRAC_PI_2;
 
 /// Version of these algorithms, part of the reference cache key.
-pub const ALGORITHM: &str = "mission-v2";
+pub const ALGORITHM: &str = "mission-v3";
 
 /// The reference's grid: 5° headings, 32 ring points just inside the capture radius.
 fn fine_grid(capture: f64) -> CrossingGrid {
@@ -37,13 +50,23 @@ fn fine_grid(capture: f64) -> CrossingGrid {
 /// Reference time of one route, s (see the module's doc); `None` when the start is
 /// lost to a wall.
 pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
-    let route = task.scenario.route?;
     if task.scenario.approach.is_some() || task.scenario.zones.is_some() {
         return None;
     }
     if lost_to_a_wall(task, start) {
         return None;
     }
+    Some(disk_path(task, start, None)? / task.v0)
+}
+
+/// The disk planner's path of a route in continuous time (the route reference's):
+/// its length, m, with its points every `visit.0` metres handed to `visit.1`.
+fn disk_path(
+    task: &Task,
+    start: &Start,
+    mut visit: Option<(f64, &mut dyn FnMut(Pose))>,
+) -> Option<f64> {
+    let route = task.scenario.route?;
     let grid = fine_grid(route.capture);
     let (r, cap) = (task.turn_radius, route.capture);
     let m = &start.cond.mission;
@@ -53,16 +76,89 @@ pub fn route_time(task: &Task, start: &Start) -> Option<f64> {
         psi: start.psi,
     };
     let mut length = 0.0;
+    let mut trace = |len: f64, at: &dyn Fn(f64) -> Pose| {
+        if let Some((step, f)) = visit.as_mut() {
+            let n = (len / *step).ceil() as usize;
+            (0..=n).for_each(|k| f(at(len * k as f64 / n.max(1) as f64)));
+        }
+    };
     for leg in 0..route.waypoints - 1 {
         let w = m.waypoint(leg);
         let (c, _) = grid.best(pose, w, m.waypoint(leg + 1), cap, r);
         let path = shortest(pose, c, r);
         let s = path.first_entry(w, cap);
+        trace(s, &|q| path.pose_at(q));
         length += s;
         pose = path.pose_at(s);
     }
-    length += reach_disk(pose, m.waypoint(route.waypoints - 1), cap, r);
-    Some(length / task.v0)
+    if let Some((turn, arc, straight)) =
+        reach_disk_path(pose, m.waypoint(route.waypoints - 1), cap, r)
+    {
+        let bend = fly_segment(pose, turn, arc, r);
+        trace(arc + straight, &|q| {
+            if q <= arc {
+                fly_segment(pose, turn, q, r)
+            } else {
+                fly_segment(bend, Seg::S, q - arc, r)
+            }
+        });
+        length += arc + straight;
+    }
+    Some(length)
+}
+
+/// The route reference's path on a route with zones, s, where it is feasible there:
+/// every point of it, every [`TRACE_STEP_M`], at least 1 m outside every zone and
+/// inside the walls (between two points 10 m apart a path bows less than 0.01 m
+/// towards a zone of 2 km or more).
+fn disk_path_time_clear_of_zones(task: &Task, start: &Start) -> Option<f64> {
+    let zones = start.cond.mission.zones();
+    let mut clear = true;
+    let mut check = |p: Pose| {
+        clear &= p.x.abs().max(p.z.abs()) <= task.half - 1.0
+            && zones.iter().all(|z| z.edge_distance(p.x, p.z) >= 1.0);
+    };
+    let length = disk_path(task, start, Some((TRACE_STEP_M, &mut check)))?;
+    clear.then_some(length / task.v0)
+}
+
+/// Spacing of the points at which [`disk_path_time_clear_of_zones`] checks, m.
+const TRACE_STEP_M: f64 = 10.0;
+
+/// Decision period of the routes-with-zones reference, s.
+pub const FINE_DT_S: f64 = 0.1;
+
+/// Whether routes with zones have a reference on `task`: where `zone_route_search`
+/// can plan it.
+pub fn route_zones_reference_exists(task: &Task) -> bool {
+    ZoneRouteSearchPolicy::new(task).is_ok()
+}
+
+/// Reference times of routes with zones, s (see the module's doc): the fastest of the
+/// planner's flights deciding every [`FINE_DT_S`] s and every decision period and the
+/// route reference's path where it is clear of the zones; `None` where none completes
+/// the route.
+pub fn route_zones_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
+    let fine = task.with_decision_period(FINE_DT_S.min(task.dt));
+    let mut times = vec![None; starts.len()];
+    for t in [&fine, task] {
+        let Ok(mut planner) = ZoneRouteSearchPolicy::new(t) else {
+            return vec![None; starts.len()];
+        };
+        let r = rollout::run(t, &mut planner, starts.to_vec(), 64, &[])
+            .expect("the planner never fails to act");
+        for e in r.ends.iter().filter(|e| e.outcome == Outcome::Success) {
+            let time = f64::from(e.steps) * t.dt;
+            let best: &mut Option<f64> = &mut times[e.episode];
+            *best = Some(best.map_or(time, |b| b.min(time)));
+        }
+    }
+    for (t, s) in times.iter_mut().zip(starts) {
+        if let Some(d) = disk_path_time_clear_of_zones(task, s) {
+            *t = Some(t.map_or(d, |b| b.min(d)));
+        }
+    }
+    times
 }
 
 /// True when no aircraft of the task's turn rate can keep its decisions inside the
@@ -424,5 +520,109 @@ mod tests {
             }
         }
         assert!(wins > 300, "{wins}");
+    }
+
+    /// The route reference's path counts on a route with zones exactly where it passes
+    /// 1 m clear of them: far from every zone it is the route reference, a zone whose
+    /// edge comes 0.5 m from one of its points rules it out, one 3 m off does not (the
+    /// path's points 1 m apart).
+    #[test]
+    fn the_route_path_counts_with_zones_only_where_it_is_clear_of_them() {
+        let area = |c: &mut Config| {
+            c.scenario.route.enabled = true;
+            c.observation.encoding = crate::config::Encoding::Area;
+        };
+        let routes = task(area);
+        let with_zones = task(|c| {
+            area(c);
+            c.scenario.zones.enabled = true;
+        });
+        let starts = episode_starts(&routes, 5, Domain::Eval, 40);
+        let zoned = |s: &Start, z: Zone| {
+            let mut s = *s;
+            s.cond.mission.n_zones = 1;
+            s.cond.mission.zones[0] = z;
+            s
+        };
+        let far = Zone {
+            north: 1e6,
+            east: 1e6,
+            radius: 2000.0,
+        };
+        let mut compared = 0;
+        for (i, s) in starts.iter().enumerate() {
+            let Some(want) = route_time(&routes, s) else {
+                continue;
+            };
+            let got = disk_path_time_clear_of_zones(&with_zones, &zoned(s, far));
+            assert_eq!(got, Some(want), "route {i}");
+            // A zone beside a point halfway along, its edge 0.5 m or 3 m from it.
+            let mut points = vec![];
+            disk_path(&routes, s, Some((1.0, &mut |p: Pose| points.push(p)))).unwrap();
+            let p = points[points.len() / 2];
+            let beside = |gap: f64| {
+                let (u, r) = ((p.psi.cos(), -p.psi.sin()), 2000.0);
+                Zone {
+                    north: p.x - u.1 * (r + gap),
+                    east: p.z + u.0 * (r + gap),
+                    radius: r,
+                }
+            };
+            let near = disk_path_time_clear_of_zones(&with_zones, &zoned(s, beside(0.5)));
+            assert_eq!(near, None, "route {i}");
+            let off = disk_path_time_clear_of_zones(&with_zones, &zoned(s, beside(3.0)));
+            assert_eq!(
+                off.is_some(),
+                points
+                    .iter()
+                    .all(|q| beside(3.0).edge_distance(q.x, q.z) >= 1.0)
+            );
+            compared += 1;
+        }
+        assert!(compared > 35, "{compared}");
+    }
+
+    /// Around the zones the reference is feasible and at least the planner: it
+    /// completes every route `zone_route_search` completes at its decision period, in
+    /// no more time, and where it completes a route the 0.1 s flight itself enters no
+    /// zone (checked on its recorded track, every 0.1 s, against the zones' radii).
+    #[test]
+    fn the_route_zones_reference_completes_what_the_planner_completes() {
+        let t = task(|c| {
+            c.scenario.route.enabled = true;
+            c.scenario.zones.enabled = true;
+            c.observation.encoding = crate::config::Encoding::Area;
+        });
+        let starts = episode_starts(&t, 6, Domain::Eval, 150);
+        let refs = route_zones_times(&t, &starts);
+        let mut planner = ZoneRouteSearchPolicy::new(&t).unwrap();
+        let r = rollout::run(&t, &mut planner, starts.clone(), 64, &[]).unwrap();
+        let mut won = 0;
+        for e in r.ends.iter().filter(|e| e.outcome == Outcome::Success) {
+            let reference = refs[e.episode].expect("the reference completes it");
+            assert!(
+                reference <= f64::from(e.steps) * t.dt + 1e-9,
+                "route {}",
+                e.episode
+            );
+            won += 1;
+        }
+        assert!(won > 140, "{won}");
+        let fine = t.with_decision_period(FINE_DT_S);
+        let mut p = ZoneRouteSearchPolicy::new(&fine).unwrap();
+        let record: Vec<usize> = (0..20).collect();
+        let flown = rollout::run(&fine, &mut p, starts[..20].to_vec(), 20, &record).unwrap();
+        for (i, track) in &flown.trajectories {
+            let zones = starts[*i].cond.mission.zones();
+            for q in track {
+                assert!(
+                    zones
+                        .iter()
+                        .all(|z| z.edge_distance(q.north, q.east) >= 0.0)
+                        || refs[*i].is_none(),
+                    "route {i} at {q:?}"
+                );
+            }
+        }
     }
 }

@@ -325,23 +325,31 @@ impl Reference {
     }
 }
 
-/// False for the tasks without a reference: missions in wind, a route with zones or
-/// with an approach heading, zones with an approach heading (the mission references
-/// are calm-air and single-goal: [`crate::evaluate::mission_reference`]); their
-/// reports leave it out.
+/// False for the tasks without a reference: missions in wind or with an approach
+/// heading, a route with zones that `zone_route_search` cannot plan (the mission
+/// references are calm-air: [`crate::evaluate::mission_reference`]); their reports
+/// leave it out.
 pub fn exists(task: &Task) -> bool {
     let sc = &task.scenario;
     let mission = sc.route.is_some() || sc.zones.is_some();
     !(mission && (sc.wind.is_some() || sc.approach.is_some()))
-        && !(sc.route.is_some() && sc.zones.is_some())
+        && !(sc.route.is_some()
+            && sc.zones.is_some()
+            && !mission_reference::route_zones_reference_exists(task))
 }
 
-/// Reference times of every start (None where no path can win): on a route the disk
-/// planner's path, with zones the bound where a baseline wins
+/// Reference times of every start (None where no path can win): on a route with zones
+/// the joint planner's path in near continuous time, on a route the disk planner's
+/// path, with zones the bound where a baseline wins
 /// ([`crate::evaluate::mission_reference`]), with the approach scenario the approach
 /// reference, else the point reference; computed in chunks with `progress(done)`
 /// after each.
 pub fn times(task: &Task, starts: &[Start], mut progress: impl FnMut(usize)) -> Vec<Option<f64>> {
+    if task.scenario.route.is_some() && task.scenario.zones.is_some() {
+        let v = mission_reference::route_zones_times(task, starts);
+        progress(v.len());
+        return v;
+    }
     if task.scenario.route.is_some() {
         let v = chunked(
             starts,

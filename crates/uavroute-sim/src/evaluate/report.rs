@@ -80,6 +80,10 @@ pub struct RefGap {
     /// `wins_on_unwinnable` counts the wins no baseline has, not reference errors.
     #[serde(default)]
     pub winnable_by_baselines: bool,
+    /// "Winnable" means that the joint planner's reference completes the route (routes
+    /// with zones): its failures include routes no aircraft can complete.
+    #[serde(default)]
+    pub winnable_by_planner: bool,
     /// With roll dynamics: the episodes an aircraft that rolls can win
     /// ([`crate::evaluate::roll_reference`]).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -288,7 +292,9 @@ pub fn report_for(
     let mut rep = report(policy, ends, task.dt, reference);
     if let Some(g) = rep.reference.as_mut() {
         g.feasible_only = task.scenario.route.is_some();
-        g.winnable_by_baselines = task.scenario.zones.is_some();
+        let zones = task.scenario.zones.is_some();
+        g.winnable_by_baselines = zones && task.scenario.route.is_none();
+        g.winnable_by_planner = zones && task.scenario.route.is_some();
     }
     rep
 }
@@ -340,6 +346,7 @@ pub fn report(
             faster_than_reference: ratios.iter().filter(|&&q| q < 1.0 - 1e-9).count(),
             feasible_only: false,
             winnable_by_baselines: false,
+            winnable_by_planner: false,
             rolling: None,
             time_ratio: dist(ratios),
             time_ratio_floor: (!floors.is_empty())
@@ -447,6 +454,7 @@ pub fn table(reports: &[Report]) -> String {
     // One word, one meaning: the denominator is named by what decides it.
     let denominator = match reports.iter().find_map(|r| r.reference.as_ref()) {
         Some(g) if g.winnable_by_baselines => "won by some baseline",
+        Some(g) if g.winnable_by_planner => "completed by the reference",
         Some(g) if g.feasible_only => "not lost to a wall",
         _ => "reference-winnable",
     };

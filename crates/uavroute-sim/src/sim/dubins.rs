@@ -267,13 +267,24 @@ pub fn fly_segment(p: Pose, seg: Seg, len: f64, r: f64) -> Pose {
 /// skipped (the other side always has one). A feasible length, not a bound: if the
 /// arc itself crosses the disk the UAV is captured earlier. Used by the route
 /// planners (SPEC §13.1) as the cost of the last waypoint they see.
-pub fn reach_disk(from: Pose, (x, z): (f64, f64), rho: f64, r: f64) -> f64 {
+pub fn reach_disk(from: Pose, target: (f64, f64), rho: f64, r: f64) -> f64 {
+    reach_disk_path(from, target, rho, r).map_or(0.0, |(_, arc, straight)| arc + straight)
+}
+
+/// The path of [`reach_disk`]: the turn (L or R), its length and the straight
+/// length, m; `None` when `from` is already in the disk.
+pub fn reach_disk_path(
+    from: Pose,
+    (x, z): (f64, f64),
+    rho: f64,
+    r: f64,
+) -> Option<(Seg, f64, f64)> {
     if (x - from.x).hypot(z - from.z) <= rho {
-        return 0.0;
+        return None;
     }
     let (sp, cp) = from.psi.sin_cos();
-    let mut best = f64::INFINITY;
-    for k in [1.0, -1.0] {
+    let mut best = (Seg::L, f64::INFINITY, 0.0);
+    for (seg, k) in [(Seg::L, 1.0), (Seg::R, -1.0)] {
         // Turn centre: k·r along the left normal u(ψ + π/2) = (−sin ψ, −cos ψ).
         let (dx, dz) = (x - (from.x - k * r * sp), z - (from.z - k * r * cp));
         let delta = dx.hypot(dz);
@@ -282,11 +293,13 @@ pub fn reach_disk(from: Pose, (x, z): (f64, f64), rho: f64, r: f64) -> f64 {
         }
         let beta = (-dz).atan2(dx);
         let phi = beta + k * (r / delta).asin();
-        let arc = mod2pi(k * (phi - from.psi));
-        let tangent = (delta * delta - r * r).sqrt();
-        best = best.min(r * arc + (tangent - rho).max(0.0));
+        let arc = r * mod2pi(k * (phi - from.psi));
+        let straight = ((delta * delta - r * r).sqrt() - rho).max(0.0);
+        if arc + straight < best.1 + best.2 {
+            best = (seg, arc, straight);
+        }
     }
-    best
+    Some(best)
 }
 
 impl Path {

@@ -167,6 +167,20 @@ impl Task {
         }
     }
 
+    /// The same task deciding every `dt` s (the same flight time before a time-out):
+    /// what the routes-with-zones reference flies its planner in, near continuous time.
+    pub fn with_decision_period(&self, dt: f64) -> Task {
+        let ratio = self.dt / dt;
+        let mut t = self.clone();
+        t.dt = dt;
+        t.max_steps = (f64::from(self.max_steps) * ratio).round() as u32;
+        t.step_scale = self.step_scale / ratio;
+        if let Some((_, scale)) = self.observer.maneuver_margins {
+            t.observer.maneuver_margins = t.wall_lookahead().map(|w| (w, scale));
+        }
+        t
+    }
+
     /// One decision of each maneuver and the walls, for a library of at most
     /// [`crate::sim::walls::MAX_MANEUVERS`] level maneuvers (`None` for any other).
     pub fn wall_lookahead(&self) -> Option<WallLookahead> {
