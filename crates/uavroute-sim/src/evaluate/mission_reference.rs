@@ -137,8 +137,24 @@ pub fn route_zones_reference_exists(task: &Task) -> bool {
 /// Reference times of routes with zones, s (see the module's doc): the fastest of the
 /// planner's flights deciding every [`FINE_DT_S`] s and every decision period and the
 /// route reference's path where it is clear of the zones; `None` where none completes
-/// the route.
+/// the route. The starts are split over the cores (each route is independent).
 pub fn route_zones_times(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let part = starts.len().div_ceil(cores).max(1);
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = starts
+            .chunks(part)
+            .map(|c| sc.spawn(move || route_zones_part(task, c)))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a reference thread panicked"))
+            .collect()
+    })
+}
+
+/// [`route_zones_times`] on one part of the starts.
+fn route_zones_part(task: &Task, starts: &[Start]) -> Vec<Option<f64>> {
     let fine = task.with_decision_period(FINE_DT_S.min(task.dt));
     let mut times = vec![None; starts.len()];
     for t in [&fine, task] {
