@@ -23,7 +23,26 @@ CONFIGS = {
     "approach_dubins": {"scenario__approach__enabled": True, "reward__potential": "dubins", **SMALL},
     "roll": {"scenario__roll__enabled": True, "scenario__roll__tau_s": [0.05, 0.3], **SMALL},
     "paper_encoding": {"observation__encoding": "paper"},
+    "route_zones": {"scenario__route__enabled": True, "scenario__zones__enabled": True,
+                    "observation__encoding": "area"},
+    "route_potential_around": {"scenario__route__enabled": True, "scenario__route__potential": "route",
+                               "scenario__zones__enabled": True, "scenario__zones__potential": "around",
+                               "scenario__zones__clearance_m": 1000.0, "scenario__zones__count": 6},
 }
+
+
+def arc_points(x, z, psi, omega, v, dt, n):
+    """The n − 1 points strictly inside the level arc flown from (x, z, ψ) at turn rate ω
+    (task frame: North, East, ψ from North positive West): the track TaskCore tests."""
+    out = []
+    for i in range(1, n):
+        t = dt * i / n
+        if abs(omega) < 1e-12:
+            out.append((x + v * t * math.cos(psi), z - v * t * math.sin(psi)))
+        else:
+            p1 = psi + omega * t
+            out.append((x + v / omega * (math.sin(p1) - math.sin(psi)), z + v / omega * (math.cos(p1) - math.cos(psi))))
+    return out
 
 
 def core_of(overrides):
@@ -33,7 +52,8 @@ def core_of(overrides):
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_task_core_gives_the_batchs_observations_rewards_and_outcomes(name):
     """Fly the point-mass env (the Rust batch), feed every pose to TaskCore: the same raw
-    and encoded observations, the same (float32) rewards, the same outcomes."""
+    and encoded observations, the same (float32) rewards, the same outcomes, and on a
+    route the same captures (the leg), with the zones tested on the arc's points."""
     over = CONFIGS[name]
     env = uavroute.make_env(**over)
     core = core_of(over)
@@ -50,7 +70,9 @@ def test_task_core_gives_the_batchs_observations_rewards_and_outcomes(name):
     fields = env.raw_fields
     attitude = (lambda raw: (float(raw[fields.index("bank_rad")]), float(raw[fields.index("roll_rate_rad_s")]))) \
         if roll else (lambda raw: (0.0, 0.0))
-    policy = uavroute.BaselinePolicy("pursuit", env)
+    route = "route" in core.scenarios
+    policy = uavroute.BaselinePolicy("waypoint_pursuit" if route else "pursuit", env)
+    rates, legs = core.maneuver_turn_rates(), set()
     seen, steps_total = set(), 0
     for j, row in enumerate(starts):
         obs, info = env.reset(options={"start": row})
@@ -58,22 +80,26 @@ def test_task_core_gives_the_batchs_observations_rewards_and_outcomes(name):
         raw_c, obs_c = core.observe(x, z, psi, 0.0, 0.0, row)
         np.testing.assert_array_equal(raw_c, info["raw_obs"])
         np.testing.assert_array_equal(obs_c, obs)
+        leg = 0
         for k in range(1, 2000):
             # Pursuit, broken by a fixed pattern on odd episodes (wrong turns, walls).
             a = policy.act(info["raw_obs"], k - 1) if j % 2 == 0 or k % 9 < 5 else (k // 9 + j) % 5
             obs, r, term, trunc, info = env.step(a)
             nx, nz, _, _, _, npsi = env.flight_state()
-            r_c, outcome = core.reward_and_outcome(x, z, nx, nz, npsi, k, row, prev_psi=psi)
+            track = arc_points(x, z, psi, rates[a], core.v0, core.dt, 400) if route else None
+            r_c, outcome, leg = core.reward_and_outcome(x, z, nx, nz, npsi, k, row, prev_psi=psi, leg=leg,
+                                                        track=track)
             assert outcome == info.get("outcome"), (name, j, k)
             assert np.float32(r_c) == np.float32(r), (name, j, k, r_c, r)
             bank, rate = attitude(info["raw_obs"])
-            raw_c, obs_c = core.observe(nx, nz, npsi, bank, rate, row)
+            raw_c, obs_c = core.observe(nx, nz, npsi, bank, rate, row, leg)
             np.testing.assert_array_equal(raw_c, info["raw_obs"])
             if roll:
                 np.testing.assert_allclose(obs_c, obs, rtol=0, atol=1e-6)
             else:
                 np.testing.assert_array_equal(obs_c, obs)
             x, z, psi = nx, nz, npsi
+            legs.add(leg)
             steps_total += 1
             if term or trunc:
                 assert term == (outcome != "timeout")
@@ -82,9 +108,11 @@ def test_task_core_gives_the_batchs_observations_rewards_and_outcomes(name):
     assert steps_total > 100
     if name in ("small", "approach_dubins", "roll"):
         assert {"success", "left_area", "timeout"} <= seen, seen
+    if route:
+        assert {"success", "entered_zone"} <= seen and legs == {0, 1, 2}, (seen, legs)
     # The batch's rule order: a failed flight first, then success before the walls.
-    r, o = core.reward_and_outcome(-1500.0, 0.0, -800.0, 0.0, 0.0, 5, starts[0][:len(core.start_fields)],
-                                   prev_psi=0.0, in_envelope=False)
+    r, o, _ = core.reward_and_outcome(-1500.0, 0.0, -800.0, 0.0, 0.0, 5, starts[0][:len(core.start_fields)],
+                                      prev_psi=0.0, in_envelope=False)
     assert o == "left_envelope" and r == core.r_failure
 
 
@@ -125,8 +153,10 @@ def test_task_core_refuses_non_finite_states_naming_the_argument(bad):
         with pytest.raises(ValueError, match=rf"^{name} = .*finite"):
             core.observe(*{**good, name: bad}.values(), row)
     step = {"prev_north": 3000.0, "prev_east": 1000.0, "north": 2800.0, "east": 1000.0, "psi": 0.5}
-    r, outcome = core.reward_and_outcome(*step.values(), 1, row, prev_psi=0.5)
-    assert math.isfinite(r) and outcome is None
+    r, outcome, leg = core.reward_and_outcome(*step.values(), 1, row, prev_psi=0.5)
+    assert math.isfinite(r) and outcome is None and leg == 0
+    with pytest.raises(ValueError, match="leg = 1: the route has waypoints 0..=0"):
+        core.reward_and_outcome(*step.values(), 1, row, prev_psi=0.5, leg=1)
     for name in step:
         with pytest.raises(ValueError, match=rf"^{name} = .*finite"):
             core.reward_and_outcome(*{**step, name: bad}.values(), 1, row, prev_psi=0.5)
@@ -293,6 +323,74 @@ def test_the_observed_roll_rate_is_the_bank_rate_phidot_not_the_body_rate_p(jsb)
     # FlightState carries both: the bank rate (observed) and p (the autopilot's loop).
     s = env.state
     assert (s.bank_rate, s.roll_rate) == (phidot, p)
+
+
+MISSION = {"scenario__route__enabled": True, "scenario__zones__enabled": True, "observation__encoding": "area"}
+
+
+def mission_row(zone):
+    """A route North then East to the target, one zone (North, East, radius) and two far
+    outside the area (start_fields order)."""
+    far = [1e5, 1e5, 1.0]
+    return [-15000.0, 0.0, 0.0, -5000.0, 0.0, -2000.0, 5000.0, *zone, *far, *far]
+
+
+def test_a_route_with_zones_flies_in_jsbsim_with_the_zone_test_on_the_flown_track(jsb):
+    """Missions in JSBSim: the waypoints and zones of the start row in the aircraft's
+    frame. Pursuit of the waypoints captures them in order (``info["leg"]``) and
+    completes the route as in the point mass; a 30 m zone that the track crosses between
+    two decisions ends the episode as entered_zone at that decision, though both its
+    poses lie outside the zone, and the same zone 100 m aside lets the flight pass."""
+    env, pm = jsb.make_env(**MISSION), uavroute.make_env(**MISSION)
+    assert env.start_fields == pm.start_fields and len(mission_row((0, 0, 1))) == len(env.start_fields)
+    policy = uavroute.BaselinePolicy("waypoint_pursuit", pm)
+
+    left = env.raw_fields.index("waypoints_left")
+
+    def fly(e, row):
+        _, info = e.reset(options={"start": row})
+        legs, k = [0], 0
+        while True:
+            _, _, term, trunc, info = e.step(policy.act(info["raw_obs"], k))
+            k += 1
+            legs.append(3 - int(info["raw_obs"][left]))
+            assert info.get("leg", legs[-1]) == legs[-1]  # the JSBSim env's own count
+            if term or trunc:
+                return info["outcome"], k, legs
+
+    row = mission_row((-12900.0, 3000.0, 30.0))  # beside the first leg, never reached
+    (o, k, legs), (o_pm, k_pm, legs_pm) = fly(env, row), fly(pm, row)
+    assert o == o_pm == "success" and abs(k - k_pm) <= 0.05 * k_pm, (o, k, o_pm, k_pm)  # the F-16 rolls in
+    assert legs == sorted(legs) and set(legs) == {0, 1, 2} == set(legs_pm)
+    level = env.action_names.index("level")
+    for east, want in ((0.0, "entered_zone"), (100.0, None)):
+        _, info = env.reset(options={"start": mission_row((-12900.0, east, 30.0))})
+        outcome = None
+        for k in range(1, 16):
+            _, _, term, trunc, info = env.step(level)
+            s = env.state
+            if term or trunc:
+                outcome = info["outcome"]
+                break
+        assert outcome == want, (east, k, outcome)
+        if want:
+            assert k == 11 and math.hypot(s.north_m + 12900.0, s.east_m - east) > 30.0, (k, s.north_m, s.east_m)
+    # In a hard turn the track bows ~3.5 m off the chord between two decisions' poses: a
+    # 1.5 m zone on the track's middle frame, clear of the chord, is entered all the same.
+    right = env.action_names.index("right")
+    start = mission_row((1e5, 1e5, 1.0))
+    env.reset(options={"start": start})
+    poses = [(-15000.0, 0.0)]
+    for _ in range(5):
+        env.step(right)
+        poses.append((env.state.north_m, env.state.east_m))
+    mid = env.track[len(env.track) // 2]
+    (a, b), r = poses[-2:], 1.5
+    chord = abs((b[0] - a[0]) * (a[1] - mid[1]) - (a[0] - mid[0]) * (b[1] - a[1])) / math.dist(a, b)
+    assert chord > r + 1.0, chord
+    env.reset(options={"start": mission_row((mid[0], mid[1], r))})
+    outcomes = [env.step(right)[4].get("outcome") for _ in range(5)]
+    assert outcomes == [None] * 4 + ["entered_zone"], outcomes
 
 
 def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):

@@ -103,7 +103,7 @@ pub fn start_row(task: &Task, s: &Start) -> Vec<f64> {
 
 /// Reads the mission columns of a start row from `row[k..]` into `s` (checked: radii
 /// positive; the rest is the caller's geometry).
-fn mission_of(task: &Task, row: &[f64], mut k: usize, s: &mut Start, i: usize) -> PyResult<()> {
+pub fn mission_of(task: &Task, row: &[f64], mut k: usize, s: &mut Start, i: usize) -> PyResult<()> {
     let m = &mut s.cond.mission;
     if let Some(r) = task.scenario.route {
         m.n_waypoints = r.waypoints as u8;

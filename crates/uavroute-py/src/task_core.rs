@@ -7,18 +7,18 @@
 //! `max_steps`) in the order [`uavroute_sim::sim::batch::EnvBatch::step`] applies them,
 //! and reports with `uavroute eval`'s [`report::report`] and [`report::paired`].
 
-use crate::common::{load_config, obs_fields, start_fields};
+use crate::common::{load_config, mission_of, obs_fields, start_fields};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use uavroute_sim::config::{Config, Potential};
+use uavroute_sim::config::{Config, Potential, RoutePotential};
 use uavroute_sim::evaluate::report;
 use uavroute_sim::evaluate::roll_reference::{self, Verdict};
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
 use uavroute_sim::sim::scenario::Conditions;
-use uavroute_sim::sim::task::{Outcome, Task};
+use uavroute_sim::sim::task::{Outcome, Start, Task};
 
 /// Raw (`raw_dim`) and encoded (`obs_dim`) observation of one UAV, float32.
 type ObsPair<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
@@ -119,6 +119,41 @@ fn finite(values: &[(&str, f64)]) -> PyResult<()> {
 }
 
 impl TaskCore {
+    /// An error unless `leg` is a waypoint of the task's route (0 without one).
+    fn check_leg(&self, leg: usize) -> PyResult<()> {
+        let last = self.task.last_leg();
+        if leg > last {
+            return Err(PyValueError::new_err(format!(
+                "leg = {leg}: the route has waypoints 0..={last} (0 on a single target)"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether the polyline `from` → `track` → `to` enters a zone of the episode
+    /// (every position finite, else a ValueError).
+    fn entered_zone(
+        &self,
+        from: (f64, f64),
+        track: Option<&[(f64, f64)]>,
+        to: (f64, f64),
+        c: &Conditions,
+    ) -> PyResult<bool> {
+        let zones = c.mission.zones();
+        let mut points = vec![from];
+        points.extend_from_slice(track.unwrap_or_default());
+        points.push(to);
+        if let Some(k) = points.iter().position(|p| !(p.0.is_finite() && p.1.is_finite())) {
+            return Err(PyValueError::new_err(format!(
+                "track point {k} = {:?}: give finite positions (North, East) m",
+                points[k]
+            )));
+        }
+        Ok(points
+            .windows(2)
+            .any(|w| zones.iter().any(|z| z.segment_enters(w[0], w[1]))))
+    }
+
     /// The episode conditions of a start row (`start_fields` columns), checked as a
     /// reset to that start is, completed as the batch completes a start made by hand.
     fn conditions(&self, row: &[f64]) -> PyResult<Conditions> {
@@ -146,7 +181,11 @@ impl TaskCore {
             }
             c.wind_speed = row[k];
             c.wind_dir = row[k + 1];
+            k += 2;
         }
+        let mut s = Start::at(row[0], row[1], row[2]);
+        mission_of(t, row, k, &mut s, 0)?;
+        c.mission = s.cond.mission;
         Ok(t.scenario.complete(c))
     }
 }
@@ -163,11 +202,6 @@ impl TaskCore {
         overrides: Vec<String>,
     ) -> PyResult<TaskCore> {
         let config = load_config(config_path, config_text, &overrides)?;
-        if config.scenario.route.enabled || config.scenario.zones.enabled {
-            return Err(PyValueError::new_err(
-                "the JSBSim env flies single-target tasks: scenario.route and scenario.zones are not supported there yet (set their enabled to false)",
-            ));
-        }
         Ok(TaskCore {
             task: Task::from_config(&config),
             config,
@@ -178,8 +212,10 @@ impl TaskCore {
     /// with heading `psi` (rad, from North, positive West), bank (rad, > 0 right wing
     /// down) and roll rate (rad/s; both read only with roll dynamics) in the episode
     /// of `start_row`: float32 arrays of `raw_dim` and `obs_dim`, exactly as the batch
-    /// writes them. Every value must be finite (ValueError naming the first that is not).
-    #[pyo3(signature = (north, east, psi, bank, roll_rate, start_row))]
+    /// writes them, on waypoint `leg` of a route (0: the first; the leg
+    /// [`TaskCore::reward_and_outcome`] returns). Every value must be finite (ValueError
+    /// naming the first that is not).
+    #[pyo3(signature = (north, east, psi, bank, roll_rate, start_row, leg=0))]
     #[allow(clippy::too_many_arguments)]
     fn observe<'py>(
         &self,
@@ -190,6 +226,7 @@ impl TaskCore {
         bank: f64,
         roll_rate: f64,
         start_row: Vec<f64>,
+        leg: usize,
     ) -> PyResult<ObsPair<'py>> {
         finite(&[
             ("north", north),
@@ -200,13 +237,14 @@ impl TaskCore {
         ])?;
         let c = self.conditions(&start_row)?;
         let t = &self.task;
+        self.check_leg(leg)?;
         let mut raw = vec![0.0f32; t.raw_dim()];
         let mut enc = vec![0.0f32; t.obs_dim()];
         t.observer.observe(
             (north, east, psi),
             (bank, roll_rate),
             &c,
-            0,
+            leg,
             &mut raw,
             &mut enc,
         );
@@ -214,16 +252,21 @@ impl TaskCore {
     }
 
     /// Reward and outcome of one decision from (`prev_north`, `prev_east`) to (`north`,
-    /// `east`, `psi`), the `steps`-th of its episode (1 on the first), in the episode
-    /// of `start_row`: the batch's step rule, in its order — `left_envelope` when
-    /// `in_envelope` is false, then `success` (D_min, and the approach heading), then
-    /// `left_area` (|x| or |z| beyond half the side), then `timeout` at `max_steps`;
-    /// the reward is `reward.success` on success, `reward.failure` on leaving, else the
-    /// shaping reward of the potential's change (`prev_psi` is needed with
-    /// `reward.potential: dubins`). Returns (reward as float64, outcome name or None).
-    /// Poses must be finite (ValueError naming the first that is not): a flight that
-    /// failed passes its last finite pose with `in_envelope=False`.
-    #[pyo3(signature = (prev_north, prev_east, north, east, psi, steps, start_row, prev_psi=None, in_envelope=true))]
+    /// `east`, `psi`), the `steps`-th of its episode (1 on the first), on waypoint `leg`
+    /// of the episode of `start_row`: the batch's step rule, in its order —
+    /// `left_envelope` when `in_envelope` is false, then `entered_zone` (the polyline
+    /// from the previous position through `track`, the positions flown between, to the
+    /// new one, tested exactly against every zone), then `success` (the goal's disk, and
+    /// the approach heading; on a route the last waypoint's), then `left_area` (|x| or
+    /// |z| beyond half the side), then `timeout` at `max_steps`; a decision that ends
+    /// none of these inside the current waypoint's capture disk captures it (the next
+    /// leg). The reward is `reward.success` on success, `reward.failure` on a failure,
+    /// else the shaping reward of the potential's change (`prev_psi` is needed with
+    /// `reward.potential: dubins`), plus `scenario.route.bonus` at a capture. Returns
+    /// (reward as float64, outcome name or None, the leg after the decision). Poses must
+    /// be finite (ValueError naming the first that is not): a flight that failed passes
+    /// its last finite pose with `in_envelope=False`.
+    #[pyo3(signature = (prev_north, prev_east, north, east, psi, steps, start_row, prev_psi=None, in_envelope=true, leg=0, track=None))]
     #[allow(clippy::too_many_arguments)]
     fn reward_and_outcome(
         &self,
@@ -236,7 +279,9 @@ impl TaskCore {
         start_row: Vec<f64>,
         prev_psi: Option<f64>,
         in_envelope: bool,
-    ) -> PyResult<(f64, Option<&'static str>)> {
+        leg: usize,
+        track: Option<Vec<(f64, f64)>>,
+    ) -> PyResult<(f64, Option<&'static str>, usize)> {
         // A non-finite pose would give a NaN reward and no outcome (every comparison
         // false): an episode that never ends. A failed flight is `in_envelope=False`
         // with the last finite pose.
@@ -251,26 +296,44 @@ impl TaskCore {
             finite(&[("prev_psi", p)])?;
         }
         let c = self.conditions(&start_row)?;
+        self.check_leg(leg)?;
         let t = &self.task;
         let psi = wrap_2pi(psi);
-        let d = north.hypot(east);
-        let (togo_prev, togo) = match t.potential {
-            Potential::Distance => (prev_north.hypot(prev_east), d),
-            Potential::Dubins => {
-                let p = prev_psi.ok_or_else(|| {
-                    PyValueError::new_err(
-                        "reward.potential is dubins: give prev_psi, the heading before the decision",
-                    )
-                })?;
-                (
-                    t.to_go(prev_north, prev_east, wrap_2pi(p), &c),
-                    t.to_go(north, east, psi, &c),
-                )
-            }
+        let to_go = |(x, z): (f64, f64), psi: Option<f64>, leg: usize| -> PyResult<f64> {
+            let (gx, gz) = t.goal(&c, leg);
+            let d = (x - gx).hypot(z - gz);
+            Ok(match t.potential {
+                Potential::Distance => t.mission_to_go((x, z), d, &c, leg),
+                Potential::Dubins => {
+                    let p = psi.ok_or_else(|| {
+                        PyValueError::new_err(
+                            "reward.potential is dubins: give prev_psi, the heading before the decision",
+                        )
+                    })?;
+                    t.to_go(x - gx, z - gz, wrap_2pi(p), &c)
+                }
+            })
         };
-        let outcome = t.outcome(in_envelope, false, (north, east, psi), 0, steps, &c);
+        let togo_prev = to_go((prev_north, prev_east), prev_psi, leg)?;
+        let togo = to_go((north, east), Some(psi), leg)?;
+        let entered = self.entered_zone((prev_north, prev_east), track.as_deref(), (north, east), &c)?;
+        let outcome = t.outcome(in_envelope, entered, (north, east, psi), leg, steps, &c);
+        let (gx, gz) = t.goal(&c, leg);
+        if t.captures(leg, (north - gx).hypot(east - gz))
+            && matches!(outcome, None | Some(Outcome::Timeout))
+        {
+            // The batch's capture: the progress paid to the potential the step ends on
+            // (the restarted one on a route potential), then the bonus.
+            let next = to_go((north, east), Some(psi), leg + 1)?;
+            let paid = match t.scenario.route.map(|r| r.potential) {
+                Some(RoutePotential::Route) => next,
+                _ => togo,
+            };
+            let bonus = t.scenario.route.map_or(0.0, |r| r.bonus);
+            return Ok((t.reward(outcome, togo_prev, paid) + bonus, outcome.map(Outcome::name), leg + 1));
+        }
         let r = t.reward(outcome, togo_prev, togo);
-        Ok((r, outcome.map(Outcome::name)))
+        Ok((r, outcome.map(Outcome::name), leg))
     }
 
     /// Bank γ of every action (rad, > 0 a right turn), in action order.
@@ -466,7 +529,7 @@ impl TaskCore {
         }
     }
 
-    /// Scenarios on: approach, wind, roll.
+    /// Scenarios on: approach, wind, roll, route, zones.
     #[getter]
     fn scenarios(&self) -> Vec<&'static str> {
         let s = &self.task.scenario;
@@ -474,6 +537,8 @@ impl TaskCore {
             (s.approach.is_some(), "approach"),
             (s.wind.is_some(), "wind"),
             (s.roll.is_some(), "roll"),
+            (s.route.is_some(), "route"),
+            (s.zones.is_some(), "zones"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))

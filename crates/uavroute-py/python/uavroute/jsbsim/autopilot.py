@@ -401,6 +401,14 @@ class FlightState:
         )
 
 
+def position(fdm) -> tuple[float, float]:
+    """(North, East) m of the aircraft now, in the frame of :class:`FlightState`: what the
+    env's zone test reads at every frame (fewer property reads than a whole state)."""
+    north, east = latlon_to_offset(fdm["position/lat-geod-rad"], fdm["position/long-gc-rad"],
+                                   fdm[REF_LAT_PROP], fdm[REF_LON_PROP], fdm["position/h-sl-meters"])
+    return north, east
+
+
 def _ned_accel(fdm) -> tuple[float, float]:
     """North and East components (ft/s²) of the velocity's rate of change: the body-axis
     derivative (u̇, v̇, ẇ) plus ω × (u, v, w), rotated to North-East-Down by the Euler

@@ -21,6 +21,13 @@ nose of a real aircraft points α into a turn and differs by a few degrees);
 ``heading="body"`` observes the nose's Euler heading instead. Both follow the task's
 convention: from North, positive towards West.
 
+Missions fly too (``scenario.route``, ``scenario.zones``): the waypoints and zones of
+the start row lie in the same North/East frame as the aircraft's flat-earth offsets,
+the current waypoint (``info["leg"]``) advances at a capture as in the point mass, and
+the zone test runs on the track actually flown: the positions of every FDM frame,
+joined by straight segments (1.7 m apart at 200 m/s and 120 Hz, so they bow less than
+a millimetre from the flown arc), each tested exactly against every zone.
+
 Not flown here: wind (``scenario.wind``: the trim would need the wind in the initial
 condition) and libraries with climbs or speed changes (the autopilot holds altitude and
 speed). The approach heading and roll dynamics work: with ``scenario.roll`` the
@@ -43,7 +50,7 @@ from uavroute._config import config_source, native_batch, observation_spaces, ov
 from uavroute.envs import OUTCOMES
 
 from .aircraft import ALTITUDE_FT, prepare_f16, trimmed_fdm
-from .autopilot import Autopilot, FlightState, Gains
+from .autopilot import Autopilot, FlightState, Gains, position
 
 ENV_ID = "uavroute/RouteGuidanceJSBSim-v0"
 """``gymnasium.make(ENV_ID, config=…, **overrides)``: :class:`JSBSimRouteEnv`."""
@@ -151,6 +158,12 @@ class JSBSimRouteEnv(gym.Env):
         self._pose = (0.0, 0.0, 0.0)
         self._steps = 0
         self._done = True
+        self.leg = 0
+        """The current waypoint of a route (0 on a single target)."""
+        self._zones = "zones" in self.core.scenarios
+        self.track: list[tuple[float, float]] | None = None
+        """With zones: (North, East) m of every FDM frame of the last decision (the
+        frames between its two poses), the polyline the zone test ran on."""
 
     # -- starts ----------------------------------------------------------------------
     def episode_starts(self, n: int, seed: int | None = None, domain: str = "eval") -> np.ndarray:
@@ -219,8 +232,9 @@ class JSBSimRouteEnv(gym.Env):
         self._pose = (north, east, psi)
         self._steps = 0
         self._done = False
+        self.leg = 0
         raw, obs = self.core.observe(north, east, psi, 0.0, 0.0, self.start)
-        return obs, {"raw_obs": raw, "command": 0.0}
+        return obs, {"raw_obs": raw, "command": 0.0, "leg": 0}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._done or self._ap is None:
@@ -240,10 +254,13 @@ class JSBSimRouteEnv(gym.Env):
         else:
             self._ap.command_turn_rate(w)
         ok = True
+        track = [] if self._zones else None
         for _ in range(self._frames):
             if not self._ap.step(self._fdm):
                 ok = False
                 break
+            if track is not None:
+                track.append(position(self._fdm))
         s = self.state = FlightState.read(self._fdm)
         north, east = s.north_m, s.east_m
         psi = s.heading if self.heading == "track" else s.body_heading
@@ -252,15 +269,19 @@ class JSBSimRouteEnv(gym.Env):
         (pn, pe, ppsi) = self._pose
         if not ok:
             north, east, psi = pn, pe, ppsi  # report the last finite pose
-        reward, outcome = self.core.reward_and_outcome(
-            pn, pe, north, east, psi, self._steps, self.start, prev_psi=ppsi, in_envelope=ok
+        if track is not None:
+            # The last frame is the new pose itself; a failed flight's frames stop short.
+            track = self.track = [p for p in track[:-1] if all(math.isfinite(v) for v in p)]
+        reward, outcome, self.leg = self.core.reward_and_outcome(
+            pn, pe, north, east, psi, self._steps, self.start, prev_psi=ppsi, in_envelope=ok,
+            leg=self.leg, track=track,
         )
         self._pose = (north, east, psi)
         bank, rate = (s.bank, s.bank_rate) if ok else (0.0, 0.0)
-        raw, obs = self.core.observe(north, east, psi, bank, rate, self.start)
+        raw, obs = self.core.observe(north, east, psi, bank, rate, self.start, self.leg)
         # The maneuver's bank, now in flight: what the safety filter's roll model flies
         # for the next decision's command delay (uavroute.load_policy's ``command``).
-        info: dict[str, Any] = {"raw_obs": raw, "command": self.banks[a]}
+        info: dict[str, Any] = {"raw_obs": raw, "command": self.banks[a], "leg": self.leg}
         terminated = truncated = False
         if outcome is not None:
             info["outcome"] = outcome
