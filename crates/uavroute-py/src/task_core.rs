@@ -143,7 +143,10 @@ impl TaskCore {
         let mut points = vec![from];
         points.extend_from_slice(track.unwrap_or_default());
         points.push(to);
-        if let Some(k) = points.iter().position(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        if let Some(k) = points
+            .iter()
+            .position(|p| !(p.0.is_finite() && p.1.is_finite()))
+        {
             return Err(PyValueError::new_err(format!(
                 "track point {k} = {:?}: give finite positions (North, East) m",
                 points[k]
@@ -316,7 +319,8 @@ impl TaskCore {
         };
         let togo_prev = to_go((prev_north, prev_east), prev_psi, leg)?;
         let togo = to_go((north, east), Some(psi), leg)?;
-        let entered = self.entered_zone((prev_north, prev_east), track.as_deref(), (north, east), &c)?;
+        let entered =
+            self.entered_zone((prev_north, prev_east), track.as_deref(), (north, east), &c)?;
         let outcome = t.outcome(in_envelope, entered, (north, east, psi), leg, steps, &c);
         let (gx, gz) = t.goal(&c, leg);
         if t.captures(leg, (north - gx).hypot(east - gz))
@@ -330,7 +334,11 @@ impl TaskCore {
                 _ => togo,
             };
             let bonus = t.scenario.route.map_or(0.0, |r| r.bonus);
-            return Ok((t.reward(outcome, togo_prev, paid) + bonus, outcome.map(Outcome::name), leg + 1));
+            return Ok((
+                t.reward(outcome, togo_prev, paid) + bonus,
+                outcome.map(Outcome::name),
+                leg + 1,
+            ));
         }
         let r = t.reward(outcome, togo_prev, togo);
         Ok((r, outcome.map(Outcome::name), leg))
