@@ -486,6 +486,24 @@ mod tests {
         assert!(lost < 10, "{lost} lost");
     }
 
+    /// The strongest first: listed first on routes with zones, behind `zone_gap_route`
+    /// with roll dynamics (where it falls behind), absent without the `area` encoding.
+    #[test]
+    fn it_is_listed_first_but_behind_zone_gap_route_with_roll_dynamics() {
+        use crate::policy::applicable_baselines;
+        let mut c = Config::default();
+        c.scenario.route.enabled = true;
+        c.scenario.zones.enabled = true;
+        c.observation.encoding = Encoding::Area;
+        let first_two = |c: &Config| applicable_baselines(&Task::from_config(c))[..2].to_vec();
+        assert_eq!(first_two(&c), ["zone_route_search", "zone_gap_route"]);
+        c.scenario.roll.enabled = true;
+        assert_eq!(first_two(&c), ["zone_gap_route", "zone_route_search"]);
+        c.observation.encoding = Encoding::Relative;
+        let listed = applicable_baselines(&Task::from_config(&c));
+        assert!(!listed.contains(&"zone_route_search"), "{listed:?}");
+    }
+
     /// It needs zones (and what `dubins_route_search` needs), and says which key to set.
     #[test]
     fn it_refuses_a_route_without_zones() {
