@@ -31,6 +31,8 @@ use crate::policy::Policy;
 use crate::sim::dubins::{reach_disk, shortest_length, Pose};
 use crate::sim::mission::Zone;
 use crate::sim::observation::Observations;
+use crate::sim::roll::BankedPose;
+use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
 use crate::sim::walls::circle_clearance;
 use crate::sim::zone_paths::{shortest_path, Circle, Piece};
@@ -41,6 +43,10 @@ pub struct ZoneRouteSearchPolicy {
     zones_at: usize,
     n_zones: usize,
     margin: f64,
+    /// With roll dynamics: the rolling lookahead, where the bank sits in a raw row, and
+    /// per env the bank command in flight (the previous decision's).
+    rolling: Option<(RollingWallLookahead, usize)>,
+    commands: Vec<f64>,
     /// Per env: the shortlisted crossings with the zone-aware cost of the leg after
     /// each, the decision they were chosen at, and `waypoints_left` then.
     shortlists: Vec<Option<Shortlist>>,
@@ -154,6 +160,8 @@ impl ZoneRouteSearchPolicy {
             zones_at: task.observer.zones_at(),
             n_zones: z.observed,
             margin: Self::MARGIN_M,
+            rolling: RollingWallLookahead::of(task).map(|r| (r, task.observer.bank_at())),
+            commands: vec![],
             shortlists: vec![],
         })
     }
@@ -247,7 +255,79 @@ impl ZoneRouteSearchPolicy {
         offset: (f64, f64),
         crossings: &[(Pose, f64)],
         s: &Surroundings,
+        attitude: (f64, f64),
     ) -> usize {
+        let scored = match &self.rolling {
+            Some((r, _)) => self.score_rolling(r, uav, next, offset, crossings, s, attitude),
+            None => self.score_instant(uav, next, offset, crossings, s),
+        };
+        let safe = scored.iter().any(|s| s.0 >= 0.0);
+        let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
+        (0..scored.len())
+            .filter(|&a| !safe || scored[a].0 >= 0.0)
+            .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
+            .expect("a library has a maneuver")
+    }
+
+    /// (margin, way to go) of each maneuver with roll dynamics: the rolling lookahead's
+    /// margins with the zones as walls too (the command in flight for its delay, the
+    /// decision, the roll-in to either hard turn and its circle: path and circle out of
+    /// the walls and zones), the way to go from where that flight ends.
+    #[allow(clippy::too_many_arguments)]
+    fn score_rolling(
+        &self,
+        r: &RollingWallLookahead,
+        uav: Pose,
+        next: Option<(f64, f64)>,
+        offset: (f64, f64),
+        crossings: &[(Pose, f64)],
+        s: &Surroundings,
+        (bank, command): (f64, f64),
+    ) -> Vec<(f64, f64)> {
+        let here = BankedPose {
+            x: uav.x + offset.0,
+            z: uav.z + offset.1,
+            psi: uav.psi,
+            bank,
+        };
+        let zones: Vec<Circle> = s
+            .zones
+            .iter()
+            .map(|c| Circle {
+                x: c.x + offset.0,
+                z: c.z + offset.1,
+                r: c.r,
+            })
+            .collect();
+        let mut margins = vec![0.0; r.banks().len()];
+        r.margins_around(here, command, &zones, &mut margins);
+        r.banks()
+            .iter()
+            .zip(margins)
+            .map(|(&cmd, m)| {
+                let mut e = here;
+                r.fly_decision(&mut e, command, cmd);
+                let p = Pose {
+                    x: e.x - offset.0,
+                    z: e.z - offset.1,
+                    psi: e.psi,
+                };
+                (m, self.to_go(p, next, crossings, s))
+            })
+            .collect()
+    }
+
+    /// (margin, way to go) of each maneuver with an instant bank: the exact arc of one
+    /// decision, the better hard-turn circle from its end inside the walls and out of
+    /// the zones (−∞ when the arc enters one), the way to go from that end.
+    fn score_instant(
+        &self,
+        uav: Pose,
+        next: Option<(f64, f64)>,
+        offset: (f64, f64),
+        crossings: &[(Pose, f64)],
+        s: &Surroundings,
+    ) -> Vec<(f64, f64)> {
         let walls = &self.search.walls;
         let (v0, dt) = walls.v0_dt();
         let zones: Vec<Zone> = s
@@ -259,7 +339,7 @@ impl ZoneRouteSearchPolicy {
                 radius: c.r,
             })
             .collect();
-        let scored: Vec<(f64, f64)> = walls
+        walls
             .omegas()
             .iter()
             .map(|&w| {
@@ -282,13 +362,7 @@ impl ZoneRouteSearchPolicy {
                 let margin = if enters { f64::NEG_INFINITY } else { margin };
                 (margin, self.to_go(p, next, crossings, s))
             })
-            .collect();
-        let safe = scored.iter().any(|s| s.0 >= 0.0);
-        let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
-        (0..scored.len())
-            .filter(|&a| !safe || scored[a].0 >= 0.0)
-            .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
-            .expect("a library has a maneuver")
+            .collect()
     }
 
     fn act_one(&mut self, i: usize, k: u32, o: &[f32]) -> usize {
@@ -311,7 +385,15 @@ impl ZoneRouteSearchPolicy {
             });
         }
         let crossings = &self.shortlists[i].as_ref().expect("made above").crossings;
-        self.choose(uav, next, offset, crossings, &s)
+        let bank = self
+            .rolling
+            .as_ref()
+            .map_or(0.0, |&(_, at)| f64::from(o[at]));
+        let a = self.choose(uav, next, offset, crossings, &s, (bank, self.commands[i]));
+        if let Some((r, _)) = &self.rolling {
+            self.commands[i] = r.banks()[a];
+        }
+        a
     }
 }
 
@@ -320,10 +402,14 @@ impl Policy for ZoneRouteSearchPolicy {
         if let Some(s) = self.shortlists.get_mut(env) {
             *s = None;
         }
+        if let Some(c) = self.commands.get_mut(env) {
+            *c = 0.0;
+        }
     }
 
     fn act(&mut self, obs: &Observations, actions: &mut [usize]) -> anyhow::Result<()> {
         self.shortlists.resize(obs.n, None);
+        self.commands.resize(obs.n, 0.0);
         for (i, a) in actions.iter_mut().enumerate() {
             *a = self.act_one(i, obs.steps[i], obs.raw_row(i));
         }
@@ -432,7 +518,7 @@ mod tests {
                 .gen_bool(0.7)
                 .then(|| (at(&mut rng) - w.0, at(&mut rng) - w.1));
             let crossings = next.map_or(vec![], |n| p.shortlist(uav, n, &s));
-            let a = p.choose(uav, next, w, &crossings, &s);
+            let a = p.choose(uav, next, w, &crossings, &s, (0.0, 0.0));
             let omega = walls.omegas()[a];
             let mut q = abs;
             for _ in 0..100 {
@@ -484,6 +570,55 @@ mod tests {
             assert!(search[i] || !gap[i], "route {i}");
         }
         assert!(lost < 10, "{lost} lost");
+    }
+
+    /// With roll dynamics (one aircraft: the ranges a point, so the lookahead flies the
+    /// aircraft flown) the rolling margins keep the invariant: on 300 routes, every
+    /// route whose start has a maneuver with a margin ≥ 0 (path and circle clear of the
+    /// walls and every zone) ends neither in a zone nor outside the area.
+    #[test]
+    fn with_roll_dynamics_a_safe_start_never_ends_in_a_zone_or_a_wall() {
+        let mut c = Config::default();
+        c.scenario.route.enabled = true;
+        c.scenario.zones.enabled = true;
+        c.observation.encoding = Encoding::Area;
+        c.scenario.roll.enabled = true;
+        c.scenario.roll.tau_s = [0.16, 0.16];
+        c.scenario.roll.max_rate_deg_s = [85.0, 85.0];
+        c.scenario.roll.delay_s = [0.34, 0.34];
+        c.validate().unwrap();
+        let t = Task::from_config(&c);
+        let starts = episode_starts(&t, 12, Domain::Eval, 300);
+        let mut p = ZoneRouteSearchPolicy::new(&t).unwrap();
+        let r = rollout::run(&t, &mut p, starts.clone(), 32, &[]).unwrap();
+        let look = RollingWallLookahead::of(&t).unwrap();
+        let (mut safe, mut won) = (0, 0);
+        for e in &r.ends {
+            let s = &starts[e.episode];
+            let zones: Vec<Circle> = s.cond.mission.zones().iter().map(Zone::circle).collect();
+            let mut m = vec![0.0; look.banks().len()];
+            let here = BankedPose {
+                x: s.x,
+                z: s.z,
+                psi: s.psi,
+                bank: 0.0,
+            };
+            look.margins_around(here, 0.0, &zones, &mut m);
+            if m.iter().any(|&v| v >= 0.0) {
+                safe += 1;
+                assert!(
+                    !matches!(e.outcome, Outcome::EnteredZone | Outcome::LeftArea),
+                    "route {}: {:?}",
+                    e.episode,
+                    e.outcome
+                );
+            }
+            won += (e.outcome == Outcome::Success) as usize;
+        }
+        assert!(
+            safe > 280 && won > 290,
+            "{safe} safe starts, {won} completed"
+        );
     }
 
     /// The strongest first: listed first on routes with zones, behind `zone_gap_route`

@@ -29,6 +29,7 @@ use crate::sim::dubins::Pose;
 use crate::sim::roll::{BankedPose, RollModel};
 use crate::sim::task::Task;
 use crate::sim::walls::circle_clearance;
+use crate::sim::zone_paths::Circle;
 
 /// How long the lookahead lets a hard turn roll in before it takes the bank as settled
 /// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
@@ -115,23 +116,27 @@ impl RollingWallLookahead {
 
     /// Whether `p` is inside the area (the episode's test at a decision's end).
     pub fn inside(&self, p: &BankedPose) -> bool {
-        self.clearance(p) >= 0.0
+        self.clearance(p, &[]) >= 0.0
     }
 
-    /// Clearance of the walls at `p`, m (< 0 outside the area).
-    fn clearance(&self, p: &BankedPose) -> f64 {
-        self.half - p.x.abs().max(p.z.abs())
+    /// Clearance of the walls and of the edges of `zones` at `p`, m (< 0 outside the
+    /// area or inside a zone).
+    fn clearance(&self, p: &BankedPose, zones: &[Circle]) -> f64 {
+        zones
+            .iter()
+            .map(|c| (p.x - c.x).hypot(p.z - c.z) - c.r)
+            .fold(self.half - p.x.abs().max(p.z.abs()), f64::min)
     }
 
     /// Flies `pose` for `duration` s under `cmd`, returning the smallest clearance at
     /// the points every [`SAMPLE_S`] (the end included).
-    fn fly_checked(&self, pose: &mut BankedPose, cmd: f64, duration: f64) -> f64 {
+    fn fly_checked(&self, pose: &mut BankedPose, cmd: f64, duration: f64, zones: &[Circle]) -> f64 {
         let k = (duration / SAMPLE_S).round().max(1.0);
         let h = duration / k;
         let mut worst = f64::INFINITY;
         for _ in 0..k as u32 {
             self.model.fly(pose, cmd, self.v0, self.g, h, self.step);
-            worst = worst.min(self.clearance(pose));
+            worst = worst.min(self.clearance(pose, zones));
         }
         worst
     }
@@ -139,17 +144,26 @@ impl RollingWallLookahead {
     /// Margin of the hard turn of bank `hard` begun the decision after `pose` (at the
     /// end of the maneuver of bank `cmd`): the path's and the settled circle's
     /// clearance, whichever is smaller.
-    fn hard_turn_margin(&self, mut pose: BankedPose, cmd: f64, hard: f64) -> f64 {
-        let mut worst = self.fly_checked(&mut pose, cmd, self.model.delay);
-        worst = worst.min(self.fly_checked(&mut pose, hard, ROLL_IN_S));
+    fn hard_turn_margin(&self, mut pose: BankedPose, cmd: f64, hard: f64, zones: &[Circle]) -> f64 {
+        let mut worst = self.fly_checked(&mut pose, cmd, self.model.delay, zones);
+        worst = worst.min(self.fly_checked(&mut pose, hard, ROLL_IN_S, zones));
         let r = self.v0 * self.v0 / (self.g * hard.abs().tan());
         let end = Pose {
             x: pose.x,
             z: pose.z,
             psi: pose.psi,
         };
-        // A bank > 0 turns right (side −1).
-        worst.min(circle_clearance(self.half, end, -hard.signum(), r))
+        // A bank > 0 turns right (side −1): its centre r along the right normal.
+        let side = -hard.signum();
+        let (s, c) = end.psi.sin_cos();
+        let centre = (end.x - side * r * s, end.z - side * r * c);
+        let off_zones = zones
+            .iter()
+            .map(|q| (centre.0 - q.x).hypot(centre.1 - q.z) - r - q.r)
+            .fold(f64::INFINITY, f64::min);
+        worst
+            .min(circle_clearance(self.half, end, side, r))
+            .min(off_zones)
     }
 
     /// Whether every maneuver's margin at `pose` is ≥ 0 without flying them: the
@@ -167,7 +181,7 @@ impl RollingWallLookahead {
             .map(|h| self.v0 * self.v0 / (self.g * h.abs().tan()))
             .fold(0.0, f64::max);
         let reach = self.v0 * (self.dt + self.model.delay + ROLL_IN_S) + 2.0 * r + 1.0;
-        self.clearance(pose) > reach
+        self.clearance(pose, &[]) > reach
     }
 
     /// Each maneuver's margin, into `out`, for a UAV at `pose` (its bank included)
@@ -175,16 +189,29 @@ impl RollingWallLookahead {
     /// flight for the delay): ≥ 0 when after one decision of it the UAV can still turn
     /// onto a circle inside the walls.
     pub fn margins(&self, pose: BankedPose, command: f64, out: &mut [f64]) {
+        self.margins_around(pose, command, &[], out);
+    }
+
+    /// [`Self::margins`] with the no-fly `zones` (the area's frame) as walls too: the
+    /// path and the settled circle must stay out of them as well (`zone_route_search`
+    /// with roll dynamics).
+    pub fn margins_around(
+        &self,
+        pose: BankedPose,
+        command: f64,
+        zones: &[Circle],
+        out: &mut [f64],
+    ) {
         assert_eq!(out.len(), self.banks.len(), "one margin per maneuver");
         let mut start = pose;
-        let before = self.fly_checked(&mut start, command, self.model.delay);
+        let before = self.fly_checked(&mut start, command, self.model.delay, zones);
         for (m, &cmd) in out.iter_mut().zip(&self.banks) {
             let mut end = start;
-            let during = self.fly_checked(&mut end, cmd, self.dt - self.model.delay);
+            let during = self.fly_checked(&mut end, cmd, self.dt - self.model.delay, zones);
             let after = self
                 .hard
                 .iter()
-                .map(|&h| self.hard_turn_margin(end, cmd, h))
+                .map(|&h| self.hard_turn_margin(end, cmd, h, zones))
                 .fold(f64::NEG_INFINITY, f64::max);
             *m = before.min(during).min(after);
         }
