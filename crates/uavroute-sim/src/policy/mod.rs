@@ -74,12 +74,11 @@ pub const BASELINES: [&str; 14] = [
 /// the Dubins follower with the approach heading on a single target, the route
 /// planners on a route (the search, which sees the walls, with the `area` encoding and
 /// without zones), the zone baselines with zones (`zone_gap_route` on a route, and
-/// `zone_route_search` there with the `area` encoding: first, but behind `zone_gap_route`
-/// with roll dynamics).
+/// `zone_route_search` there with the `area` encoding).
 pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
     let sc = &task.scenario;
     let route = sc.route.is_some();
-    let mut names: Vec<&'static str> = BASELINES
+    BASELINES
         .into_iter()
         .filter(|&b| match b {
             "pursuit" => !route,
@@ -97,22 +96,7 @@ pub fn applicable_baselines(task: &Task) -> Vec<&'static str> {
             }
             _ => true,
         })
-        .collect();
-    // With roll dynamics `zone_route_search`, which plans for an instant bank and skirts
-    // the zones by its exact circle rule, enters zones on the roll-in and falls behind
-    // `zone_gap_route` and its 1 km margin (1000 routes of seeds 901–903: 97.1–97.5 %
-    // against 98.3–98.8 %, docs/missions.md): there the latter is the strongest.
-    if sc.roll.is_some() {
-        if let Some(k) = names.iter().position(|&n| n == "zone_route_search") {
-            names.remove(k);
-            let at = names
-                .iter()
-                .position(|&n| n == "zone_gap_route")
-                .map_or(k, |g| g + 1);
-            names.insert(at, "zone_route_search");
-        }
-    }
-    names
+        .collect()
 }
 
 /// Baseline `name` on `task` (`seed` for the random one); `None` for a name that is

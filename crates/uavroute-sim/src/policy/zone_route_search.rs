@@ -19,10 +19,19 @@
 //!   counts), less the capture radius. The leg after each crossing is costed the same
 //!   way, so the crossing is chosen for a next leg that goes around the zones.
 //!
+//! - **Roll dynamics.** With `scenario.roll` the safety is the rolling wall shield's
+//!   margins ([`RollingWallLookahead::margins_around`]) with the zones as walls too: the
+//!   command in flight for its delay, the decision, the roll-in to either hard turn and
+//!   the circle it settles on, path and circle out of the walls and zones, flown by the
+//!   slowest aircraft of the ranges; the way to go is taken from where that flight
+//!   ends. With the instant-bank rule instead it skirts zones it cannot clear on the
+//!   roll-in (97.1–97.5 % of the routes against `zone_gap_route`'s 98.3–98.8 % on 1000
+//!   routes of seeds 901–903 with the F-16's roll model).
+//!
 //! Information: what the observation holds (the current and the next waypoint, the
-//! observed zones, and with the `area` encoding, which it needs, the UAV's position);
-//! it plans in calm air with an instant bank. Frames: the current waypoint at the
-//! origin, (North, East) m, as the route planners'.
+//! observed zones, the bank with roll dynamics, and with the `area` encoding, which it
+//! needs, the UAV's position) and the command it gave last; it plans in calm air.
+//! Frames: the current waypoint at the origin, (North, East) m, as the route planners'.
 
 use crate::config::ConfigError;
 use crate::policy::route_search::{RouteFrame, RouteSearchPolicy};
@@ -621,10 +630,10 @@ mod tests {
         );
     }
 
-    /// The strongest first: listed first on routes with zones, behind `zone_gap_route`
-    /// with roll dynamics (where it falls behind), absent without the `area` encoding.
+    /// The strongest first: listed first on routes with zones, with roll dynamics too
+    /// (where it flies the rolling margins), absent without the `area` encoding.
     #[test]
-    fn it_is_listed_first_but_behind_zone_gap_route_with_roll_dynamics() {
+    fn it_is_listed_first_on_routes_with_zones() {
         use crate::policy::applicable_baselines;
         let mut c = Config::default();
         c.scenario.route.enabled = true;
@@ -633,7 +642,7 @@ mod tests {
         let first_two = |c: &Config| applicable_baselines(&Task::from_config(c))[..2].to_vec();
         assert_eq!(first_two(&c), ["zone_route_search", "zone_gap_route"]);
         c.scenario.roll.enabled = true;
-        assert_eq!(first_two(&c), ["zone_gap_route", "zone_route_search"]);
+        assert_eq!(first_two(&c), ["zone_route_search", "zone_gap_route"]);
         c.observation.encoding = Encoding::Relative;
         let listed = applicable_baselines(&Task::from_config(&c));
         assert!(!listed.contains(&"zone_route_search"), "{listed:?}");
