@@ -24,6 +24,8 @@ import pathlib
 import subprocess
 import sys
 
+import yaml
+
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import rlstats  # noqa: E402
 
@@ -110,8 +112,18 @@ def eval_seed(seed, out, eval_episodes, reach, collapse):
         cmd = [str(BIN), "eval", "--policy", str(run / "checkpoint.pt"), "--out", str(report)]
         if eval_episodes:
             cmd += ["--episodes", str(eval_episodes)]
+        if route_with_zones(run):
+            # Their reference is a planner's feasible flights (minutes per seed), not a
+            # denominator of what can be won: plain success, as before it existed.
+            cmd += ["--no-reference"]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return seed_metrics(seed, run, reach, collapse)
+
+
+def route_with_zones(run):
+    """Whether the run folder's task is a route through no-fly zones (its config.yaml)."""
+    sc = (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("scenario") or {}
+    return bool((sc.get("route") or {}).get("enabled") and (sc.get("zones") or {}).get("enabled"))
 
 
 def seed_metrics(seed, run, reach, collapse):
@@ -123,7 +135,7 @@ def seed_metrics(seed, run, reach, collapse):
     collapses = sum(1 for s in after if s < collapse)
     summary = json.loads((run / "summary.json").read_text())
     final = json.loads((run / "eval_final.json").read_text())["reports"][0]
-    ref = final.get("reference")  # None where the task has no reference (routes with zones)
+    ref = final.get("reference")  # None where evaluated without one (routes with zones)
     return {
         "seed": seed,
         "heldout": rows,

@@ -11,7 +11,7 @@ import stability  # noqa: E402
 
 def fake_run(folder, curve, reference=True):
     """A run folder with held-out success `curve` (every 100 episodes) and a final eval
-    (without a reference, as on routes with zones, when `reference` is false)."""
+    (without a reference, as routes with zones are evaluated, when `reference` is false)."""
     folder.mkdir()
     rows = ["episode,env_steps,success_rate,mean_steps"]
     rows += [f"{100 * (k + 1)},0,{s},90.0" for k, s in enumerate(curve)]

@@ -103,7 +103,7 @@ pub fn start_row(task: &Task, s: &Start) -> Vec<f64> {
 
 /// Reads the mission columns of a start row from `row[k..]` into `s` (checked: radii
 /// positive; the rest is the caller's geometry).
-pub fn mission_of(task: &Task, row: &[f64], mut k: usize, s: &mut Start, i: usize) -> PyResult<()> {
+fn mission_of(task: &Task, row: &[f64], mut k: usize, s: &mut Start, i: usize) -> PyResult<()> {
     let m = &mut s.cond.mission;
     if let Some(r) = task.scenario.route {
         m.n_waypoints = r.waypoints as u8;
@@ -155,8 +155,12 @@ pub fn check_starts_shape(
 
 /// Row `i` of `starts` as a [`Start`], checked.
 pub fn start_of(task: &Task, starts: &PyReadonlyArray2<f64>, i: usize) -> PyResult<Start> {
-    let a = starts.as_array();
-    let row: Vec<f64> = a.row(i).to_vec();
+    start_of_row(task, &starts.as_array().row(i).to_vec(), i)
+}
+
+/// A start row (`start_fields` columns, `i` its number in messages) as a [`Start`],
+/// checked: finite, the wind below v0, zone radii positive.
+pub fn start_of_row(task: &Task, row: &[f64], i: usize) -> PyResult<Start> {
     let fields = start_fields(task);
     if !row.iter().all(|v| v.is_finite()) {
         return Err(PyValueError::new_err(format!(
@@ -182,7 +186,7 @@ pub fn start_of(task: &Task, starts: &PyReadonlyArray2<f64>, i: usize) -> PyResu
         s.cond.wind_dir = row[k + 1];
         k += 2;
     }
-    mission_of(task, &row, k, &mut s, i)?;
+    mission_of(task, row, k, &mut s, i)?;
     Ok(s)
 }
 

@@ -58,7 +58,7 @@ fn require_reference(task: &Task) -> PyResult<()> {
         return Ok(());
     }
     Err(PyValueError::new_err(
-        "this task has no reference (missions in wind, a route with zones, an approach heading with a mission): evaluate without one",
+        "this task has no reference (missions in wind, an approach heading with a mission, a route with zones that zone_route_search cannot plan with an instant bank: it needs observation.encoding=area and scenario.roll off): evaluate without one",
     ))
 }
 

@@ -7,7 +7,7 @@
 //! `max_steps`) in the order [`uavroute_sim::sim::batch::EnvBatch::step`] applies them,
 //! and reports with `uavroute eval`'s [`report::report`] and [`report::paired`].
 
-use crate::common::{load_config, mission_of, obs_fields, start_fields};
+use crate::common::{load_config, obs_fields, start_fields, start_of_row};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -18,7 +18,7 @@ use uavroute_sim::evaluate::roll_reference::{self, Verdict};
 use uavroute_sim::sim::angles::wrap_2pi;
 use uavroute_sim::sim::batch::EpisodeEnd;
 use uavroute_sim::sim::scenario::Conditions;
-use uavroute_sim::sim::task::{Outcome, Start, Task};
+use uavroute_sim::sim::task::{Outcome, Task};
 
 /// Raw (`raw_dim`) and encoded (`obs_dim`) observation of one UAV, float32.
 type ObsPair<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
@@ -169,27 +169,7 @@ impl TaskCore {
                 fields.join(", ")
             )));
         }
-        let mut c = Conditions::default();
-        let mut k = 3;
-        if t.scenario.approach.is_some() {
-            c.psi_f = row[k];
-            k += 1;
-        }
-        if t.scenario.wind.is_some() {
-            if !(0.0..t.v0).contains(&row[k]) {
-                return Err(PyValueError::new_err(format!(
-                    "start_row: wind_mps = {} must be in [0, v0 = {})",
-                    row[k], t.v0
-                )));
-            }
-            c.wind_speed = row[k];
-            c.wind_dir = row[k + 1];
-            k += 2;
-        }
-        let mut s = Start::at(row[0], row[1], row[2]);
-        mission_of(t, row, k, &mut s, 0)?;
-        c.mission = s.cond.mission;
-        Ok(t.scenario.complete(c))
+        Ok(t.scenario.complete(start_of_row(t, row, 0)?.cond))
     }
 }
 
@@ -262,8 +242,8 @@ impl TaskCore {
     /// new one, tested exactly against every zone), then `success` (the goal's disk, and
     /// the approach heading; on a route the last waypoint's), then `left_area` (|x| or
     /// |z| beyond half the side), then `timeout` at `max_steps`; a decision that ends
-    /// none of these inside the current waypoint's capture disk captures it (the next
-    /// leg). The reward is `reward.success` on success, `reward.failure` on a failure,
+    /// inside the current waypoint's capture disk and fails none of these (a time-out
+    /// still captures, as in the batch) captures it (the next leg). The reward is `reward.success` on success, `reward.failure` on a failure,
     /// else the shaping reward of the potential's change (`prev_psi` is needed with
     /// `reward.potential: dubins`), plus `scenario.route.bonus` at a capture. Returns
     /// (reward as float64, outcome name or None, the leg after the decision). Poses must

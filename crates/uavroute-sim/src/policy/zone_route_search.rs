@@ -44,14 +44,13 @@ use crate::sim::roll::BankedPose;
 use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
 use crate::sim::walls::circle_clearance;
-use crate::sim::zone_paths::{shortest_path, Circle, Piece};
+use crate::sim::zone_paths::{ring_clearance, shortest_path, Circle, Piece};
 
 /// `zone_route_search` (see the module's doc).
 pub struct ZoneRouteSearchPolicy {
     search: RouteSearchPolicy,
     zones_at: usize,
     n_zones: usize,
-    margin: f64,
     /// With roll dynamics: the rolling lookahead, where the bank sits in a raw row, and
     /// per env the bank command in flight (the previous decision's).
     rolling: Option<(RollingWallLookahead, usize)>,
@@ -142,13 +141,9 @@ impl Surroundings {
 
     /// How far the hard-turn circle of `side` and radius `rk` flown from `p` stays
     /// from every zone's edge, m (≥ 0: it enters none).
-    fn circle_clearance(&self, p: Pose, side: f64, rk: f64) -> f64 {
+    fn turn_circle_clearance(&self, p: Pose, side: f64, rk: f64) -> f64 {
         let (s, c) = p.psi.sin_cos();
-        let (cx, cz) = (p.x - side * rk * s, p.z - side * rk * c);
-        self.zones
-            .iter()
-            .map(|z| (cx - z.x).hypot(cz - z.z) - rk - z.r)
-            .fold(f64::INFINITY, f64::min)
+        ring_clearance((p.x - side * rk * s, p.z - side * rk * c), rk, &self.zones)
     }
 }
 
@@ -168,7 +163,6 @@ impl ZoneRouteSearchPolicy {
             search: RouteSearchPolicy::new(task)?,
             zones_at: task.observer.zones_at(),
             n_zones: z.observed,
-            margin: Self::MARGIN_M,
             rolling: RollingWallLookahead::of(task).map(|r| (r, task.observer.bank_at())),
             commands: vec![],
             shortlists: vec![],
@@ -186,7 +180,7 @@ impl ZoneRouteSearchPolicy {
             .collect();
         Surroundings {
             zones,
-            margin: self.margin,
+            margin: Self::MARGIN_M,
             r: self.search.radius,
         }
     }
@@ -365,7 +359,8 @@ impl ZoneRouteSearchPolicy {
                     .circles()
                     .iter()
                     .map(|&(k, rk)| {
-                        circle_clearance(walls.half(), abs, k, rk).min(s.circle_clearance(p, k, rk))
+                        circle_clearance(walls.half(), abs, k, rk)
+                            .min(s.turn_circle_clearance(p, k, rk))
                     })
                     .fold(f64::NEG_INFINITY, f64::max);
                 let margin = if enters { f64::NEG_INFINITY } else { margin };
@@ -515,7 +510,7 @@ mod tests {
             };
             let s = Surroundings {
                 zones: zones.iter().map(shift).collect(),
-                margin: p.margin,
+                margin: ZoneRouteSearchPolicy::MARGIN_M,
                 r: t.turn_radius,
             };
             let uav = Pose {

@@ -29,7 +29,7 @@ use crate::sim::dubins::Pose;
 use crate::sim::roll::{BankedPose, RollModel};
 use crate::sim::task::Task;
 use crate::sim::walls::circle_clearance;
-use crate::sim::zone_paths::Circle;
+use crate::sim::zone_paths::{ring_clearance, Circle};
 
 /// How long the lookahead lets a hard turn roll in before it takes the bank as settled
 /// and the path as the turn's circle, s: a full reversal of the F-16 fit settles in
@@ -157,13 +157,9 @@ impl RollingWallLookahead {
         let side = -hard.signum();
         let (s, c) = end.psi.sin_cos();
         let centre = (end.x - side * r * s, end.z - side * r * c);
-        let off_zones = zones
-            .iter()
-            .map(|q| (centre.0 - q.x).hypot(centre.1 - q.z) - r - q.r)
-            .fold(f64::INFINITY, f64::min);
         worst
             .min(circle_clearance(self.half, end, side, r))
-            .min(off_zones)
+            .min(ring_clearance(centre, r, zones))
     }
 
     /// Whether every maneuver's margin at `pose` is ≥ 0 without flying them: the
@@ -203,11 +199,13 @@ impl RollingWallLookahead {
         out: &mut [f64],
     ) {
         assert_eq!(out.len(), self.banks.len(), "one margin per maneuver");
+        // The delay within one decision, as the env flies it (`fly_decision`).
+        let delay = self.model.delay.min(self.dt);
         let mut start = pose;
-        let before = self.fly_checked(&mut start, command, self.model.delay, zones);
+        let before = self.fly_checked(&mut start, command, delay, zones);
         for (m, &cmd) in out.iter_mut().zip(&self.banks) {
             let mut end = start;
-            let during = self.fly_checked(&mut end, cmd, self.dt - self.model.delay, zones);
+            let during = self.fly_checked(&mut end, cmd, self.dt - delay, zones);
             let after = self
                 .hard
                 .iter()

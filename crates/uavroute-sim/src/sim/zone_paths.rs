@@ -78,6 +78,16 @@ impl ZonePath {
     }
 }
 
+/// How far the circle of radius `r` around `centre` stays from the edge of every one of
+/// `zones`, m (≥ 0: it enters none; +∞ without zones): the zone side of the safe-circle
+/// rules (`zone_route_search`, the rolling margins with zones).
+pub fn ring_clearance(centre: (f64, f64), r: f64, zones: &[Circle]) -> f64 {
+    zones
+        .iter()
+        .map(|q| (centre.0 - q.x).hypot(centre.1 - q.z) - r - q.r)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Slack of the collision tests: a tangent segment touches its own circles.
 const TOUCH: f64 = 1e-6;
 

@@ -233,6 +233,7 @@ class JSBSimRouteEnv(gym.Env):
         self._steps = 0
         self._done = False
         self.leg = 0
+        self.track = [] if self._zones else None
         raw, obs = self.core.observe(north, east, psi, 0.0, 0.0, self.start)
         return obs, {"raw_obs": raw, "command": 0.0, "leg": 0}
 
