@@ -391,6 +391,14 @@ def test_a_route_with_zones_flies_in_jsbsim_with_the_zone_test_on_the_flown_trac
     env.reset(options={"start": mission_row((mid[0], mid[1], r))})
     outcomes = [env.step(right)[4].get("outcome") for _ in range(5)]
     assert outcomes == [None] * 4 + ["entered_zone"], outcomes
+    # The evaluation flies missions; with roll dynamics there is no reference, and it says so.
+    assert core_of(MISSION).has_reference and not core_of({**MISSION, "scenario__roll__enabled": True}).has_reference
+    from uavroute.jsbsim import eval as jeval
+    doc = jeval.evaluate("zone_gap_route", episodes=2, jobs=1, overrides=[
+        "scenario.route.enabled=true", "scenario.zones.enabled=true", "observation.encoding=area",
+        "scenario.roll.enabled=true"])
+    assert doc["reports"][0]["episodes"] == 2 and doc["reports"][0]["reference"] is None
+    assert any("no reference" in n for n in doc["notes"]), doc["notes"]
 
 
 def test_three_evaluation_episodes_of_pursuit_in_jsbsim(jsb, tmp_path):

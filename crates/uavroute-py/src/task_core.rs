@@ -533,6 +533,15 @@ impl TaskCore {
         .collect()
     }
 
+    /// Whether the task has a minimum-time (or feasible-path) reference
+    /// (`uavroute.reference_times` refuses the others: missions in wind or with an
+    /// approach heading, routes with zones with roll dynamics or without the `area`
+    /// encoding).
+    #[getter]
+    fn has_reference(&self) -> bool {
+        uavroute_sim::evaluate::reference::exists(&self.task)
+    }
+
     /// `eval.seed` of the config.
     #[getter]
     fn eval_seed(&self) -> u64 {

@@ -310,8 +310,12 @@ def evaluate(policy: str, config: str | None = None, *, episodes: int | None = N
         names.append(f"{name} (point mass)")
     refs = rolling = None
     if reference:
-        refs = uavroute.reference_times(cfg, episodes=ep, seed=eval_seed, cache_dir=reference_cache)
-        rolling = rolling_reference_of(cfg_text, rolling_reference, ep, eval_seed, reference_cache, notes)
+        if core.has_reference:
+            refs = uavroute.reference_times(cfg, episodes=ep, seed=eval_seed, cache_dir=reference_cache)
+            rolling = rolling_reference_of(cfg_text, rolling_reference, ep, eval_seed, reference_cache, notes)
+        else:
+            notes.append("this task has no reference (e.g. a route with zones and roll dynamics): "
+                         "reported without one")
     jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
     jobs = max(1, min(jobs, len(starts) * len(specs)))
 
