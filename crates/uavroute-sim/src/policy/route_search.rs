@@ -43,6 +43,18 @@ pub(super) struct RouteFrame {
     pub left: f32,
 }
 
+/// Of `(margin, way to go)` per maneuver: the least way to go among those with a
+/// margin ≥ 0, else the largest margin (the first of equals) — the search's choice,
+/// and `zone_route_search`'s.
+pub(super) fn least_safe(scored: &[(f64, f64)]) -> usize {
+    let safe = scored.iter().any(|s| s.0 >= 0.0);
+    let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
+    (0..scored.len())
+        .filter(|&a| !safe || scored[a].0 >= 0.0)
+        .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
+        .expect("a library has a maneuver")
+}
+
 /// `dubins_route_search` (see the module's doc).
 pub struct RouteSearchPolicy {
     pub(super) grid: CrossingGrid,
@@ -145,12 +157,7 @@ impl RouteSearchPolicy {
                 (margin, self.to_go(p, next, crossings))
             })
             .collect();
-        let safe = scored.iter().any(|s| s.0 >= 0.0);
-        let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
-        (0..scored.len())
-            .filter(|&a| !safe || scored[a].0 >= 0.0)
-            .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
-            .expect("a library has a maneuver")
+        least_safe(&scored)
     }
 
     /// The [`Self::SHORTLIST`] crossings of the grid with the least way to go from `uav`.

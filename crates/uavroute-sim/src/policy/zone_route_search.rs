@@ -34,7 +34,7 @@
 //! Frames: the current waypoint at the origin, (North, East) m, as the route planners'.
 
 use crate::config::ConfigError;
-use crate::policy::route_search::{RouteFrame, RouteSearchPolicy};
+use crate::policy::route_search::{least_safe, RouteFrame, RouteSearchPolicy};
 use crate::policy::zone_avoidance::zones_in;
 use crate::policy::Policy;
 use crate::sim::dubins::{reach_disk, shortest_length, Pose};
@@ -264,12 +264,7 @@ impl ZoneRouteSearchPolicy {
             Some((r, _)) => self.score_rolling(r, uav, next, offset, crossings, s, attitude),
             None => self.score_instant(uav, next, offset, crossings, s),
         };
-        let safe = scored.iter().any(|s| s.0 >= 0.0);
-        let key = |s: &(f64, f64)| if safe { s.1 } else { -s.0 };
-        (0..scored.len())
-            .filter(|&a| !safe || scored[a].0 >= 0.0)
-            .min_by(|&a, &b| key(&scored[a]).total_cmp(&key(&scored[b])))
-            .expect("a library has a maneuver")
+        least_safe(&scored)
     }
 
     /// (margin, way to go) of each maneuver with roll dynamics: the rolling lookahead's
