@@ -282,19 +282,22 @@ impl TaskCore {
         self.check_leg(leg)?;
         let t = &self.task;
         let psi = wrap_2pi(psi);
+        let heading = |psi: Option<f64>| {
+            psi.map(wrap_2pi).ok_or_else(|| {
+                PyValueError::new_err(
+                    "the shaping's potential needs the heading (reward.potential = dubins or scenario.zones.potential = planner): give prev_psi, the heading before the decision",
+                )
+            })
+        };
         let to_go = |(x, z): (f64, f64), psi: Option<f64>, leg: usize| -> PyResult<f64> {
             let (gx, gz) = t.goal(&c, leg);
             let d = (x - gx).hypot(z - gz);
             Ok(match t.potential {
-                Potential::Distance => t.mission_to_go((x, z), d, &c, leg),
-                Potential::Dubins => {
-                    let p = psi.ok_or_else(|| {
-                        PyValueError::new_err(
-                            "reward.potential is dubins: give prev_psi, the heading before the decision",
-                        )
-                    })?;
-                    t.to_go(x - gx, z - gz, wrap_2pi(p), &c)
+                Potential::Distance if !t.potential_needs_heading() => {
+                    t.mission_to_go((x, z, 0.0), d, &c, leg)
                 }
+                Potential::Distance => t.mission_to_go((x, z, heading(psi)?), d, &c, leg),
+                Potential::Dubins => t.to_go(x - gx, z - gz, heading(psi)?, &c),
             })
         };
         let togo_prev = to_go((prev_north, prev_east), prev_psi, leg)?;

@@ -96,12 +96,17 @@ pub struct ZonesConfig {
 /// [`crate::sim::zone_paths`], the same as the zones' reference): flying along the
 /// way round earns full progress, flying at a zone's centre only the cosine of the
 /// half-angle it subtends (0 on its edge), and the episode's shaping still
-/// telescopes to a constant.
+/// telescopes to a constant. With `planner` it is `zone_route_search`'s way to go on
+/// the current leg: the turn-then-straight path from the UAV's pose into the
+/// waypoint's disk, around the zones inflated by the planner's 500 m where they
+/// block the line ([`crate::sim::zone_paths::ZoneWay`]); it counts the heading, so
+/// turning towards the way round pays before the turn is flown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ZonePotential {
     Straight,
     Around,
+    Planner,
 }
 
 impl Default for ZonesConfig {
@@ -195,11 +200,11 @@ impl Config {
                     )));
                 }
             }
-            if z.potential == ZonePotential::Around
+            if z.potential != ZonePotential::Straight
                 && self.reward.potential != super::Potential::Distance
             {
                 return Err(bad(
-                    "scenario.zones.potential = around measures the distance around the zones: set reward.potential = distance (or scenario.zones.potential = straight)",
+                    "scenario.zones.potential = around or planner measures the way around the zones: set reward.potential = distance (or scenario.zones.potential = straight)",
                 ));
             }
             if self.maneuvers.list.as_ref().is_some_and(|l| {

@@ -11,10 +11,10 @@
 //!   circle being flown stays such a circle (for the zones it sees), so once one
 //!   maneuver counts one always will; when none does it takes the largest margin.
 //! - **Cost to go.** Where the line to the goal passes clear of the zones inflated by
-//!   [`ZoneRouteSearchPolicy::MARGIN_M`], the disk planner's: the Dubins path to a
+//!   [`ZoneWay::MARGIN_M`], the disk planner's: the Dubins path to a
 //!   crossing of the current waypoint's disk, then the way into the next one. Where an
 //!   inflated zone blocks it, the shortest path around the inflated zones
-//!   ([`shortest_path`], the tangent graph), its first segment replaced by the
+//!   ([`ZoneWay`], the tangent graph), its first segment replaced by the
 //!   turn-then-straight path from the UAV's pose to that segment's end (so the heading
 //!   counts), less the capture radius. The leg after each crossing is costed the same
 //!   way, so the crossing is chosen for a next leg that goes around the zones.
@@ -37,14 +37,14 @@ use crate::config::ConfigError;
 use crate::policy::route_search::{least_safe, RouteFrame, RouteSearchPolicy};
 use crate::policy::zone_avoidance::zones_in;
 use crate::policy::Policy;
-use crate::sim::dubins::{reach_disk, shortest_length, Pose};
+use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::mission::Zone;
 use crate::sim::observation::Observations;
 use crate::sim::roll::BankedPose;
 use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
 use crate::sim::walls::circle_clearance;
-use crate::sim::zone_paths::{ring_clearance, shortest_path, Circle, Piece};
+use crate::sim::zone_paths::{ring_clearance, Circle, ZoneWay};
 
 /// `zone_route_search` (see the module's doc).
 pub struct ZoneRouteSearchPolicy {
@@ -67,91 +67,14 @@ struct Shortlist {
     left: f32,
 }
 
-/// The zones one decision sees, in the waypoint's frame, and how the paths around
-/// them are costed.
-struct Surroundings {
-    zones: Vec<Circle>,
-    margin: f64,
-    /// The hard-turn radius, m.
-    r: f64,
-}
-
-/// The shortest way around the inflated zones from a point to a target: the end of
-/// its first (straight) segment and the length of the rest, m.
-#[derive(Debug, Clone, Copy)]
-struct Around {
-    first_end: (f64, f64),
-    rest: f64,
-    /// Where the last (straight) segment starts.
-    last_from: (f64, f64),
-}
-
-/// Added to the way to go where no path around the inflated zones exists, m: such a
-/// goal is walled off (or lies in a zone), and the plain distance still orders the
-/// maneuvers.
-const WALLED_OFF_M: f64 = 1e7;
-
-impl Surroundings {
-    /// The zones inflated by the margin, each inflation shrunk so that `a` and `b` stay
-    /// 1 m outside it (as `tangent_graph` does).
-    fn inflated(&self, a: (f64, f64), b: (f64, f64)) -> Vec<Circle> {
-        self.zones
-            .iter()
-            .map(|c| {
-                let d = |p: (f64, f64)| (p.0 - c.x).hypot(p.1 - c.z);
-                let room = d(a).min(d(b)) - 1.0;
-                Circle {
-                    r: (c.r + self.margin).min(room).max(c.r.min(room)),
-                    ..*c
-                }
-            })
-            .collect()
-    }
-
-    /// The way around the inflated zones from `a` to `b`: `None` while the line is
-    /// clear, `Some(None)` when no path exists.
-    fn around(&self, a: (f64, f64), b: (f64, f64)) -> Option<Option<Around>> {
-        let circles = self.inflated(a, b);
-        if !circles.iter().any(|c| c.blocks(a, b)) {
-            return None;
-        }
-        Some(shortest_path(a, b, &circles).map(|p| {
-            let line = |k: usize| match p.pieces.get(k) {
-                Some(&Piece::Line { from, to }) => Some((from, to)),
-                _ => None,
-            };
-            let first_end = line(0).map_or(b, |l| l.1);
-            Around {
-                first_end,
-                rest: p.length() - (first_end.0 - a.0).hypot(first_end.1 - a.1),
-                last_from: line(p.pieces.len() - 1).map_or(a, |l| l.0),
-            }
-        }))
-    }
-
-    /// The way from pose `from` into the disk of radius `rho` around `target`, m,
-    /// given [`Self::around`] for the two points.
-    fn leg(&self, from: Pose, target: (f64, f64), rho: f64, way: Option<Option<Around>>) -> f64 {
-        match way {
-            None => reach_disk(from, target, rho, self.r),
-            Some(Some(w)) => reach_disk(from, w.first_end, 0.0, self.r) + w.rest - rho,
-            Some(None) => reach_disk(from, target, rho, self.r) + WALLED_OFF_M,
-        }
-    }
-
-    /// How far the hard-turn circle of `side` and radius `rk` flown from `p` stays
-    /// from every zone's edge, m (≥ 0: it enters none).
-    fn turn_circle_clearance(&self, p: Pose, side: f64, rk: f64) -> f64 {
-        let (s, c) = p.psi.sin_cos();
-        ring_clearance((p.x - side * rk * s, p.z - side * rk * c), rk, &self.zones)
-    }
+/// How far the hard-turn circle of `side` and radius `rk` flown from `p` stays from
+/// every zone's edge, m (≥ 0: it enters none).
+fn turn_circle_clearance(zones: &[Circle], p: Pose, side: f64, rk: f64) -> f64 {
+    let (s, c) = p.psi.sin_cos();
+    ring_clearance((p.x - side * rk * s, p.z - side * rk * c), rk, zones)
 }
 
 impl ZoneRouteSearchPolicy {
-    /// Inflation of the zones in the cost to go, m: chosen on selection seed 711 by a
-    /// rule written first (docs/notes/route_zones_selection.md).
-    pub const MARGIN_M: f64 = 500.0;
-
     /// Fails where `dubins_route_search` does, and without zones.
     pub fn new(task: &Task) -> Result<ZoneRouteSearchPolicy, ConfigError> {
         let Some(z) = task.scenario.zones else {
@@ -169,7 +92,7 @@ impl ZoneRouteSearchPolicy {
         })
     }
 
-    fn surroundings(&self, uav: Pose, o: &[f32]) -> Surroundings {
+    fn surroundings(&self, uav: Pose, o: &[f32]) -> ZoneWay {
         let zones = zones_in(o, self.zones_at, self.n_zones)
             .into_iter()
             .map(|c| Circle {
@@ -178,16 +101,16 @@ impl ZoneRouteSearchPolicy {
                 r: c.r,
             })
             .collect();
-        Surroundings {
+        ZoneWay {
             zones,
-            margin: Self::MARGIN_M,
+            margin: ZoneWay::MARGIN_M,
             r: self.search.radius,
         }
     }
 
     /// The crossings of the grid with the least way to go from `uav` through them and
     /// on into the next waypoint's disk around the zones, each with that last leg's cost.
-    fn shortlist(&self, uav: Pose, next: (f64, f64), s: &Surroundings) -> Vec<(Pose, f64)> {
+    fn shortlist(&self, uav: Pose, next: (f64, f64), s: &ZoneWay) -> Vec<(Pose, f64)> {
         let (cap, r) = (self.search.capture, self.search.radius);
         let grid = self.search.grid.crossings((0.0, 0.0));
         let mut keyed: Vec<(f64, Pose, f64)> = Vec::with_capacity(grid.len());
@@ -214,7 +137,7 @@ impl ZoneRouteSearchPolicy {
         p: Pose,
         next: Option<(f64, f64)>,
         crossings: &[(Pose, f64)],
-        s: &Surroundings,
+        s: &ZoneWay,
     ) -> f64 {
         let (cap, r) = (self.search.capture, self.search.radius);
         let here = (p.x, p.z);
@@ -257,7 +180,7 @@ impl ZoneRouteSearchPolicy {
         next: Option<(f64, f64)>,
         offset: (f64, f64),
         crossings: &[(Pose, f64)],
-        s: &Surroundings,
+        s: &ZoneWay,
         attitude: (f64, f64),
     ) -> usize {
         let scored = match &self.rolling {
@@ -279,7 +202,7 @@ impl ZoneRouteSearchPolicy {
         next: Option<(f64, f64)>,
         offset: (f64, f64),
         crossings: &[(Pose, f64)],
-        s: &Surroundings,
+        s: &ZoneWay,
         (bank, command): (f64, f64),
     ) -> Vec<(f64, f64)> {
         let here = BankedPose {
@@ -324,7 +247,7 @@ impl ZoneRouteSearchPolicy {
         next: Option<(f64, f64)>,
         offset: (f64, f64),
         crossings: &[(Pose, f64)],
-        s: &Surroundings,
+        s: &ZoneWay,
     ) -> Vec<(f64, f64)> {
         let walls = &self.search.walls;
         let (v0, dt) = walls.v0_dt();
@@ -355,7 +278,7 @@ impl ZoneRouteSearchPolicy {
                     .iter()
                     .map(|&(k, rk)| {
                         circle_clearance(walls.half(), abs, k, rk)
-                            .min(s.turn_circle_clearance(p, k, rk))
+                            .min(turn_circle_clearance(&s.zones, p, k, rk))
                     })
                     .fold(f64::NEG_INFINITY, f64::max);
                 let margin = if enters { f64::NEG_INFINITY } else { margin };
@@ -503,9 +426,9 @@ mod tests {
                 z: c.z - w.1,
                 r: c.r,
             };
-            let s = Surroundings {
+            let s = ZoneWay {
                 zones: zones.iter().map(shift).collect(),
-                margin: ZoneRouteSearchPolicy::MARGIN_M,
+                margin: ZoneWay::MARGIN_M,
                 r: t.turn_radius,
             };
             let uav = Pose {

@@ -351,7 +351,7 @@ impl EnvBatch {
         s.togo[i] = match self.task.potential {
             Potential::Distance => {
                 self.task
-                    .mission_to_go((start.x, start.z), s.dist[i], &start.cond, 0)
+                    .mission_to_go((start.x, start.z, start.psi), s.dist[i], &start.cond, 0)
             }
             Potential::Dubins => self.task.to_go(dx, dz, start.psi, &start.cond),
         };
@@ -543,7 +543,9 @@ impl EnvBatch {
         s.dist[i] = d;
         let togo_prev = s.togo[i];
         s.togo[i] = match t.potential {
-            Potential::Distance => t.mission_to_go((s.x[i], s.z[i]), d, &s.cond[i], s.leg[i]),
+            Potential::Distance => {
+                t.mission_to_go((s.x[i], s.z[i], s.psi[i]), d, &s.cond[i], s.leg[i])
+            }
             Potential::Dubins => t.to_go(dx, dz, s.psi[i], &s.cond[i]),
         };
         s.steps[i] += 1;
@@ -560,7 +562,7 @@ impl EnvBatch {
             s.leg[i] += 1;
             let (gx, gz) = t.goal(&s.cond[i], s.leg[i]);
             s.dist[i] = (s.x[i] - gx).hypot(s.z[i] - gz);
-            let next = t.mission_to_go((s.x[i], s.z[i]), s.dist[i], &s.cond[i], s.leg[i]);
+            let next = t.mission_to_go((s.x[i], s.z[i], s.psi[i]), s.dist[i], &s.cond[i], s.leg[i]);
             // The progress is paid to the potential the step ends on: the restarted one
             // on a route potential, the captured waypoint's on a leg potential (SPEC
             // §13.1); then the bonus.
@@ -1587,6 +1589,65 @@ mod mission_tests {
         m.zones[0].east = 2500.0;
         let b = EnvBatch::with_starts(around, 1, vec![start_with(m)]);
         assert_eq!(b.state.togo[0], 10_000.0);
+    }
+
+    #[test]
+    fn the_planner_potential_pays_the_turn_to_the_shorter_side_of_a_zone() {
+        use crate::config::ZonePotential;
+        let planner = mission_task(|c| {
+            c.scenario.zones.enabled = true;
+            c.scenario.zones.potential = ZonePotential::Planner;
+        });
+        let mut m = Mission {
+            n_zones: 1,
+            ..Mission::default()
+        };
+        // Far off the line: facing the target, the way into its disk is straight.
+        m.zones[0] = Zone {
+            north: -5000.0,
+            east: 8000.0,
+            radius: 2000.0,
+        };
+        let b = EnvBatch::with_starts(planner.clone(), 1, vec![start_with(m)]);
+        let straight = 10_000.0 - planner.goal_radius;
+        assert!(
+            (b.state.togo[0] - straight).abs() < 1e-6,
+            "{}",
+            b.state.togo[0]
+        );
+        // 500 m East of the line (ψ > 0 heads West): heading West, the shorter way
+        // round, is worth more than heading East, and the mirror image the other way.
+        for (east, west_is_shorter) in [(500.0, true), (-500.0, false)] {
+            m.zones[0].east = east;
+            let b = EnvBatch::with_starts(planner.clone(), 1, vec![start_with(m)]);
+            let cond = b.state.cond[0];
+            let phi = |psi: f64| planner.mission_to_go((-10_000.0, 0.0, psi), 0.0, &cond, 0);
+            assert_eq!(phi(0.2) < phi(-0.2), west_is_shorter, "zone at {east} m");
+            // Never shorter than the heading-blind way round the bare zone.
+            let bare = cond
+                .mission
+                .around_zones((-10_000.0, 0.0), (0.0, 0.0))
+                .unwrap();
+            assert!(
+                phi(0.0) > bare - planner.goal_radius + 100.0,
+                "{} vs {bare}",
+                phi(0.0)
+            );
+        }
+        // The batch pays each step the change of this heading-aware potential (ten
+        // decisions, short of the zone).
+        let mut b = EnvBatch::with_starts(planner.clone(), 1, vec![start_with(m)]);
+        let mut out = StepOut::default();
+        let mut prev = b.state.togo[0];
+        for k in 0..10 {
+            b.step(&[[1, 2, 0][k % 3]], &mut out);
+            let s = &b.state;
+            let now = planner.mission_to_go((s.x[0], s.z[0], s.psi[0]), s.dist[0], &s.cond[0], 0);
+            assert!((s.togo[0] - now).abs() < 1e-9);
+            let paid = planner.shaping_reward(prev, now);
+            assert!((out.reward[0] as f64 - paid).abs() < 1e-5, "step {k}");
+            prev = now;
+        }
     }
 
     #[test]

@@ -8,10 +8,11 @@ use crate::config::{
 use crate::seeding::{stream_rng, Domain};
 use crate::sim::dubins::{shortest_length, Pose};
 use crate::sim::maneuvers::ManeuverLibrary;
-use crate::sim::mission::Mission;
+use crate::sim::mission::{Mission, Zone};
 use crate::sim::observation::Observer;
 use crate::sim::scenario::{Approach, Conditions, Scenario};
 use crate::sim::walls::WallLookahead;
+use crate::sim::zone_paths::ZoneWay;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -293,23 +294,58 @@ impl Task {
         self.scenario.route.map_or(0, |r| r.waypoints - 1)
     }
 
-    /// The shaping potential at `at`, distance `d` from waypoint `leg` of a mission:
-    /// `d`, or the way around the zones with `scenario.zones.potential = around`
+    /// The shaping potential at pose `(x, z, ψ)`, distance `d` from waypoint `leg` of a
+    /// mission: `d`; the way around the zones with `scenario.zones.potential = around`;
+    /// `zone_route_search`'s way to go into the waypoint's disk with `planner`
     /// ([`crate::config::ZonePotential`]); plus the rest of the route through the
     /// centres with `scenario.route.potential = route`
     /// ([`crate::config::RoutePotential`]).
-    pub fn mission_to_go(&self, at: (f64, f64), d: f64, cond: &Conditions, leg: usize) -> f64 {
-        let d = match self.scenario.zones {
-            Some(z) if z.potential == ZonePotential::Around => cond
+    pub fn mission_to_go(
+        &self,
+        (x, z, psi): (f64, f64, f64),
+        d: f64,
+        cond: &Conditions,
+        leg: usize,
+    ) -> f64 {
+        let goal = self.goal(cond, leg);
+        let d = match self.scenario.zones.map(|z| z.potential) {
+            Some(ZonePotential::Around) => cond
                 .mission
-                .around_zones(at, self.goal(cond, leg))
+                .around_zones((x, z), goal)
                 // Inside a zone the episode has failed: its reward is the failure's.
                 .unwrap_or(d),
+            Some(ZonePotential::Planner) => self.planner_to_go(Pose { x, z, psi }, goal, cond),
             _ => d,
         };
         match self.scenario.route {
             Some(r) if r.potential == RoutePotential::Route => d + cond.mission.route_after(leg),
             _ => d,
+        }
+    }
+
+    /// True when the shaping's potential depends on the heading (the Dubins one, the
+    /// planner's way around the zones), not only on the position.
+    pub fn potential_needs_heading(&self) -> bool {
+        self.potential == Potential::Dubins
+            || self
+                .scenario
+                .zones
+                .is_some_and(|z| z.potential == ZonePotential::Planner)
+    }
+
+    /// [`ZoneWay`]'s way from `p` into the disk around `goal`, the zones inflated by the
+    /// planner's margin; where the inflated zones wall the goal off, the way that
+    /// ignores them (a potential must stay finite; the planner's penalty orders
+    /// maneuvers, not rewards).
+    fn planner_to_go(&self, p: Pose, goal: (f64, f64), cond: &Conditions) -> f64 {
+        let way = ZoneWay {
+            zones: cond.mission.zones().iter().map(Zone::circle).collect(),
+            margin: ZoneWay::MARGIN_M,
+            r: self.turn_radius,
+        };
+        match way.around((p.x, p.z), goal) {
+            Some(None) => way.leg(p, goal, self.goal_radius, None),
+            around => way.leg(p, goal, self.goal_radius, around),
         }
     }
 

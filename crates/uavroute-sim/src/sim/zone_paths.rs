@@ -9,6 +9,7 @@
 //!
 //! Coordinates are (North, East) m; angles on a circle are `atan2(East, North)`.
 
+use crate::sim::dubins::{reach_disk, Pose};
 use crate::sim::mission::segment_distance;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -86,6 +87,93 @@ pub fn ring_clearance(centre: (f64, f64), r: f64, zones: &[Circle]) -> f64 {
         .iter()
         .map(|q| (centre.0 - q.x).hypot(centre.1 - q.z) - r - q.r)
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The way to go around no-fly zones inflated by a margin, for a UAV that turns on
+/// radius `r` (SPEC §13.2): `zone_route_search`'s cost to go, and the shaping's
+/// potential with `scenario.zones.potential = planner`. Where no inflated zone blocks
+/// the line, the turn-then-straight path into the goal's disk; where one does, that
+/// path to the end of the first segment of the shortest path around the inflated
+/// zones, then the rest of that path, less the disk's radius.
+#[derive(Debug, Clone)]
+pub struct ZoneWay {
+    pub zones: Vec<Circle>,
+    pub margin: f64,
+    pub r: f64,
+}
+
+/// The shortest way around the inflated zones from a point to a target: the end of
+/// its first (straight) segment, the length of the rest, m, and where its last
+/// (straight) segment starts.
+#[derive(Debug, Clone, Copy)]
+pub struct Around {
+    pub first_end: (f64, f64),
+    pub rest: f64,
+    pub last_from: (f64, f64),
+}
+
+impl ZoneWay {
+    /// Inflation of the zones, m: chosen for `zone_route_search` on selection seed 711
+    /// by a rule written first (docs/notes/route_zones_selection.md).
+    pub const MARGIN_M: f64 = 500.0;
+
+    /// Added to the way to go where no path around the inflated zones exists, m: such
+    /// a goal is walled off (or lies in a zone), and the plain distance still orders
+    /// the maneuvers.
+    pub const WALLED_OFF_M: f64 = 1e7;
+
+    /// The zones inflated by the margin, each inflation shrunk so that `a` and `b` stay
+    /// 1 m outside it (as `tangent_graph` does).
+    fn inflated(&self, a: (f64, f64), b: (f64, f64)) -> Vec<Circle> {
+        self.zones
+            .iter()
+            .map(|c| {
+                let d = |p: (f64, f64)| (p.0 - c.x).hypot(p.1 - c.z);
+                let room = d(a).min(d(b)) - 1.0;
+                Circle {
+                    r: (c.r + self.margin).min(room).max(c.r.min(room)),
+                    ..*c
+                }
+            })
+            .collect()
+    }
+
+    /// The way around the inflated zones from `a` to `b`: `None` while the line is
+    /// clear, `Some(None)` when no path exists.
+    pub fn around(&self, a: (f64, f64), b: (f64, f64)) -> Option<Option<Around>> {
+        let circles = self.inflated(a, b);
+        if !circles.iter().any(|c| c.blocks(a, b)) {
+            return None;
+        }
+        Some(shortest_path(a, b, &circles).map(|p| {
+            let line = |k: usize| match p.pieces.get(k) {
+                Some(&Piece::Line { from, to }) => Some((from, to)),
+                _ => None,
+            };
+            let first_end = line(0).map_or(b, |l| l.1);
+            Around {
+                first_end,
+                rest: p.length() - (first_end.0 - a.0).hypot(first_end.1 - a.1),
+                last_from: line(p.pieces.len() - 1).map_or(a, |l| l.0),
+            }
+        }))
+    }
+
+    /// The way from pose `from` into the disk of radius `rho` around `target`, m,
+    /// given [`Self::around`] for the two points.
+    pub fn leg(
+        &self,
+        from: Pose,
+        target: (f64, f64),
+        rho: f64,
+        way: Option<Option<Around>>,
+    ) -> f64 {
+        match way {
+            None => reach_disk(from, target, rho, self.r),
+            Some(Some(w)) => reach_disk(from, w.first_end, 0.0, self.r) + w.rest - rho,
+            Some(None) => reach_disk(from, target, rho, self.r) + Self::WALLED_OFF_M,
+        }
+    }
 }
 
 /// Slack of the collision tests: a tangent segment touches its own circles.
