@@ -43,8 +43,7 @@ use crate::sim::observation::Observations;
 use crate::sim::roll::BankedPose;
 use crate::sim::rolling_walls::RollingWallLookahead;
 use crate::sim::task::Task;
-use crate::sim::walls::circle_clearance;
-use crate::sim::zone_paths::{ring_clearance, Circle, ZoneWay};
+use crate::sim::zone_paths::{Circle, ZoneWay};
 
 /// `zone_route_search` (see the module's doc).
 pub struct ZoneRouteSearchPolicy {
@@ -65,13 +64,6 @@ struct Shortlist {
     crossings: Vec<(Pose, f64)>,
     made_at: u32,
     left: f32,
-}
-
-/// How far the hard-turn circle of `side` and radius `rk` flown from `p` stays from
-/// every zone's edge, m (≥ 0: it enters none).
-fn turn_circle_clearance(zones: &[Circle], p: Pose, side: f64, rk: f64) -> f64 {
-    let (s, c) = p.psi.sin_cos();
-    ring_clearance((p.x - side * rk * s, p.z - side * rk * c), rk, zones)
 }
 
 impl ZoneRouteSearchPolicy {
@@ -238,9 +230,9 @@ impl ZoneRouteSearchPolicy {
             .collect()
     }
 
-    /// (margin, way to go) of each maneuver with an instant bank: the exact arc of one
-    /// decision, the better hard-turn circle from its end inside the walls and out of
-    /// the zones (−∞ when the arc enters one), the way to go from that end.
+    /// (margin, way to go) of each maneuver with an instant bank: the walls' and zones'
+    /// margin one decision ahead ([`crate::sim::walls::WallLookahead::margins_after_around`]: −∞ when the
+    /// arc enters a zone), the way to go from the arc's end.
     fn score_instant(
         &self,
         uav: Pose,
@@ -250,40 +242,27 @@ impl ZoneRouteSearchPolicy {
         s: &ZoneWay,
     ) -> Vec<(f64, f64)> {
         let walls = &self.search.walls;
-        let (v0, dt) = walls.v0_dt();
         let zones: Vec<Zone> = s
             .zones
             .iter()
             .map(|c| Zone {
-                north: c.x,
-                east: c.z,
+                north: c.x + offset.0,
+                east: c.z + offset.1,
                 radius: c.r,
             })
             .collect();
+        let abs = Pose {
+            x: uav.x + offset.0,
+            z: uav.z + offset.1,
+            psi: uav.psi,
+        };
+        let mut margins = vec![0.0; walls.omegas().len()];
+        walls.margins_after_around(abs, &zones, &mut margins);
         walls
             .omegas()
             .iter()
-            .map(|&w| {
-                let p = walls.fly(uav, w);
-                let enters = zones
-                    .iter()
-                    .any(|z| z.arc_enters((uav.x, uav.z, uav.psi), v0, w, dt));
-                let abs = Pose {
-                    x: p.x + offset.0,
-                    z: p.z + offset.1,
-                    psi: p.psi,
-                };
-                let margin = walls
-                    .circles()
-                    .iter()
-                    .map(|&(k, rk)| {
-                        circle_clearance(walls.half(), abs, k, rk)
-                            .min(turn_circle_clearance(&s.zones, p, k, rk))
-                    })
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let margin = if enters { f64::NEG_INFINITY } else { margin };
-                (margin, self.to_go(p, next, crossings, s))
-            })
+            .zip(margins)
+            .map(|(&w, m)| (m, self.to_go(walls.fly(uav, w), next, crossings, s)))
             .collect()
     }
 

@@ -12,6 +12,8 @@
 use crate::sim::dubins::Pose;
 use crate::sim::flight::arc_displacement;
 use crate::sim::maneuvers::ManeuverLibrary;
+use crate::sim::mission::Zone;
+use crate::sim::zone_paths::{ring_clearance, Circle};
 
 /// How far inside the walls |x|, |z| ≤ `half` the circle of radius `r` flown from `p`
 /// stays, m: a left turn for `side` = +1, a right one for −1.
@@ -126,6 +128,35 @@ impl WallLookahead {
             *m = self.margin(self.fly(p, w));
         }
     }
+
+    /// [`Self::margins_after`] with no-fly zones as well (SPEC §13): how far the better
+    /// hard-turn circle from the end of each maneuver stays inside the walls and out
+    /// of every one of `zones`, m, and −∞ where the maneuver's own arc enters a zone.
+    /// ≥ 0 where the UAV could circle for ever clear of them: the rule
+    /// `zone_route_search` keeps, and what the observation's margins show on a task
+    /// with zones.
+    pub fn margins_after_around(&self, p: Pose, zones: &[Zone], out: &mut [f64]) {
+        let circles: Vec<Circle> = zones.iter().map(Zone::circle).collect();
+        for (m, &w) in out.iter_mut().zip(self.omegas()) {
+            if zones
+                .iter()
+                .any(|z| z.arc_enters((p.x, p.z, p.psi), self.v0, w, self.dt))
+            {
+                *m = f64::NEG_INFINITY;
+                continue;
+            }
+            let e = self.fly(p, w);
+            let (s, c) = e.psi.sin_cos();
+            *m = self
+                .circles()
+                .iter()
+                .map(|&(k, r)| {
+                    let centre = (e.x - k * r * s, e.z - k * r * c);
+                    circle_clearance(self.half, e, k, r).min(ring_clearance(centre, r, &circles))
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -205,5 +236,124 @@ mod tests {
             let err = (p.x - s.x).hypot(p.z - s.z) + (p.psi - s.psi).abs();
             assert!(err < 1e-6, "{}: {p:?} vs {s:?}", m.name);
         }
+    }
+
+    /// Against brute force on 500 random poses among three random zones (one just ahead): a maneuver
+    /// whose arc (sampled every 2 m) enters a zone is −∞; any other's margin, where ≥ 0,
+    /// is the better hard-turn circle's clearance of the walls and zones (its disk
+    /// sampled on five rings of 720 points), and where < 0 every circle's disk comes
+    /// within 2 m of a zone or a wall. Without zones
+    /// it is [`WallLookahead::margins_after`].
+    #[test]
+    fn the_margins_around_zones_match_a_brute_force_over_the_arc_and_the_circles() {
+        use rand::{Rng, SeedableRng};
+        let w = walls();
+        let (v0, dt) = w.v0_dt();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut entered, mut safe) = (0, 0);
+        for _ in 0..500 {
+            let p = Pose {
+                x: rng.gen_range(-29_000.0..29_000.0),
+                z: rng.gen_range(-29_000.0..29_000.0),
+                psi: rng.gen_range(0.0..2.0 * PI),
+            };
+            // Zones near the pose, none holding it; the first one just ahead.
+            let zones: Vec<Zone> = (0..3)
+                .map(|j| loop {
+                    let radius = rng.gen_range(500.0..4000.0);
+                    let (ahead, side) = if j == 0 {
+                        (
+                            radius + rng.gen_range(0.0..300.0),
+                            rng.gen_range(-radius..radius),
+                        )
+                    } else {
+                        (
+                            rng.gen_range(-8000.0..8000.0),
+                            rng.gen_range(-8000.0..8000.0),
+                        )
+                    };
+                    let (s, c) = p.psi.sin_cos();
+                    let z = Zone {
+                        north: p.x + ahead * c + side * s,
+                        east: p.z - ahead * s + side * c,
+                        radius,
+                    };
+                    if z.edge_distance(p.x, p.z) > 0.0 {
+                        break z;
+                    }
+                })
+                .collect();
+            let mut m = [0.0; 4];
+            w.margins_after_around(p, &zones, &mut m);
+            for (&omega, &got) in w.omegas().iter().zip(&m) {
+                let inside = (0..=100).any(|k| {
+                    let q = WallLookahead::new(w.half, v0, dt * k as f64 / 100.0, &[omega])
+                        .fly(p, omega);
+                    zones.iter().any(|z| z.edge_distance(q.x, q.z) < -1e-6)
+                });
+                if got == f64::NEG_INFINITY {
+                    entered += 1;
+                    // Exact where sampling may miss a graze: within a metre.
+                    let near = (0..=1000).any(|k| {
+                        let q = WallLookahead::new(w.half, v0, dt * k as f64 / 1000.0, &[omega])
+                            .fly(p, omega);
+                        zones.iter().any(|z| z.edge_distance(q.x, q.z) < 1.0)
+                    });
+                    assert!(near, "{p:?} ω {omega}: −∞ but the arc stays clear");
+                    continue;
+                }
+                assert!(
+                    !inside,
+                    "{p:?} ω {omega}: the arc enters a zone, margin {got}"
+                );
+                let e = w.fly(p, omega);
+                // The circle counts as its disk (a zone inside the ring is not clear of
+                // it): walls sampled on the ring, zones on five rings filling the disk.
+                let brute = w
+                    .circles()
+                    .iter()
+                    .map(|&(side, r)| {
+                        let (s, c) = e.psi.sin_cos();
+                        let (cx, cz) = (e.x - side * r * s, e.z - side * r * c);
+                        let mut worst = f64::INFINITY;
+                        for j in 1..=5 {
+                            let rj = r * j as f64 / 5.0;
+                            for k in 0..720 {
+                                let a = 2.0 * PI * k as f64 / 720.0;
+                                let (x, z) = (cx + rj * a.cos(), cz + rj * a.sin());
+                                if j == 5 {
+                                    worst = worst.min(w.half - x.abs().max(z.abs()));
+                                }
+                                for zn in &zones {
+                                    worst = worst.min(zn.edge_distance(x, z));
+                                }
+                            }
+                        }
+                        worst
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if got >= 0.0 {
+                    assert!(
+                        (got - brute).abs() < 2.0,
+                        "{p:?} ω {omega}: {got} vs {brute}"
+                    );
+                } else {
+                    assert!(
+                        brute < 2.0,
+                        "{p:?} ω {omega}: {got} but a circle is clear by {brute}"
+                    );
+                }
+                safe += usize::from(got >= 0.0);
+            }
+            let mut plain = [0.0; 4];
+            w.margins_after(p, &mut plain);
+            let mut none = [0.0; 4];
+            w.margins_after_around(p, &[], &mut none);
+            assert_eq!(plain, none);
+        }
+        assert!(
+            entered > 200 && safe > 200,
+            "{entered} entering, {safe} safe"
+        );
     }
 }
