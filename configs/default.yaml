@@ -39,8 +39,7 @@ observation:
                           # same for dz, the nearness of the walls (docs/missions.md)
   maneuver_margins_m: null  # null | m (area encoding, level library): adds per maneuver how far
                             # inside the walls a hard-turn circle lies after one decision of it,
-                            # over this scale, clipped to [-1, 1] (>= 0: never lost to a wall);
-                            # with zones also clear of the observed zones (-1: it enters one)
+                            # over this scale, clipped to [-1, 1] (>= 0: never lost to a wall)
 
 scenario:               # beyond the paper (docs/scenarios.md); all off = the paper's task
   approach:

@@ -1,8 +1,9 @@
 # Routes through no-fly zones, learning from the strongest planner (docs/missions.md,
 # docs/notes/route_zones_selection.md "Pilot"): configs/route_zones.yaml with the recipe
 # of configs/zones_demos.yaml, the demonstrations flown by zone_gap_route.
-# A pilot on two training seeds: 97.4 / 97.7 % of routes on selection seed 711, against
-# zone_gap_route's 98.4 % (behind it) and configs/route_zones.yaml's network's ~93 %.
+# With the planner's way to go as the potential (pilot 4), two training seeds: 98.04 /
+# 98.32 % of routes on selection seed 711, against zone_gap_route's 98.44 % and
+# zone_route_search's 99.28 % (behind both); with `around` 97.4 / 97.7 %.
 scenario:
   route:
     enabled: true
@@ -15,7 +16,7 @@ scenario:
     count: 3
     radius_m: [2000.0, 5000.0]
     observed: 3
-    potential: around     # the shaping's distance goes around the zones
+    potential: planner    # zone_route_search's way to go on the leg (pilot 4: +0.6 points over around)
     clearance_m: 1000.0   # subtended half-angle and exp(-edge/1 km) per observed zone
 
 observation:

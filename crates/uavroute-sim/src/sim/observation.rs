@@ -348,16 +348,7 @@ impl Observer {
         if let Some((walls, _)) = self.maneuver_margins {
             let at = self.margins_raw_at();
             let p = Pose { x, z, psi: raw[2] };
-            let out = &mut raw[at..at + self.margins_dim()];
-            if self.zones > 0 {
-                // The observed zones count too: the margins of `zone_route_search`.
-                let (order, n) = c.mission.nearest_zones(x, z, self.zones);
-                let zones = c.mission.zones();
-                let seen: Vec<_> = order[..n].iter().map(|&k| zones[k]).collect();
-                walls.margins_after_around(p, &seen, out);
-            } else {
-                walls.margins_after(p, out);
-            }
+            walls.margins_after(p, &mut raw[at..at + self.margins_dim()]);
         }
     }
 
@@ -385,9 +376,7 @@ impl Observer {
     ///   and with `observation.wall_clearance_m` the two [`wall_clearance`]s, and with
     ///   `observation.maneuver_margins_m` each maneuver's [`WallLookahead::margin`]
     ///   one decision ahead over the scale, clipped to [−1, 1] (its sign kept: ≥ 0
-    ///   where the UAV could still circle inside the walls; with no-fly zones also
-    ///   clear of the observed zones, −1 where the maneuver enters one:
-    ///   [`WallLookahead::margins_after_around`]);
+    ///   where the UAV could still circle inside the walls);
     ///
     /// then, with the approach scenario, `sin, cos` of `ψ_f − ψ` and of `ψ_f − ψ_T`, and
     /// with observed wind `W/v0 · (cos, sin)` of `ψ_W − ψ` (the wind in the UAV's frame),
@@ -568,7 +557,6 @@ impl Observations<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::mission::Zone;
     use std::f64::consts::PI;
 
     const AREA: f64 = 50_000.0;
@@ -664,59 +652,6 @@ mod tests {
             o.encode(&raw[..o.raw_dim()], &mut out);
             assert!(out[7..7 + n].iter().all(|&v| v == want), "{x}: {out:?}");
         }
-    }
-
-    /// With no-fly zones the margins count the observed zones: a zone just ahead
-    /// makes flying on straight −1 (it enters it), and every margin is the lookahead's
-    /// around the observed zones; a zone beyond the observed ones is not seen.
-    #[test]
-    fn with_zones_the_margins_count_the_observed_zones() {
-        let mut c = crate::config::Config::default();
-        c.observation.encoding = Encoding::Area;
-        c.observation.maneuver_margins_m = Some(1000.0);
-        c.scenario.zones.enabled = true;
-        c.scenario.zones.count = 2;
-        c.scenario.zones.observed = 1;
-        c.validate().unwrap();
-        let task = crate::sim::task::Task::from_config(&c);
-        let (o, walls) = (task.observer, task.wall_lookahead().unwrap());
-        let mut cond = Conditions::default();
-        cond.mission.n_zones = 2;
-        // 100 m ahead of a UAV at the centre heading North, and one far East.
-        cond.mission.zones[0] = Zone {
-            north: 2100.0,
-            east: 0.0,
-            radius: 2000.0,
-        };
-        cond.mission.zones[1] = Zone {
-            north: 0.0,
-            east: 9000.0,
-            radius: 2000.0,
-        };
-        let (mut raw, mut out) = ([0.0; MAX_RAW_DIM], vec![0f32; o.dim()]);
-        o.raw((0.0, 0.0, 0.0), (0.0, 0.0), &cond, 0, &mut raw);
-        o.encode(&raw[..o.raw_dim()], &mut out);
-        let n = o.margins_dim();
-        let mut want = vec![0.0; n];
-        let p = Pose {
-            x: 0.0,
-            z: 0.0,
-            psi: 0.0,
-        };
-        walls.margins_after_around(p, &cond.mission.zones[..1], &mut want);
-        let at = o.margins_raw_at();
-        assert_eq!(&raw[at..at + n], &want[..]);
-        assert_eq!(
-            out[o.margins_at()],
-            -1.0,
-            "straight on enters the zone: {out:?}"
-        );
-        let mut plain = vec![0.0; n];
-        walls.margins_after(p, &mut plain);
-        assert!(
-            want.iter().zip(&plain).any(|(z, w)| z < w),
-            "the zone lowers a margin"
-        );
     }
 
     #[test]

@@ -133,8 +133,7 @@ impl WallLookahead {
     /// hard-turn circle from the end of each maneuver stays inside the walls and out
     /// of every one of `zones`, m, and −∞ where the maneuver's own arc enters a zone.
     /// ≥ 0 where the UAV could circle for ever clear of them: the rule
-    /// `zone_route_search` keeps, and what the observation's margins show on a task
-    /// with zones.
+    /// `zone_route_search` keeps with an instant bank.
     pub fn margins_after_around(&self, p: Pose, zones: &[Zone], out: &mut [f64]) {
         let circles: Vec<Circle> = zones.iter().map(Zone::circle).collect();
         for (m, &w) in out.iter_mut().zip(self.omegas()) {
