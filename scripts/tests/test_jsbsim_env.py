@@ -28,6 +28,8 @@ CONFIGS = {
     "route_potential_around": {"scenario__route__enabled": True, "scenario__route__potential": "route",
                                "scenario__zones__enabled": True, "scenario__zones__potential": "around",
                                "scenario__zones__clearance_m": 1000.0, "scenario__zones__count": 6},
+    "route_potential_planner": {"scenario__route__enabled": True, "scenario__zones__enabled": True,
+                                "scenario__zones__potential": "planner", "observation__encoding": "area"},
 }
 
 
