@@ -95,6 +95,8 @@ def main(argv=None):
     if len(seeds) < 3:
         print("paired: note: a claim needs >= 3 evaluation seeds (SPEC §11)", file=sys.stderr)
     out = args.out or ROOT / "runs" / "paired" / pathlib.Path(args.policy).parent.name
+    if out.exists() and not out.is_dir():
+        ap.error(f"--out {out}: a folder for paired.md, paired.json and the reports, not a file")
     out.mkdir(parents=True, exist_ok=True)
     per_seed = {s: evaluate(args.policy, s, args, out) for s in seeds}
     rows = pool(per_seed)

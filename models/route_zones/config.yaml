@@ -1,4 +1,5 @@
-seed: 1
+seed: 6
+seeds: null
 env:
   num_envs: 16
   area_size: 50000.0
@@ -23,6 +24,8 @@ reward:
   potential: distance
 observation:
   encoding: area
+  wall_clearance_m: null
+  maneuver_margins_m: null
 scenario:
   approach:
     enabled: false
@@ -58,6 +61,7 @@ scenario:
     capture_m: null
     lookahead: 1
     bonus: 1.0
+    potential: leg
   zones:
     enabled: true
     count: 3
@@ -65,6 +69,8 @@ scenario:
     - 2000.0
     - 5000.0
     observed: 3
+    potential: planner
+    clearance_m: 1000.0
 agent:
   hidden:
   - 256
@@ -88,13 +94,23 @@ agent:
   eps_decay_steps: 50000
   device: cpu
   threads: 1
+filter:
+  walls: none
+  pursuit_prior: 0.0
+  keep_winning_pursuit: false
 replay:
   kind: prioritized
-  capacity: 100000
+  capacity: 250000
   alpha: 0.6
   beta0: 0.4
   beta_inc: 0.0001
   priority_eps: 0.001
+  demonstrations:
+    policy: zone_gap_route
+    episodes: 1000
+    rescues: 0
+    margin_weight: 1.0
+    margin: 0.8
 training:
   episodes: 6000
   max_env_steps: null

@@ -68,3 +68,12 @@ def test_a_real_run_on_three_seeds(tmp_path):
     # pursuit against itself ties exactly; random loses to it on every seed.
     assert doc["rows"]["pursuit"]["only_policy"] == doc["rows"]["pursuit"]["only_baseline"] == 0
     assert doc["rows"]["random"]["verdict"] == "policy better"
+
+
+def test_an_out_that_is_a_file_is_a_usage_error_naming_it(tmp_path, capsys):
+    f = tmp_path / "paired.md"
+    f.write_text("kept")
+    with pytest.raises(SystemExit) as e:
+        paired.main(["pursuit", "--episodes", "5", "--out", str(f)])
+    assert e.value.code == 2
+    assert "not a file" in capsys.readouterr().err and f.read_text() == "kept"
