@@ -7,7 +7,8 @@ second completes, names the outcome and the phase of the flight where it ended:
 - ``start``: on the first leg, within ``--window`` decisions of the start;
 - ``after a capture``: within ``--window`` decisions of capturing a waypoint;
 - ``circling``: the heading turned through more than a full turn over the last
-  ``--loop`` decisions (it looped, near the waypoint or a zone);
+  ``--loop`` decisions (it looped, near the waypoint or a zone; a full hard turn takes
+  46 decisions of 1 s at 200 m/s, a slight one twice that);
 - ``en route``: anywhere else.
 
 The first rule that applies names the phase. Prints a Markdown table.
@@ -38,7 +39,7 @@ def load(path: Path) -> dict[int, dict]:
 def captures(ep: dict) -> list[int]:
     """Decisions at which a waypoint was captured (the batch's rule: within the capture
     radius of the current waypoint, not at the last one)."""
-    wps, cap, leg, out = ep["waypoints"], ep["capture"], 0, []
+    wps, cap, leg, out = ep.get("waypoints") or [], ep["capture"], 0, []
     for k, p in enumerate(ep["points"][1:], start=1):
         if leg < len(wps) - 1 and math.hypot(p["north"] - wps[leg][0], p["east"] - wps[leg][1]) <= cap:
             leg += 1
@@ -67,13 +68,13 @@ def phase(ep: dict, window: int, loop: int) -> str:
     return "en route"
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policy", type=Path, help="trajectories.json of the policy whose losses are examined")
     ap.add_argument("other", type=Path, help="trajectories.json of the policy that completes them")
     ap.add_argument("--window", type=int, default=20, help="decisions after the start or a capture (20)")
-    ap.add_argument("--loop", type=int, default=40, help="decisions over which a full turn counts as circling (40)")
-    a = ap.parse_args()
+    ap.add_argument("--loop", type=int, default=100, help="decisions over which a full turn counts as circling (100)")
+    a = ap.parse_args(argv)
     mine, other = load(a.policy), load(a.other)
     shared = sorted(set(mine) & set(other))
     if not shared:

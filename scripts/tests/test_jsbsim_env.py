@@ -514,3 +514,16 @@ def test_the_jsbsim_eval_says_what_decided_for_a_filtered_policy():
     assert f["decisions"] == sum(steps) and f["episodes"] == 2
     assert f["by_prior"] > 0 and f["by_mask"] + f["by_prior"] + f["by_keep"] <= f["decisions"]
     assert "filter changed" in doc["table"]
+
+
+def test_the_planner_potential_needs_the_heading_before_the_decision():
+    """`scenario.zones.potential: planner` counts the heading, so TaskCore refuses a step
+    without `prev_psi`, naming it, and takes the same step with it."""
+    over = CONFIGS["route_potential_planner"]
+    row = list(uavroute.make_env(**over).episode_starts(1)[0])
+    core = core_of(over)
+    north, east = row[0], row[1]
+    with pytest.raises(ValueError, match="prev_psi"):
+        core.reward_and_outcome(north, east, north + 200.0, east, 0.0, 1, row)
+    reward, _, _ = core.reward_and_outcome(north, east, north + 200.0, east, 0.0, 1, row, prev_psi=0.0)
+    assert math.isfinite(reward)

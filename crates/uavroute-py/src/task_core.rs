@@ -245,7 +245,7 @@ impl TaskCore {
     /// inside the current waypoint's capture disk and fails none of these (a time-out
     /// still captures, as in the batch) captures it (the next leg). The reward is `reward.success` on success, `reward.failure` on a failure,
     /// else the shaping reward of the potential's change (`prev_psi` is needed with
-    /// `reward.potential: dubins`), plus `scenario.route.bonus` at a capture. Returns
+    /// `reward.potential: dubins` and with `scenario.zones.potential: planner`), plus `scenario.route.bonus` at a capture. Returns
     /// (reward as float64, outcome name or None, the leg after the decision). Poses must
     /// be finite (ValueError naming the first that is not): a flight that failed passes
     /// its last finite pose with `in_envelope=False`.

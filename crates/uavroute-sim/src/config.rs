@@ -1567,11 +1567,30 @@ mod tests {
                 [&[zones, "scenario.zones.potential=around"][..], &dubins].concat(),
                 "scenario.zones.potential = around",
             ),
+            (
+                [&[zones, "scenario.zones.potential=planner"][..], &dubins].concat(),
+                "scenario.zones.potential = planner",
+            ),
+            (
+                vec![
+                    zones,
+                    "scenario.zones.potential=planner",
+                    "scenario.route.enabled=true",
+                    "scenario.route.potential=route",
+                ],
+                "scenario.route.potential = leg",
+            ),
         ] {
             let e = err("", &o);
             assert!(e.contains(key), "{o:?}: {e}");
         }
         accepted(&[zones, "scenario.zones.potential=around"]);
+        accepted(&[zones, "scenario.zones.potential=planner"]);
+        accepted(&[
+            zones,
+            "scenario.zones.potential=planner",
+            "scenario.route.enabled=true",
+        ]);
         accepted(&[&[zones][..], &dubins].concat());
     }
 

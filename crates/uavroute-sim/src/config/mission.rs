@@ -200,11 +200,27 @@ impl Config {
                     )));
                 }
             }
+            let name = match z.potential {
+                ZonePotential::Straight => "straight",
+                ZonePotential::Around => "around",
+                ZonePotential::Planner => "planner",
+            };
             if z.potential != ZonePotential::Straight
                 && self.reward.potential != super::Potential::Distance
             {
+                return Err(bad(format!(
+                    "scenario.zones.potential = {name} measures the way around the zones: set reward.potential = distance (or scenario.zones.potential = straight)"
+                )));
+            }
+            if z.potential == ZonePotential::Planner
+                && r.enabled
+                && r.potential == RoutePotential::Route
+            {
+                // The planner's way ends at the disk's edge and the rest of the route is
+                // counted from the centre: the potential would drop by the capture
+                // radius at every capture.
                 return Err(bad(
-                    "scenario.zones.potential = around or planner measures the way around the zones: set reward.potential = distance (or scenario.zones.potential = straight)",
+                    "scenario.zones.potential = planner measures the way into the current waypoint's disk, scenario.route.potential = route the rest from its centre: set scenario.route.potential = leg (or scenario.zones.potential = around)",
                 ));
             }
             if self.maneuvers.list.as_ref().is_some_and(|l| {

@@ -334,9 +334,9 @@ impl Task {
     }
 
     /// [`ZoneWay`]'s way from `p` into the disk around `goal`, the zones inflated by the
-    /// planner's margin; where the inflated zones wall the goal off, the way that
-    /// ignores them (a potential must stay finite; the planner's penalty orders
-    /// maneuvers, not rewards).
+    /// planner's margin; where the inflated zones wall the goal off (a pocket), the
+    /// turn-then-straight way that ignores them: the planner's 10⁷ m penalty orders
+    /// maneuvers, and as a reward it would dwarf every other term.
     fn planner_to_go(&self, p: Pose, goal: (f64, f64), cond: &Conditions) -> f64 {
         let way = ZoneWay {
             zones: cond.mission.zones().iter().map(Zone::circle).collect(),

@@ -4,8 +4,9 @@
 //! (point–circle tangents and the four bitangents of each pair of circles) with
 //! collision-free segments and arcs between neighbouring tangent points on one
 //! circle holds it, and Dijkstra finds it. Used by the `tangent_graph` baseline (on
-//! circles inflated by a margin) and by the zones' reference (on the zones
-//! themselves: a lower bound on the path of any aircraft).
+//! circles inflated by a margin), by the zones' reference (on the zones themselves: a
+//! lower bound on the path of any aircraft), and through [`ZoneWay`] by
+//! `zone_route_search`'s cost to go and the `planner` shaping potential.
 //!
 //! Coordinates are (North, East) m; angles on a circle are `atan2(East, North)`.
 
